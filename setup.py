@@ -1,0 +1,37 @@
+"""ament_python packaging of the Vortex autonomy stack (also pip-installable for development)."""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "vortex_autonomy"
+VERSION = "0.1.0"  # keep equal to <version> in package.xml (test_packaging checks it)
+
+setup(
+    name=PACKAGE,
+    version=VERSION,
+    packages=find_packages(exclude=["test", "test.*", "bench"]),
+    package_data={p: ["py.typed"] for p in
+                  ["vortex_guidance", "vortex_control", "vortex_supervisor", "vortex_sim",
+                   "vortex_msgs_py"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/config/scenarios", glob("config/scenarios/*.yaml")),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="Vortex NTNU",
+    maintainer_email="software@vortexntnu.no",
+    description="Stepwise C3 path generation, maneuvering guidance and backstepping control "
+                "for the Manta AUV",
+    license="MIT",
+    tests_require=["pytest"],
+    entry_points={
+        "console_scripts": [
+            "vortex-path = vortex_guidance.cli:path_main",
+            "vortex-allocate = vortex_control.cli:allocate_main",
+            "vortex-closed-loop = vortex_sim.cli:closed_loop_main",
+        ],
+    },
+)

@@ -1,0 +1,119 @@
+"""Finding, reading and checking the YAML files in ``config/`` (no ROS)."""
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+import yaml
+
+PACKAGE_NAME = "vortex_autonomy"
+
+
+class ConfigError(ValueError):
+    """A configuration file or value is malformed or inconsistent; the message names the field."""
+
+
+def config_dir() -> Path:
+    """The directory holding the package's configuration files.
+
+    Order: ``$VORTEX_CONFIG_DIR``; ``config/`` beside the Python packages (a source checkout or an
+    editable install); ``share/vortex_autonomy/config`` of a colcon/ament install prefix.
+    """
+    env = os.environ.get("VORTEX_CONFIG_DIR")
+    if env:
+        return Path(env)
+    here = Path(__file__).resolve()
+    for parent in here.parents:
+        if (parent / "config" / "vehicle.yaml").is_file() and (parent / "package.xml").is_file():
+            return parent / "config"
+        share = parent / "share" / PACKAGE_NAME / "config"
+        if (share / "vehicle.yaml").is_file():
+            return share
+    raise ConfigError(
+        "cannot find the configuration directory (config/vehicle.yaml); set VORTEX_CONFIG_DIR"
+    )
+
+
+def config_path(name: str | os.PathLike[str]) -> Path:
+    """``name`` as given if it is an existing path, else the file of that name in :func:`config_dir`."""
+    p = Path(name)
+    if p.is_file():
+        return p
+    candidate = config_dir() / p
+    if candidate.is_file():
+        return candidate
+    raise ConfigError(f"{name}: no such file (looked in . and {config_dir()})")
+
+
+def load_yaml(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """Read a YAML mapping; a missing file, a syntax error or a non-mapping is a :class:`ConfigError`."""
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as exc:
+        raise ConfigError(f"{p}: cannot read ({exc.strerror})") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{p}: not valid YAML ({exc})") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{p}: expected a mapping at the top level")
+    return data
+
+
+def ros_parameters(data: Mapping[str, Any], node: str, source: str = "") -> dict[str, Any]:
+    """The ``ros__parameters`` of ``node`` from a ROS 2 params-file mapping (``/**`` applies to all).
+
+    Node-specific values override the ``/**`` wildcard section, as rclpy does.
+    """
+    out: dict[str, Any] = {}
+    for key in ("/**", node, "/" + node):
+        section = data.get(key)
+        if section is None:
+            continue
+        if not isinstance(section, dict) or not isinstance(section.get("ros__parameters"), dict):
+            raise ConfigError(f"{source}: {key}: expected a 'ros__parameters' mapping")
+        out.update(section["ros__parameters"])
+    return out
+
+
+def as_matrix(value: Any, shape: tuple[int, ...], field: str) -> np.ndarray:
+    """``value`` as a finite, read-only float array of ``shape``; else a ConfigError naming ``field``."""
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{field}: not a numeric array") from None
+    if arr.shape != shape:
+        raise ConfigError(f"{field}: expected shape {shape}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ConfigError(f"{field}: contains NaN or infinity")
+    arr.setflags(write=False)
+    return arr
+
+
+def as_float(value: Any, field: str, *, low: float | None = None, high: float | None = None,
+             low_open: bool = False) -> float:
+    """``value`` as a finite float within [low, high] (``(low, high]`` if ``low_open``)."""
+    if isinstance(value, bool):
+        raise ConfigError(f"{field}: expected a number, got {value!r}")
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{field}: expected a number, got {value!r}") from None
+    if not math.isfinite(x):
+        raise ConfigError(f"{field}: must be finite, got {value!r}")
+    if low is not None and (x < low or (low_open and x == low)):
+        raise ConfigError(f"{field}: must be {'>' if low_open else '>='} {low}, got {x}")
+    if high is not None and x > high:
+        raise ConfigError(f"{field}: must be <= {high}, got {x}")
+    return x
+
+
+def require(data: Mapping[str, Any], key: str, source: str) -> Any:
+    """``data[key]``, or a ConfigError saying the field is missing."""
+    if key not in data:
+        raise ConfigError(f"{source}: missing field '{key}'")
+    return data[key]

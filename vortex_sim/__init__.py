@@ -1,0 +1,1 @@
+"""6-DOF vehicle model (thesis ch. 4) and the in-process closed loop for tests and studies."""
