@@ -1,0 +1,40 @@
+# Default tuning of the guidance and control stack, in ROS 2 params-file format (one section per
+# node; the in-process closed loop reads the same file). Units: SI. Scenario files override
+# single values under `tuning:` with the same node/parameter names.
+path_generator:
+  ros__parameters:
+    # lambda of sec. 6.1.2: length of the path tangent at the waypoints [m per unit theta]
+    lambda: 0.35
+
+guidance:
+  ros__parameters:
+    u_max: 0.5                      # u_d,max [m/s] (sec. 6.3)
+    a_max: 0.2                      # u_dot_d,max [m/s^2]
+    mu: 0.02                        # unit-tangent gradient update-law gain (6.5); 0 = tracking
+    ramp_offset_m: 0.05             # start shift of the tanh ramp [m] (the thesis's lambda << 1)
+    transition_speed_fraction: 1.0  # speed at interior waypoints / u_max; 1 = no slowdown
+
+controller:
+  ros__parameters:
+    # Backstepping maneuvering controller, surge/sway/yaw (6.16, 6.22)
+    K1: [0.5, 0.5, 1.0]             # [1/s]
+    K2: [20.0, 20.0, 4.0]           # [N s/m, N s/m, N m s/rad]
+    kappa: 0.5                      # Young's-inequality weight
+    Ki: [0.0, 0.0, 0.0]             # integral gain on xi = int z2 dt (6.21); 0 = PD (thesis 7.1)
+    xi_max: [2.0, 2.0, 0.5]         # anti-windup bound on |xi| [m, m, rad]
+    # Depth (sec. 3.5.4): third-order reference model + PID with acceleration feedforward
+    depth_omega_ref: 0.6            # [rad/s]
+    depth_zeta_ref: 1.0
+    depth_Kp: 60.0                  # [N/m]
+    depth_Ki: 6.0                   # [N/(m s)]
+    depth_Kd: 50.0                  # [N s/m]
+    # Roll and pitch level hold (PD)
+    roll_Kp: 10.0                   # [N m/rad]
+    roll_Kd: 4.0                    # [N m s/rad]
+    pitch_Kp: 10.0
+    pitch_Kd: 4.0
+    control_period_s: 0.02          # [s] (50 Hz)
+
+simulator:
+  ros__parameters:
+    substeps: 1                     # RK4 steps of the plant per control period

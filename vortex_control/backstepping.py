@@ -1,0 +1,198 @@
+"""Backstepping maneuvering controller for surge, sway and yaw (thesis sec. 6.4, eqs. 6.15-6.22).
+
+Control design model (3.3): eta_dot = R(psi) nu, M nu_dot + D nu = tau + b with eta = [x, y, psi]
+(NED), nu = [u, v, r] (body), tau = [X, Y, N]. The law needs the path references of (6.9):
+eta_d, eta_d^s, eta_d^{s^2}, the speed assignment v_s, v_s^s, v_s^t and the path speed
+s_dot = v_s + omega (6.20).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+#: S of sec. 6.4: R(psi)' = r R(psi) S, so d/dt R(psi)^T = -r S R(psi)^T.
+S = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+
+
+class ControllerError(ValueError):
+    """Bad controller gains or a non-finite input to the control law."""
+
+
+def wrap_angle(a: float) -> float:
+    """``a`` wrapped to [-pi, pi) [rad]."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def rotation_z(psi: float) -> np.ndarray:
+    """R(psi) (3.3a): (3, 3) rotation of [u, v, r] into [x_dot, y_dot, psi_dot]."""
+    c, s = math.cos(psi), math.sin(psi)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _positive_diag(values: Sequence[float], name: str, allow_zero: bool = False) -> np.ndarray:
+    a = np.array(values, dtype=float).reshape(-1)
+    if a.shape != (3,) or not np.all(np.isfinite(a)):
+        raise ControllerError(f"{name}: expected 3 finite numbers (surge, sway, yaw), got {values!r}")
+    if np.any(a < 0.0) or (not allow_zero and np.any(a == 0.0)):
+        raise ControllerError(f"{name}: must be {'>= 0' if allow_zero else '> 0'}, got {a.tolist()}")
+    return np.diag(a)
+
+
+@dataclass(frozen=True)
+class BacksteppingGains:
+    """Gains of (6.16) and (6.22).
+
+    Attributes
+    ----------
+    K1 : (3, 3) ndarray  diagonal > 0, step-1 gain [1/s]
+    K2 : (3, 3) ndarray  diagonal > 0, step-2 gain [N s/m, N m s/rad]
+    kappa : float        > 0, Young's-inequality weight of step 1 (K1~ = K1 + kappa I,
+                         K2~ = K2 + I/(4 kappa))
+    Ki : (3, 3) ndarray  diagonal >= 0, integral gain on xi = int z2 dt (6.21) [N/m, N m/rad]
+    xi_max : (3,) ndarray  anti-windup: |xi_j| is held at or below xi_max_j [m, rad]
+    """
+
+    K1: np.ndarray
+    K2: np.ndarray
+    kappa: float
+    Ki: np.ndarray
+    xi_max: np.ndarray
+
+    @classmethod
+    def from_values(cls, K1: Sequence[float], K2: Sequence[float], kappa: float,
+                    Ki: Sequence[float] = (0.0, 0.0, 0.0),
+                    xi_max: Sequence[float] = (math.inf, math.inf, math.inf)) -> "BacksteppingGains":
+        """Checked gains from diagonals; raises ControllerError naming the bad gain."""
+        if not (isinstance(kappa, (int, float)) and math.isfinite(kappa) and kappa > 0.0):
+            raise ControllerError(f"kappa: must be a finite number > 0, got {kappa!r}")
+        xm = np.array(xi_max, dtype=float).reshape(-1)
+        if xm.shape != (3,) or np.any(np.isnan(xm)) or np.any(xm <= 0.0):
+            raise ControllerError(f"xi_max: expected 3 numbers > 0, got {xi_max!r}")
+        return cls(K1=_positive_diag(K1, "K1"), K2=_positive_diag(K2, "K2"), kappa=float(kappa),
+                   Ki=_positive_diag(Ki, "Ki", allow_zero=True), xi_max=xm)
+
+    @property
+    def K1_tilde(self) -> np.ndarray:
+        """K1 + kappa I (sec. 6.4, step 1)."""
+        return self.K1 + self.kappa * np.eye(3)
+
+    @property
+    def K2_tilde(self) -> np.ndarray:
+        """K2 + I / (4 kappa) (sec. 6.4, step 2)."""
+        return self.K2 + np.eye(3) / (4.0 * self.kappa)
+
+
+@dataclass(frozen=True)
+class PathReference:
+    """The guidance outputs of (6.9) the control law needs, all in NED [x, y, psi].
+
+    Attributes
+    ----------
+    eta_d, eta_d_s, eta_d_s2 : (3,) ndarray  eta_d and its first two derivatives w.r.t. s
+    v_s, v_s_s, v_s_t : float                speed assignment, dv_s/ds, dv_s/dt [1/s, 1/s, 1/s^2]
+    s_dot : float                            path speed v_s + omega (6.20) [1/s]
+    """
+
+    eta_d: np.ndarray
+    eta_d_s: np.ndarray
+    eta_d_s2: np.ndarray
+    v_s: float
+    v_s_s: float
+    v_s_t: float
+    s_dot: float
+
+
+@dataclass(frozen=True)
+class ControlOutput:
+    """One evaluation of the control law.
+
+    tau : (3,) body force and moment [X, Y, N] (6.22); z1, z2 : (3,) error states (6.15, 6.17);
+    alpha1, alpha1_dot : (3,) virtual control (6.16) and its time derivative; xi_dot : (3,) = z2 (6.21)
+    """
+
+    tau: np.ndarray
+    z1: np.ndarray
+    z2: np.ndarray
+    alpha1: np.ndarray
+    alpha1_dot: np.ndarray
+    xi_dot: np.ndarray
+
+
+def control_law(eta: np.ndarray, nu: np.ndarray, xi: np.ndarray, ref: PathReference,
+                M: np.ndarray, D: np.ndarray, gains: BacksteppingGains) -> ControlOutput:
+    """Evaluate (6.15)-(6.22).
+
+    Parameters
+    ----------
+    eta : (3,) [x, y, psi] NED pose [m, m, rad]
+    nu : (3,) [u, v, r] body velocity [m/s, m/s, rad/s]
+    xi : (3,) integral state [m, m, rad]
+    ref : PathReference
+    M, D : (3, 3) control design model mass and damping
+    gains : BacksteppingGains
+    """
+    psi = eta[2]
+    r = nu[2]
+    Rt = rotation_z(psi).T
+    e = eta - ref.eta_d
+    e[2] = wrap_angle(e[2])  # heading error on the circle, not in R
+    K1t = gains.K1_tilde
+    z1 = Rt @ e                                   # (6.15)
+    Rt_eta_s = Rt @ ref.eta_d_s
+    alpha1 = -K1t @ z1 + Rt_eta_s * ref.v_s       # (6.16)
+    z2 = nu - alpha1                              # (6.17)
+    # (6.18): sigma1 = r K1~ S z1 - K1~ nu - r S R^T eta_d^s v_s + R^T eta_d^s v_s^t
+    sigma1 = r * (K1t @ (S @ z1)) - K1t @ nu - r * (S @ Rt_eta_s) * ref.v_s + Rt_eta_s * ref.v_s_t
+    # (6.19): alpha1^s = K1~ R^T eta_d^s + R^T eta_d^{s^2} v_s + R^T eta_d^s v_s^s
+    alpha1_s = K1t @ Rt_eta_s + (Rt @ ref.eta_d_s2) * ref.v_s + Rt_eta_s * ref.v_s_s
+    alpha1_dot = sigma1 + alpha1_s * ref.s_dot
+    tau = -gains.K2_tilde @ z2 - gains.Ki @ xi + D @ alpha1 + M @ alpha1_dot  # (6.22)
+    return ControlOutput(tau=tau, z1=z1, z2=z2, alpha1=alpha1, alpha1_dot=alpha1_dot, xi_dot=z2)
+
+
+def lyapunov_V2(z1: np.ndarray, z2: np.ndarray, xi_tilde: np.ndarray, M: np.ndarray,
+                Ki: np.ndarray) -> float:
+    """V2 = 1/2 z1'z1 + 1/2 z2' M z2 + 1/2 xi~' Ki xi~ (sec. 6.4, step 2), xi~ = xi - Ki^-1 b."""
+    return float(0.5 * z1 @ z1 + 0.5 * z2 @ M @ z2 + 0.5 * xi_tilde @ Ki @ xi_tilde)
+
+
+class BacksteppingController:
+    """The control law plus its integral state xi (6.21), integrated by forward Euler.
+
+    Parameters
+    ----------
+    M, D : (3, 3) control design model (the estimates, sec. 3.2.1)
+    gains : BacksteppingGains
+    """
+
+    def __init__(self, M: np.ndarray, D: np.ndarray, gains: BacksteppingGains) -> None:
+        M = np.array(M, dtype=float)
+        D = np.array(D, dtype=float)
+        if M.shape != (3, 3) or D.shape != (3, 3):
+            raise ControllerError(f"M and D must be 3x3, got {M.shape} and {D.shape}")
+        if not (np.all(np.isfinite(M)) and np.all(np.isfinite(D))):
+            raise ControllerError("M and D must be finite")
+        if np.linalg.eigvalsh(0.5 * (M + M.T)).min() <= 0.0:
+            raise ControllerError("M must be positive definite")
+        self.M = M
+        self.D = D
+        self.gains = gains
+        self.xi = np.zeros(3)
+
+    def reset(self) -> None:
+        """Zero the integral state."""
+        self.xi = np.zeros(3)
+
+    def compute(self, eta: np.ndarray, nu: np.ndarray, ref: PathReference) -> ControlOutput:
+        """tau for the current state with the current xi (does not advance xi)."""
+        if not (np.all(np.isfinite(eta)) and np.all(np.isfinite(nu))):
+            raise ControllerError("non-finite pose or velocity")
+        return control_law(eta, nu, self.xi, ref, self.M, self.D, self.gains)
+
+    def integrate(self, out: ControlOutput, dt: float) -> None:
+        """xi <- xi + dt z2 (6.21), held within +-xi_max (anti-windup)."""
+        if np.any(self.gains.Ki):
+            self.xi = np.clip(self.xi + dt * out.xi_dot, -self.gains.xi_max, self.gains.xi_max)

@@ -1,0 +1,245 @@
+"""6-DOF vehicle model (thesis eq. 4.9) with thruster lag and saturation, integrated with fixed-step RK4.
+
+State vector ``x`` (12 + m,): ``eta`` (6,) NED pose [x, y, z, phi, theta, psi] [m, rad],
+``nu`` (6,) body velocity [u, v, w, p, q, r] [m/s, rad/s] (FRD body frame), and the m actual
+thruster forces ``f`` [N]. Input ``u`` (m,): commanded thruster forces [N].
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import numpy as np
+
+from vortex_control.vehicle import VehicleParams
+
+
+def rotation_matrix(phi: float, theta: float, psi: float) -> np.ndarray:
+    """R_b^n(Theta_nb), eq. (4.4): body FRD -> NED, zyx convention R = Rz(psi) Ry(theta) Rx(phi).
+
+    (The thesis writes R_x R_y R_z in (4.4) but prints the matrix of Rz Ry Rx, which is the
+    standard zyx Euler rotation of Fossen 2011 eq. 2.18; the matrix is what is implemented.)
+    """
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    cp, sp = math.cos(psi), math.sin(psi)
+    return np.array([
+        [cp * ct, -sp * cf + cp * st * sf, sp * sf + cp * cf * st],
+        [sp * ct, cp * cf + sf * st * sp, -cp * sf + st * sp * cf],
+        [-st, ct * sf, ct * cf],
+    ])
+
+
+def angular_transform(phi: float, theta: float) -> np.ndarray:
+    """T_Theta(Theta_nb), eq. (4.5): body rates [p, q, r] -> Euler angle rates (singular at theta = ±90°)."""
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct = math.cos(theta)
+    tt = math.tan(theta)
+    return np.array([
+        [1.0, sf * tt, cf * tt],
+        [0.0, cf, -sf],
+        [0.0, sf / ct, cf / ct],
+    ])
+
+
+def J(eta: np.ndarray) -> np.ndarray:
+    """J_Theta(eta), eq. (4.3): (6, 6) block-diagonal kinematic transform, eta_dot = J(eta) nu."""
+    out = np.zeros((6, 6))
+    out[:3, :3] = rotation_matrix(eta[3], eta[4], eta[5])
+    out[3:, 3:] = angular_transform(eta[3], eta[4])
+    return out
+
+
+def restoring(eta: np.ndarray, W: float, B: float, r_g: np.ndarray, r_b: np.ndarray) -> np.ndarray:
+    """g(eta): restoring forces and moments [N, N m] in the body frame (Fossen 2011 eq. 4.6).
+
+    For W = B, r_g = 0 and r_b = [0, 0, -a] and small angles this is the thesis's
+    g(eta) = G eta with G = diag(0, 0, 0, aW, aW, 0) (sec. 4.6); the full trigonometric form
+    is kept so that larger roll and pitch angles are still physical.
+    """
+    phi, theta = eta[3], eta[4]
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    xg, yg, zg = r_g
+    xb, yb, zb = r_b
+    return np.array([
+        (W - B) * st,
+        -(W - B) * ct * sf,
+        -(W - B) * ct * cf,
+        -(yg * W - yb * B) * ct * cf + (zg * W - zb * B) * ct * sf,
+        (zg * W - zb * B) * st + (xg * W - xb * B) * ct * cf,
+        -(xg * W - xb * B) * ct * sf - (yg * W - yb * B) * st,
+    ])
+
+
+@dataclass(frozen=True)
+class PlantParams:
+    """Everything the simulated plant needs; build it with :meth:`from_vehicle`.
+
+    Attributes
+    ----------
+    M, D : (6, 6) ndarray     plant mass and damping (possibly scaled by 1 + alpha, eq. 7.1)
+    Minv : (6, 6) ndarray     inverse of M
+    W, B : float              weight, buoyancy [N]
+    r_g, r_b : (3,) ndarray   centres of gravity and buoyancy [m]
+    T : (6, m) ndarray        thrust configuration matrix
+    f_min, f_max : (m,) ndarray  thruster force limits [N]
+    time_constant : float     thruster lag [s]; 0 means no lag (force = saturated command)
+    saturate : bool           clip commands to [f_min, f_max]
+    bias : (6,) ndarray       constant body-frame bias wrench b [N, N m] (eq. 4.9b)
+    health : (m,) ndarray     1 for a working thruster, 0 for a failed one (produces no force)
+    """
+
+    M: np.ndarray
+    D: np.ndarray
+    Minv: np.ndarray
+    W: float
+    B: float
+    r_g: np.ndarray
+    r_b: np.ndarray
+    T: np.ndarray
+    f_min: np.ndarray
+    f_max: np.ndarray
+    time_constant: float
+    saturate: bool
+    bias: np.ndarray
+    health: np.ndarray
+
+    @classmethod
+    def from_vehicle(cls, vehicle: VehicleParams, *, alpha: float = 0.0,
+                     bias: Sequence[float] | None = None, thruster_lag: bool = True,
+                     saturate: bool = True, failed: Sequence[int] = ()) -> "PlantParams":
+        """Plant from the vehicle description.
+
+        Parameters
+        ----------
+        alpha : model error factor of eq. (7.1): plant M, D = (1 + alpha) times the estimates
+        bias : (6,) constant bias wrench b [N, N m]; default zero
+        thruster_lag : first-order lag with the vehicle's thruster time constant (else none)
+        saturate : clip thruster commands to their limits
+        failed : indices of failed thrusters (no force)
+        """
+        plant = vehicle.with_model_error(alpha) if alpha else vehicle
+        b = np.zeros(6) if bias is None else np.array(bias, dtype=float)
+        if b.shape != (6,) or not np.all(np.isfinite(b)):
+            raise ValueError(f"bias: expected 6 finite numbers, got {bias!r}")
+        th = vehicle.thrusters
+        health = np.ones(th.count)
+        for j in failed:
+            if not 0 <= int(j) < th.count:
+                raise ValueError(f"failed thruster index {j} out of range 0..{th.count - 1}")
+            health[int(j)] = 0.0
+        return cls(M=plant.M, D=plant.D, Minv=np.linalg.inv(plant.M), W=plant.W, B=plant.B,
+                   r_g=plant.r_g, r_b=plant.r_b, T=th.T, f_min=th.f_min, f_max=th.f_max,
+                   time_constant=th.time_constant if thruster_lag else 0.0,
+                   saturate=saturate, bias=b, health=health)
+
+    @property
+    def n_thrusters(self) -> int:
+        return self.T.shape[1]
+
+    @property
+    def n_states(self) -> int:
+        return 12 + self.T.shape[1]
+
+
+def commanded_force(u: np.ndarray, params: PlantParams) -> np.ndarray:
+    """The force a thruster settles to under command ``u``: saturated, zero if failed [N]."""
+    f = np.clip(u, params.f_min, params.f_max) if params.saturate else u
+    return f * params.health
+
+
+def dynamics(t: float, x: np.ndarray, u: np.ndarray, params: PlantParams) -> np.ndarray:
+    """x_dot = f(t, x, u): eq. (4.9) with thruster lag f_dot = (sat(u) - f) / T_thr.
+
+    Parameters
+    ----------
+    t : float                 time [s] (unused: the plant is time-invariant)
+    x : (12 + m,) ndarray     state [eta, nu, f]
+    u : (m,) ndarray          commanded thruster forces [N]
+
+    Returns
+    -------
+    (12 + m,) ndarray, a new array (inputs are not modified).
+    """
+    eta = x[:6]
+    nu = x[6:12]
+    if params.time_constant > 0.0:
+        f = x[12:]
+        f_dot = (commanded_force(u, params) - f) / params.time_constant
+    else:
+        f = commanded_force(u, params)
+        f_dot = np.zeros_like(f)
+    tau = params.T @ f
+    # (4.9b) M nu_dot + D nu + g(eta) = tau + b
+    nu_dot = params.Minv @ (tau + params.bias - params.D @ nu
+                            - restoring(eta, params.W, params.B, params.r_g, params.r_b))
+    eta_dot = J(eta) @ nu  # (4.9a)
+    return np.concatenate((eta_dot, nu_dot, f_dot))
+
+
+def rk4_step(f: Callable[[float, np.ndarray, np.ndarray, PlantParams], np.ndarray], t: float,
+             x: np.ndarray, u: np.ndarray, dt: float, params: PlantParams) -> np.ndarray:
+    """One classical Runge-Kutta step of ``x_dot = f(t, x, u, params)`` with ``u`` held constant."""
+    k1 = f(t, x, u, params)
+    k2 = f(t + 0.5 * dt, x + 0.5 * dt * k1, u, params)
+    k3 = f(t + 0.5 * dt, x + 0.5 * dt * k2, u, params)
+    k4 = f(t + dt, x + dt * k3, u, params)
+    return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+class VehicleModel:
+    """Fixed-step, deterministic simulator of the plant; holds only the state.
+
+    Parameters
+    ----------
+    params : PlantParams
+    eta0 : (6,) initial pose [m, rad]; nu0 : (6,) initial velocity; f0 : (m,) initial forces
+    """
+
+    def __init__(self, params: PlantParams, eta0: Sequence[float] | None = None,
+                 nu0: Sequence[float] | None = None, f0: Sequence[float] | None = None) -> None:
+        self.params = params
+        m = params.n_thrusters
+        parts = []
+        for name, v, n in (("eta0", eta0, 6), ("nu0", nu0, 6), ("f0", f0, m)):
+            a = np.zeros(n) if v is None else np.array(v, dtype=float)
+            if a.shape != (n,) or not np.all(np.isfinite(a)):
+                raise ValueError(f"{name}: expected {n} finite numbers, got {v!r}")
+            parts.append(a)
+        self.x = np.concatenate(parts)
+        self.t = 0.0
+
+    @property
+    def eta(self) -> np.ndarray:
+        """(6,) pose [x, y, z, phi, theta, psi] (a copy)."""
+        return self.x[:6].copy()
+
+    @property
+    def nu(self) -> np.ndarray:
+        """(6,) body velocity [u, v, w, p, q, r] (a copy)."""
+        return self.x[6:12].copy()
+
+    @property
+    def forces(self) -> np.ndarray:
+        """(m,) actual thruster forces [N] (with no lag: the last saturated command)."""
+        return self.x[12:].copy()
+
+    def step(self, u: np.ndarray, dt: float) -> np.ndarray:
+        """Advance by ``dt`` [s] with thruster commands ``u`` (m,) [N] held; returns the new state."""
+        u = np.asarray(u, dtype=float)
+        if u.shape != (self.params.n_thrusters,) or not np.all(np.isfinite(u)):
+            raise ValueError(f"thruster command: expected {self.params.n_thrusters} finite "
+                             f"numbers, got {u!r}")
+        x = rk4_step(dynamics, self.t, self.x, u, dt, self.params)
+        if self.params.time_constant <= 0.0:
+            x[12:] = commanded_force(u, self.params)
+        self.x = x
+        self.t += dt
+        return x.copy()
+
+    def wrench(self) -> np.ndarray:
+        """(6,) body wrench T f [N, N m] of the actual thruster forces."""
+        f = self.x[12:]
+        return self.params.T @ f
