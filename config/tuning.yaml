@@ -33,6 +33,9 @@ controller:
     roll_Kd: 4.0                    # [N m s/rad]
     pitch_Kp: 10.0
     pitch_Kd: 4.0
+    # Thruster-lag compensation: lead (1 + T_lag s)/(1 + T_f s) on the wrench (vortex_control/lead.py)
+    lag_compensation_s: 0.4         # T_lag, the thruster time constant to cancel [s]; 0 = off
+    lag_filter_s: 0.1               # T_f, the lag left [s]; high-frequency gain T_lag/T_f = 4
     control_period_s: 0.02          # [s] (50 Hz)
 
 simulator:

@@ -6,7 +6,7 @@ import pytest
 from scipy.linalg import eig
 
 from vortex_sim.model import (J, PlantParams, VehicleModel, angular_transform, dynamics,
-                              restoring, rotation_matrix)
+                              kinematics, restoring, rotation_matrix)
 
 
 def elementary(axis, a):
@@ -44,6 +44,23 @@ def test_euler_rates_reproduce_body_rates(seed):
     Jm = J(np.r_[0, 0, 0, Theta])
     np.testing.assert_allclose(Jm[:3, :3], rotation_matrix(*Theta))
     np.testing.assert_array_equal(Jm[:3, 3:], 0.0)
+    nu = rng.normal(size=6)
+    np.testing.assert_allclose(kinematics(np.r_[1, 2, 3, Theta], nu), Jm @ nu, atol=1e-14)
+
+
+def test_dynamics_is_eq_4_9(vehicle):
+    # nu_dot = M^-1 (T f + b - D nu - g(eta)) written the long way
+    plant = PlantParams.from_vehicle(vehicle, alpha=0.3, bias=[1, -2, 3, 0.1, -0.2, 0.3])
+    rng = np.random.default_rng(7)
+    x = np.concatenate((rng.normal(size=6) * 0.3, rng.normal(size=6), rng.normal(size=8) * 10))
+    u = rng.normal(size=8) * 50
+    xd = dynamics(0.0, x, u, plant)
+    M, D = 1.3 * vehicle.M, 1.3 * vehicle.D
+    g = restoring(x[:6], vehicle.W, vehicle.B, vehicle.r_g, vehicle.r_b)
+    nu_dot = np.linalg.solve(M, vehicle.thrusters.T @ x[12:] + plant.bias - D @ x[6:12] - g)
+    np.testing.assert_allclose(xd[6:12], nu_dot, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(xd[:6], J(x[:6]) @ x[6:12], atol=1e-12)
+    np.testing.assert_allclose(xd[12:], (np.clip(u, -29.4, 34.8) - x[12:]) / 0.4)
 
 
 def test_restoring_matches_thesis_linearisation(vehicle):

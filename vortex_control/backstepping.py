@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Sequence
 
 import numpy as np
@@ -74,15 +75,20 @@ class BacksteppingGains:
         return cls(K1=_positive_diag(K1, "K1"), K2=_positive_diag(K2, "K2"), kappa=float(kappa),
                    Ki=_positive_diag(Ki, "Ki", allow_zero=True), xi_max=xm)
 
-    @property
+    @cached_property
     def K1_tilde(self) -> np.ndarray:
         """K1 + kappa I (sec. 6.4, step 1)."""
         return self.K1 + self.kappa * np.eye(3)
 
-    @property
+    @cached_property
     def K2_tilde(self) -> np.ndarray:
         """K2 + I / (4 kappa) (sec. 6.4, step 2)."""
         return self.K2 + np.eye(3) / (4.0 * self.kappa)
+
+    @cached_property
+    def has_integral(self) -> bool:
+        """Whether Ki is nonzero (integral action on)."""
+        return bool(np.any(self.Ki))
 
 
 @dataclass(frozen=True)
@@ -145,7 +151,9 @@ def control_law(eta: np.ndarray, nu: np.ndarray, xi: np.ndarray, ref: PathRefere
     alpha1 = -K1t @ z1 + Rt_eta_s * ref.v_s       # (6.16)
     z2 = nu - alpha1                              # (6.17)
     # (6.18): sigma1 = r K1~ S z1 - K1~ nu - r S R^T eta_d^s v_s + R^T eta_d^s v_s^t
-    sigma1 = r * (K1t @ (S @ z1)) - K1t @ nu - r * (S @ Rt_eta_s) * ref.v_s + Rt_eta_s * ref.v_s_t
+    Sz1 = np.array([-z1[1], z1[0], 0.0])                       # S z1
+    S_Rt_eta_s = np.array([-Rt_eta_s[1], Rt_eta_s[0], 0.0])     # S R^T eta_d^s
+    sigma1 = r * (K1t @ Sz1) - K1t @ nu - (r * ref.v_s) * S_Rt_eta_s + Rt_eta_s * ref.v_s_t
     # (6.19): alpha1^s = K1~ R^T eta_d^s + R^T eta_d^{s^2} v_s + R^T eta_d^s v_s^s
     alpha1_s = K1t @ Rt_eta_s + (Rt @ ref.eta_d_s2) * ref.v_s + Rt_eta_s * ref.v_s_s
     alpha1_dot = sigma1 + alpha1_s * ref.s_dot
@@ -188,11 +196,11 @@ class BacksteppingController:
 
     def compute(self, eta: np.ndarray, nu: np.ndarray, ref: PathReference) -> ControlOutput:
         """tau for the current state with the current xi (does not advance xi)."""
-        if not (np.all(np.isfinite(eta)) and np.all(np.isfinite(nu))):
+        if not (np.isfinite(eta).all() and np.isfinite(nu).all()):
             raise ControllerError("non-finite pose or velocity")
         return control_law(eta, nu, self.xi, ref, self.M, self.D, self.gains)
 
     def integrate(self, out: ControlOutput, dt: float) -> None:
         """xi <- xi + dt z2 (6.21), held within +-xi_max (anti-windup)."""
-        if np.any(self.gains.Ki):
+        if self.gains.has_integral:
             self.xi = np.clip(self.xi + dt * out.xi_dot, -self.gains.xi_max, self.gains.xi_max)

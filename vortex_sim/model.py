@@ -51,6 +51,26 @@ def J(eta: np.ndarray) -> np.ndarray:
     return out
 
 
+def kinematics(eta: np.ndarray, nu: np.ndarray) -> np.ndarray:
+    """eta_dot = J(eta) nu (4.9a), written out in scalars: the simulator's hot path.
+
+    Equal to ``J(eta) @ nu`` (the tests check it) without building the 6 x 6 matrix.
+    """
+    _, _, _, phi, theta, psi = eta.tolist()
+    u, v, w, p, q, r = nu.tolist()
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    cp, sp = math.cos(psi), math.sin(psi)
+    return np.array([
+        cp * ct * u + (-sp * cf + cp * st * sf) * v + (sp * sf + cp * cf * st) * w,
+        sp * ct * u + (cp * cf + sf * st * sp) * v + (-cp * sf + st * sp * cf) * w,
+        -st * u + ct * sf * v + ct * cf * w,
+        p + (sf * q + cf * r) * st / ct,
+        cf * q - sf * r,
+        (sf * q + cf * r) / ct,
+    ])
+
+
 def restoring(eta: np.ndarray, W: float, B: float, r_g: np.ndarray, r_b: np.ndarray) -> np.ndarray:
     """g(eta): restoring forces and moments [N, N m] in the body frame (Fossen 2011 eq. 4.6).
 
@@ -58,11 +78,11 @@ def restoring(eta: np.ndarray, W: float, B: float, r_g: np.ndarray, r_b: np.ndar
     g(eta) = G eta with G = diag(0, 0, 0, aW, aW, 0) (sec. 4.6); the full trigonometric form
     is kept so that larger roll and pitch angles are still physical.
     """
-    phi, theta = eta[3], eta[4]
+    phi, theta = float(eta[3]), float(eta[4])
     cf, sf = math.cos(phi), math.sin(phi)
     ct, st = math.cos(theta), math.sin(theta)
-    xg, yg, zg = r_g
-    xb, yb, zb = r_b
+    xg, yg, zg = r_g.tolist()
+    xb, yb, zb = r_b.tolist()
     return np.array([
         (W - B) * st,
         -(W - B) * ct * sf,
@@ -105,6 +125,10 @@ class PlantParams:
     saturate: bool
     bias: np.ndarray
     health: np.ndarray
+    #: (6, m + 12) [M^-1 T, -M^-1 D, -M^-1] and (6,) M^-1 b: (4.9b) as one product, computed
+    #: once so that nu_dot = K_nu @ [f, nu, g] + c_nu
+    K_nu: np.ndarray
+    c_nu: np.ndarray
 
     @classmethod
     def from_vehicle(cls, vehicle: VehicleParams, *, alpha: float = 0.0,
@@ -130,10 +154,12 @@ class PlantParams:
             if not 0 <= int(j) < th.count:
                 raise ValueError(f"failed thruster index {j} out of range 0..{th.count - 1}")
             health[int(j)] = 0.0
-        return cls(M=plant.M, D=plant.D, Minv=np.linalg.inv(plant.M), W=plant.W, B=plant.B,
+        Minv = np.linalg.inv(plant.M)
+        K_nu = np.hstack((Minv @ th.T, -Minv @ plant.D, -Minv))
+        return cls(M=plant.M, D=plant.D, Minv=Minv, W=plant.W, B=plant.B,
                    r_g=plant.r_g, r_b=plant.r_b, T=th.T, f_min=th.f_min, f_max=th.f_max,
                    time_constant=th.time_constant if thruster_lag else 0.0,
-                   saturate=saturate, bias=b, health=health)
+                   saturate=saturate, bias=b, health=health, K_nu=K_nu, c_nu=Minv @ b)
 
     @property
     def n_thrusters(self) -> int:
@@ -146,7 +172,7 @@ class PlantParams:
 
 def commanded_force(u: np.ndarray, params: PlantParams) -> np.ndarray:
     """The force a thruster settles to under command ``u``: saturated, zero if failed [N]."""
-    f = np.clip(u, params.f_min, params.f_max) if params.saturate else u
+    f = np.minimum(np.maximum(u, params.f_min), params.f_max) if params.saturate else u
     return f * params.health
 
 
@@ -171,11 +197,10 @@ def dynamics(t: float, x: np.ndarray, u: np.ndarray, params: PlantParams) -> np.
     else:
         f = commanded_force(u, params)
         f_dot = np.zeros_like(f)
-    tau = params.T @ f
-    # (4.9b) M nu_dot + D nu + g(eta) = tau + b
-    nu_dot = params.Minv @ (tau + params.bias - params.D @ nu
-                            - restoring(eta, params.W, params.B, params.r_g, params.r_b))
-    eta_dot = J(eta) @ nu  # (4.9a)
+    g = restoring(eta, params.W, params.B, params.r_g, params.r_b)
+    # (4.9b) M nu_dot + D nu + g(eta) = T f + b, as nu_dot = K_nu [f, nu, g] + M^-1 b
+    nu_dot = params.K_nu @ np.concatenate((f, nu, g)) + params.c_nu
+    eta_dot = kinematics(eta, nu)  # (4.9a)
     return np.concatenate((eta_dot, nu_dot, f_dot))
 
 

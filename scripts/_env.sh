@@ -1,0 +1,25 @@
+# Sourced by scripts/demo and scripts/test: make sure .venv/ exists at the repo root and holds
+# requirements.txt plus this package (editable). Re-installs only when requirements.txt or
+# setup.py changed since the last install.
+set -euo pipefail
+REPO="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+VENV="$REPO/.venv"
+PY="${PYTHON:-python3}"
+STAMP="$VENV/.vortex-installed"
+want="$(cat "$REPO/requirements.txt" "$REPO/setup.py" | sha256sum | cut -d' ' -f1)"
+if [ ! -x "$VENV/bin/python" ]; then
+  echo "creating $VENV" >&2
+  "$PY" -m venv "$VENV"
+fi
+if [ ! -f "$STAMP" ] || [ "$(cat "$STAMP")" != "$want" ]; then
+  echo "installing requirements.txt and the package into $VENV (once)" >&2
+  "$VENV/bin/python" -m pip install -q --disable-pip-version-check -r "$REPO/requirements.txt"
+  "$VENV/bin/python" -m pip install -q --disable-pip-version-check --no-deps -e "$REPO"
+  echo "$want" > "$STAMP"
+fi
+export PATH="$VENV/bin:$PATH"
+# Every ROS process started from here stays on loopback, in a domain of its own run.
+export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
+export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( ($$ % 100) + 100 ))}"
+export MPLBACKEND=Agg
+cd "$REPO"

@@ -1,0 +1,82 @@
+"""Scenario and tuning files: shipped ones load, mistakes are refused with the field named."""
+import math
+
+import numpy as np
+import pytest
+import yaml
+
+from vortex_control.params import ConfigError
+from vortex_sim.scenario import load_scenario, load_tuning, scenario_from_dict
+
+from conftest import REPO
+
+
+@pytest.mark.parametrize("name", ["path_a", "path_b", "robustness"])
+def test_shipped_scenarios_load(name):
+    sc = load_scenario(name)
+    assert sc.name == name
+    assert sc.waypoints.shape[1] == 2 and len(sc.waypoints) >= 2
+    assert sc.tuning.dt == pytest.approx(0.02)
+    chord = sc.waypoints[1] - sc.waypoints[0]
+    assert sc.eta0[5] == pytest.approx(math.atan2(chord[1], chord[0]))
+
+
+def test_thesis_tunings_in_scenarios():
+    a = load_scenario("path_a").tuning       # sec. 7.1.1 first tuning
+    assert (a.speed.u_max, a.speed.a_max, a.lam, a.mu) == (0.5, 0.2, 0.35, 0.0)
+    r = load_scenario("robustness")          # sec. 7.2 tuning, alpha = +0.5
+    assert (r.tuning.speed.u_max, r.tuning.speed.a_max, r.tuning.lam, r.tuning.mu) == (0.2, 0.05, 0.8, 0.02)
+    assert r.alpha == 0.5
+
+
+def test_tuning_file_is_ros_params_format():
+    data = yaml.safe_load((REPO / "config" / "tuning.yaml").read_text())
+    for node, section in data.items():
+        assert set(section) == {"ros__parameters"}, node
+        for key, value in section["ros__parameters"].items():
+            # rclpy refuses an int where a double is declared: floats are written as floats
+            if key != "substeps":
+                assert isinstance(value, float) or (isinstance(value, list) and
+                                                    all(isinstance(v, float) for v in value)), key
+    t = load_tuning()
+    assert np.diag(t.gains.K1).shape == (3,)
+
+
+def test_replace_tuning_and_override():
+    sc = load_scenario("path_a")
+    sc2 = sc.replace_tuning(guidance={"mu": 0.03}, controller={"Ki": [1.0, 1.0, 0.1]})
+    assert sc2.tuning.mu == 0.03 and sc.tuning.mu == 0.0
+    np.testing.assert_array_equal(np.diag(sc2.tuning.gains.Ki), [1.0, 1.0, 0.1])
+
+
+BASE = {"waypoints": [[0, 0], [5, 0]], "depth_m": 1.0}
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"waypoints": [[0, 0]]}, "waypoints: expected a list of at least 2"),
+    ({"waypoints": [[0, 0], [0, 0]]}, r"waypoints\[1\]: coincides"),
+    ({"waypoints": [[0, 0], [1, float("nan")]]}, "waypoints: contains NaN"),
+    ({"waypoints": [[0, 0, 0], [1, 1, 1]]}, r"waypoints: expected shape"),
+    ({"depth_m": -1.0}, "depth_m: must be >= 0"),
+    ({"model_error_alpha": 2.0}, "model_error_alpha: must be <= 0.9"),
+    ({"bias": [1, 2, 3]}, r"bias: expected shape \(6,\)"),
+    ({"duration_s": 0.0}, "duration_s: must be > 0"),
+    ({"speed": 3}, "unknown field 'speed'"),
+    ({"start": {"yaw": 3}}, "start: unknown field 'yaw'"),
+    ({"tuning": {"guidance": {"u_maxx": 1.0}}}, "tuning.guidance: unknown field 'u_maxx'"),
+    ({"tuning": {"planner": {}}}, "unknown node 'planner'"),
+    ({"tuning": {"guidance": {"u_max": -1.0}}}, "u_max"),
+    ({"tuning": {"path_generator": {"lambda": 0.0}}}, "lambda: must be > 0"),
+    ({"tuning": {"controller": {"K1": [1.0, 1.0]}}}, r"controller.K1: expected shape \(3,\)"),
+    ({"tuning": {"controller": {"kappa": "x"}}}, "kappa: expected a number"),
+    ({"tuning": {"simulator": {"substeps": 0}}}, "substeps"),
+])
+def test_bad_scenarios_refused_by_field(change, message):
+    data = dict(BASE, **change)
+    with pytest.raises(ConfigError, match=message):
+        scenario_from_dict(data, "bad.yaml")
+
+
+def test_missing_scenario_file():
+    with pytest.raises(ConfigError, match="no such file"):
+        load_scenario("does_not_exist")

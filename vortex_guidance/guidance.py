@@ -1,0 +1,115 @@
+"""Maneuvering guidance (thesis sec. 6.2): path-variable dynamics and the references of (6.9)."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from vortex_control.backstepping import PathReference, wrap_angle
+
+from .path import StepwisePath
+from .speed import SpeedAssignment
+
+
+class GuidanceError(ValueError):
+    """Bad guidance parameters or input."""
+
+
+@dataclass(frozen=True)
+class GuidanceOutput:
+    """One guidance evaluation.
+
+    Attributes
+    ----------
+    ref : PathReference   what the controller needs (6.9) plus s_dot (6.4)
+    s : float             global path variable s = i + theta
+    i : int               active segment (0-based)
+    theta : float         local path variable in [0, 1]
+    omega : float         update-law term of (6.4)-(6.5) [1/s]
+    u_d : float           desired speed along the path [m/s]
+    finished : bool       s has reached the end of the path (the path variable is then held)
+    """
+
+    ref: PathReference
+    s: float
+    i: int
+    theta: float
+    omega: float
+    u_d: float
+    finished: bool
+
+
+class ManeuveringGuidance:
+    """Path variable s with s_dot = v_s + omega (6.4) and the reference signals (6.9).
+
+    Parameters
+    ----------
+    path : StepwisePath         the (growing) path
+    speed : SpeedAssignment     v_s, v_s^s, v_s^t along it (6.3)
+    mu : float                  gain of the unit-tangent gradient update law (6.5); 0 gives the
+                                tracking update law omega = 0
+    s0 : float                  initial path variable
+    """
+
+    def __init__(self, path: StepwisePath, speed: SpeedAssignment, mu: float, s0: float = 0.0) -> None:
+        if not (math.isfinite(mu) and mu >= 0.0):
+            raise GuidanceError(f"mu: must be a finite number >= 0, got {mu!r}")
+        if not (math.isfinite(s0) and s0 >= 0.0):
+            raise GuidanceError(f"s0: must be a finite number >= 0, got {s0!r}")
+        self.path = path
+        self.speed = speed
+        self.mu = float(mu)
+        self.s = float(s0)
+
+    @property
+    def finished(self) -> bool:
+        """True once s has reached the end of the current path."""
+        return self.path.n_segments == 0 or self.s >= self.path.n_segments
+
+    def reference(self, eta: np.ndarray, sigma: int = 1) -> GuidanceOutput:
+        """References at the current s for vehicle pose ``eta`` = [x, y, psi] [m, m, rad].
+
+        ``sigma`` in {0, 1} is the activation of sec. 6.3: 0 holds the path variable (DP), 1 lets
+        it move. At the end of the path s is held there as if sigma were 0.
+        """
+        if sigma not in (0, 1):
+            raise GuidanceError(f"sigma: must be 0 or 1, got {sigma!r}")
+        if not np.all(np.isfinite(eta)):
+            raise GuidanceError("non-finite vehicle pose")
+        n = self.path.n_segments
+        if n == 0:
+            raise GuidanceError("the path has no segments yet")
+        s = min(self.s, float(n))
+        finished = s >= n
+        active = 0 if finished else sigma
+        i, theta = self.path.split(s)
+        P = self.path.evaluate(i, theta)            # rows p, p^s, p^s2, p^s3
+        psi_d, psi_d_s, psi_d_s2 = self.path.heading(i, theta)
+        eta_d = np.array([P[0, 0], P[0, 1], psi_d])
+        eta_d_s = np.array([P[1, 0], P[1, 1], psi_d_s])
+        eta_d_s2 = np.array([P[2, 0], P[2, 1], psi_d_s2])
+        v_s, v_s_s, v_s_t = self.speed.evaluate(s, sigma=active)
+        u_d = self.speed.u_d(s)[0] if active else 0.0
+        omega = 0.0
+        if active and self.mu > 0.0:
+            # (6.5): omega = mu (eta_d^s)^T (eta - eta_d) / |eta_d^s|. (The version in sec. 6.4,
+            # mu (eta_d^s)^T R z2 / |eta_d^s|, is a typo: the omega term of V1_dot is
+            # -z1^T R^T eta_d^s omega, so the gradient law uses R z1 = eta - eta_d, as here.)
+            e = eta - eta_d
+            e[2] = wrap_angle(e[2])
+            omega = self.mu * float(eta_d_s @ e) / float(np.linalg.norm(eta_d_s))
+        ref = PathReference(eta_d=eta_d, eta_d_s=eta_d_s, eta_d_s2=eta_d_s2, v_s=v_s,
+                            v_s_s=v_s_s, v_s_t=v_s_t, s_dot=v_s + omega)  # (6.20)
+        return GuidanceOutput(ref=ref, s=s, i=i, theta=theta, omega=omega, u_d=u_d,
+                              finished=finished)
+
+    def advance(self, out: GuidanceOutput, dt: float) -> float:
+        """Integrate s over ``dt`` [s] with the s_dot of ``out`` (forward Euler); returns the new s.
+
+        s is kept in [0, n]: the path variable neither runs backwards past the start nor past
+        the last waypoint.
+        """
+        s = out.s + out.ref.s_dot * dt
+        self.s = min(max(s, 0.0), float(self.path.n_segments))
+        return self.s

@@ -1,0 +1,218 @@
+"""In-process closed loop (no ROS): path generation, guidance, control, allocation and the plant.
+
+The same cores the ROS nodes wrap, wired in one deterministic loop; used by tests, the demo and
+the parameter studies. Returns the time series and summary metrics of a run.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from vortex_control.allocation import ThrustAllocator
+from vortex_control.backstepping import BacksteppingController, lyapunov_V2, wrap_angle
+from vortex_control.depth import DepthController, DepthParams, level_hold
+from vortex_control.lead import LeadCompensator
+from vortex_control.vehicle import VehicleParams, load_vehicle
+from vortex_guidance.guidance import ManeuveringGuidance
+from vortex_guidance.path import StepwisePath
+from vortex_guidance.speed import SpeedAssignment
+
+from .model import PlantParams, VehicleModel
+from .scenario import Scenario
+
+ETA3 = np.array([0, 1, 5])  # x, y, psi in a 6-DOF pose
+
+
+@dataclass
+class ClosedLoopResult:
+    """Time series of one run (row k is the state at t[k] and what was commanded then).
+
+    Arrays: t (N,) [s]; eta (N, 6); nu (N, 6); eta_d (N, 3) [x_d, y_d, psi_d]; s (N,);
+    u_d (N,) [m/s]; z_d (N,) [m]; tau (N, 6) commanded wrench (after the lag compensation,
+    :mod:`vortex_control.lead`); tau_achieved (N, 6) after
+    allocation; f_cmd (N, m) and f (N, m) commanded and actual thruster forces [N];
+    saturated (N,) bool; along, cross (N,) path-frame errors [m] (4.1e); heading_error (N,) [rad];
+    V2 (N,) Lyapunov function of sec. 6.4 (with xi~ = xi, i.e. assuming b = 0).
+    ``t_finish`` is when s reached the end of the path (None if it did not); ``metrics`` the summary.
+    """
+
+    t: np.ndarray
+    eta: np.ndarray
+    nu: np.ndarray
+    eta_d: np.ndarray
+    s: np.ndarray
+    u_d: np.ndarray
+    z_d: np.ndarray
+    tau: np.ndarray
+    tau_achieved: np.ndarray
+    f_cmd: np.ndarray
+    f: np.ndarray
+    saturated: np.ndarray
+    along: np.ndarray
+    cross: np.ndarray
+    heading_error: np.ndarray
+    V2: np.ndarray
+    t_finish: float | None
+    path: StepwisePath
+    scenario: Scenario
+    metrics: dict[str, float] = field(default_factory=dict)
+
+
+def build_path(waypoints: np.ndarray, lam: float) -> StepwisePath:
+    """The stepwise C3 path through ``waypoints`` (k, 2), one segment appended per waypoint."""
+    path = StepwisePath(waypoints[0], lam)
+    for wp in waypoints[1:]:
+        path.add_waypoint(wp)
+    return path
+
+
+def path_frame_errors(path: StepwisePath, s: np.ndarray, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Along- and cross-track errors (4.1e): p - p_d(s) in the path-tangential frame at p_d(s).
+
+    Parameters: s (N,) path variable, xy (N, 2) vehicle [x, y]. Returns (along, cross) (N,) [m].
+    """
+    along = np.empty(len(s))
+    cross = np.empty(len(s))
+    for k, sk in enumerate(s):
+        i, th = path.split(float(sk))
+        P = path.evaluate(i, th)
+        chi = math.atan2(P[1, 1], P[1, 0])
+        dx, dy = xy[k] - P[0]
+        along[k] = math.cos(chi) * dx + math.sin(chi) * dy
+        cross[k] = -math.sin(chi) * dx + math.cos(chi) * dy
+    return along, cross
+
+
+def distance_to_path(path: StepwisePath, xy: np.ndarray, samples_per_segment: int = 1000) -> np.ndarray:
+    """Euclidean distance [m] from each point of ``xy`` (N, 2) to the path.
+
+    The path is a dense polyline; the nearest vertex is found with a k-d tree and the distance
+    is then taken to the two polyline pieces beside it (exact for the polyline).
+    """
+    pts = np.vstack([path.sample(i, np.linspace(0.0, 1.0, samples_per_segment))["p"]
+                     for i in range(path.n_segments)])
+    _, idx = cKDTree(pts).query(xy)
+    best = np.full(len(xy), np.inf)
+    for lo in (np.maximum(idx - 1, 0), idx):          # piece before and after the vertex
+        hi = np.minimum(lo + 1, len(pts) - 1)
+        a, ab = pts[lo], pts[hi] - pts[lo]
+        u = np.clip(np.einsum("ij,ij->i", xy - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-18),
+                    0.0, 1.0)
+        d = xy - (a + u[:, None] * ab)
+        best = np.minimum(best, np.hypot(d[:, 0], d[:, 1]))
+    return best
+
+
+def run_closed_loop(scenario: Scenario, vehicle: VehicleParams | None = None, *,
+                    thruster_lag: bool = True, saturate: bool = True,
+                    progress: Callable[[float, float], None] | None = None) -> ClosedLoopResult:
+    """Run ``scenario`` to the end of its path plus ``settle`` seconds, or ``duration`` at most.
+
+    The controller uses the vehicle's estimates (M, D); the plant uses them scaled by
+    1 + alpha (7.1) with the scenario's bias, thruster lag and saturation.
+    ``progress(t, duration)`` is called about once per simulated 10 s.
+    """
+    vehicle = vehicle or load_vehicle()
+    tn = scenario.tuning
+    dt = tn.dt
+    plant = PlantParams.from_vehicle(vehicle, alpha=scenario.alpha, bias=scenario.bias,
+                                     thruster_lag=thruster_lag, saturate=saturate)
+    model = VehicleModel(plant, eta0=scenario.eta0)
+    path = build_path(scenario.waypoints, tn.lam)
+    speed = SpeedAssignment(tn.speed, path)
+    guidance = ManeuveringGuidance(path, speed, tn.mu)
+    M3, D3 = vehicle.M3, vehicle.D3
+    controller = BacksteppingController(M3, D3, tn.gains)
+    depth = DepthController(DepthParams(omega_ref=tn.depth.omega_ref, zeta_ref=tn.depth.zeta_ref,
+                                        Kp=tn.depth.Kp, Ki=tn.depth.Ki, Kd=tn.depth.Kd,
+                                        M33=float(vehicle.M[2, 2]), D33=float(vehicle.D[2, 2])),
+                            dt, z0=float(scenario.eta0[2]))
+    allocator = ThrustAllocator.from_params(vehicle.thrusters)
+    lead = LeadCompensator(tn.lag_compensation, tn.lag_filter, dt)
+    m = vehicle.thrusters.count
+    n_max = int(math.ceil(scenario.duration / dt)) + 1
+    rec = {k: np.zeros((n_max, w)) for k, w in (("eta", 6), ("nu", 6), ("eta_d", 3), ("tau", 6),
+                                                  ("tau_achieved", 6), ("f_cmd", m), ("f", m))}
+    rec1 = {k: np.zeros(n_max) for k in ("t", "s", "u_d", "z_d", "V2")}
+    saturated = np.zeros(n_max, dtype=bool)
+    t_finish = None
+    sub_dt = dt / tn.substeps
+    next_report = 10.0
+    k = 0
+    for k in range(n_max):
+        t = k * dt
+        x = model.x
+        eta, nu = x[:6], x[6:12]
+        eta3, nu3 = eta[ETA3], nu[ETA3]
+        g = guidance.reference(eta3, sigma=1)
+        out = controller.compute(eta3, nu3, g.ref)
+        z_dot = -math.sin(eta[4]) * nu[0] + math.cos(eta[4]) * math.sin(eta[3]) * nu[1] \
+            + math.cos(eta[4]) * math.cos(eta[3]) * nu[2]
+        tau_z, zd = depth.step(scenario.depth, float(eta[2]), z_dot)
+        tau_k, tau_m = level_hold(eta[3], eta[4], nu[3], nu[4], tn.level)
+        tau = lead.step(np.array([out.tau[0], out.tau[1], tau_z, tau_k, tau_m, out.tau[2]]))
+        alloc = allocator.allocate(tau)
+        rec1["t"][k] = t
+        rec["eta"][k] = eta
+        rec["nu"][k] = nu
+        rec["eta_d"][k] = g.ref.eta_d
+        rec1["s"][k] = g.s
+        rec1["u_d"][k] = g.u_d
+        rec1["z_d"][k] = zd[0]
+        rec1["V2"][k] = lyapunov_V2(out.z1, out.z2, controller.xi, M3, tn.gains.Ki)
+        rec["tau"][k] = tau
+        rec["tau_achieved"][k] = alloc.tau
+        rec["f_cmd"][k] = alloc.f
+        rec["f"][k] = x[12:]
+        saturated[k] = alloc.saturated
+        if g.finished and t_finish is None:
+            t_finish = t
+        if t_finish is not None and t >= t_finish + scenario.settle:
+            break
+        for _ in range(tn.substeps):
+            model.step(alloc.f, sub_dt)
+        controller.integrate(out, dt)
+        guidance.advance(g, dt)
+        if progress is not None and t >= next_report:
+            progress(t, scenario.duration)
+            next_report += 10.0
+    n = k + 1
+    data = {key: v[:n].copy() for key, v in rec.items()}
+    data.update({key: v[:n].copy() for key, v in rec1.items()})
+    along, cross = path_frame_errors(path, data["s"], data["eta"][:, :2])
+    heading_error = np.array([wrap_angle(a) for a in data["eta"][:, 5] - data["eta_d"][:, 2]])
+    result = ClosedLoopResult(saturated=saturated[:n].copy(), along=along, cross=cross,
+                              heading_error=heading_error, t_finish=t_finish, path=path,
+                              scenario=scenario, **data)
+    result.metrics = summarize(result)
+    return result
+
+
+def summarize(r: ClosedLoopResult) -> dict[str, float]:
+    """Summary metrics; errors are taken over the path-following phase (until s reaches the end).
+
+    cross_track_max_m / _rms_m, along_track_max_m, heading_error_max_deg / _rms_deg,
+    distance_to_path_max_m (geometric, to the whole path), duration_s (time to reach the end of
+    the path; NaN if it did not), final_position_error_m (at the end of the run, from the last
+    waypoint), depth_error_max_m (|z - z_d| over the run), saturated_fraction, max_thruster_force_N.
+    """
+    follow = r.t <= (r.t_finish if r.t_finish is not None else r.t[-1])
+    dist = distance_to_path(r.path, r.eta[follow, :2])
+    final = r.scenario.waypoints[-1]
+    return {
+        "cross_track_max_m": float(np.abs(r.cross[follow]).max()),
+        "cross_track_rms_m": float(np.sqrt(np.mean(r.cross[follow] ** 2))),
+        "along_track_max_m": float(np.abs(r.along[follow]).max()),
+        "heading_error_max_deg": float(np.degrees(np.abs(r.heading_error[follow]).max())),
+        "heading_error_rms_deg": float(np.degrees(np.sqrt(np.mean(r.heading_error[follow] ** 2)))),
+        "distance_to_path_max_m": float(dist.max()),
+        "duration_s": float(r.t_finish) if r.t_finish is not None else float("nan"),
+        "final_position_error_m": float(np.linalg.norm(r.eta[-1, :2] - final)),
+        "depth_error_max_m": float(np.abs(r.eta[:, 2] - r.z_d).max()),
+        "saturated_fraction": float(np.mean(r.saturated)),
+        "max_thruster_force_N": float(np.abs(r.f).max()),
+    }

@@ -1,0 +1,255 @@
+"""Scenario and tuning files: read, merge and check them into frozen dataclasses (no ROS).
+
+A scenario (``config/scenarios/*.yaml``) gives the waypoints, depth, start pose, model error,
+bias, duration and tuning overrides; the tuning defaults come from ``config/tuning.yaml``
+(ROS 2 params-file format). Every mistake is a :class:`ConfigError` naming file and field.
+"""
+from __future__ import annotations
+
+import copy
+import math
+import os
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+
+from vortex_control.backstepping import BacksteppingGains
+from vortex_control.depth import LevelParams
+from vortex_control.params import (ConfigError, as_float, as_matrix, config_path, load_yaml,
+                                   ros_parameters)
+from vortex_guidance.speed import SpeedParams
+
+#: Nodes of config/tuning.yaml and the parameters each may set.
+TUNING_FIELDS: dict[str, tuple[str, ...]] = {
+    "path_generator": ("lambda",),
+    "guidance": ("u_max", "a_max", "mu", "ramp_offset_m", "transition_speed_fraction"),
+    "controller": ("K1", "K2", "kappa", "Ki", "xi_max", "depth_omega_ref", "depth_zeta_ref",
+                   "depth_Kp", "depth_Ki", "depth_Kd", "roll_Kp", "roll_Kd", "pitch_Kp",
+                   "pitch_Kd", "lag_compensation_s", "lag_filter_s", "control_period_s"),
+    "simulator": ("substeps",),
+}
+
+SCENARIO_FIELDS = ("name", "description", "waypoints", "depth_m", "start", "model_error_alpha",
+                   "bias", "duration_s", "settle_s", "tuning")
+
+
+@dataclass(frozen=True)
+class DepthGains:
+    """Depth reference model and PID gains (sec. 3.5.4); M33/D33 come from the vehicle."""
+
+    omega_ref: float
+    zeta_ref: float
+    Kp: float
+    Ki: float
+    Kd: float
+
+
+@dataclass(frozen=True)
+class Tuning:
+    """All tuning of the stack, checked.
+
+    lam : path lambda [m]; speed : SpeedParams; mu : update-law gain; gains : backstepping;
+    depth : DepthGains; level : LevelParams; dt : control period [s]; substeps : plant RK4
+    steps per control period.
+    """
+
+    lam: float
+    speed: SpeedParams
+    mu: float
+    gains: BacksteppingGains
+    depth: DepthGains
+    level: LevelParams
+    lag_compensation: float
+    lag_filter: float
+    dt: float
+    substeps: int
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A checked scenario.
+
+    Attributes
+    ----------
+    name, description : str
+    waypoints : (k, 2) ndarray   [north, east] in odom (NED) [m], k >= 2
+    depth : float                commanded depth z_d [m] (positive down)
+    eta0 : (6,) ndarray          start pose [x, y, z, phi, theta, psi] [m, rad]
+    alpha : float                model error factor of eq. (7.1)
+    bias : (6,) ndarray          constant body bias wrench b [N, N m]
+    duration : float             longest run [s]
+    settle : float               time kept after the path is done (DP at the last waypoint) [s]
+    tuning : Tuning
+    source : str                 where it was read from
+    """
+
+    name: str
+    description: str
+    waypoints: np.ndarray
+    depth: float
+    eta0: np.ndarray
+    alpha: float
+    bias: np.ndarray
+    duration: float
+    settle: float
+    tuning: Tuning
+    source: str
+
+    def replace_tuning(self, **changes: Any) -> "Scenario":
+        """A copy with tuning parameters changed, e.g. ``replace_tuning(guidance={'mu': 0.0})``."""
+        from dataclasses import replace
+        return replace(self, tuning=tuning_from_sections(_merge(_tuning_sections(self.tuning),
+                                                                changes), "override"))
+
+
+def _check_keys(section: Mapping[str, Any], allowed: tuple[str, ...], where: str) -> None:
+    for key in section:
+        if key not in allowed:
+            raise ConfigError(f"{where}: unknown field '{key}' (allowed: {', '.join(allowed)})")
+
+
+def _merge(base: dict[str, dict[str, Any]], over: Mapping[str, Any] | None) -> dict[str, dict[str, Any]]:
+    out = copy.deepcopy(base)
+    for node, values in (over or {}).items():
+        if node not in TUNING_FIELDS:
+            raise ConfigError(f"tuning: unknown node '{node}' (allowed: {', '.join(TUNING_FIELDS)})")
+        if not isinstance(values, Mapping):
+            raise ConfigError(f"tuning.{node}: expected a mapping of parameters")
+        _check_keys(values, TUNING_FIELDS[node], f"tuning.{node}")
+        out.setdefault(node, {}).update(values)
+    return out
+
+
+def _tuning_sections(t: Tuning) -> dict[str, dict[str, Any]]:
+    g = t.gains
+    return {
+        "path_generator": {"lambda": t.lam},
+        "guidance": {"u_max": t.speed.u_max, "a_max": t.speed.a_max, "mu": t.mu,
+                     "ramp_offset_m": t.speed.ramp_offset_m,
+                     "transition_speed_fraction": t.speed.transition_speed_fraction},
+        "controller": {"K1": np.diag(g.K1).tolist(), "K2": np.diag(g.K2).tolist(),
+                       "kappa": g.kappa, "Ki": np.diag(g.Ki).tolist(), "xi_max": g.xi_max.tolist(),
+                       "depth_omega_ref": t.depth.omega_ref, "depth_zeta_ref": t.depth.zeta_ref,
+                       "depth_Kp": t.depth.Kp, "depth_Ki": t.depth.Ki, "depth_Kd": t.depth.Kd,
+                       "roll_Kp": t.level.Kp_roll, "roll_Kd": t.level.Kd_roll,
+                       "pitch_Kp": t.level.Kp_pitch, "pitch_Kd": t.level.Kd_pitch,
+                       "lag_compensation_s": t.lag_compensation, "lag_filter_s": t.lag_filter,
+                       "control_period_s": t.dt},
+        "simulator": {"substeps": t.substeps},
+    }
+
+
+def tuning_from_sections(sec: Mapping[str, Mapping[str, Any]], source: str) -> Tuning:
+    """Build :class:`Tuning` from ``{node: {param: value}}``; every parameter is required."""
+    def get(node: str, key: str) -> Any:
+        try:
+            return sec[node][key]
+        except KeyError:
+            raise ConfigError(f"{source}: {node}: missing parameter '{key}'") from None
+
+    def num(node: str, key: str, **kw: Any) -> float:
+        return as_float(get(node, key), f"{source}: {node}.{key}", **kw)
+
+    def vec(node: str, key: str) -> list[float]:
+        return as_matrix(get(node, key), (3,), f"{source}: {node}.{key}").tolist()
+
+    for node, keys in TUNING_FIELDS.items():
+        _check_keys(sec.get(node, {}), keys, f"{source}: {node}")
+    lam = num("path_generator", "lambda", low=0.0, low_open=True)
+    try:
+        speed = SpeedParams(u_max=num("guidance", "u_max"), a_max=num("guidance", "a_max"),
+                            ramp_offset_m=num("guidance", "ramp_offset_m"),
+                            transition_speed_fraction=num("guidance", "transition_speed_fraction"))
+        gains = BacksteppingGains.from_values(
+            K1=vec("controller", "K1"), K2=vec("controller", "K2"),
+            kappa=num("controller", "kappa"), Ki=vec("controller", "Ki"),
+            xi_max=as_matrix(get("controller", "xi_max"), (3,),
+                             f"{source}: controller.xi_max").tolist())
+        level = LevelParams(Kp_roll=num("controller", "roll_Kp", low=0.0),
+                            Kd_roll=num("controller", "roll_Kd", low=0.0),
+                            Kp_pitch=num("controller", "pitch_Kp", low=0.0),
+                            Kd_pitch=num("controller", "pitch_Kd", low=0.0))
+    except ConfigError:
+        raise
+    except ValueError as exc:
+        raise ConfigError(f"{source}: {exc}") from None
+    depth = DepthGains(omega_ref=num("controller", "depth_omega_ref", low=0.0, low_open=True),
+                       zeta_ref=num("controller", "depth_zeta_ref", low=0.0, low_open=True),
+                       Kp=num("controller", "depth_Kp", low=0.0),
+                       Ki=num("controller", "depth_Ki", low=0.0),
+                       Kd=num("controller", "depth_Kd", low=0.0))
+    mu = num("guidance", "mu", low=0.0)
+    lag_comp = num("controller", "lag_compensation_s", low=0.0, high=5.0)
+    lag_filter = num("controller", "lag_filter_s", low=0.0, low_open=True, high=5.0)
+    dt = num("controller", "control_period_s", low=0.0, low_open=True, high=1.0)
+    sub = get("simulator", "substeps")
+    if isinstance(sub, bool) or not isinstance(sub, int) or not 1 <= sub <= 100:
+        raise ConfigError(f"{source}: simulator.substeps: expected an integer in 1..100, got {sub!r}")
+    return Tuning(lam=lam, speed=speed, mu=mu, gains=gains, depth=depth, level=level,
+                  lag_compensation=lag_comp, lag_filter=lag_filter, dt=dt, substeps=sub)
+
+
+def load_tuning(path: str | os.PathLike[str] = "tuning.yaml",
+                overrides: Mapping[str, Any] | None = None) -> Tuning:
+    """Load ``config/tuning.yaml`` (params-file format), apply ``overrides`` and check it."""
+    p = config_path(path)
+    data = load_yaml(p)
+    sections = {node: ros_parameters(data, node, str(p)) for node in TUNING_FIELDS}
+    return tuning_from_sections(_merge(sections, overrides), str(p))
+
+
+def scenario_from_dict(data: Mapping[str, Any], source: str,
+                       tuning_path: str | os.PathLike[str] = "tuning.yaml") -> Scenario:
+    """Check a scenario mapping (see ``config/scenarios/path_a.yaml`` for the fields)."""
+    _check_keys(data, SCENARIO_FIELDS, source)
+    raw = data.get("waypoints")
+    if not isinstance(raw, list) or len(raw) < 2:
+        raise ConfigError(f"{source}: waypoints: expected a list of at least 2 [north, east] pairs")
+    wp = as_matrix(raw, (len(raw), 2), f"{source}: waypoints")
+    steps = np.linalg.norm(np.diff(wp, axis=0), axis=1)
+    if np.any(steps < 1e-6):
+        k = int(np.argmax(steps < 1e-6)) + 1
+        raise ConfigError(f"{source}: waypoints[{k}]: coincides with the waypoint before it")
+    depth = as_float(data.get("depth_m", 1.0), f"{source}: depth_m", low=0.0)
+    start = data.get("start") or {}
+    if not isinstance(start, Mapping):
+        raise ConfigError(f"{source}: start: expected a mapping with position_m and yaw_deg")
+    _check_keys(start, ("position_m", "yaw_deg"), f"{source}: start")
+    pos = as_matrix(start.get("position_m", [wp[0, 0], wp[0, 1], depth]), (3,),
+                    f"{source}: start.position_m")
+    chord = wp[1] - wp[0]
+    yaw = (math.radians(as_float(start["yaw_deg"], f"{source}: start.yaw_deg"))
+           if "yaw_deg" in start else math.atan2(chord[1], chord[0]))
+    eta0 = np.array([pos[0], pos[1], pos[2], 0.0, 0.0, yaw])
+    alpha = as_float(data.get("model_error_alpha", 0.0), f"{source}: model_error_alpha",
+                     low=-0.9, high=0.9)
+    bias = as_matrix(data.get("bias", [0.0] * 6), (6,), f"{source}: bias")
+    duration = as_float(data.get("duration_s", 300.0), f"{source}: duration_s", low=0.0,
+                        low_open=True, high=36000.0)
+    settle = as_float(data.get("settle_s", 5.0), f"{source}: settle_s", low=0.0)
+    tp = config_path(tuning_path)
+    tdata = load_yaml(tp)
+    sections = {node: ros_parameters(tdata, node, str(tp)) for node in TUNING_FIELDS}
+    tuning_over = data.get("tuning") or {}
+    if not isinstance(tuning_over, Mapping):
+        raise ConfigError(f"{source}: tuning: expected a mapping of node: {{parameter: value}}")
+    try:
+        tuning = tuning_from_sections(_merge(sections, tuning_over), source)
+    except ConfigError as exc:
+        msg = str(exc)
+        raise ConfigError(msg if msg.startswith(source) else f"{source}: {msg}") from None
+    name = str(data.get("name", os.path.splitext(os.path.basename(source))[0]))
+    return Scenario(name=name, description=str(data.get("description", "")), waypoints=wp,
+                    depth=depth, eta0=eta0, alpha=alpha, bias=bias, duration=duration,
+                    settle=settle, tuning=tuning, source=source)
+
+
+def load_scenario(path: str | os.PathLike[str],
+                  tuning_path: str | os.PathLike[str] = "tuning.yaml") -> Scenario:
+    """Load a scenario file; a bare name such as ``path_a`` means ``config/scenarios/path_a.yaml``."""
+    p = str(path)
+    if not os.path.exists(p) and not p.endswith((".yaml", ".yml")):
+        p = os.path.join("scenarios", p + ".yaml")
+    resolved = config_path(p)
+    return scenario_from_dict(load_yaml(resolved), str(resolved), tuning_path)
