@@ -75,7 +75,7 @@ class ManeuveringGuidance:
         """
         if sigma not in (0, 1):
             raise GuidanceError(f"sigma: must be 0 or 1, got {sigma!r}")
-        if not np.all(np.isfinite(eta)):
+        if not np.isfinite(eta).all():
             raise GuidanceError("non-finite vehicle pose")
         n = self.path.n_segments
         if n == 0:
@@ -84,13 +84,12 @@ class ManeuveringGuidance:
         finished = s >= n
         active = 0 if finished else sigma
         i, theta = self.path.split(s)
-        P = self.path.evaluate(i, theta)            # rows p, p^s, p^s2, p^s3
-        psi_d, psi_d_s, psi_d_s2 = self.path.heading(i, theta)
+        P, psi_d, psi_d_s, psi_d_s2 = self.path.reference(i, theta)  # P rows p, p^s, p^s2, p^s3
         eta_d = np.array([P[0, 0], P[0, 1], psi_d])
         eta_d_s = np.array([P[1, 0], P[1, 1], psi_d_s])
         eta_d_s2 = np.array([P[2, 0], P[2, 1], psi_d_s2])
-        v_s, v_s_s, v_s_t = self.speed.evaluate(s, sigma=active)
-        u_d = self.speed.u_d(s)[0] if active else 0.0
+        v_s, v_s_s, v_s_t = self.speed.evaluate_at(i, theta, P, sigma=active)
+        u_d = v_s * math.hypot(P[1, 0], P[1, 1])   # v_s = sigma u_d / |p_d^s| (sec. 6.3)
         omega = 0.0
         if active and self.mu > 0.0:
             # (6.5): omega = mu (eta_d^s)^T (eta - eta_d) / |eta_d^s|. (The version in sec. 6.4,

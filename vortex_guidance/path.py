@@ -395,6 +395,13 @@ class StepwisePath:
         dpsi : float   psi_d^theta [rad per unit theta]
         ddpsi : float  psi_d^theta^2 [rad per unit theta^2]
         """
+        return self.reference(i, theta)[1:]
+
+    def reference(self, i: int, theta: float) -> tuple[np.ndarray, float, float, float]:
+        """:meth:`evaluate` and :meth:`heading` from one polynomial evaluation (for the guidance).
+
+        Returns (E, psi, dpsi, ddpsi) with E the (4, 2) rows p and its first three derivatives.
+        """
         i, theta = self._segment(i, theta)
         if theta <= 0.5:
             E = (theta ** _K) @ self._D0[i]
@@ -408,7 +415,7 @@ class StepwisePath:
         # psi'' = (N'Q - NQ') / Q^2 = (x'y''' - y'x''') / Q - 2 N (x'x'' + y'y'') / Q^2.
         dpsi = cross / den
         ddpsi = (x1 * y3 - y1 * x3) / den - 2.0 * cross * (x1 * x2 + y1 * y2) / (den * den)
-        return self._psi(i, theta, math.atan2(y1, x1)), dpsi, ddpsi
+        return E, self._psi(i, theta, math.atan2(y1, x1)), dpsi, ddpsi
 
     def sample(self, i: int, thetas) -> dict[str, np.ndarray]:
         """Vectorised :meth:`evaluate` and :meth:`heading` on one segment.

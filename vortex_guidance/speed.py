@@ -12,6 +12,8 @@ import math
 import numbers
 from dataclasses import dataclass
 
+import numpy as np
+
 from .path import StepwisePath
 
 __all__ = ["SpeedError", "SpeedParams", "SpeedAssignment"]
@@ -204,7 +206,16 @@ class SpeedAssignment:
         if not math.isfinite(scale_dot):
             raise SpeedError(f"scale_dot: must be finite, got {scale_dot!r}")
         i, theta = self._path.split(s)
-        _, _, x1, y1, x2, y2, _, _ = self._path.evaluate(i, theta).ravel().tolist()
+        return self.evaluate_at(i, theta, self._path.evaluate(i, theta), sigma, scale, scale_dot)
+
+    def evaluate_at(self, i: int, theta: float, E: np.ndarray, sigma: int = 1, scale: float = 1.0,
+                    scale_dot: float = 0.0) -> tuple[float, float, float]:
+        """:meth:`evaluate` at segment ``i``, ``theta``, given ``E = path.evaluate(i, theta)``.
+
+        For the guidance, which has evaluated the path already; sigma, scale and scale_dot are
+        not re-checked here.
+        """
+        _, _, x1, y1, x2, y2, _, _ = E.ravel().tolist()
         speed = math.hypot(x1, y1)                      # |p_d^s| [m per unit s]
         u, du_dl = self.profile(self._path.length_at_segment(i, theta))
         g = sigma * scale

@@ -91,9 +91,12 @@ def robustness_study(args: argparse.Namespace) -> tuple[list[ClosedLoopResult], 
 
 def _run(sc: Scenario, args: argparse.Namespace, label: str) -> ClosedLoopResult:
     t0 = time.perf_counter()
+    last = [t0]
 
     def progress(t: float, total: float) -> None:
-        if not args.quiet:
+        now = time.perf_counter()
+        if not args.quiet and now - last[0] >= 2.0:   # only runs that take a while show progress
+            last[0] = now
             print(f"  {label}: t = {t:5.0f} s of at most {total:.0f} s", file=sys.stderr, flush=True)
 
     r = run_closed_loop(sc, thruster_lag=not args.no_lag, saturate=not args.no_saturation,

@@ -189,13 +189,21 @@ def dynamics(t: float, x: np.ndarray, u: np.ndarray, params: PlantParams) -> np.
     -------
     (12 + m,) ndarray, a new array (inputs are not modified).
     """
+    return settled_dynamics(t, x, commanded_force(u, params), params)
+
+
+def settled_dynamics(t: float, x: np.ndarray, f_ss: np.ndarray, params: PlantParams) -> np.ndarray:
+    """:func:`dynamics` given ``f_ss = commanded_force(u)``, the forces the thrusters settle to.
+
+    The integrator holds u over a step, so the saturation is applied once per step, not per stage.
+    """
     eta = x[:6]
     nu = x[6:12]
     if params.time_constant > 0.0:
         f = x[12:]
-        f_dot = (commanded_force(u, params) - f) / params.time_constant
+        f_dot = (f_ss - f) * (1.0 / params.time_constant)
     else:
-        f = commanded_force(u, params)
+        f = f_ss
         f_dot = np.zeros_like(f)
     g = restoring(eta, params.W, params.B, params.r_g, params.r_b)
     # (4.9b) M nu_dot + D nu + g(eta) = T f + b, as nu_dot = K_nu [f, nu, g] + M^-1 b
@@ -254,12 +262,13 @@ class VehicleModel:
     def step(self, u: np.ndarray, dt: float) -> np.ndarray:
         """Advance by ``dt`` [s] with thruster commands ``u`` (m,) [N] held; returns the new state."""
         u = np.asarray(u, dtype=float)
-        if u.shape != (self.params.n_thrusters,) or not np.all(np.isfinite(u)):
+        if u.shape != (self.params.n_thrusters,) or not np.isfinite(u).all():
             raise ValueError(f"thruster command: expected {self.params.n_thrusters} finite "
                              f"numbers, got {u!r}")
-        x = rk4_step(dynamics, self.t, self.x, u, dt, self.params)
+        f_ss = commanded_force(u, self.params)
+        x = rk4_step(settled_dynamics, self.t, self.x, f_ss, dt, self.params)
         if self.params.time_constant <= 0.0:
-            x[12:] = commanded_force(u, self.params)
+            x[12:] = f_ss
         self.x = x
         self.t += dt
         return x.copy()

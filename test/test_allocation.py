@@ -1,0 +1,472 @@
+"""vortex_control.allocation against independent oracles: numpy's pinv, scipy's lsq_linear (bounded
+least squares), SLSQP (least-norm QP), linprog (largest pure wrench) and closed forms."""
+import itertools
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+from scipy.linalg import orth
+from scipy.optimize import linprog, lsq_linear, minimize
+
+from vortex_control.allocation import (MAX_ITERATIONS, AllocationError, AllocationResult,
+                                       ThrustAllocator)
+
+F_MAX = 34.8   # T200 at 12 V, table 3.1 [N]
+F_MIN = -29.4
+
+
+@pytest.fixture(scope="module")
+def thrusters(vehicle):
+    return vehicle.thrusters
+
+
+@pytest.fixture(scope="module")
+def alloc(thrusters):
+    return ThrustAllocator.from_params(thrusters)
+
+
+# ----------------------------------------------------------------------------- oracles
+
+def lsq_oracle(T, tau, lo, hi):
+    """scipy's bounded least squares: min ||T f - tau|| s.t. lo <= f <= hi."""
+    return lsq_linear(T, tau, bounds=(lo, hi), method="bvls", tol=1e-14, lsq_solver="exact").x
+
+
+def min_norm_oracle(T, tau_star, lo, hi, x0, e=None):
+    """min ||f|| s.t. T f = tau_star and lo <= f <= hi, by SLSQP.
+
+    When tau_star is the closest attainable point to a wanted tau (residual e = tau - tau_star
+    != 0) it lies on the boundary of the attainable set and the constraints are degenerate;
+    every f with T f = tau_star maximises e^T T f over the box (e is normal to a supporting
+    hyperplane), so the forces with T_j.e > 0 are at hi and those with T_j.e < 0 at lo: fix
+    them first and solve for the others. The equality is restricted to range(T) (orth).
+    """
+    m = T.shape[1]
+    f_fix = np.zeros(m)
+    fixed = np.zeros(m, dtype=bool)
+    if e is not None and np.linalg.norm(e) > 0.0:
+        s = T.T @ e
+        tol = 1e-6 * np.linalg.norm(e) * np.linalg.norm(T, axis=0).max()
+        fixed = np.abs(s) > tol
+        f_fix = np.where(s > tol, hi, np.where(s < -tol, lo, 0.0))
+    free = ~fixed
+    f = f_fix.copy()
+    if free.any():
+        T_R = T[:, free]
+        b = tau_star - T[:, fixed] @ f_fix[fixed]
+        Q = orth(T_R)
+        A, c = Q.T @ T_R, Q.T @ b
+        res = minimize(lambda x: 0.5 * x @ x, np.clip(x0[free], lo[free], hi[free]),
+                       jac=lambda x: x, method="SLSQP",
+                       constraints=[{"type": "eq", "fun": lambda x: A @ x - c, "jac": lambda x: A}],
+                       bounds=list(zip(lo[free], hi[free])),
+                       options={"ftol": 1e-12, "maxiter": 500})
+        assert res.success, res.message
+        f[free] = res.x
+    assert np.linalg.norm(T @ f - tau_star) < 1e-7 * (1.0 + np.linalg.norm(tau_star))
+    return f
+
+
+def linprog_extreme(T, lo, hi, k, sign):
+    """max sign * t s.t. T f = t e_k, lo <= f <= hi (t has the sign ``sign``), by an LP."""
+    m = T.shape[1]
+    c = np.zeros(m + 1)
+    c[-1] = -1.0
+    A_eq = np.hstack([T, -sign * np.eye(6)[:, [k]]])
+    res = linprog(c, A_eq=A_eq, b_eq=np.zeros(6), bounds=list(zip(lo, hi)) + [(0.0, None)],
+                  method="highs")
+    assert res.status == 0, res.message
+    return sign * res.x[-1]
+
+
+def random_wrenches(rng, n, scale):
+    """Random wrenches with a random direction and magnitude scale * U(0.5, 1.5)."""
+    d = rng.normal(size=(n, 6))
+    return d / np.linalg.norm(d, axis=1, keepdims=True) * scale * rng.uniform(0.5, 1.5, (n, 1))
+
+
+def in_bounds(f, lo, hi):
+    return bool(np.all(f >= lo) and np.all(f <= hi))
+
+
+# ----------------------------------------------------------------------------- attainable
+
+def test_result_type(alloc):
+    r = alloc.allocate(np.zeros(6))
+    assert isinstance(r, AllocationResult)
+    assert r.f.shape == (8,) and r.tau.shape == (6,)
+    assert_allclose(r.f, 0.0)
+    assert r.saturated is False
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_equals_pinv_when_pinv_within_bounds(alloc, thrusters, seed):
+    T, lo, hi = thrusters.T, thrusters.f_min, thrusters.f_max
+    P = np.linalg.pinv(T)
+    rng = np.random.default_rng(seed)
+    n = 0
+    for tau in random_wrenches(rng, 300, 15.0):
+        f_pinv = P @ tau
+        if not in_bounds(f_pinv, lo, hi):
+            continue
+        n += 1
+        r = alloc.allocate(tau)
+        assert_allclose(r.f, f_pinv, atol=1e-12)
+        assert_allclose(r.tau, tau, atol=1e-12)
+        assert not r.saturated and r.iterations == 0
+    assert n > 50
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_attainable_beyond_pinv_is_exact_and_least_norm(alloc, thrusters, seed):
+    # tau = T f_true for f_true in the box is attainable; keep those where pinv(T) tau is not.
+    T, lo, hi = thrusters.T, thrusters.f_min, thrusters.f_max
+    P = np.linalg.pinv(T)
+    rng = np.random.default_rng(100 + seed)
+    n = 0
+    while n < 15:
+        f_true = rng.uniform(lo, hi)
+        tau = T @ f_true
+        if in_bounds(P @ tau, lo, hi):
+            continue
+        n += 1
+        r = alloc.allocate(tau)
+        assert not r.saturated
+        assert in_bounds(r.f, lo, hi)
+        assert_allclose(T @ r.f, tau, atol=1e-9)
+        f_qp = min_norm_oracle(T, tau, lo, hi, x0=f_true)
+        assert_allclose(np.linalg.norm(r.f), np.linalg.norm(f_qp), rtol=1e-7)
+        assert_allclose(r.f, f_qp, atol=1e-5)        # the least-norm f is unique
+        assert np.linalg.norm(r.f) <= np.linalg.norm(f_true) + 1e-9
+
+
+# ----------------------------------------------------------------------------- saturated
+
+@pytest.mark.parametrize("scale", [150.0, 400.0, 2000.0])
+def test_unattainable_matches_bounded_least_squares(alloc, thrusters, scale):
+    T, lo, hi = thrusters.T, thrusters.f_min, thrusters.f_max
+    rng = np.random.default_rng(int(scale))
+    for tau in random_wrenches(rng, 15, scale):
+        r = alloc.allocate(tau)
+        x = lsq_oracle(T, tau, lo, hi)
+        res_ours = np.linalg.norm(T @ r.f - tau)
+        res_lsq = np.linalg.norm(T @ x - tau)
+        assert r.saturated
+        assert in_bounds(r.f, lo, hi)
+        assert_allclose(res_ours, res_lsq, rtol=1e-7)
+        assert res_ours <= res_lsq * (1.0 + 1e-9)
+        assert_allclose(r.tau, T @ x, atol=1e-7 * scale)       # the achieved wrench is unique
+        assert_allclose(r.tau, T @ r.f, atol=1e-12)
+        # least norm among all minimisers: lsq_linear's x is one of them, and the QP oracle
+        # gives the least-norm one over {T f = tau*, bounds}
+        assert np.linalg.norm(r.f) <= np.linalg.norm(x) + 1e-9
+        f_qp = min_norm_oracle(T, r.tau, lo, hi, x0=x, e=tau - r.tau)
+        assert np.linalg.norm(r.f) <= np.linalg.norm(f_qp) + 1e-7
+        assert_allclose(r.f, f_qp, atol=1e-5)
+
+
+def test_bounds_never_exceeded_and_optimal_over_2000_wrenches(alloc, thrusters):
+    T, lo, hi = thrusters.T, thrusters.f_min, thrusters.f_max
+    P = np.linalg.pinv(T)
+    rng = np.random.default_rng(2024)
+    taus = np.vstack([random_wrenches(rng, 500, s) for s in (10.0, 60.0, 200.0, 5000.0)])
+    iterations = []
+    for tau in taus:
+        r = alloc.allocate(tau)
+        assert np.all(r.f >= lo) and np.all(r.f <= hi)      # exactly, no tolerance
+        assert_allclose(r.tau, T @ r.f, atol=1e-12)
+        x = lsq_oracle(T, tau, lo, hi)
+        res_ours = np.linalg.norm(T @ r.f - tau)
+        res_lsq = np.linalg.norm(T @ x - tau)
+        assert res_ours <= res_lsq + 1e-9 * (1.0 + np.linalg.norm(tau))
+        assert np.linalg.norm(r.f) <= np.linalg.norm(x) + 1e-8
+        # never worse than clipping the pseudo-inverse solution
+        assert res_ours <= np.linalg.norm(T @ np.clip(P @ tau, lo, hi) - tau) + 1e-9
+        assert r.saturated == (res_lsq > 1e-6 * (1.0 + np.linalg.norm(tau)))
+        iterations.append(r.iterations)
+    assert max(iterations) < MAX_ITERATIONS
+    assert np.mean(np.array(iterations) > 0) > 0.5          # most of them needed the active set
+
+
+def test_boundary_and_vertex_wrenches(alloc, thrusters):
+    # Degenerate cases: T f for every vertex f of the box (on or inside the boundary of the
+    # attainable set), the largest pure wrenches, and those nudged just inside/outside.
+    T, lo, hi = thrusters.T, thrusters.f_min, thrusters.f_max
+    vertices = np.array([np.where(np.array(s) == 1, hi, lo)
+                         for s in itertools.product([0, 1], repeat=8)])
+    tau_pos, tau_neg = alloc.max_wrench()
+    rays = np.vstack([np.diag(tau_pos), np.diag(tau_neg)])
+    cases = [(T @ v, v) for v in vertices] + [(t, None) for t in rays]
+    for tau0, f_feasible in cases:
+        for factor in (1.0, 1.0 - 1e-9, 1.0 + 1e-9, 1.5):
+            tau = factor * tau0
+            r = alloc.allocate(tau)
+            assert np.all(r.f >= lo) and np.all(r.f <= hi)
+            x = lsq_oracle(T, tau, lo, hi)
+            assert np.linalg.norm(T @ r.f - tau) <= np.linalg.norm(T @ x - tau) + 1e-9
+            assert np.linalg.norm(r.f) <= np.linalg.norm(x) + 1e-8
+            if factor == 1.0:
+                assert not r.saturated
+                assert_allclose(r.tau, tau, atol=1e-9)
+                if f_feasible is not None:
+                    assert np.linalg.norm(r.f) <= np.linalg.norm(f_feasible) + 1e-9
+
+
+def test_saturation_keeps_direction_where_clipping_turns_it(alloc, thrusters):
+    # Diagonal surge + sway beyond reach: pinv(T) tau asks -42.9 N of thruster 3 and +42.9 N of
+    # thruster 7; clipping them to -29.4 and +34.8 unbalances them and adds a yaw moment
+    # nobody asked for. The exact bounded least squares stays on the diagonal.
+    T, lo, hi = thrusters.T, thrusters.f_min, thrusters.f_max
+    tau = np.array([60.0, 60.0, 0.0, 0.0, 0.0, 0.0])
+    tau_clip = T @ np.clip(np.linalg.pinv(T) @ tau, lo, hi)
+    assert abs(tau_clip[5]) > 1.0                            # spurious yaw [N m]
+    r = alloc.allocate(tau)
+    assert r.saturated
+    cos = r.tau @ tau / (np.linalg.norm(r.tau) * np.linalg.norm(tau))
+    cos_clip = tau_clip @ tau / (np.linalg.norm(tau_clip) * np.linalg.norm(tau))
+    assert_allclose(cos, 1.0, atol=1e-12)
+    assert cos_clip < 1.0 - 1e-4
+    # 0.7 (f0 - f3 - f4 + f7) with f3 = f4... : the diagonal maximum is 0.7 * (34.8 + 29.4)
+    assert_allclose(r.tau, [44.94, 44.94, 0.0, 0.0, 0.0, 0.0], atol=1e-9)
+    x = lsq_oracle(T, tau, lo, hi)
+    assert_allclose(np.linalg.norm(T @ r.f - tau), np.linalg.norm(T @ x - tau), rtol=1e-9)
+    assert np.linalg.norm(T @ r.f - tau) < np.linalg.norm(tau_clip - tau) - 0.05
+
+
+# ----------------------------------------------------------------------------- disabled
+
+DISABLED_SETS = [(j,) for j in range(8)] + list(itertools.combinations(range(8), 2))
+
+
+@pytest.mark.parametrize("disabled", DISABLED_SETS)
+def test_disabled_thrusters_resolve_on_the_others(alloc, thrusters, disabled):
+    T, lo, hi = thrusters.T, thrusters.f_min, thrusters.f_max
+    a = alloc.with_disabled(disabled)
+    assert a.disabled == tuple(sorted(disabled))
+    active = np.ones(8, dtype=bool)
+    active[list(disabled)] = False
+    T_a = T[:, active]
+    rng = np.random.default_rng(sum(10 ** j for j in disabled))
+    taus = np.vstack([random_wrenches(rng, 4, 20.0), random_wrenches(rng, 4, 300.0),
+                      rng.uniform(lo[active], hi[active], (4, active.sum())) @ T_a.T])
+    for tau in taus:
+        r = a.allocate(tau)
+        assert np.all(r.f[~active] == 0.0)                  # exactly zero
+        assert np.all(r.f >= lo) and np.all(r.f <= hi)
+        x = lsq_oracle(T_a, tau, lo[active], hi[active])
+        res_lsq = np.linalg.norm(T_a @ x - tau)
+        assert_allclose(np.linalg.norm(T @ r.f - tau), res_lsq, rtol=1e-7, atol=1e-9)
+        assert_allclose(r.tau, T_a @ x, atol=1e-7 * (1.0 + np.linalg.norm(tau)))
+        assert np.linalg.norm(r.f) <= np.linalg.norm(x) + 1e-8
+        assert r.saturated == (res_lsq > 1e-6 * (1.0 + np.linalg.norm(tau)))
+
+
+@pytest.mark.parametrize("disabled", [(j,) for j in range(8)] + [(0, 4), (1, 6)])
+def test_disabled_least_norm_matches_qp(thrusters, disabled):
+    T, lo, hi = thrusters.T, thrusters.f_min, thrusters.f_max
+    a = ThrustAllocator.from_params(thrusters, disabled)
+    active = np.ones(8, dtype=bool)
+    active[list(disabled)] = False
+    rng = np.random.default_rng(7 + sum(disabled))
+    for _ in range(3):
+        f_true = np.where(active, rng.uniform(lo, hi), 0.0)
+        tau = T @ f_true                                     # attainable without them
+        r = a.allocate(tau)
+        assert not r.saturated
+        f_qp = np.zeros(8)
+        f_qp[active] = min_norm_oracle(T[:, active], tau, lo[active], hi[active], f_true[active])
+        assert_allclose(np.linalg.norm(r.f), np.linalg.norm(f_qp), rtol=1e-7)
+        assert_allclose(r.f, f_qp, atol=1e-5)
+
+
+def test_with_disabled_equals_constructor_and_leaves_original(alloc, thrusters):
+    T, lo, hi = thrusters.T, thrusters.f_min, thrusters.f_max
+    rng = np.random.default_rng(3)
+    b = alloc.with_disabled([5, 2])
+    c = ThrustAllocator(T, lo, hi, disabled=(2, 5))
+    assert alloc.disabled == () and b.disabled == (2, 5)
+    for tau in random_wrenches(rng, 20, 100.0):
+        assert_allclose(b.allocate(tau).f, c.allocate(tau).f, atol=1e-12)
+        assert_allclose(alloc.allocate(tau).f, ThrustAllocator(T, lo, hi).allocate(tau).f,
+                        atol=1e-12)
+    for k in range(2):
+        assert_allclose(b.max_wrench()[k], c.max_wrench()[k], atol=1e-12)
+
+
+def test_all_disabled(alloc):
+    a = alloc.with_disabled(range(8))
+    assert_allclose(a.allocate(np.zeros(6)).f, 0.0)
+    assert not a.allocate(np.zeros(6)).saturated
+    r = a.allocate(np.array([1.0, 0, 0, 0, 0, 0]))
+    assert r.saturated and np.all(r.f == 0.0)
+    assert_allclose(a.max_wrench()[0], 0.0)
+    assert_allclose(a.max_wrench()[1], 0.0)
+
+
+# ----------------------------------------------------------------------------- max_wrench
+
+@pytest.mark.parametrize("disabled", [(), (0,), (1,), (3,), (0, 3), (1, 5), (0, 7), (2, 6),
+                                      (0, 1, 2), (1, 2, 5, 6)])
+def test_max_wrench_matches_linprog(thrusters, disabled):
+    T, lo, hi = thrusters.T, thrusters.f_min, thrusters.f_max
+    a = ThrustAllocator.from_params(thrusters, disabled)
+    lo_a = np.where(np.isin(np.arange(8), disabled), 0.0, lo)
+    hi_a = np.where(np.isin(np.arange(8), disabled), 0.0, hi)
+    tau_pos, tau_neg = a.max_wrench()
+    for k in range(6):
+        assert_allclose(tau_pos[k], linprog_extreme(T, lo_a, hi_a, k, +1.0), atol=1e-7)
+        assert_allclose(tau_neg[k], linprog_extreme(T, lo_a, hi_a, k, -1.0), atol=1e-7)
+    assert np.all(tau_pos >= 0.0) and np.all(tau_neg <= 0.0)
+
+
+# Closed forms for the Manta's T (sec. 3.3). Surge: thrusters 0 and 7 push +0.7 X each, 3 and
+# 4 pull -0.7 X each, and pure surge needs f0 = f7 and f3 = f4, so X_max = 1.4 (34.8 + 29.4)
+# = 89.88 N. (The thesis's eq. 3.5a states 90.8 N: an arithmetic slip.) Sway likewise. Heave:
+# four vertical thrusters at +34.8 (pure heave needs them equal), 139.2 N / -117.6 N. Yaw:
+# 0.3 per horizontal thruster, 0.6 (34.8 + 29.4) = 38.52 N m. Roll/pitch: the vertical pair
+# pushes and the opposite pair pulls equally (zero heave), 0.4 * 29.4 = 11.76 N m.
+@pytest.mark.parametrize("k, pos, neg", [
+    (0, 1.4 * (F_MAX - F_MIN), -1.4 * (F_MAX - F_MIN)),
+    (1, 1.4 * (F_MAX - F_MIN), -1.4 * (F_MAX - F_MIN)),
+    (2, 4 * F_MAX, 4 * F_MIN),
+    (3, 0.4 * -F_MIN, -0.4 * -F_MIN),
+    (4, 0.4 * -F_MIN, -0.4 * -F_MIN),
+    (5, 0.6 * (F_MAX - F_MIN), -0.6 * (F_MAX - F_MIN)),
+])
+def test_max_wrench_closed_form(alloc, k, pos, neg):
+    tau_pos, tau_neg = alloc.max_wrench()
+    assert_allclose([tau_pos[k], tau_neg[k]], [pos, neg], rtol=1e-12)
+
+
+def test_surge_maximum_is_89_88(alloc):
+    tau_pos, tau_neg = alloc.max_wrench()
+    assert_allclose(tau_pos[0], 89.88, rtol=1e-12)          # not the thesis's 90.8 N (3.5a)
+    assert_allclose(tau_neg[0], -89.88, rtol=1e-12)
+
+
+@pytest.mark.parametrize("k", range(6))
+def test_max_wrench_is_tight(alloc, k):
+    tau_pos, tau_neg = alloc.max_wrench()
+    e = np.eye(6)[k]
+    for t in (tau_pos[k], tau_neg[k]):
+        assert not alloc.allocate(t * e).saturated
+        assert alloc.allocate((t + np.sign(t) * 1e-3) * e).saturated
+
+
+# ----------------------------------------------------------------------------- other matrices
+
+@pytest.mark.parametrize("seed", range(6))
+def test_generic_matrices_match_lsq_linear(seed):
+    # Random T with m = 4..9 columns, some with parallel columns or rank 3, asymmetric bounds.
+    rng = np.random.default_rng(seed)
+    m = 4 + seed
+    T = rng.normal(size=(6, m))
+    if seed % 2:
+        T[:, 1] = -2.0 * T[:, 0]
+    if seed % 3 == 0:
+        T = rng.normal(size=(6, 3)) @ rng.normal(size=(3, m))
+    lo, hi = -rng.uniform(0.0, 3.0, m), rng.uniform(0.5, 3.0, m)
+    a = ThrustAllocator(T, lo, hi)
+    for tau in np.vstack([random_wrenches(rng, 20, 2.0), random_wrenches(rng, 20, 30.0),
+                          rng.uniform(lo, hi, (20, m)) @ T.T]):
+        r = a.allocate(tau)
+        assert np.all(r.f >= lo) and np.all(r.f <= hi)
+        x = lsq_oracle(T, tau, lo, hi)
+        assert_allclose(np.linalg.norm(T @ r.f - tau), np.linalg.norm(T @ x - tau),
+                        rtol=1e-7, atol=1e-9)
+        assert np.linalg.norm(r.f) <= np.linalg.norm(x) + 1e-8
+
+
+# ----------------------------------------------------------------------------- errors, purity
+
+@pytest.mark.parametrize("tau, match", [
+    ([np.nan, 0, 0, 0, 0, 0], "NaN or infinity"),
+    ([0, 0, np.inf, 0, 0, 0], "NaN or infinity"),
+    ([0, 0, 0, 0, 0, -np.inf], "NaN or infinity"),
+    ([1.0, 2.0, 3.0], r"shape \(6,\)"),
+    (np.zeros((6, 1)), r"shape \(6,\)"),
+    (np.zeros((2, 6)), r"shape \(6,\)"),
+    (5.0, r"shape \(6,\)"),
+    (["a", 0, 0, 0, 0, 0], "not a numeric array"),
+])
+def test_bad_tau_raises(alloc, tau, match):
+    with pytest.raises(AllocationError, match=match):
+        alloc.allocate(tau)
+
+
+@pytest.mark.parametrize("scale", [1e6, 1e50, 1e99])
+def test_huge_tau_saturates_towards_its_direction(alloc, thrusters, scale):
+    # Far away, the closest attainable wrench approaches the support point of the attainable
+    # set in tau's direction: for pure surge the surge maximum.
+    r = alloc.allocate(np.array([scale, 0.0, 0.0, 0.0, 0.0, 0.0]))
+    assert r.saturated and np.all(np.isfinite(r.f))
+    assert_allclose(r.tau, [89.88, 0.0, 0.0, 0.0, 0.0, 0.0], atol=1e-9)
+    d = np.array([1.0, -0.5, 0.3, 0.01, 0.02, -0.2])
+    r = alloc.allocate(scale * d)
+    x = lsq_oracle(thrusters.T, 1e6 * d, thrusters.f_min, thrusters.f_max)
+    assert_allclose(r.tau, thrusters.T @ x, atol=1e-3)     # converged within 1e-6 relative
+
+
+def test_absurd_tau_is_rejected(alloc):
+    with pytest.raises(AllocationError, match="too large"):
+        alloc.allocate(np.array([1e101, 0, 0, 0, 0, 0]))
+    with pytest.raises(AllocationError, match="NaN or infinity"):
+        alloc.allocate(np.array([1e308, 1e308, 0, 0, 0, np.nan]))
+
+
+def test_error_is_a_value_error():
+    assert issubclass(AllocationError, ValueError)
+
+
+def _T():
+    return np.ones((6, 8))
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"T": np.ones((5, 8))}, r"shape \(6, m\)"),
+    ({"T": np.ones(8)}, r"shape \(6, m\)"),
+    ({"T": np.ones((6, 0))}, r"shape \(6, m\)"),
+    ({"T": np.ones((6, 11))}, "at most 10 thrusters"),
+    ({"T": [["x"] * 8] * 6}, "T: not a numeric array"),
+    ({"T": np.full((6, 8), np.nan)}, "T: contains NaN"),
+    ({"f_min": np.full(8, 40.0)}, "f_min must be < f_max"),
+    ({"f_min": 1.0}, "must contain zero thrust"),
+    ({"f_max": -1.0, "f_min": -2.0}, "must contain zero thrust"),
+    ({"f_min": np.zeros(7)}, r"f_min: expected a number or shape \(8,\)"),
+    ({"f_max": [np.inf] * 8}, "f_max: contains NaN or infinity"),
+    ({"disabled": [8]}, "thruster 8 is out of range 0..7"),
+    ({"disabled": [-1]}, "out of range"),
+    ({"disabled": [1.5]}, "not an integer"),
+    ({"disabled": [True]}, "not a thruster index"),
+    ({"disabled": 3}, "iterable"),
+])
+def test_bad_constructor_args_raise(kwargs, match):
+    args = {"T": _T(), "f_min": F_MIN, "f_max": F_MAX, "disabled": ()}
+    args.update(kwargs)
+    with pytest.raises(AllocationError, match=match):
+        ThrustAllocator(**args)
+
+
+def test_from_params_rejects_other_types():
+    with pytest.raises(AllocationError, match="ThrusterParams"):
+        ThrustAllocator.from_params({"T": _T()})
+
+
+def test_inputs_not_mutated_and_not_aliased(thrusters):
+    T = np.array(thrusters.T)
+    lo = np.array(thrusters.f_min)
+    hi = np.array(thrusters.f_max)
+    copies = [T.copy(), lo.copy(), hi.copy()]
+    a = ThrustAllocator(T, lo, hi, disabled=[1])
+    tau = np.array([300.0, -50.0, 80.0, 5.0, -3.0, 20.0])
+    tau_copy = tau.copy()
+    r = a.allocate(tau)
+    assert_allclose(tau, tau_copy, rtol=0, atol=0)
+    for x, c in zip((T, lo, hi), copies):
+        assert_allclose(x, c, rtol=0, atol=0)
+    T[0, 0] = 100.0                                        # the allocator holds its own copy
+    assert_allclose(a.allocate(tau).f, r.f, rtol=0, atol=0)
+    with pytest.raises(ValueError):
+        r.f[0] = 1.0                                       # results are read-only
+    with pytest.raises(ValueError):
+        a.T[0, 0] = 1.0
