@@ -62,6 +62,12 @@ class BacksteppingGains:
     Ki: np.ndarray
     xi_max: np.ndarray
 
+    def __post_init__(self) -> None:
+        for name in ("K1", "K2", "Ki"):
+            K = getattr(self, name)
+            if K.shape != (3, 3) or np.any(K != np.diag(np.diag(K))):
+                raise ControllerError(f"{name}: must be a diagonal 3x3 matrix (sec. 6.4)")
+
     @classmethod
     def from_values(cls, K1: Sequence[float], K2: Sequence[float], kappa: float,
                     Ki: Sequence[float] = (0.0, 0.0, 0.0),
@@ -84,6 +90,21 @@ class BacksteppingGains:
     def K2_tilde(self) -> np.ndarray:
         """K2 + I / (4 kappa) (sec. 6.4, step 2)."""
         return self.K2 + np.eye(3) / (4.0 * self.kappa)
+
+    @cached_property
+    def k1_tilde(self) -> tuple[float, float, float]:
+        """Diagonal of K1~ as floats (the control law's hot path)."""
+        return tuple(float(k) for k in np.diag(self.K1_tilde))
+
+    @cached_property
+    def k2_tilde(self) -> np.ndarray:
+        """(3,) diagonal of K2~."""
+        return np.diag(self.K2_tilde).copy()
+
+    @cached_property
+    def ki(self) -> np.ndarray:
+        """(3,) diagonal of Ki."""
+        return np.diag(self.Ki).copy()
 
     @cached_property
     def has_integral(self) -> bool:
@@ -138,33 +159,57 @@ def control_law(eta: np.ndarray, nu: np.ndarray, xi: np.ndarray, ref: PathRefere
     xi : (3,) integral state [m, m, rad]
     ref : PathReference
     M, D : (3, 3) control design model mass and damping
-    gains : BacksteppingGains
+    gains : BacksteppingGains (diagonal K1, K2, Ki)
+
+    The 3-vectors are handled as scalars: this runs at 50 Hz on the vehicle's computer, and
+    a dozen numpy calls on 3-vectors cost more than the arithmetic. Each line keeps the name
+    and equation of the matrix form in its comment.
     """
-    psi = eta[2]
-    r = nu[2]
-    Rt = rotation_z(psi).T
-    e = eta - ref.eta_d
-    e[2] = wrap_angle(e[2])  # heading error on the circle, not in R
-    K1t = gains.K1_tilde
-    z1 = Rt @ e                                   # (6.15)
-    Rt_eta_s = Rt @ ref.eta_d_s
-    alpha1 = -K1t @ z1 + Rt_eta_s * ref.v_s       # (6.16)
-    z2 = nu - alpha1                              # (6.17)
-    # (6.18): sigma1 = r K1~ S z1 - K1~ nu - r S R^T eta_d^s v_s + R^T eta_d^s v_s^t
-    Sz1 = np.array([-z1[1], z1[0], 0.0])                       # S z1
-    S_Rt_eta_s = np.array([-Rt_eta_s[1], Rt_eta_s[0], 0.0])     # S R^T eta_d^s
-    sigma1 = r * (K1t @ Sz1) - K1t @ nu - (r * ref.v_s) * S_Rt_eta_s + Rt_eta_s * ref.v_s_t
-    # (6.19): alpha1^s = K1~ R^T eta_d^s + R^T eta_d^{s^2} v_s + R^T eta_d^s v_s^s
-    alpha1_s = K1t @ Rt_eta_s + (Rt @ ref.eta_d_s2) * ref.v_s + Rt_eta_s * ref.v_s_s
-    alpha1_dot = sigma1 + alpha1_s * ref.s_dot
-    tau = -gains.K2_tilde @ z2 - gains.Ki @ xi + D @ alpha1 + M @ alpha1_dot  # (6.22)
-    return ControlOutput(tau=tau, z1=z1, z2=z2, alpha1=alpha1, alpha1_dot=alpha1_dot, xi_dot=z2)
+    psi = float(eta[2])
+    u, v, r = nu.tolist()
+    c, s = math.cos(psi), math.sin(psi)
+    xd, yd, psid = ref.eta_d.tolist()
+    xs, ys, psis = ref.eta_d_s.tolist()
+    xss, yss, psiss = ref.eta_d_s2.tolist()
+    v_s, v_s_s, v_s_t, s_dot = ref.v_s, ref.v_s_s, ref.v_s_t, ref.s_dot
+    k1, k2, k3 = gains.k1_tilde          # diag(K1 + kappa I)
+    ex, ey = float(eta[0]) - xd, float(eta[1]) - yd
+    # (6.15) z1 = R^T (eta - eta_d), heading error wrapped onto the circle
+    z1x, z1y, z1p = c * ex + s * ey, -s * ex + c * ey, wrap_angle(psi - psid)
+    # R^T eta_d^s and R^T eta_d^{s^2}
+    tx, ty, tp = c * xs + s * ys, -s * xs + c * ys, psis
+    t2x, t2y, t2p = c * xss + s * yss, -s * xss + c * yss, psiss
+    # (6.16) alpha1 = -K1~ z1 + R^T eta_d^s v_s
+    a1x, a1y, a1p = -k1 * z1x + tx * v_s, -k2 * z1y + ty * v_s, -k3 * z1p + tp * v_s
+    # (6.17) z2 = nu - alpha1
+    z2x, z2y, z2p = u - a1x, v - a1y, r - a1p
+    # (6.18) sigma1 = r K1~ S z1 - K1~ nu - r S R^T eta_d^s v_s + R^T eta_d^s v_s^t, S z = (-z_y, z_x, 0)
+    sgx = -r * k1 * z1y - k1 * u + r * ty * v_s + tx * v_s_t
+    sgy = r * k2 * z1x - k2 * v - r * tx * v_s + ty * v_s_t
+    sgp = -k3 * r + tp * v_s_t
+    # (6.19) alpha1^s = K1~ R^T eta_d^s + R^T eta_d^{s^2} v_s + R^T eta_d^s v_s^s
+    asx = k1 * tx + t2x * v_s + tx * v_s_s
+    asy = k2 * ty + t2y * v_s + ty * v_s_s
+    asp = k3 * tp + t2p * v_s + tp * v_s_s
+    # alpha1_dot = sigma1 + alpha1^s s_dot
+    alpha1 = np.array((a1x, a1y, a1p))
+    alpha1_dot = np.array((sgx + asx * s_dot, sgy + asy * s_dot, sgp + asp * s_dot))
+    z2 = np.array((z2x, z2y, z2p))
+    # (6.22) tau = -K2~ z2 - Ki xi + D alpha1 + M alpha1_dot
+    tau = D @ alpha1 + M @ alpha1_dot - gains.k2_tilde * z2 - gains.ki * xi
+    return ControlOutput(tau=tau, z1=np.array((z1x, z1y, z1p)), z2=z2, alpha1=alpha1,
+                         alpha1_dot=alpha1_dot, xi_dot=z2)
 
 
 def lyapunov_V2(z1: np.ndarray, z2: np.ndarray, xi_tilde: np.ndarray, M: np.ndarray,
-                Ki: np.ndarray) -> float:
-    """V2 = 1/2 z1'z1 + 1/2 z2' M z2 + 1/2 xi~' Ki xi~ (sec. 6.4, step 2), xi~ = xi - Ki^-1 b."""
-    return float(0.5 * z1 @ z1 + 0.5 * z2 @ M @ z2 + 0.5 * xi_tilde @ Ki @ xi_tilde)
+                Ki: np.ndarray) -> float | np.ndarray:
+    """V2 = 1/2 z1'z1 + 1/2 z2' M z2 + 1/2 xi~' Ki xi~ (sec. 6.4, step 2), xi~ = xi - Ki^-1 b.
+
+    z1, z2, xi_tilde are (3,) for one value or (N, 3) for N values (returns (N,)).
+    """
+    V = 0.5 * (np.einsum("...i,...i->...", z1, z1) + np.einsum("...i,ij,...j->...", z2, M, z2)
+               + np.einsum("...i,ij,...j->...", xi_tilde, Ki, xi_tilde))
+    return float(V) if np.ndim(V) == 0 else V
 
 
 class BacksteppingController:

@@ -85,19 +85,21 @@ class ManeuveringGuidance:
         active = 0 if finished else sigma
         i, theta = self.path.split(s)
         P, psi_d, psi_d_s, psi_d_s2 = self.path.reference(i, theta)  # P rows p, p^s, p^s2, p^s3
-        eta_d = np.array([P[0, 0], P[0, 1], psi_d])
-        eta_d_s = np.array([P[1, 0], P[1, 1], psi_d_s])
-        eta_d_s2 = np.array([P[2, 0], P[2, 1], psi_d_s2])
+        xd, yd, xs, ys, xss, yss, _, _ = P.ravel().tolist()
+        eta_d = np.array((xd, yd, psi_d))
+        eta_d_s = np.array((xs, ys, psi_d_s))
+        eta_d_s2 = np.array((xss, yss, psi_d_s2))
         v_s, v_s_s, v_s_t = self.speed.evaluate_at(i, theta, P, sigma=active)
-        u_d = v_s * math.hypot(P[1, 0], P[1, 1])   # v_s = sigma u_d / |p_d^s| (sec. 6.3)
+        u_d = v_s * math.hypot(xs, ys)   # v_s = sigma u_d / |p_d^s| (sec. 6.3)
         omega = 0.0
         if active and self.mu > 0.0:
             # (6.5): omega = mu (eta_d^s)^T (eta - eta_d) / |eta_d^s|. (The version in sec. 6.4,
             # mu (eta_d^s)^T R z2 / |eta_d^s|, is a typo: the omega term of V1_dot is
             # -z1^T R^T eta_d^s omega, so the gradient law uses R z1 = eta - eta_d, as here.)
-            e = eta - eta_d
-            e[2] = wrap_angle(e[2])
-            omega = self.mu * float(eta_d_s @ e) / float(np.linalg.norm(eta_d_s))
+            x, y, psi = eta.tolist()
+            e_psi = wrap_angle(psi - psi_d)
+            omega = (self.mu * (xs * (x - xd) + ys * (y - yd) + psi_d_s * e_psi)
+                     / math.sqrt(xs * xs + ys * ys + psi_d_s * psi_d_s))
         ref = PathReference(eta_d=eta_d, eta_d_s=eta_d_s, eta_d_s2=eta_d_s2, v_s=v_s,
                             v_s_s=v_s_s, v_s_t=v_s_t, s_dot=v_s + omega)  # (6.20)
         return GuidanceOutput(ref=ref, s=s, i=i, theta=theta, omega=omega, u_d=u_d,

@@ -70,21 +70,16 @@ def build_path(waypoints: np.ndarray, lam: float) -> StepwisePath:
     return path
 
 
-def path_frame_errors(path: StepwisePath, s: np.ndarray, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def path_frame_errors(p_d: np.ndarray, tangent: np.ndarray, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Along- and cross-track errors (4.1e): p - p_d(s) in the path-tangential frame at p_d(s).
 
-    Parameters: s (N,) path variable, xy (N, 2) vehicle [x, y]. Returns (along, cross) (N,) [m].
+    Parameters: p_d (N, 2) reference positions, tangent (N, 2) p_d^s there, xy (N, 2) vehicle
+    positions [m]. Returns (along, cross) (N,) [m]; cross is positive to starboard of the path.
     """
-    along = np.empty(len(s))
-    cross = np.empty(len(s))
-    for k, sk in enumerate(s):
-        i, th = path.split(float(sk))
-        P = path.evaluate(i, th)
-        chi = math.atan2(P[1, 1], P[1, 0])
-        dx, dy = xy[k] - P[0]
-        along[k] = math.cos(chi) * dx + math.sin(chi) * dy
-        cross[k] = -math.sin(chi) * dx + math.cos(chi) * dy
-    return along, cross
+    chi = np.arctan2(tangent[:, 1], tangent[:, 0])
+    d = xy - p_d
+    c, s = np.cos(chi), np.sin(chi)
+    return c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]
 
 
 def distance_to_path(path: StepwisePath, xy: np.ndarray, samples_per_segment: int = 1000) -> np.ndarray:
@@ -135,9 +130,10 @@ def run_closed_loop(scenario: Scenario, vehicle: VehicleParams | None = None, *,
     lead = LeadCompensator(tn.lag_compensation, tn.lag_filter, dt)
     m = vehicle.thrusters.count
     n_max = int(math.ceil(scenario.duration / dt)) + 1
-    rec = {k: np.zeros((n_max, w)) for k, w in (("eta", 6), ("nu", 6), ("eta_d", 3), ("tau", 6),
+    rec = {k: np.zeros((n_max, w)) for k, w in (("eta", 6), ("nu", 6), ("eta_d", 3), ("eta_d_s", 3), ("tau", 6),
                                                   ("tau_achieved", 6), ("f_cmd", m), ("f", m))}
-    rec1 = {k: np.zeros(n_max) for k in ("t", "s", "u_d", "z_d", "V2")}
+    rec1 = {k: np.zeros(n_max) for k in ("t", "s", "u_d", "z_d")}
+    z1s, z2s, xis = np.zeros((n_max, 3)), np.zeros((n_max, 3)), np.zeros((n_max, 3))
     saturated = np.zeros(n_max, dtype=bool)
     t_finish = None
     sub_dt = dt / tn.substeps
@@ -160,10 +156,11 @@ def run_closed_loop(scenario: Scenario, vehicle: VehicleParams | None = None, *,
         rec["eta"][k] = eta
         rec["nu"][k] = nu
         rec["eta_d"][k] = g.ref.eta_d
+        rec["eta_d_s"][k] = g.ref.eta_d_s
         rec1["s"][k] = g.s
         rec1["u_d"][k] = g.u_d
         rec1["z_d"][k] = zd[0]
-        rec1["V2"][k] = lyapunov_V2(out.z1, out.z2, controller.xi, M3, tn.gains.Ki)
+        z1s[k], z2s[k], xis[k] = out.z1, out.z2, controller.xi
         rec["tau"][k] = tau
         rec["tau_achieved"][k] = alloc.tau
         rec["f_cmd"][k] = alloc.f
@@ -183,8 +180,10 @@ def run_closed_loop(scenario: Scenario, vehicle: VehicleParams | None = None, *,
     n = k + 1
     data = {key: v[:n].copy() for key, v in rec.items()}
     data.update({key: v[:n].copy() for key, v in rec1.items()})
-    along, cross = path_frame_errors(path, data["s"], data["eta"][:, :2])
+    tangent = data.pop("eta_d_s")[:, :2]
+    along, cross = path_frame_errors(data["eta_d"][:, :2], tangent, data["eta"][:, :2])
     heading_error = np.array([wrap_angle(a) for a in data["eta"][:, 5] - data["eta_d"][:, 2]])
+    data["V2"] = lyapunov_V2(z1s[:n], z2s[:n], xis[:n], M3, tn.gains.Ki)
     result = ClosedLoopResult(saturated=saturated[:n].copy(), along=along, cross=cross,
                               heading_error=heading_error, t_finish=t_finish, path=path,
                               scenario=scenario, **data)

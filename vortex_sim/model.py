@@ -51,24 +51,49 @@ def J(eta: np.ndarray) -> np.ndarray:
     return out
 
 
-def kinematics(eta: np.ndarray, nu: np.ndarray) -> np.ndarray:
-    """eta_dot = J(eta) nu (4.9a), written out in scalars: the simulator's hot path.
-
-    Equal to ``J(eta) @ nu`` (the tests check it) without building the 6 x 6 matrix.
-    """
-    _, _, _, phi, theta, psi = eta.tolist()
-    u, v, w, p, q, r = nu.tolist()
-    cf, sf = math.cos(phi), math.sin(phi)
-    ct, st = math.cos(theta), math.sin(theta)
-    cp, sp = math.cos(psi), math.sin(psi)
-    return np.array([
+def _kinematics_terms(c_phi: float, s_phi: float, c_th: float, s_th: float, c_psi: float,
+                      s_psi: float, nu: list[float]) -> list[float]:
+    """J(eta) nu (4.3)-(4.5) from the Euler angles' cosines and sines: 6 floats."""
+    u, v, w, p, q, r = nu
+    cf, sf, ct, st, cp, sp = c_phi, s_phi, c_th, s_th, c_psi, s_psi
+    return [
         cp * ct * u + (-sp * cf + cp * st * sf) * v + (sp * sf + cp * cf * st) * w,
         sp * ct * u + (cp * cf + sf * st * sp) * v + (-cp * sf + st * sp * cf) * w,
         -st * u + ct * sf * v + ct * cf * w,
         p + (sf * q + cf * r) * st / ct,
         cf * q - sf * r,
         (sf * q + cf * r) / ct,
-    ])
+    ]
+
+
+def _restoring_terms(c_phi: float, s_phi: float, c_th: float, s_th: float,
+                     coeffs: tuple[float, float, float, float]) -> list[float]:
+    """g(eta) from the roll/pitch cosines and sines and (W - B, y_g W - y_b B, z_g W - z_b B,
+    x_g W - x_b B): 6 floats."""
+    wb, yw, zw, xw = coeffs
+    cf, sf, ct, st = c_phi, s_phi, c_th, s_th
+    return [
+        wb * st,
+        -wb * ct * sf,
+        -wb * ct * cf,
+        -yw * ct * cf + zw * ct * sf,
+        zw * st + xw * ct * cf,
+        -xw * ct * sf - yw * st,
+    ]
+
+
+def restoring_coefficients(W: float, B: float, r_g: np.ndarray, r_b: np.ndarray) -> tuple[float, float, float, float]:
+    """(W - B, y_g W - y_b B, z_g W - z_b B, x_g W - x_b B): the constants of g(eta)."""
+    xg, yg, zg = (float(a) for a in r_g)
+    xb, yb, zb = (float(a) for a in r_b)
+    return (W - B, yg * W - yb * B, zg * W - zb * B, xg * W - xb * B)
+
+
+def kinematics(eta: np.ndarray, nu: np.ndarray) -> np.ndarray:
+    """eta_dot = J(eta) nu (4.9a) written out in scalars, without building the 6 x 6 J."""
+    phi, theta, psi = (float(a) for a in eta[3:6])
+    return np.array(_kinematics_terms(math.cos(phi), math.sin(phi), math.cos(theta),
+                                      math.sin(theta), math.cos(psi), math.sin(psi), nu.tolist()))
 
 
 def restoring(eta: np.ndarray, W: float, B: float, r_g: np.ndarray, r_b: np.ndarray) -> np.ndarray:
@@ -79,18 +104,8 @@ def restoring(eta: np.ndarray, W: float, B: float, r_g: np.ndarray, r_b: np.ndar
     is kept so that larger roll and pitch angles are still physical.
     """
     phi, theta = float(eta[3]), float(eta[4])
-    cf, sf = math.cos(phi), math.sin(phi)
-    ct, st = math.cos(theta), math.sin(theta)
-    xg, yg, zg = r_g.tolist()
-    xb, yb, zb = r_b.tolist()
-    return np.array([
-        (W - B) * st,
-        -(W - B) * ct * sf,
-        -(W - B) * ct * cf,
-        -(yg * W - yb * B) * ct * cf + (zg * W - zb * B) * ct * sf,
-        (zg * W - zb * B) * st + (xg * W - xb * B) * ct * cf,
-        -(xg * W - xb * B) * ct * sf - (yg * W - yb * B) * st,
-    ])
+    return np.array(_restoring_terms(math.cos(phi), math.sin(phi), math.cos(theta),
+                                     math.sin(theta), restoring_coefficients(W, B, r_g, r_b)))
 
 
 @dataclass(frozen=True)
@@ -125,10 +140,12 @@ class PlantParams:
     saturate: bool
     bias: np.ndarray
     health: np.ndarray
-    #: (6, m + 12) [M^-1 T, -M^-1 D, -M^-1] and (6,) M^-1 b: (4.9b) as one product, computed
-    #: once so that nu_dot = K_nu @ [f, nu, g] + c_nu
-    K_nu: np.ndarray
-    c_nu: np.ndarray
+    #: (6 + m, 12 + 2m) and (6 + m,): (4.9b) and the thruster lag as one product, computed once:
+    #: [nu_dot, f_dot] = K_lin @ [f, nu, g, f_ss] + c_lin with f_ss the settled forces
+    K_lin: np.ndarray
+    c_lin: np.ndarray
+    #: constants of g(eta), see :func:`restoring_coefficients`
+    g_coeffs: tuple[float, float, float, float]
 
     @classmethod
     def from_vehicle(cls, vehicle: VehicleParams, *, alpha: float = 0.0,
@@ -155,11 +172,23 @@ class PlantParams:
                 raise ValueError(f"failed thruster index {j} out of range 0..{th.count - 1}")
             health[int(j)] = 0.0
         Minv = np.linalg.inv(plant.M)
-        K_nu = np.hstack((Minv @ th.T, -Minv @ plant.D, -Minv))
+        m = th.count
+        tc = th.time_constant if thruster_lag else 0.0
+        K_lin = np.zeros((6 + m, 12 + 2 * m))
+        K_lin[:6, m:m + 6] = -Minv @ plant.D
+        K_lin[:6, m + 6:m + 12] = -Minv
+        if tc > 0.0:
+            K_lin[:6, :m] = Minv @ th.T                         # tau = T f, f the lagged forces
+            K_lin[6:, :m] = -np.eye(m) / tc                     # f_dot = (f_ss - f) / T_thr
+            K_lin[6:, m + 12:] = np.eye(m) / tc
+        else:
+            K_lin[:6, m + 12:] = Minv @ th.T                    # no lag: f = f_ss
         return cls(M=plant.M, D=plant.D, Minv=Minv, W=plant.W, B=plant.B,
                    r_g=plant.r_g, r_b=plant.r_b, T=th.T, f_min=th.f_min, f_max=th.f_max,
-                   time_constant=th.time_constant if thruster_lag else 0.0,
-                   saturate=saturate, bias=b, health=health, K_nu=K_nu, c_nu=Minv @ b)
+                   time_constant=tc,
+                   saturate=saturate, bias=b, health=health, K_lin=K_lin,
+                   c_lin=np.concatenate((Minv @ b, np.zeros(m))),
+                   g_coeffs=restoring_coefficients(plant.W, plant.B, plant.r_g, plant.r_b))
 
     @property
     def n_thrusters(self) -> int:
@@ -197,19 +226,17 @@ def settled_dynamics(t: float, x: np.ndarray, f_ss: np.ndarray, params: PlantPar
 
     The integrator holds u over a step, so the saturation is applied once per step, not per stage.
     """
-    eta = x[:6]
-    nu = x[6:12]
-    if params.time_constant > 0.0:
-        f = x[12:]
-        f_dot = (f_ss - f) * (1.0 / params.time_constant)
-    else:
-        f = f_ss
-        f_dot = np.zeros_like(f)
-    g = restoring(eta, params.W, params.B, params.r_g, params.r_b)
-    # (4.9b) M nu_dot + D nu + g(eta) = T f + b, as nu_dot = K_nu [f, nu, g] + M^-1 b
-    nu_dot = params.K_nu @ np.concatenate((f, nu, g)) + params.c_nu
-    eta_dot = kinematics(eta, nu)  # (4.9a)
-    return np.concatenate((eta_dot, nu_dot, f_dot))
+    state = x.tolist()
+    nu = state[6:12]
+    phi, theta, psi = state[3:6]
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    g = _restoring_terms(cf, sf, ct, st, params.g_coeffs)
+    # (4.9b) M nu_dot + D nu + g(eta) = T f + b and f_dot = (f_ss - f) / T_thr, linear in
+    # [f, nu, g, f_ss]: one product with the precomputed K_lin
+    lin = params.K_lin @ np.array(state[12:] + nu + g + f_ss.tolist()) + params.c_lin
+    eta_dot = _kinematics_terms(cf, sf, ct, st, math.cos(psi), math.sin(psi), nu)  # (4.9a)
+    return np.concatenate((eta_dot, lin))
 
 
 def rk4_step(f: Callable[[float, np.ndarray, np.ndarray, PlantParams], np.ndarray], t: float,
@@ -219,7 +246,7 @@ def rk4_step(f: Callable[[float, np.ndarray, np.ndarray, PlantParams], np.ndarra
     k2 = f(t + 0.5 * dt, x + 0.5 * dt * k1, u, params)
     k3 = f(t + 0.5 * dt, x + 0.5 * dt * k2, u, params)
     k4 = f(t + dt, x + dt * k3, u, params)
-    return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return x + (dt / 6.0) * (k1 + k4 + 2.0 * (k2 + k3))
 
 
 class VehicleModel:
