@@ -88,11 +88,14 @@ class DepthReferenceModel:
         self.x = np.array([float(z0), 0.0, 0.0])
 
     def step(self, r: float) -> np.ndarray:
-        """Advance one dt towards commanded depth ``r`` [m]; returns [z_d, z_d_dot, z_d_ddot]."""
+        """Advance one dt towards commanded depth ``r`` [m]; returns [z_d, z_d_dot, z_d_ddot].
+
+        The returned array is the model's new state (a fresh array every step; do not modify it).
+        """
         if not math.isfinite(r):
             raise DepthControlError(f"commanded depth must be finite, got {r!r}")
         self.x = self._Ad @ self.x + self._Bd * r
-        return self.x.copy()
+        return self.x
 
 
 class DepthController:

@@ -75,7 +75,7 @@ class ManeuveringGuidance:
         """
         if sigma not in (0, 1):
             raise GuidanceError(f"sigma: must be 0 or 1, got {sigma!r}")
-        if not np.isfinite(eta).all():
+        if not math.isfinite(sum(eta.tolist())):   # NaN and inf propagate through the sum
             raise GuidanceError("non-finite vehicle pose")
         n = self.path.n_segments
         if n == 0:

@@ -12,6 +12,7 @@ from typing import Any, Sequence
 
 from vortex_control.cliutil import parse_floats, run_cli
 from vortex_control.params import ConfigError, as_float
+from vortex_control.vehicle import load_vehicle
 
 from .closed_loop import ClosedLoopResult, run_closed_loop
 from .scenario import Scenario, load_scenario
@@ -99,7 +100,8 @@ def _run(sc: Scenario, args: argparse.Namespace, label: str) -> ClosedLoopResult
             last[0] = now
             print(f"  {label}: t = {t:5.0f} s of at most {total:.0f} s", file=sys.stderr, flush=True)
 
-    r = run_closed_loop(sc, thruster_lag=not args.no_lag, saturate=not args.no_saturation,
+    r = run_closed_loop(sc, args.vehicle_params, thruster_lag=not args.no_lag,
+                        saturate=not args.no_saturation,
                         progress=progress)
     wall = time.perf_counter() - t0
     if not args.quiet:
@@ -132,7 +134,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--no-figure", action="store_true", help="do not write figures")
     ap.add_argument("--json", help="also write the metrics as JSON to this file")
     ap.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    ap.add_argument("--vehicle", default="vehicle.yaml",
+                    help="vehicle description (default: config/vehicle.yaml)")
     args = ap.parse_args(argv)
+    args.vehicle_params = load_vehicle(args.vehicle)
 
     out = Path(args.out)
     if args.study == "robustness":
@@ -150,9 +155,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         from .plots import closed_loop_figure, comparison_figure, save
         written = []
         for r, lab in zip(results, labels):
-            safe = lab.replace(" ", "_").replace("=", "").replace("+", "p").replace("-", "m")
-            written.append(save(closed_loop_figure(r, f"{r.scenario.name} ({lab})"),
-                                out / f"{r.scenario.name}_{safe}.png"))
+            if lab == r.scenario.name:
+                title, stem = None, lab
+            else:
+                safe = lab.replace(" ", "_").replace("=", "").replace("+", "p").replace("-", "m")
+                title, stem = f"{r.scenario.name} ({lab})", f"{r.scenario.name}_{safe}"
+            written.append(save(closed_loop_figure(r, title), out / f"{stem}.png"))
         if args.study:
             written.append(save(comparison_figure(results, labels, title), out / "robustness.png"))
         for p in written:

@@ -13,7 +13,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from vortex_control.allocation import ThrustAllocator
-from vortex_control.backstepping import BacksteppingController, lyapunov_V2, wrap_angle
+from vortex_control.backstepping import BacksteppingController, lyapunov_V2
 from vortex_control.depth import DepthController, DepthParams, level_hold
 from vortex_control.lead import LeadCompensator
 from vortex_control.vehicle import VehicleParams, load_vehicle
@@ -25,6 +25,7 @@ from .model import PlantParams, VehicleModel
 from .scenario import Scenario
 
 ETA3 = np.array([0, 1, 5])  # x, y, psi in a 6-DOF pose
+NU3 = ETA3 + 6              # u, v, r in the plant state [eta, nu, f]
 
 
 @dataclass
@@ -130,10 +131,10 @@ def run_closed_loop(scenario: Scenario, vehicle: VehicleParams | None = None, *,
     lead = LeadCompensator(tn.lag_compensation, tn.lag_filter, dt)
     m = vehicle.thrusters.count
     n_max = int(math.ceil(scenario.duration / dt)) + 1
-    rec = {k: np.zeros((n_max, w)) for k, w in (("eta", 6), ("nu", 6), ("eta_d", 3), ("eta_d_s", 3), ("tau", 6),
-                                                  ("tau_achieved", 6), ("f_cmd", m), ("f", m))}
-    rec1 = {k: np.zeros(n_max) for k in ("t", "s", "u_d", "z_d")}
-    z1s, z2s, xis = np.zeros((n_max, 3)), np.zeros((n_max, 3)), np.zeros((n_max, 3))
+    X = np.zeros((n_max, plant.n_states))                 # plant state [eta, nu, f]
+    rec = {k: np.zeros((n_max, w)) for k, w in (("eta_d", 3), ("eta_d_s", 3), ("tau", 6),
+                                                  ("f_cmd", m), ("z1", 3), ("z2", 3), ("xi", 3))}
+    rec1 = {k: np.zeros(n_max) for k in ("s", "u_d", "z_d")}
     saturated = np.zeros(n_max, dtype=bool)
     t_finish = None
     sub_dt = dt / tn.substeps
@@ -142,29 +143,27 @@ def run_closed_loop(scenario: Scenario, vehicle: VehicleParams | None = None, *,
     for k in range(n_max):
         t = k * dt
         x = model.x
-        eta, nu = x[:6], x[6:12]
-        eta3, nu3 = eta[ETA3], nu[ETA3]
+        _, _, z, phi, theta, _, u, v, w, p, q, _ = x[:12].tolist()
+        eta3, nu3 = x[ETA3], x[NU3]
         g = guidance.reference(eta3, sigma=1)
         out = controller.compute(eta3, nu3, g.ref)
-        z_dot = -math.sin(eta[4]) * nu[0] + math.cos(eta[4]) * math.sin(eta[3]) * nu[1] \
-            + math.cos(eta[4]) * math.cos(eta[3]) * nu[2]
-        tau_z, zd = depth.step(scenario.depth, float(eta[2]), z_dot)
-        tau_k, tau_m = level_hold(eta[3], eta[4], nu[3], nu[4], tn.level)
+        # NED vertical speed, third row of R(Theta) nu (4.4)
+        z_dot = -math.sin(theta) * u + math.cos(theta) * (math.sin(phi) * v + math.cos(phi) * w)
+        tau_z, zd = depth.step(scenario.depth, z, z_dot)
+        tau_k, tau_m = level_hold(phi, theta, p, q, tn.level)
         tau = lead.step(np.array([out.tau[0], out.tau[1], tau_z, tau_k, tau_m, out.tau[2]]))
         alloc = allocator.allocate(tau)
-        rec1["t"][k] = t
-        rec["eta"][k] = eta
-        rec["nu"][k] = nu
+        X[k] = x
         rec["eta_d"][k] = g.ref.eta_d
         rec["eta_d_s"][k] = g.ref.eta_d_s
+        rec["tau"][k] = tau
+        rec["f_cmd"][k] = alloc.f
+        rec["z1"][k] = out.z1
+        rec["z2"][k] = out.z2
+        rec["xi"][k] = controller.xi
         rec1["s"][k] = g.s
         rec1["u_d"][k] = g.u_d
         rec1["z_d"][k] = zd[0]
-        z1s[k], z2s[k], xis[k] = out.z1, out.z2, controller.xi
-        rec["tau"][k] = tau
-        rec["tau_achieved"][k] = alloc.tau
-        rec["f_cmd"][k] = alloc.f
-        rec["f"][k] = x[12:]
         saturated[k] = alloc.saturated
         if g.finished and t_finish is None:
             t_finish = t
@@ -180,10 +179,12 @@ def run_closed_loop(scenario: Scenario, vehicle: VehicleParams | None = None, *,
     n = k + 1
     data = {key: v[:n].copy() for key, v in rec.items()}
     data.update({key: v[:n].copy() for key, v in rec1.items()})
+    data.update(t=dt * np.arange(n), eta=X[:n, :6].copy(), nu=X[:n, 6:12].copy(), f=X[:n, 12:].copy())
+    data["tau_achieved"] = data["f_cmd"] @ vehicle.thrusters.T.T
     tangent = data.pop("eta_d_s")[:, :2]
     along, cross = path_frame_errors(data["eta_d"][:, :2], tangent, data["eta"][:, :2])
-    heading_error = np.array([wrap_angle(a) for a in data["eta"][:, 5] - data["eta_d"][:, 2]])
-    data["V2"] = lyapunov_V2(z1s[:n], z2s[:n], xis[:n], M3, tn.gains.Ki)
+    heading_error = (data["eta"][:, 5] - data["eta_d"][:, 2] + math.pi) % (2 * math.pi) - math.pi
+    data["V2"] = lyapunov_V2(data.pop("z1"), data.pop("z2"), data.pop("xi"), M3, tn.gains.Ki)
     result = ClosedLoopResult(saturated=saturated[:n].copy(), along=along, cross=cross,
                               heading_error=heading_error, t_finish=t_finish, path=path,
                               scenario=scenario, **data)

@@ -146,6 +146,8 @@ class PlantParams:
     c_lin: np.ndarray
     #: constants of g(eta), see :func:`restoring_coefficients`
     g_coeffs: tuple[float, float, float, float]
+    #: whether some thruster is marked failed (health 0)
+    any_failed: bool
 
     @classmethod
     def from_vehicle(cls, vehicle: VehicleParams, *, alpha: float = 0.0,
@@ -188,7 +190,8 @@ class PlantParams:
                    time_constant=tc,
                    saturate=saturate, bias=b, health=health, K_lin=K_lin,
                    c_lin=np.concatenate((Minv @ b, np.zeros(m))),
-                   g_coeffs=restoring_coefficients(plant.W, plant.B, plant.r_g, plant.r_b))
+                   g_coeffs=restoring_coefficients(plant.W, plant.B, plant.r_g, plant.r_b),
+                   any_failed=bool(health.min() < 1.0))
 
     @property
     def n_thrusters(self) -> int:
@@ -202,7 +205,7 @@ class PlantParams:
 def commanded_force(u: np.ndarray, params: PlantParams) -> np.ndarray:
     """The force a thruster settles to under command ``u``: saturated, zero if failed [N]."""
     f = np.minimum(np.maximum(u, params.f_min), params.f_max) if params.saturate else u
-    return f * params.health
+    return f * params.health if params.any_failed else f
 
 
 def dynamics(t: float, x: np.ndarray, u: np.ndarray, params: PlantParams) -> np.ndarray:
@@ -289,7 +292,7 @@ class VehicleModel:
     def step(self, u: np.ndarray, dt: float) -> np.ndarray:
         """Advance by ``dt`` [s] with thruster commands ``u`` (m,) [N] held; returns the new state."""
         u = np.asarray(u, dtype=float)
-        if u.shape != (self.params.n_thrusters,) or not np.isfinite(u).all():
+        if u.shape != (self.params.n_thrusters,) or not math.isfinite(sum(u.tolist())):
             raise ValueError(f"thruster command: expected {self.params.n_thrusters} finite "
                              f"numbers, got {u!r}")
         f_ss = commanded_force(u, self.params)

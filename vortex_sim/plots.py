@@ -72,14 +72,17 @@ def closed_loop_figure(result: ClosedLoopResult, title: str | None = None) -> Fi
     a = ax[1, 1]
     a.plot(r.t, r.z_d, "k--", lw=1, label="$z_d$")
     a.plot(r.t, r.eta[:, 2], "C0", label="z")
-    a.plot(r.t, np.degrees(r.eta[:, 3]) / 10, "C2", lw=0.8, label=r"$\phi$/10 [deg]")
-    a.plot(r.t, np.degrees(r.eta[:, 4]) / 10, "C4", lw=0.8, label=r"$\theta$/10 [deg]")
     a.invert_yaxis()
     a.set_xlabel("t [s]")
     a.set_ylabel("depth [m] (down)")
-    a.set_title("Depth and attitude")
-    a.legend(fontsize=8)
+    a.set_title(f"Depth (max error {m['depth_error_max_m']:.3f} m), roll and pitch")
+    a.legend(fontsize=8, loc="upper left")
     a.grid(alpha=0.3)
+    b = a.twinx()
+    b.plot(r.t, np.degrees(r.eta[:, 3]), "C2", lw=0.8, label=r"$\phi$")
+    b.plot(r.t, np.degrees(r.eta[:, 4]), "C4", lw=0.8, label=r"$\theta$")
+    b.set_ylabel("roll, pitch [deg]")
+    b.legend(fontsize=8, loc="upper right")
 
     a = ax[1, 2]
     for j in range(r.f.shape[1]):
