@@ -82,14 +82,16 @@ def main() -> None:
     t_ours = timed(alloc.allocate, [(w,) for w in big])
     T, lo, hi = vehicle.thrusters.T, vehicle.thrusters.f_min, vehicle.thrusters.f_max
     sub = big[:300]
-    t_lsq = timed(lambda w: lsq_linear(T, w, bounds=(lo, hi), method="bvls", tol=1e-12), [(w,) for w in sub])
-    # same optimum: residual norms agree
-    gap = max(abs(np.linalg.norm(T @ alloc.allocate(w).f - w)
-                  - np.linalg.norm(T @ lsq_linear(T, w, bounds=(lo, hi), method="bvls", tol=1e-12).x - w))
-              for w in sub)
     row("allocation, saturated (ours)", t_ours)
-    row("allocation, saturated (scipy lsq_linear bvls)", t_lsq,
-        f"ours is {np.median(t_lsq) / np.median(t_ours):.0f}x faster; max residual gap {gap:.1e} N")
+    for method in ("trf", "bvls"):     # trf is lsq_linear's default
+        t_lsq = timed(lambda w: lsq_linear(T, w, bounds=(lo, hi), method=method), [(w,) for w in sub])
+        # same optimum: the residual norms agree (ours is never worse)
+        gap = max(np.linalg.norm(T @ alloc.allocate(w).f - w)
+                  - np.linalg.norm(T @ lsq_linear(T, w, bounds=(lo, hi), method=method).x - w)
+                  for w in sub)
+        row(f"allocation, saturated (lsq_linear {method})", t_lsq,
+            f"ours {np.median(t_lsq) / np.median(t_ours):.0f}x faster; "
+            f"max(ours - theirs) residual {gap:+.1e} N")
 
     def cycle(eta, nu):
         guidance.s = 1.3
@@ -108,7 +110,7 @@ def main() -> None:
     for name in ("path_a", "path_b"):
         s = load_scenario(name)
         t0 = time.perf_counter()
-        r = run_closed_loop(s)
+        r = run_closed_loop(s, vehicle)
         wall = time.perf_counter() - t0
         print(f"closed loop {name}: {r.t[-1]:.1f} s simulated in {wall:.2f} s wall = "
               f"{r.t[-1] / wall:.0f}x real time (target >= 100x)")

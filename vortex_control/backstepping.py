@@ -97,14 +97,14 @@ class BacksteppingGains:
         return tuple(float(k) for k in np.diag(self.K1_tilde))
 
     @cached_property
-    def k2_tilde(self) -> np.ndarray:
-        """(3,) diagonal of K2~."""
-        return np.diag(self.K2_tilde).copy()
+    def k2_tilde(self) -> tuple[float, float, float]:
+        """Diagonal of K2~ as floats."""
+        return tuple(float(k) for k in np.diag(self.K2_tilde))
 
     @cached_property
-    def ki(self) -> np.ndarray:
-        """(3,) diagonal of Ki."""
-        return np.diag(self.Ki).copy()
+    def ki(self) -> tuple[float, float, float]:
+        """Diagonal of Ki as floats."""
+        return tuple(float(k) for k in np.diag(self.Ki))
 
     @cached_property
     def has_integral(self) -> bool:
@@ -192,13 +192,19 @@ def control_law(eta: np.ndarray, nu: np.ndarray, xi: np.ndarray, ref: PathRefere
     asy = k2 * ty + t2y * v_s + ty * v_s_s
     asp = k3 * tp + t2p * v_s + tp * v_s_s
     # alpha1_dot = sigma1 + alpha1^s s_dot
-    alpha1 = np.array((a1x, a1y, a1p))
-    alpha1_dot = np.array((sgx + asx * s_dot, sgy + asy * s_dot, sgp + asp * s_dot))
-    z2 = np.array((z2x, z2y, z2p))
+    adx, ady, adp = sgx + asx * s_dot, sgy + asy * s_dot, sgp + asp * s_dot
     # (6.22) tau = -K2~ z2 - Ki xi + D alpha1 + M alpha1_dot
-    tau = D @ alpha1 + M @ alpha1_dot - gains.k2_tilde * z2 - gains.ki * xi
-    return ControlOutput(tau=tau, z1=np.array((z1x, z1y, z1p)), z2=z2, alpha1=alpha1,
-                         alpha1_dot=alpha1_dot, xi_dot=z2)
+    q1, q2, q3 = gains.k2_tilde
+    i1, i2, i3 = gains.ki
+    x1, x2, x3 = xi.tolist()
+    (d11, d12, d13), (d21, d22, d23), (d31, d32, d33) = D.tolist()
+    (m11, m12, m13), (m21, m22, m23), (m31, m32, m33) = M.tolist()
+    tau = (d11 * a1x + d12 * a1y + d13 * a1p + m11 * adx + m12 * ady + m13 * adp - q1 * z2x - i1 * x1,
+           d21 * a1x + d22 * a1y + d23 * a1p + m21 * adx + m22 * ady + m23 * adp - q2 * z2y - i2 * x2,
+           d31 * a1x + d32 * a1y + d33 * a1p + m31 * adx + m32 * ady + m33 * adp - q3 * z2p - i3 * x3)
+    rows = np.array((tau, (z1x, z1y, z1p), (z2x, z2y, z2p), (a1x, a1y, a1p), (adx, ady, adp)))
+    return ControlOutput(tau=rows[0], z1=rows[1], z2=rows[2], alpha1=rows[3],
+                         alpha1_dot=rows[4], xi_dot=rows[2])
 
 
 def lyapunov_V2(z1: np.ndarray, z2: np.ndarray, xi_tilde: np.ndarray, M: np.ndarray,

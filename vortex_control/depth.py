@@ -78,23 +78,23 @@ class DepthReferenceModel:
         big[:3, :3] = A
         big[:3, 3] = Bv
         E = expm(big * dt)
-        self._Ad = E[:3, :3]
-        self._Bd = E[:3, 3]
+        self._AB = tuple(tuple(row) for row in E[:3, :].tolist())   # rows of [Ad | Bd]
         self.dt = dt
-        self.x = np.array([float(z0), 0.0, 0.0])
+        self.x = (float(z0), 0.0, 0.0)
 
     def reset(self, z0: float) -> None:
         """Start at rest at depth z0 [m]."""
-        self.x = np.array([float(z0), 0.0, 0.0])
+        self.x = (float(z0), 0.0, 0.0)
 
-    def step(self, r: float) -> np.ndarray:
-        """Advance one dt towards commanded depth ``r`` [m]; returns [z_d, z_d_dot, z_d_ddot].
+    def step(self, r: float) -> tuple[float, float, float]:
+        """Advance one dt towards commanded depth ``r`` [m]; returns (z_d, z_d_dot, z_d_ddot).
 
-        The returned array is the model's new state (a fresh array every step; do not modify it).
+        x_{k+1} = Ad x_k + Bd r, written out (three rows of four products).
         """
         if not math.isfinite(r):
             raise DepthControlError(f"commanded depth must be finite, got {r!r}")
-        self.x = self._Ad @ self.x + self._Bd * r
+        x0, x1, x2 = self.x
+        self.x = tuple(a0 * x0 + a1 * x1 + a2 * x2 + b * r for a0, a1, a2, b in self._AB)
         return self.x
 
 
@@ -116,7 +116,7 @@ class DepthController:
         self.reference.reset(z0)
         self.integral = 0.0
 
-    def step(self, r: float, z: float, z_dot: float) -> tuple[float, np.ndarray]:
+    def step(self, r: float, z: float, z_dot: float) -> tuple[float, tuple[float, float, float]]:
         """One control period.
 
         Parameters
@@ -126,7 +126,7 @@ class DepthController:
         Returns
         -------
         tau_heave : float  body heave force [N] (phi, theta ~ 0)
-        zd : (3,) ndarray  the reference [z_d, z_d_dot, z_d_ddot] used
+        zd : (z_d, z_d_dot, z_d_ddot)  the reference used [m, m/s, m/s^2]
         """
         if not (math.isfinite(z) and math.isfinite(z_dot)):
             raise DepthControlError("non-finite depth or vertical speed")

@@ -55,6 +55,6 @@ class LeadCompensator:
             return x
         if self._w is None:
             self._w = np.array(x, dtype=float)
-        y = x + self._gain * (x - self._w)     # x + (T_lag - T_f) (x - w) / T_f
-        self._w = self._w + self._a * (x - self._w)
-        return y
+        d = x - self._w                        # T_f times the filtered derivative
+        self._w = self._w + self._a * d
+        return x + self._gain * d              # x + (T_lag - T_f) (x - w) / T_f

@@ -86,9 +86,8 @@ class ManeuveringGuidance:
         i, theta = self.path.split(s)
         P, psi_d, psi_d_s, psi_d_s2 = self.path.reference(i, theta)  # P rows p, p^s, p^s2, p^s3
         xd, yd, xs, ys, xss, yss, _, _ = P.ravel().tolist()
-        eta_d = np.array((xd, yd, psi_d))
-        eta_d_s = np.array((xs, ys, psi_d_s))
-        eta_d_s2 = np.array((xss, yss, psi_d_s2))
+        eta_d, eta_d_s, eta_d_s2 = np.array(((xd, yd, psi_d), (xs, ys, psi_d_s),
+                                             (xss, yss, psi_d_s2)))
         v_s, v_s_s, v_s_t = self.speed.evaluate_at(i, theta, P, sigma=active)
         u_d = v_s * math.hypot(xs, ys)   # v_s = sigma u_d / |p_d^s| (sec. 6.3)
         omega = 0.0

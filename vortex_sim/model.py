@@ -140,10 +140,9 @@ class PlantParams:
     saturate: bool
     bias: np.ndarray
     health: np.ndarray
-    #: (6 + m, 12 + 2m) and (6 + m,): (4.9b) and the thruster lag as one product, computed once:
-    #: [nu_dot, f_dot] = K_lin @ [f, nu, g, f_ss] + c_lin with f_ss the settled forces
+    #: (12 + m, 19 + 2m): everything linear in (4.9) and the thruster lag, computed once, so that
+    #: x_dot = K_lin @ [J(eta) nu, f, nu, g(eta), f_ss, 1] with f_ss the settled forces
     K_lin: np.ndarray
-    c_lin: np.ndarray
     #: constants of g(eta), see :func:`restoring_coefficients`
     g_coeffs: tuple[float, float, float, float]
     #: whether some thruster is marked failed (health 0)
@@ -176,20 +175,23 @@ class PlantParams:
         Minv = np.linalg.inv(plant.M)
         m = th.count
         tc = th.time_constant if thruster_lag else 0.0
-        K_lin = np.zeros((6 + m, 12 + 2 * m))
-        K_lin[:6, m:m + 6] = -Minv @ plant.D
-        K_lin[:6, m + 6:m + 12] = -Minv
+        # columns: eta_dot (6) | f (m) | nu (6) | g (6) | f_ss (m) | 1;  rows: eta | nu | f
+        cf, cn, cg, cs = 6, 6 + m, 12 + m, 18 + m
+        K_lin = np.zeros((12 + m, 19 + 2 * m))
+        K_lin[:6, :6] = np.eye(6)                                 # (4.9a), computed in scalars
+        K_lin[6:12, cn:cn + 6] = -Minv @ plant.D                 # (4.9b) M nu_dot = ... - D nu
+        K_lin[6:12, cg:cg + 6] = -Minv                           # ... - g(eta)
+        K_lin[6:12, -1] = Minv @ b                               # ... + b
         if tc > 0.0:
-            K_lin[:6, :m] = Minv @ th.T                         # tau = T f, f the lagged forces
-            K_lin[6:, :m] = -np.eye(m) / tc                     # f_dot = (f_ss - f) / T_thr
-            K_lin[6:, m + 12:] = np.eye(m) / tc
+            K_lin[6:12, cf:cf + m] = Minv @ th.T                 # ... + T f, f the lagged forces
+            K_lin[12:, cf:cf + m] = -np.eye(m) / tc              # f_dot = (f_ss - f) / T_thr
+            K_lin[12:, cs:cs + m] = np.eye(m) / tc
         else:
-            K_lin[:6, m + 12:] = Minv @ th.T                    # no lag: f = f_ss
+            K_lin[6:12, cs:cs + m] = Minv @ th.T                 # no lag: f = f_ss
         return cls(M=plant.M, D=plant.D, Minv=Minv, W=plant.W, B=plant.B,
                    r_g=plant.r_g, r_b=plant.r_b, T=th.T, f_min=th.f_min, f_max=th.f_max,
                    time_constant=tc,
                    saturate=saturate, bias=b, health=health, K_lin=K_lin,
-                   c_lin=np.concatenate((Minv @ b, np.zeros(m))),
                    g_coeffs=restoring_coefficients(plant.W, plant.B, plant.r_g, plant.r_b),
                    any_failed=bool(health.min() < 1.0))
 
@@ -234,12 +236,12 @@ def settled_dynamics(t: float, x: np.ndarray, f_ss: np.ndarray, params: PlantPar
     phi, theta, psi = state[3:6]
     cf, sf = math.cos(phi), math.sin(phi)
     ct, st = math.cos(theta), math.sin(theta)
-    g = _restoring_terms(cf, sf, ct, st, params.g_coeffs)
-    # (4.9b) M nu_dot + D nu + g(eta) = T f + b and f_dot = (f_ss - f) / T_thr, linear in
-    # [f, nu, g, f_ss]: one product with the precomputed K_lin
-    lin = params.K_lin @ np.array(state[12:] + nu + g + f_ss.tolist()) + params.c_lin
     eta_dot = _kinematics_terms(cf, sf, ct, st, math.cos(psi), math.sin(psi), nu)  # (4.9a)
-    return np.concatenate((eta_dot, lin))
+    g = _restoring_terms(cf, sf, ct, st, params.g_coeffs)
+    # The nonlinear terms J(eta) nu and g(eta) are computed in scalars above; (4.9b)
+    # M nu_dot + D nu + g(eta) = T f + b and the lag f_dot = (f_ss - f) / T_thr are linear in
+    # them and the state: one product with the precomputed K_lin.
+    return params.K_lin @ np.array(eta_dot + state[12:] + nu + g + f_ss.tolist() + [1.0])
 
 
 def rk4_step(f: Callable[[float, np.ndarray, np.ndarray, PlantParams], np.ndarray], t: float,
