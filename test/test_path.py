@@ -375,3 +375,22 @@ def test_empty_path():
     assert_allclose(path.waypoint_lengths, [0.0])
     with pytest.raises(PathError, match="no segments"):
         path.split(0.0)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_fast_arc_length_equals_gauss_legendre(seed):
+    # The Chebyshev series evaluated at run time against the Gauss-Legendre quadrature it was
+    # fitted to (an independent evaluation of the same integral), at random points.
+    import bisect
+
+    from vortex_guidance.path import _partial_lengths
+    pts, lam = random_waypoints(seed)
+    path = build(pts, lam)
+    rng = np.random.default_rng(seed)
+    for _ in range(300):
+        i = int(rng.integers(0, path.n_segments))
+        th = float(rng.random())
+        j = max(bisect.bisect_right(path._edges[i], th) - 1, 0)
+        h = th - path._edges[i][j]
+        ref = path._seg_len0[i] + path._cum_in[i][j] + float(_partial_lengths(np.array([h]), path._taylor[i][j])[0])
+        assert path.length_at_segment(i, th) == pytest.approx(ref, rel=1e-13, abs=1e-12)

@@ -75,6 +75,47 @@ def _boundary_matrix_inverse() -> np.ndarray:
 _A_INV = _boundary_matrix_inverse()
 
 
+def _partial_lengths(h: np.ndarray, taylor: np.ndarray) -> np.ndarray:
+    """Arc lengths int_0^h |p'(a + tau)| dtau [m] on intervals with left edge a.
+
+    ``h`` (..., H) offsets [unit theta] and ``taylor`` (..., 13) the Taylor coefficients of
+    |p'(a + tau)|^2 about a, broadcast against each other; |p'|^2 is evaluated at the
+    Gauss-Legendre nodes h u_k.
+    """
+    x = h[..., None] * _GL_U                                          # (..., H, 12) offsets
+    g = np.asarray(taylor)[..., None, None, :]
+    q = g[..., -1]
+    for n in range(g.shape[-1] - 2, -1, -1):                          # Horner: |p'|^2 at x
+        q = q * x + g[..., n]
+    return h * (np.sqrt(q) @ _GL_W)
+
+
+#: Degree of the Chebyshev series of each interval's partial arc length (see _length_series).
+_CHEB_DEGREE = 20
+_CHEB_X = np.polynomial.chebyshev.chebpts1(_CHEB_DEGREE + 1)
+_CHEB_FIT = np.polynomial.chebyshev.chebvander(_CHEB_X, _CHEB_DEGREE) * (
+    np.r_[1.0, np.full(_CHEB_DEGREE, 2.0)] / (_CHEB_DEGREE + 1))      # values -> coefficients
+_CHEB_CHECK = np.linspace(-1.0, 1.0, 37)
+_CHEB_CHECK_V = np.polynomial.chebyshev.chebvander(_CHEB_CHECK, _CHEB_DEGREE)
+
+
+def _length_series(edges: np.ndarray, taylor: np.ndarray) -> list[tuple | None]:
+    """Per interval (width, Chebyshev coefficients) of h -> partial arc length, h in [0, width].
+
+    |p'| varies by at most +-20 % on an interval and is analytic well beyond it, so the series
+    (interpolation at Chebyshev points, as numpy's chebinterpolate) converges geometrically;
+    each is checked against Gauss-Legendre at points it was not fitted on and kept only if it
+    agrees to 1e-13 m (else None: evaluate by Gauss-Legendre).
+    """
+    g = np.asarray(taylor)                                            # (n, 13)
+    w = np.diff(np.append(edges, 1.0))[:, None]                      # (n, 1) widths
+    coef = _partial_lengths((_CHEB_X + 1.0) * 0.5 * w, g) @ _CHEB_FIT  # (n, deg + 1)
+    err = np.abs(coef @ _CHEB_CHECK_V.T - _partial_lengths((_CHEB_CHECK + 1.0) * 0.5 * w, g))
+    ok = err.max(axis=1) <= 1e-13
+    return [(float(wi), tuple(ci)) if good else None
+            for wi, ci, good in zip(w[:, 0], coef.tolist(), ok)]
+
+
 def wrap_to_pi(a):
     """``a`` wrapped to [-pi, pi) [rad]; works on floats and arrays."""
     return (a + math.pi) % (2.0 * math.pi) - math.pi
@@ -153,6 +194,7 @@ class StepwisePath:
         self._psi_c_np: list[np.ndarray] = []
         self._cum_in: list[list[float]] = []             # arc length at left edges, in segment
         self._taylor: list[list[np.ndarray]] = []        # (13,) Taylor coeffs of |p'|^2 per edge
+        self._cheb: list[list[tuple | None]] = []        # per interval: (width, Chebyshev coeffs)
         self._seg_len0 = [0.0]                           # arc length at each waypoint
         self._psi_end: float | None = None               # unwrapped heading at the path's end
         self._last_T1: np.ndarray | None = None          # unit chord of the last segment
@@ -244,6 +286,7 @@ class StepwisePath:
         self._psi_c_np.append(psi_c)
         self._cum_in.append(cum_in.tolist())
         self._taylor.append(list(taylor))
+        self._cheb.append(_length_series(edges, taylor))
         self._seg_len0.append(self._seg_len0[-1] + seg_len)
         self._psi_end = psi_end
         self._last_T1 = T1
@@ -489,9 +532,19 @@ class StepwisePath:
         j = bisect.bisect_right(self._edges[i], theta) - 1
         j = j if j >= 0 else 0
         h = theta - self._edges[i][j]
-        # |p'|^2 at the Gauss-Legendre nodes a + h u_k from its Taylor coefficients about a.
-        q = _GL_UPOW @ (h ** _K12 * self._taylor[i][j])
-        partial = h * float(np.dot(_GL_W, np.sqrt(q)))
+        series = self._cheb[i][j]
+        if h == 0.0:
+            partial = 0.0                      # exactly the tabulated length at the edge
+        elif series is not None:
+            # Chebyshev series of the interval's partial length (Clenshaw): the fast path
+            width, coef = series
+            x2 = 4.0 * h / width - 2.0
+            b1 = b2 = 0.0
+            for ck in coef[:0:-1]:
+                b1, b2 = ck + x2 * b1 - b2, b1
+            partial = coef[0] + 0.5 * x2 * b1 - b2
+        else:
+            partial = float(_partial_lengths(np.array([h]), self._taylor[i][j])[0])
         return self._seg_len0[i] + self._cum_in[i][j] + partial
 
     def length_at(self, s: float) -> float:
