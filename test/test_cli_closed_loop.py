@@ -81,3 +81,25 @@ def test_console_script(scenario, tmp_path):
     bad = subprocess.run([str(exe), "--scenario", str(tmp_path / "missing.yaml")],
                          capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "Traceback" not in bad.stderr
+
+
+def test_robustness_study_columns(scenario, capsys):
+    assert closed_loop_main(["--study", "robustness", "--scenario", str(scenario), "--no-figure",
+                             "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("Robustness against model error (sec. 7.2), short")
+    header = out.splitlines()[1]
+    for label in ("a=+0.0", "a=+0.5", "a=-0.5"):
+        assert label in header
+    assert header.count(" PD") == 3 and header.count(" Ki") == 2
+
+
+def test_comparison_figure(scenario, tmp_path):
+    from vortex_sim.closed_loop import run_closed_loop
+    from vortex_sim.plots import comparison_figure, save
+    from vortex_sim.scenario import load_scenario
+    r = run_closed_loop(load_scenario(scenario))
+    fig = comparison_figure([r, r], ["one", "two"], "title here")
+    assert fig._suptitle.get_text() == "title here"
+    p = save(fig, tmp_path / "sub" / "cmp.png")
+    assert p.read_bytes()[:4] == b"\x89PNG"

@@ -156,11 +156,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         written = []
         for r, lab in zip(results, labels):
             if lab == r.scenario.name:
-                title, stem = None, lab
+                run_title, stem = None, lab
             else:
                 safe = lab.replace(" ", "_").replace("=", "").replace("+", "p").replace("-", "m")
-                title, stem = f"{r.scenario.name} ({lab})", f"{r.scenario.name}_{safe}"
-            written.append(save(closed_loop_figure(r, title), out / f"{stem}.png"))
+                run_title, stem = f"{r.scenario.name} ({lab})", f"{r.scenario.name}_{safe}"
+            written.append(save(closed_loop_figure(r, run_title), out / f"{stem}.png"))
         if args.study:
             written.append(save(comparison_figure(results, labels, title), out / "robustness.png"))
         for p in written:
