@@ -111,8 +111,7 @@ def test_user_mistakes_are_one_line_exit_2(capsys, argv, fragment):
 def test_argparse_errors_exit_2(capsys):
     assert allocate_main(["--wrench", "0,0,0,0,0,0", "--bogus"]) == 2
     _, err = capsys.readouterr()
-    assert "vortex-allocate: error: unrecognized arguments: --bogus" in err
-    assert "Traceback" not in err
+    assert err.strip() == "vortex-allocate: error: unrecognized arguments: --bogus"   # one line
 
 
 def test_help_exits_0(capsys):

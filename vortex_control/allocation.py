@@ -520,20 +520,7 @@ class ThrustAllocator:
             if jb >= 0 and it == 1:
                 # First step only: project z onto the box (fixes every out-of-bounds force at
                 # once; the clipped pseudo-inverse start rarely has the right bound set).
-                keep = []
-                for j in F:
-                    x = z[j]
-                    if x >= hi[j] - tol_f:
-                        f[j], st[j] = hi[j], 1
-                    elif x <= lo[j] + tol_f:
-                        f[j], st[j] = lo[j], -1
-                    else:
-                        f[j] = x
-                        keep.append(j)
-                        continue
-                    free[j] = False
-                    mask &= ~(1 << j)
-                F = keep
+                F, mask = self._snap_to_box(F, z, f, st, free, mask)
                 continue
             if jb >= 0:
                 # Blocking step: towards z until the first free force reaches its bound (and
@@ -559,20 +546,7 @@ class ThrustAllocator:
                 F = keep
                 continue
             # Accept z; a force within tol_f of a bound goes onto it (its gradient stays ~0).
-            keep = []
-            for j in F:
-                x = z[j]
-                if x >= hi[j] - tol_f:
-                    f[j], st[j] = hi[j], 1
-                elif x <= lo[j] + tol_f:
-                    f[j], st[j] = lo[j], -1
-                else:
-                    f[j] = x
-                    keep.append(j)
-                    continue
-                free[j] = False
-                mask &= ~(1 << j)
-            F = keep
+            F, mask = self._snap_to_box(F, z, f, st, free, mask)
             # KKT: release the bound force whose gradient points inwards the most.
             best, jr = tol_g, -1
             for j in range(m):
@@ -585,6 +559,26 @@ class ThrustAllocator:
             mask |= 1 << jr
         raise AllocationError(f"allocation: bounded least squares did not converge in "
                               f"{MAX_ITERATIONS} iterations for tau = {taul}")
+
+    def _snap_to_box(self, F: list[int], z: list[float], f: list[float], st: list[int],
+                     free: list[bool], mask: int) -> tuple[list[int], int]:
+        """Set the free forces F to z projected onto the box, in place; a force within tol_f of
+        (or beyond) a bound goes onto it and leaves the free set. Returns the new F and mask."""
+        lo, hi, tol_f = self._lo, self._hi, self._tol_f
+        keep = []
+        for j in F:
+            x = z[j]
+            if x >= hi[j] - tol_f:
+                f[j], st[j] = hi[j], 1
+            elif x <= lo[j] + tol_f:
+                f[j], st[j] = lo[j], -1
+            else:
+                f[j] = x
+                keep.append(j)
+                continue
+            free[j] = False
+            mask &= ~(1 << j)
+        return keep, mask
 
     def _least_norm(self, tau_star: list[float], f: list[float], st: list[int],
                     free: list[bool], fixed: list[bool]) -> tuple[list[float], int]:

@@ -10,7 +10,7 @@ from typing import Sequence
 import numpy as np
 
 from .allocation import AllocationResult, ThrustAllocator
-from .cliutil import parse_floats, parse_indices, run_cli
+from .cliutil import ArgumentParser, parse_floats, parse_indices, run_cli
 from .vehicle import load_vehicle
 
 PROG = "vortex-allocate"
@@ -41,7 +41,7 @@ def _glue_negative_values(argv: Sequence[str]) -> list[str]:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``vortex-allocate``."""
-    ap = argparse.ArgumentParser(
+    ap = ArgumentParser(
         prog=PROG,
         description="Allocate body wrenches to the thrusters of config/vehicle.yaml: the "
                     "least-norm forces within the force bounds, or, for a wrench out of reach, "
@@ -107,8 +107,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap = build_parser()
     try:
         args = ap.parse_args(_glue_negative_values(args_in))
-    except SystemExit as exc:        # argparse has printed usage and its message, or --help
-        return int(exc.code) if isinstance(exc.code, int) else 2
+    except SystemExit as exc:        # --help
+        return int(exc.code) if isinstance(exc.code, int) else 0
     if not args.wrench and not args.limits:
         raise ValueError("give at least one --wrench X,Y,Z,K,M,N (or --limits)")
     if args.json and args.limits:

@@ -1,6 +1,7 @@
 """Shared plumbing of the console tools: one-line errors with exit code 2, number parsing."""
 from __future__ import annotations
 
+import argparse
 import sys
 from typing import Callable, Sequence
 
@@ -8,6 +9,14 @@ import numpy as np
 
 #: Exit code for a user mistake (bad numbers, a duplicate waypoint, a missing file), as argparse uses.
 EXIT_USAGE = 2
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse that raises ValueError instead of printing the usage, so that :func:`run_cli`
+    reports a bad option in one line like every other mistake (``--help`` still works)."""
+
+    def error(self, message: str):  # type: ignore[override]
+        raise ValueError(message)
 
 
 def run_cli(prog: str, main: Callable[[Sequence[str] | None], int],

@@ -7,22 +7,15 @@ from typing import Sequence
 
 import numpy as np
 
-from vortex_control.cliutil import parse_floats, run_cli
+from vortex_control.cliutil import ArgumentParser, parse_floats, run_cli
 
 from .path import StepwisePath
 
 PROG = "vortex-path"
 
 
-class _ArgumentParser(argparse.ArgumentParser):
-    """argparse that raises ValueError instead of printing usage, so run_cli prints one line."""
-
-    def error(self, message: str):  # type: ignore[override]
-        raise ValueError(message)
-
-
 def _parser() -> argparse.ArgumentParser:
-    p = _ArgumentParser(
+    p = ArgumentParser(
         prog=PROG,
         description="Sample the stepwise C3 path of thesis sec. 6.1.2 through waypoints "
                     "(x north, y east [m]); derivatives are per unit theta.",

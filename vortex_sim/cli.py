@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 from typing import Any, Sequence
 
-from vortex_control.cliutil import parse_floats, run_cli
+from vortex_control.cliutil import ArgumentParser, parse_floats, run_cli
 from vortex_control.params import ConfigError, as_float
 from vortex_control.vehicle import load_vehicle
 
@@ -111,7 +111,7 @@ def _run(sc: Scenario, args: argparse.Namespace, label: str) -> ClosedLoopResult
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(
+    ap = ArgumentParser(
         prog=PROG,
         description="Run scenarios in the in-process closed loop (path generation, guidance, "
                     "backstepping + depth control, allocation, 6-DOF plant); print the metrics "

@@ -18,7 +18,7 @@ from vortex_control.depth import DepthController, DepthParams, level_hold
 from vortex_control.lead import LeadCompensator
 from vortex_control.vehicle import VehicleParams, load_vehicle
 from vortex_guidance.guidance import ManeuveringGuidance
-from vortex_guidance.path import StepwisePath
+from vortex_guidance.path import StepwisePath, wrap_to_pi
 from vortex_guidance.speed import SpeedAssignment
 
 from .model import PlantParams, VehicleModel
@@ -183,7 +183,7 @@ def run_closed_loop(scenario: Scenario, vehicle: VehicleParams | None = None, *,
     data["tau_achieved"] = data["f_cmd"] @ vehicle.thrusters.T.T
     tangent = data.pop("eta_d_s")[:, :2]
     along, cross = path_frame_errors(data["eta_d"][:, :2], tangent, data["eta"][:, :2])
-    heading_error = (data["eta"][:, 5] - data["eta_d"][:, 2] + math.pi) % (2 * math.pi) - math.pi
+    heading_error = wrap_to_pi(data["eta"][:, 5] - data["eta_d"][:, 2])
     data["V2"] = lyapunov_V2(data.pop("z1"), data.pop("z2"), data.pop("xi"), M3, tn.gains.Ki)
     result = ClosedLoopResult(saturated=saturated[:n].copy(), along=along, cross=cross,
                               heading_error=heading_error, t_finish=t_finish, path=path,

@@ -7,6 +7,7 @@ bias, duration and tuning overrides; the tuning defaults come from ``config/tuni
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 import os
 from dataclasses import dataclass
@@ -98,9 +99,8 @@ class Scenario:
 
     def replace_tuning(self, **changes: Any) -> "Scenario":
         """A copy with tuning parameters changed, e.g. ``replace_tuning(guidance={'mu': 0.0})``."""
-        from dataclasses import replace
-        return replace(self, tuning=tuning_from_sections(_merge(_tuning_sections(self.tuning),
-                                                                changes), "override"))
+        sections = _merge(_tuning_sections(self.tuning), changes)
+        return dataclasses.replace(self, tuning=tuning_from_sections(sections, "override"))
 
 
 def _check_keys(section: Mapping[str, Any], allowed: tuple[str, ...], where: str) -> None:
