@@ -141,15 +141,21 @@ def test_lyapunov_decreases_in_the_full_loop_from_an_offset_start(vehicle_module
     assert V[k:].max() < 1e-6 * V[0]          # and it stays there (the path is followed exactly)
 
 
-def test_integral_action_removes_a_constant_bias(vehicle_module):
-    # a constant sway bias (a current-like 4 N push) leaves a cross-track offset with PD only
+@pytest.mark.parametrize("bias, bias_slow, period, factor", [
+    ([0.0, 4.0, 0.0, 0.0, 0.0, 0.0], [0.0] * 6, 0.0, 0.2),                  # a current-like 4 N push
+    # slowly varying (2 +- 2 N, 200 s period): integral action lags it, so less is left to win
+    ([0.0, 2.0, 0.0, 0.0, 0.0, 0.0], [0.0, 2.0, 0.0, 0.0, 0.0, 0.0], 200.0, 0.5),
+])
+def test_integral_action_removes_a_bias(vehicle_module, bias, bias_slow, period, factor):
+    # a sway bias leaves a cross-track offset with PD only; integral action (6.21) removes it
     sc = load_scenario("robustness")
-    sc = dataclasses.replace(sc, alpha=0.0, bias=np.array([0.0, 4.0, 0.0, 0.0, 0.0, 0.0]))
+    sc = dataclasses.replace(sc, alpha=0.0, bias=np.array(bias), bias_slow=np.array(bias_slow),
+                             bias_period=period)
     pd = run_closed_loop(sc.replace_tuning(controller={"Ki": [0.0, 0.0, 0.0]}), vehicle_module)
     pi = run_closed_loop(sc.replace_tuning(controller={"Ki": KI}), vehicle_module)
     late = lambda r: np.abs(r.cross[(r.t > 60) & (r.t <= r.t_finish)]).mean()  # noqa: E731
-    assert late(pd) > 0.02                  # PD: offset of about b / K2-ish
-    assert late(pi) < 0.2 * late(pd)
+    assert late(pd) > 0.02                  # PD: an offset of order b / K2
+    assert late(pi) < factor * late(pd)
 
 
 def test_deterministic(vehicle_module):

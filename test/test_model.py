@@ -50,14 +50,16 @@ def test_euler_rates_reproduce_body_rates(seed):
 
 def test_dynamics_is_eq_4_9(vehicle):
     # nu_dot = M^-1 (T f + b - D nu - g(eta)) written the long way
-    plant = PlantParams.from_vehicle(vehicle, alpha=0.3, bias=[1, -2, 3, 0.1, -0.2, 0.3])
+    b0, b1, period, t = np.array([1, -2, 3, 0.1, -0.2, 0.3]), np.array([0, 4, 0, 0, 0, 0.5]), 60.0, 7.0
+    plant = PlantParams.from_vehicle(vehicle, alpha=0.3, bias=b0, bias_slow=b1, bias_period=period)
     rng = np.random.default_rng(7)
     x = np.concatenate((rng.normal(size=6) * 0.3, rng.normal(size=6), rng.normal(size=8) * 10))
     u = rng.normal(size=8) * 50
-    xd = dynamics(0.0, x, u, plant)
+    xd = dynamics(t, x, u, plant)
     M, D = 1.3 * vehicle.M, 1.3 * vehicle.D
     g = restoring(x[:6], vehicle.W, vehicle.B, vehicle.r_g, vehicle.r_b)
-    nu_dot = np.linalg.solve(M, vehicle.thrusters.T @ x[12:] + plant.bias - D @ x[6:12] - g)
+    b = b0 + b1 * math.sin(2 * math.pi * t / period)        # the slow bias at time t
+    nu_dot = np.linalg.solve(M, vehicle.thrusters.T @ x[12:] + b - D @ x[6:12] - g)
     np.testing.assert_allclose(xd[6:12], nu_dot, rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(xd[:6], J(x[:6]) @ x[6:12], atol=1e-12)
     np.testing.assert_allclose(xd[12:], (np.clip(u, -29.4, 34.8) - x[12:]) / 0.4)
@@ -191,7 +193,9 @@ def test_deterministic_and_inputs_untouched(vehicle):
     assert xdot.shape == (20,)
 
 
-@pytest.mark.parametrize("bad", [dict(bias=[1, 2]), dict(bias=[np.nan] * 6), dict(failed=[8])])
+@pytest.mark.parametrize("bad", [dict(bias=[1, 2]), dict(bias=[np.nan] * 6), dict(failed=[8]),
+                                 dict(bias_slow=[1, 0, 0, 0, 0, 0]),
+                                 dict(bias_slow=[1, 0, 0, 0, 0, 0], bias_period=-5.0)])
 def test_bad_plant_arguments(vehicle, bad):
     with pytest.raises(ValueError):
         PlantParams.from_vehicle(vehicle, **bad)

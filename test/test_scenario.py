@@ -61,6 +61,8 @@ BASE = {"waypoints": [[0, 0], [5, 0]], "depth_m": 1.0}
     ({"model_error_alpha": 2.0}, "model_error_alpha: must be <= 0.9"),
     ({"bias": [1, 2, 3]}, r"bias: expected shape \(6,\)"),
     ({"duration_s": 0.0}, "duration_s: must be > 0"),
+    ({"bias_slow": [1, 0, 0, 0, 0, 0]}, "bias_period_s: must be > 0"),
+    ({"bias_slow": [1, 0, 0]}, r"bias_slow: expected shape \(6,\)"),
     ({"speed": 3}, "unknown field 'speed'"),
     ({"start": {"yaw": 3}}, "start: unknown field 'yaw'"),
     ({"tuning": {"guidance": {"u_maxx": 1.0}}}, "tuning.guidance: unknown field 'u_maxx'"),

@@ -116,6 +116,7 @@ def run_closed_loop(scenario: Scenario, vehicle: VehicleParams | None = None, *,
     tn = scenario.tuning
     dt = tn.dt
     plant = PlantParams.from_vehicle(vehicle, alpha=scenario.alpha, bias=scenario.bias,
+                                     bias_slow=scenario.bias_slow, bias_period=scenario.bias_period,
                                      thruster_lag=thruster_lag, saturate=saturate)
     model = VehicleModel(plant, eta0=scenario.eta0)
     path = build_path(scenario.waypoints, tn.lam)

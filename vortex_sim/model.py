@@ -123,6 +123,9 @@ class PlantParams:
     time_constant : float     thruster lag [s]; 0 means no lag (force = saturated command)
     saturate : bool           clip commands to [f_min, f_max]
     bias : (6,) ndarray       constant body-frame bias wrench b [N, N m] (eq. 4.9b)
+    bias_slow : (6,) ndarray  amplitude of a slowly varying bias added to it,
+                              b(t) = bias + bias_slow sin(bias_omega t) [N, N m]
+    bias_omega : float        its angular frequency [rad/s]
     health : (m,) ndarray     1 for a working thruster, 0 for a failed one (produces no force)
     """
 
@@ -139,9 +142,11 @@ class PlantParams:
     time_constant: float
     saturate: bool
     bias: np.ndarray
+    bias_slow: np.ndarray
+    bias_omega: float
     health: np.ndarray
-    #: (12 + m, 19 + 2m): everything linear in (4.9) and the thruster lag, computed once, so that
-    #: x_dot = K_lin @ [J(eta) nu, f, nu, g(eta), f_ss, 1] with f_ss the settled forces
+    #: (12 + m, 20 + 2m): everything linear in (4.9) and the thruster lag, computed once, so that
+    #: x_dot = K_lin @ [J(eta) nu, f, nu, g(eta), f_ss, 1, sin(w_b t)] with f_ss the settled forces
     K_lin: np.ndarray
     #: constants of g(eta), see :func:`restoring_coefficients`
     g_coeffs: tuple[float, float, float, float]
@@ -150,14 +155,17 @@ class PlantParams:
 
     @classmethod
     def from_vehicle(cls, vehicle: VehicleParams, *, alpha: float = 0.0,
-                     bias: Sequence[float] | None = None, thruster_lag: bool = True,
-                     saturate: bool = True, failed: Sequence[int] = ()) -> "PlantParams":
+                     bias: Sequence[float] | None = None, bias_slow: Sequence[float] | None = None,
+                     bias_period: float = 0.0, thruster_lag: bool = True, saturate: bool = True,
+                     failed: Sequence[int] = ()) -> "PlantParams":
         """Plant from the vehicle description.
 
         Parameters
         ----------
         alpha : model error factor of eq. (7.1): plant M, D = (1 + alpha) times the estimates
         bias : (6,) constant bias wrench b [N, N m]; default zero
+        bias_slow, bias_period : (6,) amplitude [N, N m] and period [s] of a slow sinusoidal
+            bias on top of it (a current that turns, a tether that drags); default none
         thruster_lag : first-order lag with the vehicle's thruster time constant (else none)
         saturate : clip thruster commands to their limits
         failed : indices of failed thrusters (no force)
@@ -166,6 +174,12 @@ class PlantParams:
         b = np.zeros(6) if bias is None else np.array(bias, dtype=float)
         if b.shape != (6,) or not np.all(np.isfinite(b)):
             raise ValueError(f"bias: expected 6 finite numbers, got {bias!r}")
+        b_slow = np.zeros(6) if bias_slow is None else np.array(bias_slow, dtype=float)
+        if b_slow.shape != (6,) or not np.all(np.isfinite(b_slow)):
+            raise ValueError(f"bias_slow: expected 6 finite numbers, got {bias_slow!r}")
+        if np.any(b_slow) and not (math.isfinite(bias_period) and bias_period > 0.0):
+            raise ValueError(f"bias_period: must be > 0 with a slow bias, got {bias_period!r}")
+        omega_b = 2.0 * math.pi / bias_period if np.any(b_slow) else 0.0
         th = vehicle.thrusters
         health = np.ones(th.count)
         for j in failed:
@@ -175,13 +189,14 @@ class PlantParams:
         Minv = np.linalg.inv(plant.M)
         m = th.count
         tc = th.time_constant if thruster_lag else 0.0
-        # columns: eta_dot (6) | f (m) | nu (6) | g (6) | f_ss (m) | 1;  rows: eta | nu | f
+        # columns: eta_dot (6) | f (m) | nu (6) | g (6) | f_ss (m) | 1 | sin(w_b t); rows: eta | nu | f
         cf, cn, cg, cs = 6, 6 + m, 12 + m, 18 + m
-        K_lin = np.zeros((12 + m, 19 + 2 * m))
+        K_lin = np.zeros((12 + m, 20 + 2 * m))
         K_lin[:6, :6] = np.eye(6)                                 # (4.9a), computed in scalars
         K_lin[6:12, cn:cn + 6] = -Minv @ plant.D                 # (4.9b) M nu_dot = ... - D nu
         K_lin[6:12, cg:cg + 6] = -Minv                           # ... - g(eta)
-        K_lin[6:12, -1] = Minv @ b                               # ... + b
+        K_lin[6:12, -2] = Minv @ b                               # ... + b
+        K_lin[6:12, -1] = Minv @ b_slow                          # ... + b_slow sin(w_b t)
         if tc > 0.0:
             K_lin[6:12, cf:cf + m] = Minv @ th.T                 # ... + T f, f the lagged forces
             K_lin[12:, cf:cf + m] = -np.eye(m) / tc              # f_dot = (f_ss - f) / T_thr
@@ -191,7 +206,7 @@ class PlantParams:
         return cls(M=plant.M, D=plant.D, Minv=Minv, W=plant.W, B=plant.B,
                    r_g=plant.r_g, r_b=plant.r_b, T=th.T, f_min=th.f_min, f_max=th.f_max,
                    time_constant=tc,
-                   saturate=saturate, bias=b, health=health, K_lin=K_lin,
+                   saturate=saturate, bias=b, bias_slow=b_slow, bias_omega=omega_b, health=health, K_lin=K_lin,
                    g_coeffs=restoring_coefficients(plant.W, plant.B, plant.r_g, plant.r_b),
                    any_failed=bool(health.min() < 1.0))
 
@@ -241,7 +256,8 @@ def settled_dynamics(t: float, x: np.ndarray, f_ss: np.ndarray, params: PlantPar
     # The nonlinear terms J(eta) nu and g(eta) are computed in scalars above; (4.9b)
     # M nu_dot + D nu + g(eta) = T f + b and the lag f_dot = (f_ss - f) / T_thr are linear in
     # them and the state: one product with the precomputed K_lin.
-    return params.K_lin @ np.array(eta_dot + state[12:] + nu + g + f_ss.tolist() + [1.0])
+    slow = math.sin(params.bias_omega * t)
+    return params.K_lin @ np.array(eta_dot + state[12:] + nu + g + f_ss.tolist() + [1.0, slow])
 
 
 def rk4_step(f: Callable[[float, np.ndarray, np.ndarray, PlantParams], np.ndarray], t: float,

@@ -32,7 +32,7 @@ TUNING_FIELDS: dict[str, tuple[str, ...]] = {
 }
 
 SCENARIO_FIELDS = ("name", "description", "waypoints", "depth_m", "start", "model_error_alpha",
-                   "bias", "duration_s", "settle_s", "tuning")
+                   "bias", "bias_slow", "bias_period_s", "duration_s", "settle_s", "tuning")
 
 
 @dataclass(frozen=True)
@@ -79,6 +79,8 @@ class Scenario:
     eta0 : (6,) ndarray          start pose [x, y, z, phi, theta, psi] [m, rad]
     alpha : float                model error factor of eq. (7.1)
     bias : (6,) ndarray          constant body bias wrench b [N, N m]
+    bias_slow : (6,) ndarray     amplitude of a slow sinusoidal bias on top of it [N, N m]
+    bias_period : float          its period [s] (0 without one)
     duration : float             longest run [s]
     settle : float               time kept after the path is done (DP at the last waypoint) [s]
     tuning : Tuning
@@ -92,6 +94,8 @@ class Scenario:
     eta0: np.ndarray
     alpha: float
     bias: np.ndarray
+    bias_slow: np.ndarray
+    bias_period: float
     duration: float
     settle: float
     tuning: Tuning
@@ -225,6 +229,10 @@ def scenario_from_dict(data: Mapping[str, Any], source: str,
     alpha = as_float(data.get("model_error_alpha", 0.0), f"{source}: model_error_alpha",
                      low=-0.9, high=0.9)
     bias = as_matrix(data.get("bias", [0.0] * 6), (6,), f"{source}: bias")
+    bias_slow = as_matrix(data.get("bias_slow", [0.0] * 6), (6,), f"{source}: bias_slow")
+    bias_period = as_float(data.get("bias_period_s", 0.0), f"{source}: bias_period_s", low=0.0)
+    if np.any(bias_slow) and bias_period == 0.0:
+        raise ConfigError(f"{source}: bias_period_s: must be > 0 when bias_slow is given")
     duration = as_float(data.get("duration_s", 300.0), f"{source}: duration_s", low=0.0,
                         low_open=True, high=36000.0)
     settle = as_float(data.get("settle_s", 5.0), f"{source}: settle_s", low=0.0)
@@ -241,7 +249,8 @@ def scenario_from_dict(data: Mapping[str, Any], source: str,
         raise ConfigError(msg if msg.startswith(source) else f"{source}: {msg}") from None
     name = str(data.get("name", os.path.splitext(os.path.basename(source))[0]))
     return Scenario(name=name, description=str(data.get("description", "")), waypoints=wp,
-                    depth=depth, eta0=eta0, alpha=alpha, bias=bias, duration=duration,
+                    depth=depth, eta0=eta0, alpha=alpha, bias=bias, bias_slow=bias_slow,
+                    bias_period=bias_period, duration=duration,
                     settle=settle, tuning=tuning, source=source)
 
 

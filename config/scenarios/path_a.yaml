@@ -13,6 +13,8 @@ start:
   position_m: [0.0, 0.0, 0.8]   # [north, east, down]; yaw defaults to the first chord
 model_error_alpha: 0.0          # eq. (7.1): plant M, D = (1 + alpha) x estimates
 bias: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # constant body bias wrench b [N, N m]
+bias_slow: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # amplitude of b_slow sin(2 pi t / bias_period_s)
+bias_period_s: 0.0    # [s]; > 0 when bias_slow is given
 duration_s: 150.0     # longest run [s]
 settle_s: 5.0         # kept after the last waypoint (DP) [s]
 tuning:

@@ -15,6 +15,8 @@ start:
   position_m: [0.0, 0.0, 1.0]
 model_error_alpha: 0.0
 bias: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+bias_slow: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+bias_period_s: 0.0
 duration_s: 200.0
 settle_s: 5.0
 tuning:
