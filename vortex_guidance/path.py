@@ -251,6 +251,10 @@ class StepwisePath:
         else:
             T0 = self._last_T1
         # Boundary values (6.3), solved relative to p0 so the high coefficients keep their digits.
+        # Sec. 6.1.2 writes the end tangent as "p_{d,i}(1) = lambda T_{1,i}" (twice); it is the
+        # derivative p^theta_{d,i}(1) = lambda T_{1,i}, as the C1 conditions under (6.2) say, and
+        # (6.2)'s y'' line has 6 b_3 theta^2 for 6 b_3 theta. test_path.py checks all eight
+        # conditions and the C0..C3 joins.
         b = np.zeros((DEGREE + 1, 2))
         b[1] = self._lam * T0
         b[4] = chord
