@@ -233,6 +233,7 @@ class ThrustAllocator:
         self._active = _read_only(active)
         self._active_idx = np.flatnonzero(active).tolist()
         self._disabled_flags = (~active).tolist()
+        self._disabled_mask = int(self._bits[~active].sum())
         self._active_mask = int(self._bits[active].sum())
         # Fast path of allocate(): f = T_active^+ tau (zero for disabled thrusters).
         self._pinv_active = self._pinv[self._active_mask]
@@ -292,6 +293,7 @@ class ThrustAllocator:
         # For each set of bound thrusters (bitmask), the facets all of whose thrusters are in it:
         # only those can contain tau* (one lookup instead of a test per facet).
         members = np.array([int(bits[row != 0].sum()) for row in S], dtype=np.int64)
+        self._facet_member_mask = members.tolist()                 # facet i's thrusters (bitmask)
         masks = np.arange(1 << self._m, dtype=np.int64)
         inside = (members[None, :] & ~masks[:, None]) == 0                   # (2^m, p)
         self._facet_candidates = [np.flatnonzero(row).tolist() for row in inside]
@@ -450,24 +452,33 @@ class ThrustAllocator:
         # facet's thrusters on their facet bounds). Fixing them leaves tau* in the relative
         # interior of what the other thrusters can reach, so phase 2 meets no degenerate
         # (linearly dependent) constraints - also when saturated, with tau* on the boundary.
-        fixed = list(self._disabled_flags)
+        # Bitmasks: bit j for thruster j.
+        fix_mask = self._disabled_mask
         candidates = self._facet_candidates[self._active_mask & ~mask]
         if candidates:
-            up = sum(1 << j for j in range(self._m) if st[j] == 1)
-            dn = sum(1 << j for j in range(self._m) if st[j] == -1)
-            on = [i for i in candidates
-                  if (self._facet_sides[i][0] & ~up == 0 and self._facet_sides[i][1] & ~dn == 0)
-                  or (self._facet_sides[i][0] & ~dn == 0 and self._facet_sides[i][1] & ~up == 0)]
-            for i in on:
-                for j in self._facet_members[i]:
-                    fixed[j] = True
-                    free[j] = False
-                    st[j] = 0
-        if free.count(True) + fixed.count(True) == self._m:        # (disjoint flags)
+            up = dn = 0
+            for j, sj in enumerate(st):
+                if sj > 0:
+                    up |= 1 << j
+                elif sj < 0:
+                    dn |= 1 << j
+            n_up, n_dn = ~up, ~dn
+            sides, members = self._facet_sides, self._facet_member_mask
+            for i in candidates:
+                hi_side, lo_side = sides[i]
+                # tau* on facet i (either side): its thrusters all on that side's bounds
+                if not (hi_side & n_up or lo_side & n_dn) or not (hi_side & n_dn or lo_side & n_up):
+                    fix_mask |= members[i]
+        if (mask | fix_mask) == (1 << self._m) - 1:
             # No bound is active besides the fixed ones: the phase-1 point z = T_F^+ (tau - T_B f_B)
             # is the least-norm one already (T_F^T (tau - tau*) = 0: z = T_F^+ (tau* - T_B f_B)).
             # Phase 1 leaves every force within its bounds exactly (it sets bound values).
             return f_arr, tau_star, saturated, n1
+        fixed = [bool(fix_mask >> j & 1) for j in range(self._m)]
+        for j in range(self._m):
+            if fixed[j]:
+                free[j] = False
+                st[j] = 0
         f, n2 = self._least_norm(tau_star.tolist(), f, st, free, fixed)
         # Clip onto the box: removes round-off only, the solve being exact.
         lo, hi = self._lo, self._hi
