@@ -6,7 +6,6 @@ Prints numbers; asserts nothing (speed is measured here, never in timed unit tes
 from __future__ import annotations
 
 import argparse
-import math
 import time
 
 import numpy as np

@@ -1,5 +1,4 @@
 """Maneuvering guidance (sec. 6.2): path-variable dynamics (6.4), update laws (6.5), references (6.9)."""
-import math
 
 import numpy as np
 import pytest
