@@ -232,7 +232,6 @@ class ThrustAllocator:
         active[list(self._disabled)] = False
         self._active = _read_only(active)
         self._active_idx = np.flatnonzero(active).tolist()
-        self._disabled_flags = (~active).tolist()
         self._disabled_mask = int(self._bits[~active].sum())
         self._active_mask = int(self._bits[active].sum())
         # Fast path of allocate(): f = T_active^+ tau (zero for disabled thrusters).
@@ -286,7 +285,6 @@ class ThrustAllocator:
         self._h = np.abs(normals @ Gq).sum(axis=1) if len(first) else np.zeros(0)
         S = np.zeros((len(first), self._m))                        # (p, m) in {-1, 0, 1}
         S[:, a] = sign
-        self._facet_members = [np.flatnonzero(row).tolist() for row in S]
         bits = self._bits
         # Facet i's thrusters at f_max / f_min on its "+" side (the other way on its "-" side)
         self._facet_sides = [(int(bits[row > 0].sum()), int(bits[row < 0].sum())) for row in S]

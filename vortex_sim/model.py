@@ -320,8 +320,3 @@ class VehicleModel:
         self.x = x
         self.t += dt
         return x.copy()
-
-    def wrench(self) -> np.ndarray:
-        """(6,) body wrench T f [N, N m] of the actual thruster forces."""
-        f = self.x[12:]
-        return self.params.T @ f
