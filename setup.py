@@ -18,6 +18,7 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
         (f"share/{PACKAGE}/config/scenarios", glob("config/scenarios/*.yaml")),
+        (f"share/{PACKAGE}/launch", glob("launch/*.py")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
@@ -32,6 +33,18 @@ setup(
             "vortex-path = vortex_guidance.cli:path_main",
             "vortex-allocate = vortex_control.cli:allocate_main",
             "vortex-closed-loop = vortex_sim.cli:closed_loop_main",
+            # nodes of the graph (vortex_msgs_py/graph.py lists them)
+            "vortex-recorder = vortex_sim.recorder:main",
+            "vortex-waypoint-source = vortex_supervisor.waypoint_source:main",
+            "vortex-path-generator = vortex_guidance.nodes:path_generator_main",
+            "vortex-guidance = vortex_guidance.nodes:guidance_main",
+            "vortex-controller = vortex_control.nodes:controller_main",
+            "vortex-thrust-allocator = vortex_control.nodes:thrust_allocator_main",
+            "vortex-simulator = vortex_sim.nodes:simulator_main",
+            # tools
+            "vortex-sil = vortex_sim.sil:main",
+            "vortex-replay = vortex_sim.replay:main",
+            "vortex-bag = vortex_sim.bagtool:main",
         ],
     },
 )

@@ -1,1 +1,1 @@
-"""ROS 2 adapter: topic names, message types, QoS, frames and numpy <-> message conversions; not yet implemented."""
+"""ROS 2 adapter: topic contract (names, types, QoS, frames), numpy <-> message codecs, the node list and the node base."""

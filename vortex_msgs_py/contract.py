@@ -1,0 +1,131 @@
+"""The topic contract of the graph: names, message types, QoS, frames, rates and who talks.
+
+Every node, the recorder, the replay tool, the launch file and the README's topic table read
+this one table; nothing else spells a topic name. World frame ``odom`` is NED, body frame
+``base_link`` is FRD.
+"""
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+#: World frame: north-east-down, origin at the start of the mission.
+FRAME_WORLD = "odom"
+#: Body frame: forward-right-down, at the centre of origin CO of the vehicle.
+FRAME_BODY = "base_link"
+
+#: Depth of the writer and reader queues of streamed topics. Reliable KEEP_LAST: a reader (the
+#: recorder) may fall this many messages behind before anything is lost; at 50 Hz and 30x real
+#: time that is more than half a second of wall time.
+STREAM_DEPTH = 1000
+
+#: Streams (odometry, references, commands): reliable, volatile, deep queue.
+QOS_STREAM = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STREAM_DEPTH,
+                        reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE)
+#: State (waypoints, path, control mode): the last value is kept for late joiners
+#: (ENVIRONMENT.md: discovery can take 2.5 s and messages sent right after matching can be lost).
+QOS_STATE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: A reader of a state topic that must not miss a change (the recorder): transient local too,
+#: deeper so that several quick changes all arrive.
+QOS_STATE_READER = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                              reliability=ReliabilityPolicy.RELIABLE,
+                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+@dataclass(frozen=True)
+class Topic:
+    """One row of the contract.
+
+    name : absolute topic name; type_name : ``pkg/msg/Name``; qos : the publisher's QoS (and
+    the subscribers' unless noted); rate, frame, units, content : documentation (the README table
+    is generated from these); publisher, subscribers : node names (see :data:`NODES`).
+    """
+
+    name: str
+    type_name: str
+    qos: QoSProfile
+    rate: str
+    frame: str
+    units: str
+    content: str
+    publisher: str
+    subscribers: tuple[str, ...]
+
+    @property
+    def msg_type(self) -> type:
+        """The Python message class (imported on first use)."""
+        pkg, _, cls = self.type_name.split("/")
+        return getattr(importlib.import_module(f"{pkg}.msg"), cls)
+
+    @property
+    def is_state(self) -> bool:
+        """Whether late joiners get the last message (transient local)."""
+        return self.qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
+
+
+CLOCK = Topic("/clock", "rosgraph_msgs/msg/Clock", QOS_STREAM, "50 Hz (every step)", "-", "s",
+              "simulation time", "simulator",
+              ("guidance", "controller", "thrust_allocator", "path_generator", "waypoint_source",
+               "recorder"))
+ODOMETRY = Topic("/odometry", "nav_msgs/msg/Odometry", QOS_STREAM, "50 Hz", "odom / base_link",
+                 "m, rad; m/s, rad/s",
+                 "pose eta in odom (NED, quaternion of R_z R_y R_x (4.4)); twist nu in base_link "
+                 "(body u v w p q r)", "simulator", ("guidance", "controller", "waypoint_source",
+                                                     "recorder"))
+WAYPOINTS = Topic("/guidance/waypoints", "nav_msgs/msg/Path", QOS_STATE, "on change (latched)",
+                  "odom", "m", "the active waypoint list; pose.position.z is the commanded depth",
+                  "waypoint_source", ("path_generator", "recorder"))
+PATH = Topic("/guidance/path", "nav_msgs/msg/Path", QOS_STATE, "when the path grows (latched)",
+             "odom", "m, rad", "the generated C3 path, densely sampled, heading psi_d as "
+             "orientation", "path_generator", ("guidance", "recorder"))
+SEGMENTS = Topic("/guidance/segments", "std_msgs/msg/Float64MultiArray", QOS_STATE,
+                 "when the path grows (latched)", "odom", "m",
+                 "C3 segment coefficients (6.2): [lambda, z_d, then for each segment its 8x2 "
+                 "coefficient matrix, row-major]", "path_generator", ("guidance", "recorder"))
+REFERENCE = Topic("/guidance/reference", "sensor_msgs/msg/JointState", QOS_STREAM,
+                  "50 Hz (one per odometry)", "odom", "see names",
+                  "controller input (6.9): eta_d, eta_d^s, eta_d^s2, v_s, v_s^s, v_s^t, s_dot, "
+                  "z_d, s, u_d, omega as named positions; stamp = the odometry it answers",
+                  "guidance", ("controller", "recorder"))
+REFERENCE_POSE = Topic("/guidance/reference_pose", "geometry_msgs/msg/PoseStamped", QOS_STREAM,
+                       "50 Hz", "odom", "m, rad", "eta_d = (x_d, y_d, z_d, psi_d) for display",
+                       "guidance", ("recorder",))
+CONTROL_MODE = Topic("/supervisor/control_mode", "std_msgs/msg/String", QOS_STATE,
+                     "on change (latched)", "-", "-", "MANEUVER, DP or RISK_DP",
+                     "waypoint_source", ("guidance", "recorder"))
+WRENCH = Topic("/control/wrench", "geometry_msgs/msg/WrenchStamped", QOS_STREAM,
+               "50 Hz (one per odometry)", "base_link", "N, N m",
+               "commanded body wrench tau (after lag compensation); stamp = the odometry",
+               "controller", ("thrust_allocator", "recorder"))
+FORCES = Topic("/thrusters/forces", "std_msgs/msg/Float64MultiArray", QOS_STREAM,
+               "50 Hz (one per wrench; zeros at 10 Hz while the watchdog holds)", "-", "N",
+               "8 thruster forces, column order of the thruster matrix T",
+               "thrust_allocator", ("simulator", "recorder"))
+
+#: The contract, in the order of the README table.
+TOPICS: tuple[Topic, ...] = (CLOCK, ODOMETRY, WAYPOINTS, PATH, SEGMENTS, REFERENCE,
+                             REFERENCE_POSE, CONTROL_MODE, WRENCH, FORCES)
+TOPICS_BY_NAME: dict[str, Topic] = {t.name: t for t in TOPICS}
+
+#: Control modes on /supervisor/control_mode.
+MODE_MANEUVER, MODE_DP, MODE_RISK_DP = "MANEUVER", "DP", "RISK_DP"
+CONTROL_MODES = (MODE_MANEUVER, MODE_DP, MODE_RISK_DP)
+
+
+def topic(name: str) -> Topic:
+    """The contract row of ``name``; a ValueError listing the known topics otherwise."""
+    try:
+        return TOPICS_BY_NAME[name]
+    except KeyError:
+        raise ValueError(f"unknown topic '{name}' (the contract has: "
+                         f"{', '.join(TOPICS_BY_NAME)})") from None
+
+
+def reader_qos(t: Topic) -> QoSProfile:
+    """QoS for a subscriber that must see every message of ``t`` (recorder, tests)."""
+    return QOS_STATE_READER if t.is_state else QOS_STREAM

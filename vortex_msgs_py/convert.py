@@ -1,0 +1,323 @@
+"""numpy <-> message conversions of the contract (the only place that knows field layouts).
+
+Conventions: poses in ``odom`` (NED) as eta = [x, y, z, phi, theta, psi] with the orientation of
+R(Theta) = R_z(psi) R_y(theta) R_x(phi) (4.4); twists in ``base_link`` (FRD) as
+nu = [u, v, w, p, q, r]; quaternions on the wire in ROS order (x, y, z, w). Stamps travel as
+integer nanoseconds so that lockstep sim time is exact. Decoders raise :class:`MessageError`
+(a ValueError) for anything malformed or non-finite; nodes turn that into a throttled warning.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from nav_msgs.msg import Odometry, Path
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
+
+from .contract import CONTROL_MODES, FRAME_BODY, FRAME_WORLD
+
+NS = 1_000_000_000
+
+
+class MessageError(ValueError):
+    """A message that breaks the contract: wrong size, wrong frame, NaN or infinity."""
+
+
+# ----------------------------------------------------------------------------- time
+def time_msg(t_ns: int) -> Time:
+    """builtin_interfaces/Time of ``t_ns`` nanoseconds."""
+    sec, nsec = divmod(int(t_ns), NS)
+    return Time(sec=sec, nanosec=nsec)
+
+
+def stamp_ns(stamp: Time) -> int:
+    """Nanoseconds of a builtin_interfaces/Time."""
+    return int(stamp.sec) * NS + int(stamp.nanosec)
+
+
+def clock_msg(t_ns: int) -> Clock:
+    """rosgraph_msgs/Clock at ``t_ns``."""
+    return Clock(clock=time_msg(t_ns))
+
+
+# ----------------------------------------------------------------------------- attitude
+def quaternion_from_euler(phi: float, theta: float, psi: float) -> tuple[float, float, float, float]:
+    """(x, y, z, w) of R_z(psi) R_y(theta) R_x(phi) (4.4), with w >= 0."""
+    cr, sr = math.cos(0.5 * phi), math.sin(0.5 * phi)
+    cp, sp = math.cos(0.5 * theta), math.sin(0.5 * theta)
+    cy, sy = math.cos(0.5 * psi), math.sin(0.5 * psi)
+    w = cr * cp * cy + sr * sp * sy
+    x = sr * cp * cy - cr * sp * sy
+    y = cr * sp * cy + sr * cp * sy
+    z = cr * cp * sy - sr * sp * cy
+    if w < 0.0:
+        return -x, -y, -z, -w
+    return x, y, z, w
+
+
+def euler_from_quaternion(x: float, y: float, z: float, w: float) -> tuple[float, float, float]:
+    """(phi, theta, psi) [rad] of a unit quaternion (x, y, z, w); the inverse of
+    :func:`quaternion_from_euler` for |theta| < pi/2. Raises MessageError unless |q| = 1 +- 1e-3."""
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    if not math.isfinite(n) or abs(n - 1.0) > 1e-3:
+        raise MessageError(f"orientation: not a unit quaternion (norm {n:g})")
+    x, y, z, w = x / n, y / n, z / n, w / n
+    phi = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    theta = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+    psi = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return phi, theta, psi
+
+
+def _finite(values: Sequence[float], what: str) -> None:
+    if not all(map(math.isfinite, values)):
+        raise MessageError(f"{what}: contains NaN or infinity")
+
+
+# ----------------------------------------------------------------------------- odometry
+def odometry_msg(t_ns: int, eta: Sequence[float], nu: Sequence[float]) -> Odometry:
+    """nav_msgs/Odometry: pose eta (6,) in odom (NED), twist nu (6,) in base_link (FRD)."""
+    x, y, z, phi, theta, psi = (float(v) for v in eta)
+    m = Odometry()
+    m.header.stamp = time_msg(t_ns)
+    m.header.frame_id = FRAME_WORLD
+    m.child_frame_id = FRAME_BODY
+    p = m.pose.pose.position
+    p.x, p.y, p.z = x, y, z
+    o = m.pose.pose.orientation
+    o.x, o.y, o.z, o.w = quaternion_from_euler(phi, theta, psi)
+    u, v, w, pr, q, r = (float(a) for a in nu)
+    t = m.twist.twist
+    t.linear.x, t.linear.y, t.linear.z = u, v, w
+    t.angular.x, t.angular.y, t.angular.z = pr, q, r
+    return m
+
+
+@dataclass(frozen=True)
+class OdometryState:
+    """Decoded odometry: t_ns stamp; eta (6,) [m, rad]; nu (6,) [m/s, rad/s]."""
+
+    t_ns: int
+    eta: np.ndarray
+    nu: np.ndarray
+
+
+def odometry_from_msg(m: Odometry) -> OdometryState:
+    """Decode and check an Odometry message (frames, unit quaternion, finite values)."""
+    if m.header.frame_id != FRAME_WORLD or m.child_frame_id != FRAME_BODY:
+        raise MessageError(f"odometry: frames must be {FRAME_WORLD}/{FRAME_BODY}, got "
+                           f"'{m.header.frame_id}'/'{m.child_frame_id}'")
+    p, o = m.pose.pose.position, m.pose.pose.orientation
+    t = m.twist.twist
+    vals = [p.x, p.y, p.z, o.x, o.y, o.z, o.w, t.linear.x, t.linear.y, t.linear.z,
+            t.angular.x, t.angular.y, t.angular.z]
+    _finite(vals, "odometry")
+    phi, theta, psi = euler_from_quaternion(o.x, o.y, o.z, o.w)
+    eta = np.array([p.x, p.y, p.z, phi, theta, psi])
+    nu = np.array(vals[7:])
+    return OdometryState(stamp_ns(m.header.stamp), eta, nu)
+
+
+# ----------------------------------------------------------------------------- waypoints, path
+def path_msg(t_ns: int, points: np.ndarray, z: float | np.ndarray = 0.0,
+             psi: np.ndarray | None = None) -> Path:
+    """nav_msgs/Path in odom of ``points`` (k, 2) [north, east] at depth ``z`` (scalar or (k,)),
+    with heading ``psi`` (k,) [rad] as orientation (identity if None)."""
+    m = Path()
+    m.header.stamp = time_msg(t_ns)
+    m.header.frame_id = FRAME_WORLD
+    zs = np.broadcast_to(np.asarray(z, dtype=float), (len(points),))
+    poses = []
+    for k, (n, e) in enumerate(np.asarray(points, dtype=float).tolist()):
+        ps = PoseStamped()
+        ps.header = m.header
+        ps.pose.position.x, ps.pose.position.y, ps.pose.position.z = n, e, float(zs[k])
+        if psi is not None:
+            _, _, qz, qw = quaternion_from_euler(0.0, 0.0, float(psi[k]))
+            ps.pose.orientation.z, ps.pose.orientation.w = qz, qw
+        else:
+            ps.pose.orientation.w = 1.0
+        poses.append(ps)
+    m.poses = poses
+    return m
+
+
+def waypoints_from_msg(m: Path) -> tuple[np.ndarray, float]:
+    """(waypoints (k, 2) [m], depth z_d [m]) of a waypoint Path; the depth is the last pose's z.
+
+    Raises MessageError for another frame, fewer than 2 waypoints, NaN/inf, or two consecutive
+    waypoints closer than 1e-6 m (a segment between them would have no direction).
+    """
+    if m.header.frame_id != FRAME_WORLD:
+        raise MessageError(f"waypoints: frame must be {FRAME_WORLD}, got '{m.header.frame_id}'")
+    if len(m.poses) < 2:
+        raise MessageError(f"waypoints: need at least 2, got {len(m.poses)}")
+    xyz = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in m.poses])
+    if not np.all(np.isfinite(xyz)):
+        k = int(np.argmax(~np.all(np.isfinite(xyz), axis=1)))
+        raise MessageError(f"waypoints[{k}]: contains NaN or infinity")
+    steps = np.linalg.norm(np.diff(xyz[:, :2], axis=0), axis=1)
+    if np.any(steps < 1e-6):
+        k = int(np.argmax(steps < 1e-6)) + 1
+        raise MessageError(f"waypoints[{k}]: duplicate of the waypoint before it")
+    return xyz[:, :2].copy(), float(xyz[-1, 2])
+
+
+# ----------------------------------------------------------------------------- C3 segments
+@dataclass(frozen=True)
+class PathSegments:
+    """The path generator's output: everything that defines the stepwise C3 path.
+
+    generation : int             increments when the path is replaced (not when it grows)
+    lam : float                  lambda of sec. 6.1.2 [m]
+    depth : float                commanded depth z_d [m]
+    waypoints : (n+1, 2)         [north, east] [m]
+    coefficients : (n, 8, 2)     (6.1) coefficients, [segment, power of theta, axis]
+    """
+
+    generation: int
+    lam: float
+    depth: float
+    waypoints: np.ndarray
+    coefficients: np.ndarray
+
+
+_SEG_HEAD = 3  # generation, lambda, z_d
+
+
+def segments_msg(seg: PathSegments) -> Float64MultiArray:
+    """Float64MultiArray: [generation, lambda, z_d | waypoints (n+1)x2 | coefficients n x 8 x 2].
+
+    The layout has three labelled dimensions giving the section sizes (they are sections of one
+    flat vector, not the axes of one array)."""
+    n = seg.coefficients.shape[0]
+    m = Float64MultiArray()
+    m.layout.dim = [MultiArrayDimension(label="header: generation, lambda, z_d", size=_SEG_HEAD,
+                                        stride=_SEG_HEAD),
+                    MultiArrayDimension(label="waypoints [north, east]", size=n + 1, stride=2),
+                    MultiArrayDimension(label="coefficients [segment][theta^k][axis]", size=n,
+                                        stride=16)]
+    m.data = ([float(seg.generation), float(seg.lam), float(seg.depth)]
+              + np.asarray(seg.waypoints, dtype=float).ravel().tolist()
+              + np.asarray(seg.coefficients, dtype=float).ravel().tolist())
+    return m
+
+
+def segments_from_msg(m: Float64MultiArray) -> PathSegments:
+    """Inverse of :func:`segments_msg`; a MessageError if the sizes disagree or values are not finite."""
+    dims = m.layout.dim
+    if len(dims) != 3:
+        raise MessageError(f"segments: expected 3 layout dimensions, got {len(dims)}")
+    n = int(dims[2].size)
+    data = np.asarray(m.data, dtype=float)
+    want = _SEG_HEAD + 2 * (n + 1) + 16 * n
+    if n < 1 or dims[1].size != n + 1 or data.size != want:
+        raise MessageError(f"segments: {data.size} values do not fit {n} segments (want {want})")
+    if not np.all(np.isfinite(data)):
+        raise MessageError("segments: contains NaN or infinity")
+    wp = data[_SEG_HEAD:_SEG_HEAD + 2 * (n + 1)].reshape(n + 1, 2)
+    coeffs = data[_SEG_HEAD + 2 * (n + 1):].reshape(n, 8, 2)
+    return PathSegments(int(data[0]), float(data[1]), float(data[2]), wp, coeffs)
+
+
+# ----------------------------------------------------------------------------- guidance reference
+#: Names of the /guidance/reference entries, in order (JointState.name).
+REFERENCE_NAMES = ("x_d", "y_d", "psi_d", "x_d_s", "y_d_s", "psi_d_s", "x_d_s2", "y_d_s2",
+                   "psi_d_s2", "v_s", "v_s_s", "v_s_t", "s_dot", "z_d", "s", "u_d", "omega")
+_REF_INDEX = {n: k for k, n in enumerate(REFERENCE_NAMES)}
+
+
+def reference_msg(t_ns: int, values: Sequence[float]) -> JointState:
+    """sensor_msgs/JointState with ``values`` in the order of :data:`REFERENCE_NAMES` as positions."""
+    if len(values) != len(REFERENCE_NAMES):
+        raise MessageError(f"reference: expected {len(REFERENCE_NAMES)} values, got {len(values)}")
+    m = JointState()
+    m.header.stamp = time_msg(t_ns)
+    m.header.frame_id = FRAME_WORLD
+    m.name = list(REFERENCE_NAMES)
+    m.position = [float(v) for v in values]
+    return m
+
+
+def reference_from_msg(m: JointState) -> tuple[int, np.ndarray]:
+    """(t_ns, values (17,)) of a reference message; names must be :data:`REFERENCE_NAMES`."""
+    if tuple(m.name) != REFERENCE_NAMES or len(m.position) != len(REFERENCE_NAMES):
+        raise MessageError("reference: names/positions do not match the contract")
+    values = np.asarray(m.position, dtype=float)
+    if not np.all(np.isfinite(values)):
+        raise MessageError("reference: contains NaN or infinity")
+    return stamp_ns(m.header.stamp), values
+
+
+def reference_index(name: str) -> int:
+    """Position of ``name`` in :data:`REFERENCE_NAMES`."""
+    return _REF_INDEX[name]
+
+
+def reference_pose_msg(t_ns: int, x: float, y: float, z: float, psi: float) -> PoseStamped:
+    """geometry_msgs/PoseStamped of eta_d in odom (NED)."""
+    m = PoseStamped()
+    m.header.stamp = time_msg(t_ns)
+    m.header.frame_id = FRAME_WORLD
+    m.pose.position.x, m.pose.position.y, m.pose.position.z = float(x), float(y), float(z)
+    _, _, qz, qw = quaternion_from_euler(0.0, 0.0, float(psi))
+    m.pose.orientation.z, m.pose.orientation.w = qz, qw
+    return m
+
+
+# ----------------------------------------------------------------------------- wrench, forces, mode
+def wrench_msg(t_ns: int, tau: Sequence[float]) -> WrenchStamped:
+    """geometry_msgs/WrenchStamped in base_link of tau = [X, Y, Z, K, M, N] [N, N m]."""
+    X, Y, Z, K, M, N = (float(v) for v in tau)
+    m = WrenchStamped()
+    m.header.stamp = time_msg(t_ns)
+    m.header.frame_id = FRAME_BODY
+    f, t = m.wrench.force, m.wrench.torque
+    f.x, f.y, f.z = X, Y, Z
+    t.x, t.y, t.z = K, M, N
+    return m
+
+
+def wrench_from_msg(m: WrenchStamped) -> tuple[int, np.ndarray]:
+    """(t_ns, tau (6,)) of a body wrench; MessageError for another frame or NaN/inf."""
+    if m.header.frame_id != FRAME_BODY:
+        raise MessageError(f"wrench: frame must be {FRAME_BODY}, got '{m.header.frame_id}'")
+    f, t = m.wrench.force, m.wrench.torque
+    tau = [f.x, f.y, f.z, t.x, t.y, t.z]
+    _finite(tau, "wrench")
+    return stamp_ns(m.header.stamp), np.array(tau)
+
+
+def forces_msg(f: Sequence[float]) -> Float64MultiArray:
+    """std_msgs/Float64MultiArray of the thruster forces [N] (column order of T)."""
+    m = Float64MultiArray()
+    m.layout.dim = [MultiArrayDimension(label="thruster", size=len(f), stride=len(f))]
+    m.data = [float(v) for v in f]
+    return m
+
+
+def forces_from_msg(m: Float64MultiArray, count: int) -> np.ndarray:
+    """(count,) thruster forces [N]; MessageError for another length or NaN/inf."""
+    if len(m.data) != count:
+        raise MessageError(f"thruster forces: expected {count} values, got {len(m.data)}")
+    f = np.asarray(m.data, dtype=float)
+    if not np.all(np.isfinite(f)):
+        raise MessageError("thruster forces: contains NaN or infinity")
+    return f
+
+
+def mode_msg(mode: str) -> String:
+    """std_msgs/String of a control mode (checked)."""
+    return String(data=mode_from_msg(String(data=mode)))
+
+
+def mode_from_msg(m: String) -> str:
+    """The control mode; MessageError unless it is one of :data:`CONTROL_MODES`."""
+    if m.data not in CONTROL_MODES:
+        raise MessageError(f"control mode: '{m.data}' is not one of {', '.join(CONTROL_MODES)}")
+    return m.data

@@ -1,0 +1,48 @@
+"""The node list of the graph: one row per node, read by vortex-sil, the launch-file generator and
+the README. Adding a node here is what makes it part of every way of running the stack."""
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass
+
+PACKAGE = "vortex_autonomy"
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """name : ROS node name (also its section in config/tuning.yaml); executable : console
+    script; target : ``module:Class`` of the rclpy node; robot : whether it runs on the vehicle
+    (False: SIL only); job : one line for the README."""
+
+    name: str
+    executable: str
+    target: str
+    robot: bool
+    job: str
+
+    def node_class(self) -> type:
+        """Import and return the node class."""
+        module, _, cls = self.target.partition(":")
+        return getattr(importlib.import_module(module), cls)
+
+
+#: In start order: the sim last, so that every consumer of /odometry is already there.
+NODES: tuple[NodeSpec, ...] = (
+    NodeSpec("recorder", "vortex-recorder", "vortex_sim.recorder:RecorderNode", True,
+             "records the contract topics to MCAP"),
+    NodeSpec("waypoint_source", "vortex-waypoint-source",
+             "vortex_supervisor.waypoint_source:WaypointSourceNode", True,
+             "waypoints and depth from a scenario file; control mode MANEUVER, then DP"),
+    NodeSpec("path_generator", "vortex-path-generator", "vortex_guidance.nodes:PathGeneratorNode",
+             True, "waypoints -> stepwise C3 segments (6.1)-(6.3) and a sampled path"),
+    NodeSpec("guidance", "vortex-guidance", "vortex_guidance.nodes:GuidanceNode", True,
+             "path variable s (6.4)-(6.5), speed assignment, references (6.9)"),
+    NodeSpec("controller", "vortex-controller", "vortex_control.nodes:ControllerNode", True,
+             "backstepping (6.15)-(6.22), depth and level hold -> body wrench"),
+    NodeSpec("thrust_allocator", "vortex-thrust-allocator",
+             "vortex_control.nodes:ThrustAllocatorNode", True,
+             "wrench -> 8 thruster forces with saturation; zero-thrust watchdog"),
+    NodeSpec("simulator", "vortex-simulator", "vortex_sim.nodes:SimulatorNode", False,
+             "6-DOF plant (4.9): thruster forces -> odometry and /clock"),
+)
+NODES_BY_NAME: dict[str, NodeSpec] = {n.name: n for n in NODES}

@@ -1,0 +1,244 @@
+"""What every node of the graph shares: declared and checked parameters, contract publishers and
+subscriptions, throttled rejection of bad input, counters, and the ``main()`` shape.
+
+A node subclasses :class:`VortexNode`, lists its parameters as :class:`Param` rows, and calls
+:meth:`VortexNode.publisher` / :meth:`VortexNode.subscribe` with contract rows. Console scripts
+call :func:`run_node`.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import sys
+import time
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.exceptions import ParameterException
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+from .contract import Topic, reader_qos
+
+#: Minimum wall time between two log lines about the same kind of rejected input [s].
+REJECT_LOG_PERIOD_S = 1.0
+#: Exit code of a node refused at start-up (bad parameter or configuration), as argparse uses.
+EXIT_CONFIG = 2
+
+
+class ParameterError(ValueError):
+    """A parameter value was refused; the message names the parameter and the reason."""
+
+
+@dataclass(frozen=True)
+class Param:
+    """A declared parameter.
+
+    default : float, int, bool, str or list of float (its type is the parameter's type);
+    low/high : inclusive bounds, for numbers and for every element of a float list;
+    length : required length of a list (None: any).
+    """
+
+    name: str
+    default: Any
+    description: str
+    low: float | None = None
+    high: float | None = None
+    length: int | None = None
+
+    def descriptor(self) -> ParameterDescriptor:
+        d = ParameterDescriptor(description=self.description, read_only=True)
+        rng = ""
+        if self.low is not None or self.high is not None:
+            lo = -math.inf if self.low is None else self.low
+            hi = math.inf if self.high is None else self.high
+            rng = f" [{lo:g} .. {hi:g}]"
+            if isinstance(self.default, float):
+                d.floating_point_range = [FloatingPointRange(from_value=float(lo),
+                                                             to_value=float(hi))]
+            elif isinstance(self.default, int) and not isinstance(self.default, bool):
+                d.integer_range = [IntegerRange(from_value=int(max(lo, -2**63)),
+                                                to_value=int(min(hi, 2**63 - 1)))]
+        if isinstance(self.default, list):
+            d.additional_constraints = (f"{self.length or 'any number of'} elements" + rng)
+        return d
+
+    def check(self, value: Any) -> Any:
+        """``value`` if it satisfies this row, else ParameterError with the reason."""
+        items = value if isinstance(value, (list, tuple)) else [value]
+        if isinstance(self.default, list):
+            if not isinstance(value, (list, tuple)):
+                raise ParameterError(f"{self.name}: expected a list of numbers, got {value!r}")
+            if self.length is not None and len(value) != self.length:
+                raise ParameterError(f"{self.name}: expected {self.length} elements, "
+                                     f"got {len(value)}")
+        if isinstance(self.default, (float, list)) or (isinstance(self.default, int)
+                                                       and not isinstance(self.default, bool)):
+            for v in items:
+                if isinstance(v, bool) or not isinstance(v, (int, float)):
+                    raise ParameterError(f"{self.name}: expected a number, got {v!r}")
+                if not math.isfinite(v):
+                    raise ParameterError(f"{self.name}: must be finite, got {v!r}")
+                if self.low is not None and v < self.low:
+                    raise ParameterError(f"{self.name}: {v!r} is below the minimum {self.low:g}")
+                if self.high is not None and v > self.high:
+                    raise ParameterError(f"{self.name}: {v!r} is above the maximum {self.high:g}")
+        return list(value) if isinstance(self.default, list) else value
+
+
+class VortexNode(Node):
+    """Base of the graph's nodes.
+
+    ``params`` are declared read-only (a change at run time is refused by rclpy with the reason
+    "read-only"; restart the node to retune) with their descriptions and ranges; the values are
+    checked by :meth:`Param.check` and available as ``self.p[name]``. Any ``**kwargs`` go to
+    :class:`rclpy.node.Node`.
+    """
+
+    def __init__(self, name: str, params: Sequence[Param], **kwargs: Any) -> None:
+        super().__init__(name, **kwargs)
+        self.p: dict[str, Any] = {}
+        self.published: Counter[str] = Counter()
+        self.received: Counter[str] = Counter()
+        self.rejected: Counter[str] = Counter()
+        self._last_reject_log: dict[str, float] = {}
+        self._suppressed: Counter[str] = Counter()
+        self.done = False          # set by a node whose job is over (the simulator at the end)
+        self.exit_code = 0
+        for prm in params:
+            try:
+                value = self.declare_parameter(prm.name, prm.default, prm.descriptor()).value
+            except ParameterException as exc:
+                raise ParameterError(f"{prm.name}: {exc}") from None
+            self.p[prm.name] = prm.check(value)
+
+    # --------------------------------------------------------------- topics
+    def publisher(self, t: Topic):
+        """A publisher of contract row ``t`` (its QoS); publish through :meth:`publish`."""
+        return self.create_publisher(t.msg_type, t.name, t.qos)
+
+    def publish(self, pub, msg: Any) -> None:
+        """Publish and count (the counts go to the stats file the recorder loss check reads)."""
+        pub.publish(msg)
+        self.published[pub.topic_name] += 1
+
+    def subscribe(self, t: Topic, callback: Callable[[Any], None], *, raw: bool = False,
+                  every: bool = False):
+        """Subscribe to ``t``; ``every`` uses the reader QoS that sees every message (recorder)."""
+        qos = reader_qos(t) if every else t.qos
+
+        def counted(msg: Any) -> None:
+            self.received[t.name] += 1
+            callback(msg)
+        return self.create_subscription(t.msg_type, t.name, counted, qos, raw=raw)
+
+    # --------------------------------------------------------------- bad input
+    def reject(self, kind: str, message: str) -> None:
+        """Count a rejected input of ``kind`` and log it, at most once per second per kind."""
+        self.rejected[kind] += 1
+        now = time.monotonic()
+        last = self._last_reject_log.get(kind)
+        if last is not None and now - last < REJECT_LOG_PERIOD_S:
+            self._suppressed[kind] += 1
+            return
+        extra = f" ({self._suppressed[kind]} more like it suppressed)" if self._suppressed[kind] else ""
+        self._suppressed[kind] = 0
+        self._last_reject_log[kind] = now
+        self.get_logger().warning(f"rejected {kind}: {message}{extra}")
+
+    # --------------------------------------------------------------- stats
+    def stats(self) -> dict[str, Any]:
+        """Counters of this node: published, received and rejected per topic/kind."""
+        return {"node": self.get_name(), "published": dict(self.published),
+                "received": dict(self.received), "rejected": dict(self.rejected)}
+
+    def write_stats(self) -> None:
+        """Write :meth:`stats` to ``$VORTEX_STATS_DIR/<node>.json`` if that variable is set."""
+        d = os.environ.get("VORTEX_STATS_DIR")
+        if d:
+            path = Path(d) / f"{self.get_name()}.json"
+            path.write_text(json.dumps(self.stats(), indent=1))
+
+
+def ros_defaults() -> None:
+    """Keep DDS on loopback unless the user chose otherwise (ENVIRONMENT.md)."""
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+
+
+def make_executor(context=None):
+    """The executor of every node: rclpy's EventsExecutor (about 2x faster per hop than the
+    single-threaded one, ENVIRONMENT.md) driven by a spin_once loop; ``VORTEX_EXECUTOR=single``
+    selects the SingleThreadedExecutor."""
+    if os.environ.get("VORTEX_EXECUTOR", "events") == "single":
+        return rclpy.executors.SingleThreadedExecutor(context=context)
+    from rclpy.experimental import EventsExecutor
+    return EventsExecutor(context=context)
+
+
+class StopFlag:
+    """SIGINT/SIGTERM set a flag instead of raising (rclpy's own handlers are off: ENVIRONMENT.md
+    measured clean exits 12/12 that way)."""
+
+    def __init__(self) -> None:
+        self.set = False
+        self.signal = 0
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._handle)
+
+    def _handle(self, signum, _frame) -> None:
+        self.set = True
+        self.signal = signum
+
+
+def spin_nodes(nodes: Sequence[VortexNode], executor, stop: StopFlag) -> int:
+    """Spin until a signal, rclpy shutdown, or every node with work has set ``done``.
+
+    Returns the first nonzero ``exit_code`` of the nodes, else 0.
+    """
+    for n in nodes:
+        executor.add_node(n)
+    try:
+        while not stop.set and rclpy.ok(context=executor.context):
+            executor.spin_once(timeout_sec=0.05)
+            if any(n.done for n in nodes):
+                break
+    except KeyboardInterrupt:
+        pass
+    for n in nodes:
+        if hasattr(n, "on_shutdown"):
+            n.on_shutdown(executor)
+    return next((n.exit_code for n in nodes if n.exit_code), 0)
+
+
+def run_node(factory: Callable[..., VortexNode], name: str,
+             args: Sequence[str] | None = None) -> int:
+    """The ``main()`` of a node console script: init, construct, spin, clean up.
+
+    A refused parameter or configuration is one line ``<name>: error: ...`` and exit code 2.
+    """
+    ros_defaults()
+    argv = list(sys.argv if args is None else args)
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    stop = StopFlag()
+    node = None
+    code = 0
+    try:
+        node = factory()
+        executor = make_executor()
+        code = spin_nodes([node], executor, stop)
+        executor.shutdown(timeout_sec=1.0)
+    except ValueError as exc:       # ParameterError, ConfigError and every core error
+        print(f"{name}: error: {exc}", file=sys.stderr)
+        code = EXIT_CONFIG
+    finally:
+        if node is not None:
+            node.write_stats()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
