@@ -91,7 +91,7 @@ REFERENCE = Topic("/guidance/reference", "sensor_msgs/msg/JointState", QOS_STREA
                   "50 Hz (one per odometry)", "odom", "see names",
                   "controller input (6.9): eta_d, eta_d^s, eta_d^s2, v_s, v_s^s, v_s^t, s_dot, "
                   "z_d, s, u_d, omega as named positions; stamp = the odometry it answers",
-                  "guidance", ("controller", "recorder"))
+                  "guidance", ("controller", "waypoint_source", "recorder"))
 REFERENCE_POSE = Topic("/guidance/reference_pose", "geometry_msgs/msg/PoseStamped", QOS_STREAM,
                        "50 Hz", "odom", "m, rad", "eta_d = (x_d, y_d, z_d, psi_d) for display",
                        "guidance", ("recorder",))
@@ -102,6 +102,11 @@ WRENCH = Topic("/control/wrench", "geometry_msgs/msg/WrenchStamped", QOS_STREAM,
                "50 Hz (one per odometry)", "base_link", "N, N m",
                "commanded body wrench tau (after lag compensation); stamp = the odometry",
                "controller", ("thrust_allocator", "recorder"))
+CONTROL_STATE = Topic("/control/state", "sensor_msgs/msg/JointState", QOS_STREAM,
+                      "50 Hz (one per wrench)", "-", "see names",
+                      "controller internals for studies: z1, z2 (6.15, 6.17), xi (6.21), depth "
+                      "reference model z_d, z_d_dot, z_d_ddot; stamp = the odometry",
+                      "controller", ("recorder",))
 FORCES = Topic("/thrusters/forces", "std_msgs/msg/Float64MultiArray", QOS_STREAM,
                "50 Hz (one per wrench; zeros at 10 Hz while the watchdog holds)", "-", "N",
                "8 thruster forces, column order of the thruster matrix T",
@@ -109,7 +114,7 @@ FORCES = Topic("/thrusters/forces", "std_msgs/msg/Float64MultiArray", QOS_STREAM
 
 #: The contract, in the order of the README table.
 TOPICS: tuple[Topic, ...] = (CLOCK, ODOMETRY, WAYPOINTS, PATH, SEGMENTS, REFERENCE,
-                             REFERENCE_POSE, CONTROL_MODE, WRENCH, FORCES)
+                             REFERENCE_POSE, CONTROL_MODE, WRENCH, CONTROL_STATE, FORCES)
 TOPICS_BY_NAME: dict[str, Topic] = {t.name: t for t in TOPICS}
 
 #: Control modes on /supervisor/control_mode.

@@ -321,3 +321,20 @@ def mode_from_msg(m: String) -> str:
     if m.data not in CONTROL_MODES:
         raise MessageError(f"control mode: '{m.data}' is not one of {', '.join(CONTROL_MODES)}")
     return m.data
+
+
+#: Names of the /control/state entries, in order.
+CONTROL_STATE_NAMES = ("z1_x", "z1_y", "z1_psi", "z2_u", "z2_v", "z2_r", "xi_x", "xi_y", "xi_psi",
+                       "z_d", "z_d_dot", "z_d_ddot")
+
+
+def control_state_msg(t_ns: int, values: Sequence[float]) -> JointState:
+    """sensor_msgs/JointState of the controller internals, :data:`CONTROL_STATE_NAMES` order."""
+    if len(values) != len(CONTROL_STATE_NAMES):
+        raise MessageError(f"control state: expected {len(CONTROL_STATE_NAMES)} values, "
+                           f"got {len(values)}")
+    m = JointState()
+    m.header.stamp = time_msg(t_ns)
+    m.name = list(CONTROL_STATE_NAMES)
+    m.position = [float(v) for v in values]
+    return m

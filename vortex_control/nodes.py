@@ -1,0 +1,242 @@
+"""rclpy nodes of the control layer: the backstepping controller (with depth and level hold) and
+the thrust allocator with its zero-thrust watchdog.
+
+Thin shells around :mod:`vortex_control.backstepping`, :mod:`.depth`, :mod:`.lead` and
+:mod:`.allocation`; topics and conversions come from :mod:`vortex_msgs_py`.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from rclpy.clock import Clock, ClockType
+
+from vortex_msgs_py import contract as C
+from vortex_msgs_py.convert import (MessageError, OdometryState, control_state_msg, forces_msg,
+                                    odometry_from_msg, reference_from_msg, wrench_from_msg,
+                                    wrench_msg)
+from vortex_msgs_py.node import Param, VortexNode, run_node
+
+from .allocation import ThrustAllocator
+from .backstepping import BacksteppingController, BacksteppingGains, PathReference
+from .depth import DepthController, DepthParams, LevelParams, level_hold
+from .lead import LeadCompensator
+from .vehicle import load_vehicle
+
+#: How many unmatched odometry / reference messages the controller keeps while pairing them.
+PAIR_BUFFER = 50
+
+CONTROLLER_PARAMS = (
+    Param("vehicle_file", "vehicle.yaml", "vehicle description (M, D, thrusters); a path or a "
+          "name in the package's config/"),
+    Param("K1", [0.5, 0.5, 1.0], "diag K1 of the virtual control (6.16) [1/s]", low=1e-6,
+          high=1e3, length=3),
+    Param("K2", [20.0, 20.0, 4.0], "diag K2 of the control law (6.22) [N s/m, N s/m, N m s/rad]",
+          low=1e-6, high=1e4, length=3),
+    Param("kappa", 0.5, "Young's-inequality weight of (6.22)", low=1e-6, high=1e3),
+    Param("Ki", [0.0, 0.0, 0.0], "integral gain on xi = int z2 dt (6.21); 0 = PD", low=0.0,
+          high=1e4, length=3),
+    Param("xi_max", [2.0, 2.0, 0.5], "anti-windup bound on |xi| [m, m, rad]", low=1e-6, high=1e3,
+          length=3),
+    Param("depth_omega_ref", 0.6, "depth reference-model natural frequency [rad/s]", low=1e-3,
+          high=100.0),
+    Param("depth_zeta_ref", 1.0, "depth reference-model relative damping", low=1e-3, high=10.0),
+    Param("depth_Kp", 60.0, "depth P gain [N/m]", low=0.0, high=1e4),
+    Param("depth_Ki", 6.0, "depth I gain [N/(m s)]", low=0.0, high=1e4),
+    Param("depth_Kd", 50.0, "depth D gain [N s/m]", low=0.0, high=1e4),
+    Param("roll_Kp", 10.0, "roll level-hold P gain [N m/rad]", low=0.0, high=1e4),
+    Param("roll_Kd", 4.0, "roll level-hold D gain [N m s/rad]", low=0.0, high=1e4),
+    Param("pitch_Kp", 10.0, "pitch level-hold P gain [N m/rad]", low=0.0, high=1e4),
+    Param("pitch_Kd", 4.0, "pitch level-hold D gain [N m s/rad]", low=0.0, high=1e4),
+    Param("lag_compensation_s", 0.4, "T_lag of the lead (1 + T_lag s)/(1 + T_f s) on the wrench "
+          "[s]; 0 = off", low=0.0, high=5.0),
+    Param("lag_filter_s", 0.1, "T_f of the lead filter [s]", low=1e-3, high=5.0),
+    Param("control_period_s", 0.02, "control period of the depth model and lead filter [s] "
+          "(the odometry period)", low=1e-3, high=1.0),
+    Param("odometry_timeout_s", 0.5, "odometry older than this (node clock) is rejected [s]",
+          low=0.001, high=60.0),
+)
+
+
+class ControllerNode(VortexNode):
+    """/odometry + /guidance/reference -> /control/wrench (+ /control/state).
+
+    The two inputs are paired by stamp (guidance stamps each reference with the odometry it
+    answers), so the wrench of step k uses exactly eta_k, nu_k and the reference computed
+    from them, as in the in-process loop. The integral state xi (6.21) is integrated between
+    stamps.
+    """
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("controller", CONTROLLER_PARAMS, **kwargs)
+        p = self.p
+        vehicle = load_vehicle(p["vehicle_file"])
+        gains = BacksteppingGains.from_values(K1=p["K1"], K2=p["K2"], kappa=p["kappa"],
+                                              Ki=p["Ki"], xi_max=p["xi_max"])
+        self.dt = p["control_period_s"]
+        self.depth_params = DepthParams(omega_ref=p["depth_omega_ref"],
+                                        zeta_ref=p["depth_zeta_ref"], Kp=p["depth_Kp"],
+                                        Ki=p["depth_Ki"], Kd=p["depth_Kd"],
+                                        M33=float(vehicle.M[2, 2]), D33=float(vehicle.D[2, 2]))
+        self.level = LevelParams(Kp_roll=p["roll_Kp"], Kd_roll=p["roll_Kd"],
+                                 Kp_pitch=p["pitch_Kp"], Kd_pitch=p["pitch_Kd"])
+        self.controller = BacksteppingController(vehicle.M3, vehicle.D3, gains)
+        self.lead = LeadCompensator(p["lag_compensation_s"], p["lag_filter_s"], self.dt)
+        self.depth: DepthController | None = None      # built at the first odometry (z0)
+        self.timeout_ns = int(p["odometry_timeout_s"] * 1e9)
+        self.odom: dict[int, OdometryState] = {}
+        self.refs: dict[int, np.ndarray] = {}
+        self.last = None                                  # (t_ns, ControlOutput)
+        self.pub_wrench = self.publisher(C.WRENCH)
+        self.pub_state = self.publisher(C.CONTROL_STATE)
+        self.subscribe(C.ODOMETRY, self.on_odometry)
+        self.subscribe(C.REFERENCE, self.on_reference)
+
+    def _newest(self) -> int:
+        return self.last[0] if self.last is not None else -1
+
+    def on_odometry(self, msg) -> None:
+        try:
+            odo = odometry_from_msg(msg)
+        except MessageError as exc:
+            self.reject("odometry", str(exc))
+            return
+        now = self.get_clock().now().nanoseconds
+        if now > 0 and odo.t_ns < now - self.timeout_ns:
+            self.reject("odometry", f"stale: stamp {odo.t_ns / 1e9:.3f} s is "
+                        f"{(now - odo.t_ns) / 1e9:.3f} s old")
+            return
+        if odo.t_ns <= self._newest() or odo.t_ns in self.odom:
+            self.reject("odometry", f"stamp {odo.t_ns / 1e9:.3f} s not after the last one")
+            return
+        self.odom[odo.t_ns] = odo
+        self._pair(odo.t_ns)
+
+    def on_reference(self, msg) -> None:
+        try:
+            t_ns, values = reference_from_msg(msg)
+        except MessageError as exc:
+            self.reject("reference", str(exc))
+            return
+        if t_ns <= self._newest():
+            self.reject("reference", f"stamp {t_ns / 1e9:.3f} s not after the last one")
+            return
+        self.refs[t_ns] = values
+        self._pair(t_ns)
+
+    def _pair(self, t_ns: int) -> None:
+        if t_ns in self.odom and t_ns in self.refs:
+            odo, values = self.odom.pop(t_ns), self.refs.pop(t_ns)
+            # Everything older can no longer be paired.
+            for buf in (self.odom, self.refs):
+                for k in [k for k in buf if k < t_ns]:
+                    del buf[k]
+            self.step(odo, values)
+        for buf in (self.odom, self.refs):
+            while len(buf) > PAIR_BUFFER:
+                del buf[min(buf)]
+
+    def step(self, odo: OdometryState, v: np.ndarray) -> None:
+        if self.last is not None:
+            t_prev, out_prev = self.last
+            self.controller.integrate(out_prev, (odo.t_ns - t_prev) / 1e9)   # xi (6.21)
+        ref = PathReference(eta_d=v[0:3], eta_d_s=v[3:6], eta_d_s2=v[6:9], v_s=float(v[9]),
+                            v_s_s=float(v[10]), v_s_t=float(v[11]), s_dot=float(v[12]))
+        _, _, z, phi, theta, psi = odo.eta.tolist()
+        u, vv, w, p, q, _ = odo.nu.tolist()
+        if self.depth is None:
+            self.depth = DepthController(self.depth_params, self.dt, z0=z)
+        out = self.controller.compute(odo.eta[[0, 1, 5]], odo.nu[[0, 1, 5]], ref)
+        # NED vertical speed, third row of R(Theta) nu (4.4)
+        z_dot = -math.sin(theta) * u + math.cos(theta) * (math.sin(phi) * vv + math.cos(phi) * w)
+        tau_z, zd = self.depth.step(float(v[13]), z, z_dot)
+        tau_k, tau_m = level_hold(phi, theta, p, q, self.level)
+        tau = self.lead.step(np.array([out.tau[0], out.tau[1], tau_z, tau_k, tau_m, out.tau[2]]))
+        self.last = (odo.t_ns, out)
+        self.publish(self.pub_wrench, wrench_msg(odo.t_ns, tau))
+        self.publish(self.pub_state, control_state_msg(
+            odo.t_ns, (*out.z1.tolist(), *out.z2.tolist(), *self.controller.xi.tolist(), *zd)))
+
+
+ALLOCATOR_PARAMS = (
+    Param("vehicle_file", "vehicle.yaml", "vehicle description (thruster matrix T and limits)"),
+    Param("watchdog_timeout_s", 0.3, "zero thrust when no valid wrench came for this long "
+          "(node clock) [s]", low=0.01, high=10.0),
+    Param("watchdog_period_s", 0.1, "while the watchdog holds, zeros are republished this often "
+          "[s]", low=0.01, high=10.0),
+)
+
+
+class ThrustAllocatorNode(VortexNode):
+    """/control/wrench -> /thrusters/forces (exact saturated allocation), with a watchdog.
+
+    The watchdog runs on the node clock: on every /clock message in simulation (so it acts
+    within the timeout of sim time however fast the simulation runs) and on a 20 ms steady
+    timer on the robot. When no valid wrench arrived for ``watchdog_timeout_s`` it publishes
+    zero forces, then again every ``watchdog_period_s`` until wrenches come back. Wrenches with
+    NaN/inf, another frame or a stale stamp are rejected and do not feed the watchdog.
+    """
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("thrust_allocator", ALLOCATOR_PARAMS, **kwargs)
+        vehicle = load_vehicle(self.p["vehicle_file"])
+        self.allocator = ThrustAllocator.from_params(vehicle.thrusters)
+        self.m = vehicle.thrusters.count
+        self.timeout_ns = int(self.p["watchdog_timeout_s"] * 1e9)
+        self.period_ns = int(self.p["watchdog_period_s"] * 1e9)
+        self.last_wrench_ns: int | None = None     # node-clock time of the last valid wrench
+        self.holding = False
+        self.last_zero_ns = 0
+        self.trips = 0
+        self.pub = self.publisher(C.FORCES)
+        self.subscribe(C.WRENCH, self.on_wrench)
+        self.subscribe(C.CLOCK, lambda _msg: self.check_watchdog())
+        self.create_timer(0.02, self.check_watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def on_wrench(self, msg) -> None:
+        try:
+            t_ns, tau = wrench_from_msg(msg)
+        except MessageError as exc:
+            self.reject("wrench", str(exc))
+            return
+        now = self.get_clock().now().nanoseconds
+        if now > 0 and t_ns < now - self.timeout_ns:
+            self.reject("wrench", f"stale: stamp {t_ns / 1e9:.3f} s is {(now - t_ns) / 1e9:.3f} s old")
+            return
+        self.last_wrench_ns = now
+        if self.holding:
+            self.get_logger().info("wrenches are back: watchdog released")
+            self.holding = False
+        self.publish(self.pub, forces_msg(self.allocator.allocate(tau).f))
+
+    def check_watchdog(self) -> None:
+        if self.last_wrench_ns is None:
+            return                            # nothing was ever commanded: nothing to stop
+        now = self.get_clock().now().nanoseconds
+        if now - self.last_wrench_ns <= self.timeout_ns:
+            return
+        if not self.holding:
+            self.holding = True
+            self.trips += 1
+            self.get_logger().warning(f"no valid wrench for {(now - self.last_wrench_ns) / 1e9:.2f} s:"
+                                      " commanding zero thrust")
+        elif now - self.last_zero_ns < self.period_ns:
+            return
+        self.last_zero_ns = now
+        self.publish(self.pub, forces_msg(np.zeros(self.m)))
+
+    def stats(self) -> dict:
+        out = super().stats()
+        out["watchdog_trips"] = self.trips
+        return out
+
+
+def controller_main(args=None) -> int:
+    """Console script ``vortex-controller``."""
+    return run_node(ControllerNode, "vortex-controller", args)
+
+
+def thrust_allocator_main(args=None) -> int:
+    """Console script ``vortex-thrust-allocator``."""
+    return run_node(ThrustAllocatorNode, "vortex-thrust-allocator", args)
+

@@ -1,0 +1,230 @@
+"""rclpy nodes of the guidance layer: the path generator and the maneuvering guidance.
+
+Thin shells around :mod:`vortex_guidance.path`, :mod:`.speed` and :mod:`.guidance`; topics,
+types and conversions come from :mod:`vortex_msgs_py`.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from vortex_msgs_py import contract as C
+from vortex_msgs_py.convert import (MessageError, PathSegments, OdometryState, mode_from_msg,
+                                    odometry_from_msg, path_msg, reference_msg,
+                                    reference_pose_msg, segments_from_msg, segments_msg,
+                                    waypoints_from_msg)
+from vortex_msgs_py.node import Param, VortexNode, run_node
+
+from .guidance import ManeuveringGuidance
+from .path import PathError, StepwisePath
+from .speed import SpeedAssignment, SpeedParams
+
+#: Two waypoint lists are the same path if they agree to this [m].
+SAME_WAYPOINT_TOL_M = 1e-9
+
+PATH_GENERATOR_PARAMS = (
+    Param("lambda", 0.35, "tangent length at the waypoints, lambda of sec. 6.1.2 [m]",
+          low=1e-3, high=100.0),
+    Param("samples_per_segment", 50, "points per segment of the displayed /guidance/path",
+          low=2, high=10000),
+)
+
+
+class PathGeneratorNode(VortexNode):
+    """/guidance/waypoints -> /guidance/segments (the C3 path) and /guidance/path (sampled).
+
+    A waypoint list that extends the current one grows the path segment by segment (the
+    thesis's stepwise generation: earlier segments never change); any other list replaces the
+    path (a new ``generation``). A list the path cannot take (non-finite, duplicate
+    waypoint, a reversal the heading is undefined for) is rejected whole and the path kept.
+    """
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("path_generator", PATH_GENERATOR_PARAMS, **kwargs)
+        self.path: StepwisePath | None = None
+        self.depth = 0.0
+        self.generation = 0
+        self.pub_segments = self.publisher(C.SEGMENTS)
+        self.pub_path = self.publisher(C.PATH)
+        self.subscribe(C.WAYPOINTS, self.on_waypoints)
+
+    def on_waypoints(self, msg) -> None:
+        try:
+            wp, depth = waypoints_from_msg(msg)
+        except MessageError as exc:
+            self.reject("waypoints", str(exc))
+            return
+        old = self.path
+        grows = (old is not None and depth == self.depth and len(wp) >= old.n_segments + 1
+                 and np.allclose(wp[:old.n_segments + 1], old.waypoints, rtol=0.0,
+                                 atol=SAME_WAYPOINT_TOL_M))
+        if grows and len(wp) == old.n_segments + 1:
+            return                                   # the same list again: nothing to do
+        try:
+            # Built aside, then swapped in, so that a bad waypoint leaves the old path as it
+            # was. When the list grows, the first segments come out bit-identical: each segment
+            # depends only on the waypoints up to it.
+            path = StepwisePath(wp[0], self.p["lambda"])
+            for p in wp[1:]:
+                path.add_waypoint(p)
+        except PathError as exc:
+            self.reject("waypoints", str(exc))
+            return
+        if not grows:
+            self.generation += 1
+        self.path, self.depth = path, depth
+        self.publish_path()
+
+    def publish_path(self) -> None:
+        path = self.path
+        now = self.get_clock().now().nanoseconds
+        self.publish(self.pub_segments, segments_msg(PathSegments(
+            self.generation, path.lam, self.depth, path.waypoints, path.coefficients)))
+        th = np.linspace(0.0, 1.0, self.p["samples_per_segment"])
+        pts, psi = [], []
+        for i in range(path.n_segments):
+            smp = path.sample(i, th if i == 0 else th[1:])
+            pts.append(smp["p"])
+            psi.append(smp["psi"])
+        self.publish(self.pub_path, path_msg(now, np.vstack(pts), self.depth, np.concatenate(psi)))
+        self.get_logger().info(f"path generation {self.generation}: {path.n_segments} segments, "
+                               f"{path.total_length:.2f} m, depth {self.depth:g} m")
+
+
+GUIDANCE_PARAMS = (
+    Param("u_max", 0.5, "u_d,max, cruise speed along the path (sec. 6.3) [m/s]", low=0.01, high=3.0),
+    Param("a_max", 0.2, "u_dot_d,max, acceleration bound of the speed ramps [m/s^2]",
+          low=0.001, high=5.0),
+    Param("mu", 0.02, "gain of the unit-tangent gradient update law (6.5); 0 = tracking",
+          low=0.0, high=10.0),
+    Param("ramp_offset_m", 0.05, "start shift of the tanh speed ramp [m]", low=0.0, high=10.0),
+    Param("transition_speed_fraction", 1.0, "speed at interior waypoints / u_max (1 = no slowdown)",
+          low=0.0, high=1.0),
+    Param("odometry_timeout_s", 0.5, "odometry older than this (node clock) is rejected as stale [s]",
+          low=0.001, high=60.0),
+)
+
+#: Control modes in which the path variable moves (sigma = 1 of sec. 6.3); the others hold it.
+MOVING_MODES = (C.MODE_MANEUVER,)
+
+
+class GuidanceNode(VortexNode):
+    """/odometry + /guidance/segments + /supervisor/control_mode -> /guidance/reference (+ pose).
+
+    One reference per odometry message, stamped with the odometry's stamp, so the controller
+    pairs them exactly. The path variable is integrated between odometry stamps (6.4):
+    s_{k+1} = s_k + s_dot_k (t_{k+1} - t_k), as the in-process loop does with its fixed step.
+    Odometry that arrives before there is a path and a control mode waits (the latest one) and
+    is answered as soon as both are there.
+    """
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("guidance", GUIDANCE_PARAMS, **kwargs)
+        p = self.p
+        try:
+            self.speed_params = SpeedParams(u_max=p["u_max"], a_max=p["a_max"],
+                                            ramp_offset_m=p["ramp_offset_m"],
+                                            transition_speed_fraction=p["transition_speed_fraction"])
+        except ValueError as exc:
+            raise ValueError(f"bad guidance parameters: {exc}") from None
+        self.guidance: ManeuveringGuidance | None = None
+        self.generation = -1
+        self.depth = 0.0
+        self.mode: str | None = None
+        self.pending: OdometryState | None = None
+        self.last = None                     # (t_ns, GuidanceOutput) of the last reference
+        self.timeout_ns = int(p["odometry_timeout_s"] * 1e9)
+        self.pub_ref = self.publisher(C.REFERENCE)
+        self.pub_pose = self.publisher(C.REFERENCE_POSE)
+        self.subscribe(C.SEGMENTS, self.on_segments)
+        self.subscribe(C.CONTROL_MODE, self.on_mode)
+        self.subscribe(C.ODOMETRY, self.on_odometry)
+
+    # ----------------------------------------------------------------- inputs
+    def on_segments(self, msg) -> None:
+        try:
+            seg = segments_from_msg(msg)
+            path = StepwisePath(seg.waypoints[0], seg.lam)
+            for p in seg.waypoints[1:]:
+                path.add_waypoint(p)
+        except (MessageError, PathError) as exc:
+            self.reject("segments", str(exc))
+            return
+        # The path is rebuilt from its waypoints with the same core (bit-identical); the
+        # coefficients on the wire must agree, else the generator and we disagree on the path.
+        scale = 1.0 + float(np.abs(seg.coefficients).max())
+        if not np.allclose(path.coefficients, seg.coefficients, rtol=0.0, atol=1e-9 * scale):
+            self.reject("segments", "coefficients do not match the waypoints and lambda")
+            return
+        g = self.guidance
+        if g is not None and seg.generation == self.generation and path.n_segments >= g.path.n_segments:
+            s = g.s                                   # the path grew: keep the path variable
+        else:
+            s = 0.0
+            self.last = None
+        self.guidance = ManeuveringGuidance(path, SpeedAssignment(self.speed_params, path),
+                                            self.p["mu"], s0=s)
+        self.generation, self.depth = seg.generation, seg.depth
+        self._answer_pending()
+
+    def on_mode(self, msg) -> None:
+        try:
+            self.mode = mode_from_msg(msg)
+        except MessageError as exc:
+            self.reject("control mode", str(exc))
+            return
+        self._answer_pending()
+
+    def on_odometry(self, msg) -> None:
+        try:
+            odo = odometry_from_msg(msg)
+        except MessageError as exc:
+            self.reject("odometry", str(exc))
+            return
+        now = self.get_clock().now().nanoseconds
+        if now > 0 and odo.t_ns < now - self.timeout_ns:
+            self.reject("odometry", f"stale: stamp {odo.t_ns / 1e9:.3f} s is "
+                        f"{(now - odo.t_ns) / 1e9:.3f} s old")
+            return
+        newest = self.last[0] if self.last is not None else -1
+        if self.pending is not None:
+            newest = max(newest, self.pending.t_ns)
+        if odo.t_ns <= newest:
+            self.reject("odometry", f"stamp {odo.t_ns / 1e9:.3f} s not after the last one")
+            return
+        self.pending = odo
+        self._answer_pending()
+
+    # ----------------------------------------------------------------- output
+    def _answer_pending(self) -> None:
+        odo = self.pending
+        g = self.guidance
+        if odo is None or g is None or self.mode is None:
+            return
+        self.pending = None
+        if self.last is not None:
+            t_prev, out_prev = self.last
+            g.advance(out_prev, (odo.t_ns - t_prev) / 1e9)       # (6.4), forward Euler
+        x, y, _, _, _, psi = odo.eta.tolist()
+        try:
+            out = g.reference(np.array([x, y, psi]), sigma=1 if self.mode in MOVING_MODES else 0)
+        except ValueError as exc:
+            self.reject("odometry", str(exc))
+            return
+        self.last = (odo.t_ns, out)
+        r = out.ref
+        values = (*r.eta_d.tolist(), *r.eta_d_s.tolist(), *r.eta_d_s2.tolist(), r.v_s, r.v_s_s,
+                  r.v_s_t, r.s_dot, self.depth, out.s, out.u_d, out.omega)
+        self.publish(self.pub_ref, reference_msg(odo.t_ns, values))
+        xd, yd, psid = r.eta_d.tolist()
+        self.publish(self.pub_pose, reference_pose_msg(odo.t_ns, xd, yd, self.depth, psid))
+
+
+def path_generator_main(args=None) -> int:
+    """Console script ``vortex-path-generator``."""
+    return run_node(PathGeneratorNode, "vortex-path-generator", args)
+
+
+def guidance_main(args=None) -> int:
+    """Console script ``vortex-guidance``."""
+    return run_node(GuidanceNode, "vortex-guidance", args)
+

@@ -1,0 +1,226 @@
+"""rclpy node of the simulator: thruster forces in, odometry and /clock out.
+
+Lockstep (the default for SIL): the simulator publishes /clock and /odometry for step k, then
+waits for the thruster forces that answer it before it integrates to step k+1. The chain
+guidance -> controller -> allocator answers each odometry exactly once, so the run is
+deterministic and as fast as the hops allow. The wait is event-driven (the forces callback
+advances the simulation), so the same node works alone in its process or composed with the
+others in one executor. Real time: a steady timer steps the plant every period with the
+latest forces, and the odometry -> forces latency is measured.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from rclpy.clock import Clock, ClockType
+
+from vortex_control.vehicle import load_vehicle
+from vortex_msgs_py import contract as C
+from vortex_msgs_py.convert import (MessageError, clock_msg, forces_from_msg, mode_from_msg,
+                                    odometry_msg)
+from vortex_msgs_py.node import Param, VortexNode, run_node
+
+from .model import PlantParams, VehicleModel
+from .scenario import load_scenario
+
+NS = 1_000_000_000
+#: Exit code when the lockstep stalls (a node of the chain stopped answering).
+EXIT_STALLED = 3
+
+SIMULATOR_PARAMS = (
+    Param("vehicle_file", "vehicle.yaml", "vehicle description of the plant"),
+    Param("scenario_file", "", "scenario (start pose, model error alpha, bias, duration, "
+          "settle); empty: start at the origin, nominal plant, run until stopped"),
+    Param("step_s", 0.02, "simulation step = odometry period [s]", low=1e-4, high=1.0),
+    Param("substeps", 1, "RK4 steps of the plant per simulation step", low=1, high=100),
+    Param("real_time", False, "pace the steps to the wall clock with the latest forces; false: "
+          "lockstep, each step waits for the forces answering its odometry (deterministic)"),
+    Param("duration_s", 0.0, "stop after this much sim time [s]; 0: the scenario's duration_s "
+          "(none without a scenario)", low=0.0, high=1e6),
+    Param("expected_subscribers", 0, "lockstep: wait until /odometry has this many subscribers "
+          "and /thrusters/forces a publisher before the first step", low=0, high=100),
+    Param("startup_timeout_s", 30.0, "give up if the graph is not there after this long [s wall]",
+          low=0.1, high=600.0),
+    Param("stall_timeout_s", 10.0, "lockstep: give up if no forces answer a step within this "
+          "long [s wall]", low=0.1, high=600.0),
+    Param("progress", False, "print progress (sim time, real-time factor) every 5 s on stdout"),
+)
+
+
+class SimulatorNode(VortexNode):
+    """The 6-DOF plant (4.9) of :mod:`vortex_sim.model` behind /thrusters/forces -> /odometry.
+
+    The run ends (``done``, exit code 0) at ``duration_s`` or ``settle_s`` after the control
+    mode turned DP, whichever comes first; a stalled lockstep ends it with exit code 3.
+    """
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("simulator", SIMULATOR_PARAMS, **kwargs)
+        p = self.p
+        vehicle = load_vehicle(p["vehicle_file"])
+        if p["scenario_file"]:
+            sc = load_scenario(p["scenario_file"])
+            plant = PlantParams.from_vehicle(vehicle, alpha=sc.alpha, bias=sc.bias,
+                                             bias_slow=sc.bias_slow, bias_period=sc.bias_period)
+            eta0, duration, self.settle = sc.eta0, sc.duration, sc.settle
+        else:
+            plant = PlantParams.from_vehicle(vehicle)
+            eta0, duration, self.settle = np.zeros(6), math.inf, math.inf
+        if p["duration_s"] > 0.0:
+            duration = p["duration_s"]
+        self.model = VehicleModel(plant, eta0=eta0)
+        self.m = plant.n_thrusters
+        self.step_ns = int(round(p["step_s"] * NS))
+        self.n_steps = math.inf if math.isinf(duration) else int(math.ceil(duration * NS / self.step_ns))
+        self.sub_dt = p["step_s"] / p["substeps"]
+        self.lockstep = not p["real_time"]
+        self.k = 0
+        self.f = np.zeros(self.m)
+        self.t_dp_ns: int | None = None
+        self.waiting = False          # lockstep: odometry k is out, its forces are not yet in
+        self.started = False
+        self.unsolicited = 0          # forces that answered no step (the allocator's watchdog)
+        self.wall0 = time.monotonic()
+        self.wait_since = self.wall0
+        self.last_progress = self.wall0
+        self.sent_wall: int | None = None      # perf_counter_ns when odometry k was published
+        self.latency_ns: list[int] = []
+        self.pub_clock = self.publisher(C.CLOCK)
+        self.pub_odom = self.publisher(C.ODOMETRY)
+        self.subscribe(C.FORCES, self.on_forces)
+        self.subscribe(C.CONTROL_MODE, self.on_mode)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        if p["real_time"]:
+            self.create_timer(p["step_s"], self.on_real_time_tick, clock=steady)
+        else:
+            self.create_timer(0.05, self.on_wall_tick, clock=steady)
+
+    # ----------------------------------------------------------------- stepping
+    @property
+    def t_ns(self) -> int:
+        return self.k * self.step_ns
+
+    def publish_state(self) -> None:
+        t = self.t_ns
+        self.publish(self.pub_clock, clock_msg(t))
+        x = self.model.x
+        self.sent_wall = time.perf_counter_ns()
+        self.publish(self.pub_odom, odometry_msg(t, x[:6], x[6:12]))
+
+    def advance(self) -> None:
+        """Integrate the plant over one step with the held forces ``self.f``."""
+        for _ in range(self.p["substeps"]):
+            self.model.step(self.f, self.sub_dt)
+        self.k += 1
+        if self.k >= self.n_steps or (self.t_dp_ns is not None
+                                      and self.t_ns >= self.t_dp_ns + self.settle * NS):
+            self.finish("end of scenario")
+
+    def finish(self, why: str) -> None:
+        if not self.done:
+            self.done = True
+            self.get_logger().info(f"{why}: stopped at t = {self.t_ns / NS:.2f} s after "
+                                   f"{self.k} steps")
+
+    def ready(self) -> bool:
+        n = self.p["expected_subscribers"]
+        return n == 0 or (self.count_subscribers(C.ODOMETRY.name) >= n
+                          and self.count_publishers(C.FORCES.name) >= 1)
+
+    def wait_for_graph(self, now: float) -> None:
+        if self.ready():
+            self.started = True
+            self.wall0 = self.wait_since = now
+            self.waiting = self.lockstep
+            self.publish_state()
+        elif now - self.wall0 > self.p["startup_timeout_s"]:
+            self.fail(f"the graph did not come up within {self.p['startup_timeout_s']:g} s "
+                      f"({self.count_subscribers(C.ODOMETRY.name)} of "
+                      f"{self.p['expected_subscribers']} /odometry subscribers)")
+
+    def on_wall_tick(self) -> None:
+        """Lockstep: start the run once the graph is there, then watch for a stall."""
+        now = time.monotonic()
+        if not self.started:
+            self.wait_for_graph(now)
+        elif self.waiting and now - self.wait_since > self.p["stall_timeout_s"]:
+            self.fail(f"lockstep stalled at t = {self.t_ns / NS:.2f} s: no thruster forces "
+                      f"within {self.p['stall_timeout_s']:g} s")
+        self.report(now)
+
+    def on_real_time_tick(self) -> None:
+        """Real time: one step per timer period with the latest forces."""
+        now = time.monotonic()
+        if self.done:
+            return
+        if not self.started:
+            self.wait_for_graph(now)
+            return
+        self.advance()
+        if not self.done:
+            self.publish_state()
+        self.report(now)
+
+    def on_forces(self, msg) -> None:
+        try:
+            f = forces_from_msg(msg, self.m)
+        except MessageError as exc:
+            self.reject("thruster forces", str(exc))
+            return
+        if self.sent_wall is not None:
+            self.latency_ns.append(time.perf_counter_ns() - self.sent_wall)
+            self.sent_wall = None
+        self.f = f
+        if not self.lockstep or self.done:
+            return
+        if not self.waiting:
+            self.unsolicited += 1
+            return
+        self.advance()
+        if self.done:
+            self.waiting = False
+            return
+        self.wait_since = time.monotonic()
+        self.publish_state()
+
+    def on_mode(self, msg) -> None:
+        try:
+            mode = mode_from_msg(msg)
+        except MessageError as exc:
+            self.reject("control mode", str(exc))
+            return
+        if mode == C.MODE_DP and self.t_dp_ns is None and self.started:
+            self.t_dp_ns = self.t_ns
+
+    def fail(self, why: str) -> None:
+        self.get_logger().error(why)
+        self.exit_code = EXIT_STALLED
+        self.done = True
+
+    def report(self, now: float) -> None:
+        if self.p["progress"] and now - self.last_progress >= 5.0:
+            self.last_progress = now
+            t = self.t_ns / NS
+            total = "" if math.isinf(self.n_steps) else f" / {self.n_steps * self.step_ns / NS:g}"
+            print(f"simulator: t = {t:.1f}{total} s, {t / max(now - self.wall0, 1e-9):.1f}x real "
+                  f"time", flush=True)
+
+    # ----------------------------------------------------------------- results
+    def stats(self) -> dict:
+        out = super().stats()
+        wall = time.monotonic() - self.wall0
+        out.update(steps=self.k, sim_time_s=self.t_ns / NS, wall_time_s=wall,
+                   real_time_factor=(self.t_ns / NS) / wall if wall > 0 else None,
+                   unsolicited_forces=self.unsolicited)
+        if self.latency_ns:
+            lat = np.array(self.latency_ns) / 1e3
+            out["latency_us"] = {"n": int(lat.size), "median": float(np.median(lat)),
+                                 "p99": float(np.percentile(lat, 99)), "max": float(lat.max())}
+        return out
+
+
+def simulator_main(args=None) -> int:
+    """Console script ``vortex-simulator``."""
+    return run_node(SimulatorNode, "vortex-simulator", args)
