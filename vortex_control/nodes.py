@@ -13,7 +13,7 @@ from rclpy.clock import Clock, ClockType
 
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.convert import (MessageError, OdometryState, control_state_msg, forces_msg,
-                                    odometry_from_msg, reference_from_msg, wrench_from_msg,
+                                    odometry_from_cdr, reference_from_cdr, wrench_from_msg,
                                     wrench_msg)
 from vortex_msgs_py.node import Param, VortexNode, run_node
 
@@ -89,15 +89,15 @@ class ControllerNode(VortexNode):
         self.last = None                                  # (t_ns, ControlOutput)
         self.pub_wrench = self.publisher(C.WRENCH)
         self.pub_state = self.publisher(C.CONTROL_STATE)
-        self.subscribe(C.ODOMETRY, self.on_odometry)
-        self.subscribe(C.REFERENCE, self.on_reference)
+        self.subscribe(C.ODOMETRY, self.on_odometry, raw=True)
+        self.subscribe(C.REFERENCE, self.on_reference, raw=True)
 
     def _newest(self) -> int:
         return self.last[0] if self.last is not None else -1
 
     def on_odometry(self, msg) -> None:
         try:
-            odo = odometry_from_msg(msg)
+            odo = odometry_from_cdr(msg)
         except MessageError as exc:
             self.reject("odometry", str(exc))
             return
@@ -114,7 +114,7 @@ class ControllerNode(VortexNode):
 
     def on_reference(self, msg) -> None:
         try:
-            t_ns, values = reference_from_msg(msg)
+            t_ns, values = reference_from_cdr(msg)
         except MessageError as exc:
             self.reject("reference", str(exc))
             return

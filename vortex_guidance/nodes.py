@@ -9,7 +9,7 @@ import numpy as np
 
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.convert import (MessageError, PathSegments, OdometryState, mode_from_msg,
-                                    odometry_from_msg, path_msg, reference_msg,
+                                    odometry_from_cdr, path_msg, reference_msg,
                                     reference_pose_msg, segments_from_msg, segments_msg,
                                     waypoints_from_msg)
 from vortex_msgs_py.node import Param, VortexNode, run_node
@@ -137,7 +137,7 @@ class GuidanceNode(VortexNode):
         self.pub_pose = self.publisher(C.REFERENCE_POSE)
         self.subscribe(C.SEGMENTS, self.on_segments)
         self.subscribe(C.CONTROL_MODE, self.on_mode)
-        self.subscribe(C.ODOMETRY, self.on_odometry)
+        self.subscribe(C.ODOMETRY, self.on_odometry, raw=True)
 
     # ----------------------------------------------------------------- inputs
     def on_segments(self, msg) -> None:
@@ -176,7 +176,7 @@ class GuidanceNode(VortexNode):
 
     def on_odometry(self, msg) -> None:
         try:
-            odo = odometry_from_msg(msg)
+            odo = odometry_from_cdr(msg)
         except MessageError as exc:
             self.reject("odometry", str(exc))
             return

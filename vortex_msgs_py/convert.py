@@ -9,6 +9,7 @@ integer nanoseconds so that lockstep sim time is exact. Decoders raise :class:`M
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -16,6 +17,7 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry, Path
+from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
@@ -338,3 +340,115 @@ def control_state_msg(t_ns: int, values: Sequence[float]) -> JointState:
     m.name = list(CONTROL_STATE_NAMES)
     m.position = [float(v) for v in values]
     return m
+
+
+# ----------------------------------------------------------------------------- raw CDR fast paths
+# rclpy needs ~110 us to deserialize an Odometry (its two 36-element covariances become numpy
+# arrays) and ~60 us to build and serialize one; the SIL runs three such decodes per step. The
+# hot messages are therefore also read and written as CDR bytes here (subscriptions with
+# raw=True, publish(bytes)). Layout: XCDR1 little endian, 4-byte encapsulation header, strings as
+# uint32 length (with the NUL) + bytes + NUL, fields aligned to their size relative to the end
+# of the encapsulation header. test_convert.py checks every function against rclpy's own
+# serialize_message / deserialize_message.
+_CDR_HEADER = b"\x00\x01\x00\x00"
+_U32 = struct.Struct("<I")
+_STAMP = struct.Struct("<iI")
+
+
+def _cdr_string(buf, off: int) -> tuple[str, int]:
+    """(string, offset after it) of a CDR string at ``off`` (relative to the whole buffer)."""
+    off += (-(off - 4)) % 4
+    (n,) = _U32.unpack_from(buf, off)
+    off += 4
+    if n == 0 or off + n > len(buf):
+        raise MessageError("malformed CDR string")
+    return bytes(buf[off:off + n - 1]).decode("utf-8", "replace"), off + n
+
+
+def _align(off: int, size: int) -> int:
+    return off + (-(off - 4)) % size
+
+
+_ODOM = struct.Struct("<85d")   # pose 3 + quaternion 4 + covariance 36, twist 6 + covariance 36
+
+
+def odometry_from_cdr(buf) -> OdometryState:
+    """:func:`odometry_from_msg` of a serialized nav_msgs/Odometry (bytes)."""
+    try:
+        if bytes(buf[:2]) != _CDR_HEADER[:2]:
+            raise MessageError("odometry: not little-endian CDR")
+        sec, nsec = _STAMP.unpack_from(buf, 4)
+        frame, off = _cdr_string(buf, 12)
+        child, off = _cdr_string(buf, off)
+        v = _ODOM.unpack_from(buf, _align(off, 8))
+    except struct.error:
+        raise MessageError("odometry: truncated message") from None
+    if frame != FRAME_WORLD or child != FRAME_BODY:
+        raise MessageError(f"odometry: frames must be {FRAME_WORLD}/{FRAME_BODY}, got "
+                           f"'{frame}'/'{child}'")
+    vals = v[0:7] + v[43:49]
+    _finite(vals, "odometry")
+    phi, theta, psi = euler_from_quaternion(*v[3:7])
+    return OdometryState(sec * NS + nsec, np.array([v[0], v[1], v[2], phi, theta, psi]),
+                         np.array(v[43:49]))
+
+
+class OdometryEncoder:
+    """Serialized nav_msgs/Odometry in odom/base_link, equal to
+    ``serialize_message(odometry_msg(...))`` but ~20x faster (a template with the numbers
+    packed in)."""
+
+    def __init__(self) -> None:
+        tmpl = bytearray(serialize_message(odometry_msg(0, np.zeros(6), np.zeros(6))))
+        _, off = _cdr_string(tmpl, 12)
+        _, off = _cdr_string(tmpl, off)
+        self._off = _align(off, 8)
+        self._tmpl = tmpl
+        self._pose = struct.Struct("<7d")
+        self._twist = struct.Struct("<6d")
+
+    def encode(self, t_ns: int, eta: Sequence[float], nu: Sequence[float]) -> bytes:
+        x, y, z, phi, theta, psi = (float(a) for a in eta)
+        b = self._tmpl
+        sec, nsec = divmod(int(t_ns), NS)
+        _STAMP.pack_into(b, 4, sec, nsec)
+        self._pose.pack_into(b, self._off, x, y, z, *quaternion_from_euler(phi, theta, psi))
+        self._twist.pack_into(b, self._off + 43 * 8, *(float(a) for a in nu))
+        return bytes(b)
+
+
+def _reference_names_block() -> tuple[int, bytes]:
+    data = serialize_message(reference_msg(0, [0.0] * len(REFERENCE_NAMES)))
+    _, off = _cdr_string(data, 12)               # header.frame_id
+    off = _align(off, 4)
+    end = off + 4
+    for _ in REFERENCE_NAMES:
+        _, end = _cdr_string(data, end)
+    return off, bytes(data[off:_align(end, 4)])
+
+
+_REF_BLOCK: tuple[int, bytes] | None = None
+
+
+def reference_from_cdr(buf) -> tuple[int, np.ndarray]:
+    """:func:`reference_from_msg` of a serialized /guidance/reference JointState (bytes)."""
+    global _REF_BLOCK
+    if _REF_BLOCK is None:
+        _REF_BLOCK = _reference_names_block()
+    off, block = _REF_BLOCK
+    try:
+        sec, nsec = _STAMP.unpack_from(buf, 4)
+        frame, o = _cdr_string(buf, 12)
+        if frame != FRAME_WORLD or _align(o, 4) != off or bytes(buf[off:off + len(block)]) != block:
+            raise MessageError("reference: names/frame do not match the contract")
+        o = off + len(block)
+        (n,) = _U32.unpack_from(buf, o)
+        if n != len(REFERENCE_NAMES):
+            raise MessageError("reference: names/positions do not match the contract")
+        values = np.frombuffer(bytes(buf[_align(o + 4, 8):_align(o + 4, 8) + 8 * n]), dtype="<f8")
+    except struct.error:
+        raise MessageError("reference: truncated message") from None
+    if values.size != n or not np.all(np.isfinite(values)):
+        raise MessageError("reference: contains NaN or infinity" if values.size == n
+                           else "reference: truncated message")
+    return sec * NS + nsec, values.astype(float)

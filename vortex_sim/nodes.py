@@ -19,7 +19,7 @@ from rclpy.clock import Clock, ClockType
 from vortex_control.vehicle import load_vehicle
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.convert import (MessageError, clock_msg, forces_from_msg, mode_from_msg,
-                                    odometry_msg)
+                                    OdometryEncoder)
 from vortex_msgs_py.node import Param, VortexNode, run_node
 
 from .model import PlantParams, VehicleModel
@@ -89,6 +89,7 @@ class SimulatorNode(VortexNode):
         self.latency_ns: list[int] = []
         self.pub_clock = self.publisher(C.CLOCK)
         self.pub_odom = self.publisher(C.ODOMETRY)
+        self.odom_encoder = OdometryEncoder()
         self.subscribe(C.FORCES, self.on_forces)
         self.subscribe(C.CONTROL_MODE, self.on_mode)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -107,7 +108,7 @@ class SimulatorNode(VortexNode):
         self.publish(self.pub_clock, clock_msg(t))
         x = self.model.x
         self.sent_wall = time.perf_counter_ns()
-        self.publish(self.pub_odom, odometry_msg(t, x[:6], x[6:12]))
+        self.publish(self.pub_odom, self.odom_encoder.encode(t, x[:6], x[6:12]))
 
     def advance(self) -> None:
         """Integrate the plant over one step with the held forces ``self.f``."""

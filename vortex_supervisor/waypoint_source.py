@@ -8,8 +8,8 @@ from __future__ import annotations
 import numpy as np
 
 from vortex_msgs_py import contract as C
-from vortex_msgs_py.convert import (MessageError, mode_msg, odometry_from_msg, path_msg,
-                                    reference_from_msg, reference_index)
+from vortex_msgs_py.convert import (MessageError, mode_msg, odometry_from_cdr, path_msg,
+                                    reference_from_cdr, reference_index)
 from vortex_msgs_py.node import Param, VortexNode, run_node
 from vortex_sim.scenario import load_scenario
 
@@ -44,14 +44,14 @@ class WaypointSourceNode(VortexNode):
         self.publish(self.pub_wp, path_msg(self.get_clock().now().nanoseconds, self.waypoints,
                                            self.depth))
         self.publish(self.pub_mode, mode_msg(self.mode))
-        self.subscribe(C.REFERENCE, self.on_reference)
-        self.subscribe(C.ODOMETRY, self.on_odometry)
+        self.subscribe(C.REFERENCE, self.on_reference, raw=True)
+        self.subscribe(C.ODOMETRY, self.on_odometry, raw=True)
         self.get_logger().info(f"{sc.name}: {len(sc.waypoints)} waypoints at {sc.depth:g} m, "
                                f"control mode {self.mode}")
 
     def on_reference(self, msg) -> None:
         try:
-            _, values = reference_from_msg(msg)
+            _, values = reference_from_cdr(msg)
         except MessageError as exc:
             self.reject("reference", str(exc))
             return
@@ -59,7 +59,7 @@ class WaypointSourceNode(VortexNode):
 
     def on_odometry(self, msg) -> None:
         try:
-            odo = odometry_from_msg(msg)
+            odo = odometry_from_cdr(msg)
         except MessageError as exc:
             self.reject("odometry", str(exc))
             return

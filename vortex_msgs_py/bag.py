@@ -1,0 +1,479 @@
+"""MCAP bags in the rosbag2 layout: message definitions, writing serialized messages, reading,
+summaries, and recovery of a file whose writer was killed.
+
+Pure format and file I/O: no node, no executor. The recorder and ``vortex-replay`` build on it.
+The layout is the one ENVIRONMENT.md measured as readable by ``mcap_ros2``, ``rosbags``'
+``AnyReader`` and ``rosbags.rosbag2.Reader``: profile ``ros2``, schema encoding ``ros2msg``
+with the complete definition, message encoding ``cdr``, the publisher QoS as rosbag2's YAML
+text in each channel's ``offered_qos_profiles``.
+"""
+from __future__ import annotations
+
+import functools
+import importlib.util
+import os
+import re
+import struct
+import sys
+import time
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable, Iterator, Sequence
+
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
+from mcap.records import Channel, Chunk, Header, Message, Schema
+from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap.writer import CompressionType, Writer
+
+#: Chunk size of the recorder [bytes] (uncompressed). After a SIGKILL everything after the last
+#: complete chunk is lost; 32 KiB kept ~1.5x more of a short run than 1 MiB (ENVIRONMENT.md).
+DEFAULT_CHUNK_SIZE = 32 * 1024
+#: The separator rosbag2 writes between the definitions of a ``ros2msg`` schema.
+DEFINITION_SEPARATOR = "=" * 80
+#: Field types that are not messages (``string<=N`` and arrays are reduced to these first).
+PRIMITIVE_TYPES = frozenset({"bool", "byte", "char", "float32", "float64", "int8", "uint8",
+                             "int16", "uint16", "int32", "uint32", "int64", "uint64", "string",
+                             "wstring"})
+#: rmw's "infinite" duration as rosbag2 writes it: {sec: 9223372036, nsec: 854775807}.
+_INFINITE_NS = 2**63 - 1
+_MAGIC = b"\x89MCAP0\r\n"
+
+
+class BagError(ValueError):
+    """A bag could not be read, written or recovered; the message names the file and why."""
+
+
+# --------------------------------------------------------------------------- definitions
+def _split_type_name(type_name: str) -> tuple[str, str]:
+    """``pkg/msg/Name`` or ``pkg/Name`` -> (pkg, Name); BagError for anything else."""
+    parts = type_name.split("/")
+    if len(parts) == 3 and parts[1] == "msg" and all(parts):
+        return parts[0], parts[2]
+    if len(parts) == 2 and all(parts):
+        return parts[0], parts[1]
+    raise BagError(f"'{type_name}' is not a message type name (expected pkg/msg/Name)")
+
+
+def _share_dirs(pkg: str) -> list[Path]:
+    """Candidate ``share/<pkg>`` directories: the ament index, the interpreter prefix (a venv),
+    and the prefix above the package's Python module (a ROS install or an overlay)."""
+    dirs: list[Path] = []
+    if os.environ.get("AMENT_PREFIX_PATH"):
+        try:
+            from ament_index_python.packages import get_package_share_directory
+            dirs.append(Path(get_package_share_directory(pkg)))
+        except Exception:       # not indexed there (PackageNotFoundError) or no ament_index
+            pass
+    dirs.append(Path(sys.prefix) / "share" / pkg)
+    try:
+        spec = importlib.util.find_spec(pkg)
+    except (ImportError, ValueError):
+        spec = None
+    if spec is not None and spec.origin:
+        for parent in Path(spec.origin).resolve().parents:
+            dirs.append(parent / "share" / pkg)
+    return dirs
+
+
+@functools.lru_cache(maxsize=None)
+def _msg_text(pkg: str, name: str) -> str:
+    """The text of ``<share>/<pkg>/msg/<name>.msg`` as it is on disk."""
+    for d in _share_dirs(pkg):
+        f = d / "msg" / f"{name}.msg"
+        if f.is_file():
+            return f.read_text(encoding="utf-8")
+    raise BagError(f"no definition file {pkg}/msg/{name}.msg in any share directory "
+                   f"(looked in {sys.prefix}/share, the ament index and above the '{pkg}' "
+                   "Python package)")
+
+
+def _dependencies(text: str, pkg: str) -> list[tuple[str, str]]:
+    """Message types of the fields of a .msg text, as (pkg, Name), sorted like rosbag2's
+    ``std::set`` of ``pkg/Name`` strings."""
+    deps: set[tuple[str, str]] = set()
+    for line in text.splitlines():
+        fields = line.split("#", 1)[0].split()
+        if len(fields) < 2:
+            continue
+        typ = re.sub(r"\[[^\]]*\]$", "", fields[0]).split("<=", 1)[0]
+        if typ in PRIMITIVE_TYPES:
+            continue
+        deps.add(_split_type_name(typ) if "/" in typ else (pkg, typ))
+    return sorted(deps, key=lambda d: f"{d[0]}/{d[1]}")
+
+
+@functools.lru_cache(maxsize=None)
+def message_definition(type_name: str) -> str:
+    """The complete ``ros2msg`` definition of ``type_name`` (``pkg/msg/Name``).
+
+    As rosbag2's ``LocalMessageDefinitionSource`` builds it: the top-level ``.msg`` text, then
+    every dependency once, depth first in sorted order, each preceded by ``\\n``, a line of 80
+    ``=`` and ``MSG: pkg/msg/Name``. (rosbag2 spells the dependency the way the field does,
+    usually ``pkg/Name``; its specification, ``mcap_ros2`` and ``rosbags`` use or accept the full
+    ``pkg/msg/Name`` written here.) BagError if a ``.msg`` file is not found.
+    """
+    root = _split_type_name(type_name)
+    seen: set[tuple[str, str]] = set()
+
+    def expand(pkg: str, name: str, depth: int) -> str:
+        if depth > 50:
+            raise BagError(f"definition of {type_name} nests deeper than 50 levels")
+        text = _msg_text(pkg, name)
+        out = text
+        for dep in _dependencies(text, pkg):
+            if dep not in seen:
+                seen.add(dep)
+                out += (f"\n{DEFINITION_SEPARATOR}\nMSG: {dep[0]}/msg/{dep[1]}\n"
+                        + expand(*dep, depth + 1))
+        return out
+    return expand(*root, 0)
+
+
+def leading_time_ns(cdr: bytes) -> int:
+    """The ``builtin_interfaces/Time`` a message begins with (``Clock.clock``, a header's
+    stamp) [ns], read from its CDR bytes (4-byte encapsulation header, then int32 sec, uint32
+    nanosec). BagError if the bytes are too short."""
+    if len(cdr) < 12:
+        raise BagError(f"{len(cdr)} bytes are too short for a time stamp")
+    endian = "<" if cdr[1] & 1 else ">"     # representation id: odd = little endian
+    sec, nanosec = struct.unpack_from(endian + "iI", cdr, 4)
+    return sec * 10**9 + nanosec
+
+
+# --------------------------------------------------------------------------- QoS metadata
+def _duration_yaml(ns: int, indent: str) -> str:
+    sec, nsec = divmod(ns, 10**9)
+    return f"{indent}  sec: {sec}\n{indent}  nsec: {nsec}\n"
+
+
+def qos_yaml(qos: Any) -> str:
+    """``offered_qos_profiles`` text of one offered profile, as rosbag2 (bag version 9, Jazzy)
+    dumps it: a YAML sequence of one mapping, policies as rmw's lower-case names, durations as
+    {sec, nsec}; an unset (zero) duration is written as rmw's infinite duration, which is what
+    the graph reports for such a publisher."""
+    def name(policy: Any) -> str:
+        return policy.name.lower()
+
+    def ns(duration: Any) -> int:
+        v = duration.nanoseconds
+        return _INFINITE_NS if v == 0 else v
+    return ("- history: " + name(qos.history) + "\n"
+            f"  depth: {qos.depth}\n"
+            f"  reliability: {name(qos.reliability)}\n"
+            f"  durability: {name(qos.durability)}\n"
+            "  deadline:\n" + _duration_yaml(ns(qos.deadline), "  ")
+            + "  lifespan:\n" + _duration_yaml(ns(qos.lifespan), "  ")
+            + f"  liveliness: {name(qos.liveliness)}\n"
+            "  liveliness_lease_duration:\n"
+            + _duration_yaml(ns(qos.liveliness_lease_duration), "  ")
+            + "  avoid_ros_namespace_conventions: "
+            + ("true" if qos.avoid_ros_namespace_conventions else "false"))
+
+
+# --------------------------------------------------------------------------- writing
+class _UnbufferedFile:
+    """A file the MCAP writer hands every record to the kernel at once: no user-space buffer
+    keeps a finished chunk from the disk when the process is SIGKILLed."""
+
+    def __init__(self, path: Path) -> None:
+        self._f = open(path, "wb", buffering=0)
+
+    def write(self, data: bytes) -> int:
+        view = memoryview(data)
+        while view:
+            n = self._f.write(view)
+            view = view[n:]
+        return len(data)
+
+    def tell(self) -> int:
+        return self._f.tell()
+
+    def flush(self) -> None:
+        pass
+
+    def close(self) -> None:
+        self._f.close()
+
+    def __enter__(self) -> "_UnbufferedFile":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _compression() -> CompressionType:
+    """zstd chunks (what rosbag2 writes by default) when ``zstandard`` is installed."""
+    return (CompressionType.ZSTD if importlib.util.find_spec("zstandard") is not None
+            else CompressionType.NONE)
+
+
+class BagWriter:
+    """Write serialized (CDR) messages to an MCAP file in the rosbag2 layout.
+
+    path : the ``.mcap`` file (overwritten); topics : (name, type_name, qos_profile) rows, one
+    channel each, all registered up front so that they are in the first chunk (and survive a
+    SIGKILL with it); chunk_size : uncompressed bytes per chunk; flush_period_s : a chunk is
+    also closed when it is this old [s, wall] (None: only when full), bounding what a SIGKILL
+    loses at a slow message rate.
+
+    ``counts`` holds the messages written per topic. Use as a context manager or call
+    :meth:`close`; without it the file has no summary (see :func:`recover`).
+    """
+
+    def __init__(self, path: str | os.PathLike, topics: Sequence[tuple[str, str, Any]],
+                 chunk_size: int = DEFAULT_CHUNK_SIZE,
+                 flush_period_s: float | None = None) -> None:
+        if chunk_size < 1:
+            raise BagError(f"chunk size must be positive, got {chunk_size}")
+        names = [t[0] for t in topics]
+        if len(set(names)) != len(names):
+            raise BagError(f"topics given twice: {sorted(n for n in set(names) if names.count(n) > 1)}")
+        self.path = Path(path)
+        definitions = {type_name: message_definition(type_name) for _, type_name, _ in topics}
+        self._file = _UnbufferedFile(self.path)
+        self._writer = Writer(self._file, chunk_size=chunk_size, compression=_compression())
+        self._writer.start(profile="ros2", library="vortex_msgs_py.bag")
+        schema_ids = {type_name: self._writer.register_schema(type_name, "ros2msg",
+                                                              text.encode())
+                      for type_name, text in definitions.items()}
+        self._channels: dict[str, int] = {}
+        for name, type_name, qos in topics:
+            self._channels[name] = self._writer.register_channel(
+                name, "cdr", schema_ids[type_name],
+                metadata={"offered_qos_profiles": qos_yaml(qos)})
+        self.counts: Counter[str] = Counter({n: 0 for n in names})
+        self._flush_period_s = flush_period_s
+        self._chunk_opened: float | None = None
+        self.closed = False
+
+    def write(self, topic: str, data: bytes, log_time_ns: int,
+              publish_time_ns: int | None = None) -> None:
+        """Append one serialized message of ``topic`` (publish time defaults to the log time)."""
+        if self.closed:
+            raise BagError(f"{self.path}: write after close")
+        try:
+            channel = self._channels[topic]
+        except KeyError:
+            raise BagError(f"topic '{topic}' was not declared to the writer (it has: "
+                           f"{', '.join(self._channels)})") from None
+        self._writer.add_message(channel, log_time=log_time_ns, data=bytes(data),
+                                 publish_time=log_time_ns if publish_time_ns is None
+                                 else publish_time_ns, sequence=self.counts[topic])
+        self.counts[topic] += 1
+        if self._flush_period_s is not None:
+            now = time.monotonic()
+            if self._chunk_opened is None:
+                self._chunk_opened = now
+            elif now - self._chunk_opened >= self._flush_period_s:
+                self._writer.flush()
+                self._chunk_opened = None
+
+    @property
+    def total(self) -> int:
+        """Messages written so far, all topics."""
+        return sum(self.counts.values())
+
+    def close(self) -> None:
+        """Write the last chunk, the indexes and the summary; the file is then complete."""
+        if self.closed:
+            return
+        self.closed = True
+        try:
+            self._writer.finish()
+        finally:
+            self._file.close()
+
+    def __enter__(self) -> "BagWriter":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+# --------------------------------------------------------------------------- reading
+def _check_file(path: str | os.PathLike) -> Path:
+    """``path`` if it is a non-empty file starting with the MCAP magic, else BagError."""
+    p = Path(path)
+    if not p.exists():
+        raise BagError(f"{p}: no such file")
+    if not p.is_file():
+        raise BagError(f"{p}: not a file")
+    size = p.stat().st_size
+    if size == 0:
+        raise BagError(f"{p}: empty file")
+    with open(p, "rb") as f:
+        head = f.read(len(_MAGIC))
+    if head != _MAGIC:
+        raise BagError(f"{p}: not an MCAP file")
+    return p
+
+
+def _has_footer(p: Path) -> bool:
+    with open(p, "rb") as f:
+        f.seek(0, os.SEEK_END)
+        if f.tell() < 2 * len(_MAGIC):
+            return False
+        f.seek(-len(_MAGIC), os.SEEK_END)
+        return f.read(len(_MAGIC)) == _MAGIC
+
+
+def _open_complete(path: str | os.PathLike) -> Path:
+    p = _check_file(path)
+    if not _has_footer(p):
+        raise BagError(f"{p}: the file is not finalised (its writer was killed?); "
+                       "repair it with 'vortex-bag recover'")
+    return p
+
+
+@dataclass(frozen=True)
+class TopicInfo:
+    """One topic of a bag: name, ``pkg/msg/Name``, number of messages, QoS YAML text."""
+
+    name: str
+    type_name: str
+    count: int
+    qos_yaml: str
+
+
+@dataclass(frozen=True)
+class BagInfo:
+    """Summary of a finalised bag; times in ns of the log clock (sim time in SIL)."""
+
+    path: Path
+    topics: tuple[TopicInfo, ...]
+    message_count: int
+    start_ns: int
+    end_ns: int
+    chunk_count: int
+
+    @property
+    def duration_s(self) -> float:
+        """Log time from the first to the last message [s]."""
+        return (self.end_ns - self.start_ns) * 1e-9 if self.message_count else 0.0
+
+    @property
+    def topic_names(self) -> tuple[str, ...]:
+        return tuple(t.name for t in self.topics)
+
+
+def info(path: str | os.PathLike) -> BagInfo:
+    """Topics, types, counts, start, end and duration of a finalised bag (from its summary)."""
+    p = _open_complete(path)
+    try:
+        with open(p, "rb") as f:
+            summary = make_reader(f).get_summary()
+    except (McapError, struct.error, EOFError) as exc:
+        raise BagError(f"{p}: unreadable MCAP summary ({exc})") from None
+    if summary is None or summary.statistics is None:
+        raise BagError(f"{p}: the MCAP file has no summary statistics")
+    stats = summary.statistics
+    per_topic: dict[str, list] = {}
+    for cid, ch in summary.channels.items():
+        schema = summary.schemas.get(ch.schema_id)
+        row = per_topic.setdefault(ch.topic, [schema.name if schema else "", 0,
+                                              ch.metadata.get("offered_qos_profiles", "")])
+        row[1] += stats.channel_message_counts.get(cid, 0)
+    topics = tuple(TopicInfo(name, t, n, q) for name, (t, n, q) in per_topic.items())
+    return BagInfo(p, topics, stats.message_count, stats.message_start_time,
+                   stats.message_end_time, stats.chunk_count)
+
+
+def topic_counts(path: str | os.PathLike) -> dict[str, int]:
+    """Messages per topic of a finalised bag (topics with no message included, as 0)."""
+    return {t.name: t.count for t in info(path).topics}
+
+
+def read_raw(path: str | os.PathLike, topics: Iterable[str] | None = None,
+             start_ns: int | None = None) -> Iterator[tuple[str, str, int, bytes]]:
+    """(topic, type_name, log_time_ns, cdr_bytes) of a finalised bag in log-time order,
+    optionally only ``topics`` and from ``start_ns`` on."""
+    p = _open_complete(path)
+    with open(p, "rb") as f:
+        reader = make_reader(f)
+        try:
+            for schema, channel, message in reader.iter_messages(
+                    topics=None if topics is None else list(topics), start_time=start_ns,
+                    log_time_order=True):
+                yield (channel.topic, schema.name if schema else "", message.log_time,
+                       message.data)
+        except (McapError, struct.error, EOFError) as exc:
+            raise BagError(f"{p}: unreadable MCAP data ({exc})") from None
+
+
+def read_messages(path: str | os.PathLike, topics: Iterable[str] | None = None
+                  ) -> Iterator[tuple[str, int, Any]]:
+    """(topic, log_time_ns, message) of a finalised bag in log-time order, decoded by
+    ``mcap_ros2`` from the definitions stored in the bag (attribute access like rclpy
+    messages; not rclpy classes)."""
+    from mcap_ros2.decoder import DecoderFactory
+    p = _open_complete(path)
+    with open(p, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        try:
+            for _schema, channel, message, decoded in reader.iter_decoded_messages(
+                    topics=None if topics is None else list(topics), log_time_order=True):
+                yield channel.topic, message.log_time, decoded
+        except (McapError, struct.error, EOFError) as exc:
+            raise BagError(f"{p}: unreadable MCAP data ({exc})") from None
+
+
+# --------------------------------------------------------------------------- recovery
+def recover(src: str | os.PathLike, dst: str | os.PathLike) -> dict[str, int]:
+    """Rewrite every complete chunk of ``src`` (a bag whose writer was killed, no footer) into a
+    valid, finalised bag ``dst``; returns the messages kept per topic.
+
+    Reads sequentially like ``mcap``'s NonSeekingReader and stops at the first truncated or
+    damaged record; schemas, channels (with their metadata) and message times are kept. A
+    complete file is simply copied record by record. BagError for a missing, empty or non-MCAP
+    file, when nothing complete is left, or if ``dst`` is ``src``.
+    """
+    s = _check_file(src)
+    d = Path(dst)
+    if d.exists() and d.resolve() == s.resolve():
+        raise BagError(f"{d}: the output must not be the input")
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
+    messages: list[Message] = []
+    profile = "ros2"
+    damaged = ""
+    with open(s, "rb") as f:
+        records = StreamReader(f, emit_chunks=True).records
+        while True:
+            try:
+                record = next(records)
+                inner = breakup_chunk(record, validate_crc=True) if isinstance(record, Chunk) \
+                    else [record]
+            except StopIteration:
+                break
+            except Exception as exc:   # EndOfFile, a short read, a bad CRC, garbage
+                damaged = f"{type(exc).__name__}: {exc}"
+                break
+            for r in inner:
+                if isinstance(r, Header):
+                    profile = r.profile or profile
+                elif isinstance(r, Schema):
+                    schemas[r.id] = r
+                elif isinstance(r, Channel):
+                    channels[r.id] = r
+                elif isinstance(r, Message) and r.channel_id in channels:
+                    messages.append(r)
+    if not channels:
+        raise BagError(f"{s}: no complete chunk to recover (the writer was stopped before its "
+                       f"first chunk was written{'; ' + damaged if damaged else ''})")
+    counts: Counter[str] = Counter({c.topic: 0 for c in channels.values()})
+    with _UnbufferedFile(d) as out:
+        writer = Writer(out, chunk_size=DEFAULT_CHUNK_SIZE, compression=_compression())
+        writer.start(profile=profile, library="vortex_msgs_py.bag recover")
+        sid = {old: writer.register_schema(sc.name, sc.encoding, sc.data)
+               for old, sc in schemas.items()}
+        cid = {old: writer.register_channel(ch.topic, ch.message_encoding,
+                                            sid.get(ch.schema_id, 0), dict(ch.metadata))
+               for old, ch in channels.items()}
+        for m in sorted(messages, key=lambda m: m.log_time):
+            writer.add_message(cid[m.channel_id], log_time=m.log_time, data=m.data,
+                               publish_time=m.publish_time, sequence=m.sequence)
+            counts[channels[m.channel_id].topic] += 1
+        writer.finish()
+    return dict(counts)
