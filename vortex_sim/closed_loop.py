@@ -194,26 +194,37 @@ def run_closed_loop(scenario: Scenario, vehicle: VehicleParams | None = None, *,
 
 
 def summarize(r: ClosedLoopResult) -> dict[str, float]:
-    """Summary metrics; errors are taken over the path-following phase (until s reaches the end).
+    """Summary metrics of an in-process run (see :func:`path_metrics`)."""
+    return path_metrics(r.t, r.eta, r.along, r.cross, r.heading_error, r.z_d, r.t_finish, r.path,
+                        r.scenario.waypoints[-1], saturated=r.saturated, forces=r.f)
 
-    cross_track_max_m / _rms_m, along_track_max_m, heading_error_max_deg / _rms_deg,
+
+def path_metrics(t: np.ndarray, eta: np.ndarray, along: np.ndarray, cross: np.ndarray,
+                 heading_error: np.ndarray, z_d: np.ndarray, t_finish: float | None,
+                 path: StepwisePath, final_waypoint: np.ndarray, *, saturated: np.ndarray,
+                 forces: np.ndarray) -> dict[str, float]:
+    """Summary metrics of a run, in-process or read from a bag; errors are taken over the
+    path-following phase (until s reaches the end of the path).
+
+    Inputs are the time series of the run: t (N,) [s], eta (N, 6), along/cross (N,) [m] (4.1e),
+    heading_error (N,) [rad], z_d (N,) depth reference [m], saturated (N,) bool, forces (N, m) [N].
+    Returns cross_track_max_m / _rms_m, along_track_max_m, heading_error_max_deg / _rms_deg,
     distance_to_path_max_m (geometric, to the whole path), duration_s (time to reach the end of
     the path; NaN if it did not), final_position_error_m (at the end of the run, from the last
     waypoint), depth_error_max_m (|z - z_d| over the run), saturated_fraction, max_thruster_force_N.
     """
-    follow = r.t <= (r.t_finish if r.t_finish is not None else r.t[-1])
-    dist = distance_to_path(r.path, r.eta[follow, :2])
-    final = r.scenario.waypoints[-1]
+    follow = t <= (t_finish if t_finish is not None else t[-1])
+    dist = distance_to_path(path, eta[follow, :2])
     return {
-        "cross_track_max_m": float(np.abs(r.cross[follow]).max()),
-        "cross_track_rms_m": float(np.sqrt(np.mean(r.cross[follow] ** 2))),
-        "along_track_max_m": float(np.abs(r.along[follow]).max()),
-        "heading_error_max_deg": float(np.degrees(np.abs(r.heading_error[follow]).max())),
-        "heading_error_rms_deg": float(np.degrees(np.sqrt(np.mean(r.heading_error[follow] ** 2)))),
+        "cross_track_max_m": float(np.abs(cross[follow]).max()),
+        "cross_track_rms_m": float(np.sqrt(np.mean(cross[follow] ** 2))),
+        "along_track_max_m": float(np.abs(along[follow]).max()),
+        "heading_error_max_deg": float(np.degrees(np.abs(heading_error[follow]).max())),
+        "heading_error_rms_deg": float(np.degrees(np.sqrt(np.mean(heading_error[follow] ** 2)))),
         "distance_to_path_max_m": float(dist.max()),
-        "duration_s": float(r.t_finish) if r.t_finish is not None else float("nan"),
-        "final_position_error_m": float(np.linalg.norm(r.eta[-1, :2] - final)),
-        "depth_error_max_m": float(np.abs(r.eta[:, 2] - r.z_d).max()),
-        "saturated_fraction": float(np.mean(r.saturated)),
-        "max_thruster_force_N": float(np.abs(r.f).max()),
+        "duration_s": float(t_finish) if t_finish is not None else float("nan"),
+        "final_position_error_m": float(np.linalg.norm(eta[-1, :2] - final_waypoint)),
+        "depth_error_max_m": float(np.abs(eta[:, 2] - z_d).max()),
+        "saturated_fraction": float(np.mean(saturated)),
+        "max_thruster_force_N": float(np.abs(forces).max()),
     }

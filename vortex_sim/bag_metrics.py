@@ -1,0 +1,126 @@
+"""Time series and summary metrics of a recorded run, read back from its MCAP bag (no ROS graph).
+
+The same metrics as the in-process loop (:func:`vortex_sim.closed_loop.path_metrics`), so the
+three ways of running the stack can be compared number for number.
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+from mcap.reader import make_reader
+from rclpy.serialization import deserialize_message
+
+from vortex_control.vehicle import VehicleParams, load_vehicle
+from vortex_guidance.path import StepwisePath, wrap_to_pi
+from vortex_msgs_py import contract as C
+from vortex_msgs_py.convert import (CONTROL_STATE_NAMES, forces_from_msg, mode_from_msg,
+                                    odometry_from_cdr, reference_from_cdr, reference_index,
+                                    segments_from_msg)
+
+from .closed_loop import build_path, path_frame_errors, path_metrics
+
+_S, _XD, _XDS = reference_index("s"), reference_index("x_d"), reference_index("x_d_s")
+_ZD_MODEL = CONTROL_STATE_NAMES.index("z_d")
+
+
+class BagDataError(ValueError):
+    """The bag lacks what the metrics need (a topic, any common stamps) or is unreadable."""
+
+
+@dataclass
+class RunSeries:
+    """A recorded run as arrays (row k: odometry k and the reference/controller state answering it).
+
+    t (N,) [s]; eta (N, 6); nu (N, 6); ref (N, 17) /guidance/reference values; z_d (N,) depth
+    reference-model output [m]; forces (M, m) thruster commands in publication order [N];
+    modes [(t [s], mode)]; path : the C3 path of the last /guidance/segments; counts per topic.
+    """
+
+    t: np.ndarray
+    eta: np.ndarray
+    nu: np.ndarray
+    ref: np.ndarray
+    z_d: np.ndarray
+    forces: np.ndarray
+    modes: list[tuple[float, str]]
+    path: StepwisePath
+    counts: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def t_finish(self) -> float | None:
+        """When the path variable reached the end of the path [s] (None if it did not)."""
+        done = np.nonzero(self.ref[:, _S] >= self.path.n_segments - 1e-9)[0]
+        return float(self.t[done[0]]) if done.size else None
+
+
+def read_run(path: str | os.PathLike[str]) -> RunSeries:
+    """Read the contract topics of a run from ``path`` (MCAP)."""
+    odom: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    ref: dict[int, np.ndarray] = {}
+    state: dict[int, np.ndarray] = {}
+    forces, modes, segments = [], [], None
+    counts: dict[str, int] = {}
+    n_thr = 8
+    try:
+        with open(path, "rb") as fh:
+            for _schema, channel, msg in make_reader(fh).iter_messages(log_time_order=True):
+                topic = channel.topic
+                counts[topic] = counts.get(topic, 0) + 1
+                if topic == C.ODOMETRY.name:
+                    o = odometry_from_cdr(msg.data)
+                    odom[o.t_ns] = (o.eta, o.nu)
+                elif topic == C.REFERENCE.name:
+                    t_ns, v = reference_from_cdr(msg.data)
+                    ref[t_ns] = v
+                elif topic == C.CONTROL_STATE.name:
+                    m = deserialize_message(msg.data, C.CONTROL_STATE.msg_type)
+                    state[m.header.stamp.sec * 10**9 + m.header.stamp.nanosec] = np.array(m.position)
+                elif topic == C.FORCES.name:
+                    m = deserialize_message(msg.data, C.FORCES.msg_type)
+                    forces.append(forces_from_msg(m, len(m.data)))
+                    n_thr = len(m.data)
+                elif topic == C.CONTROL_MODE.name:
+                    modes.append((msg.log_time / 1e9,
+                                  mode_from_msg(deserialize_message(msg.data, C.CONTROL_MODE.msg_type))))
+                elif topic == C.SEGMENTS.name:
+                    segments = segments_from_msg(deserialize_message(msg.data, C.SEGMENTS.msg_type))
+    except OSError as exc:
+        raise BagDataError(f"{path}: cannot read ({exc.strerror})") from None
+    except Exception as exc:  # noqa: BLE001 - the mcap reader raises assorted types
+        if isinstance(exc, ValueError):
+            raise BagDataError(f"{path}: {exc}") from None
+        raise BagDataError(f"{path}: not a readable MCAP file ({type(exc).__name__}: {exc})") from None
+    for name, data in ((C.ODOMETRY.name, odom), (C.REFERENCE.name, ref),
+                       (C.SEGMENTS.name, segments)):
+        if not data:
+            raise BagDataError(f"{path}: no {name} messages")
+    stamps = sorted(set(odom) & set(ref))
+    if not stamps:
+        raise BagDataError(f"{path}: no odometry and reference with the same stamp")
+    eta = np.array([odom[k][0] for k in stamps])
+    nu = np.array([odom[k][1] for k in stamps])
+    zd = np.array([state[k][_ZD_MODEL] if k in state else np.nan for k in stamps])
+    return RunSeries(t=np.array(stamps) / 1e9, eta=eta, nu=nu,
+                     ref=np.array([ref[k] for k in stamps]), z_d=zd,
+                     forces=np.array(forces).reshape(-1, n_thr), modes=modes,
+                     path=build_path(segments.waypoints, segments.lam), counts=counts)
+
+
+def bag_metrics(run: RunSeries, vehicle: VehicleParams | None = None) -> dict[str, float]:
+    """The summary metrics of :func:`vortex_sim.closed_loop.path_metrics` for a recorded run.
+
+    ``saturated_fraction`` is the fraction of thruster commands with a thruster at a limit.
+    """
+    vehicle = vehicle or load_vehicle()
+    th = vehicle.thrusters
+    eta_d = run.ref[:, _XD:_XD + 3]
+    tangent = run.ref[:, _XDS:_XDS + 2]
+    along, cross = path_frame_errors(eta_d[:, :2], tangent, run.eta[:, :2])
+    heading = wrap_to_pi(run.eta[:, 5] - eta_d[:, 2])
+    f = run.forces if run.forces.size else np.zeros((1, th.count))
+    sat = (np.isclose(f, th.f_max, rtol=0, atol=1e-9) | np.isclose(f, th.f_min, rtol=0, atol=1e-9))
+    z_d = np.where(np.isfinite(run.z_d), run.z_d, run.ref[:, reference_index("z_d")])
+    return path_metrics(run.t, run.eta, along, cross, heading, z_d, run.t_finish, run.path,
+                        run.path.waypoints[-1], saturated=sat.any(axis=1), forces=f)

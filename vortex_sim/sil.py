@@ -1,0 +1,445 @@
+"""vortex-sil: run the whole graph on a scenario (software in the loop), record it, summarise it.
+
+Default: every node of :data:`vortex_msgs_py.graph.NODES` in its own process (as deployed), the
+simulator in lockstep sim time (deterministic, as fast as the hops allow). ``--composed`` runs
+the same node classes in this process on one executor; ``--real-time`` paces the simulator to
+the wall clock. The run stops at the end of the scenario, on Ctrl-C, or when a node dies (exit
+code 1, naming it); the bag is finalised in every case but SIGKILL.
+"""
+from __future__ import annotations
+
+import errno
+import fcntl
+import json
+import math
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+import yaml
+
+from vortex_control.cliutil import ArgumentParser, run_cli
+from vortex_msgs_py import contract as C
+from vortex_msgs_py.graph import NODES, NodeSpec
+
+from .scenario import Scenario, _tuning_sections, load_scenario
+
+PROG = "vortex-sil"
+#: Exit codes: 0 done, 1 a node failed, 2 bad input, 130 interrupted.
+EXIT_NODE_FAILED = 1
+EXIT_INTERRUPTED = 130
+#: Wall time a node gets to exit after SIGINT before it is killed [s].
+STOP_TIMEOUT_S = 10.0
+#: ROS domains vortex-sil picks from when ROS_DOMAIN_ID is not set (locked per run).
+DOMAIN_RANGE = range(1, 101)
+
+
+@dataclass
+class SilResult:
+    """Outcome of a run: exit code; failed node (None if none) and why; per-node stats;
+    the bag; wall time [s]; the run directory (logs, params, stats)."""
+
+    exit_code: int
+    failed: str | None
+    reason: str
+    stats: dict[str, dict[str, Any]]
+    bag: Path | None
+    wall_s: float
+    run_dir: Path
+    killed: list[str] = field(default_factory=list)
+
+
+# ----------------------------------------------------------------------------- environment
+class DomainLock:
+    """A ROS_DOMAIN_ID no other vortex-sil on this machine uses while this one runs
+    (an flock on /tmp/vortex-sil-domain-<id>.lock); the user's ROS_DOMAIN_ID wins if set."""
+
+    def __init__(self) -> None:
+        self.fd: int | None = None
+        env = os.environ.get("ROS_DOMAIN_ID")
+        if env:
+            self.domain = int(env)
+            return
+        start = os.getpid() % len(DOMAIN_RANGE)
+        for i in range(len(DOMAIN_RANGE)):
+            d = DOMAIN_RANGE[(start + i) % len(DOMAIN_RANGE)]
+            fd = os.open(f"{tempfile.gettempdir()}/vortex-sil-domain-{d}.lock",
+                         os.O_CREAT | os.O_RDWR, 0o666)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError as exc:
+                os.close(fd)
+                if exc.errno in (errno.EAGAIN, errno.EACCES):
+                    continue
+                raise
+            self.fd, self.domain = fd, d
+            return
+        raise RuntimeError("no free ROS domain id (all locked by other vortex-sil runs)")
+
+    def release(self) -> None:
+        if self.fd is not None:
+            os.close(self.fd)
+            self.fd = None
+
+
+def ros_environment(domain: int, run_dir: Path) -> dict[str, str]:
+    """The environment of the graph: loopback discovery and the run's own domain unless the
+    user set them; logs and stats in the run directory unless ROS_LOG_DIR is set."""
+    env = dict(os.environ)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env["ROS_DOMAIN_ID"] = str(domain)
+    env.setdefault("ROS_LOG_DIR", str(run_dir / "ros_log"))
+    env["VORTEX_STATS_DIR"] = str(run_dir / "stats")
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+# ----------------------------------------------------------------------------- parameters
+def graph_nodes(record: bool) -> list[NodeSpec]:
+    """The nodes of a SIL run (the recorder only when recording)."""
+    return [n for n in NODES if record or n.name != "recorder"]
+
+
+def sil_parameters(scenario: Scenario, *, real_time: bool, duration: float | None,
+                   bag: Path | None, topics: Sequence[str] | None,
+                   nodes: Sequence[NodeSpec]) -> dict[str, Any]:
+    """The ROS 2 params-file mapping of a run: the scenario's tuning (with its overrides) for
+    every node, sim time everywhere but in the simulator, and the scenario for the simulator and
+    the waypoint source."""
+    names = {n.name for n in nodes}
+    tuning = _tuning_sections(scenario.tuning)
+    out: dict[str, Any] = {}
+    for n in nodes:
+        params: dict[str, Any] = {"use_sim_time": n.name != "simulator"}
+        params.update(tuning.get(n.name, {}))
+        out[n.name] = {"ros__parameters": params}
+    sim = out["simulator"]["ros__parameters"]
+    sim.update(scenario_file=scenario.source, step_s=scenario.tuning.dt, real_time=real_time,
+               expected_subscribers=sum(1 for s in C.ODOMETRY.subscribers if s in names),
+               progress=True)
+    if duration is not None:
+        sim["duration_s"] = float(duration)
+    out["waypoint_source"]["ros__parameters"]["scenario_file"] = scenario.source
+    if "recorder" in names:
+        rec = out["recorder"]["ros__parameters"]
+        rec["output"] = str(bag)
+        if topics:
+            rec["topics"] = list(topics)
+    return out
+
+
+# ----------------------------------------------------------------------------- processes
+def node_command(spec: NodeSpec) -> list[str]:
+    """The command of a node's console script: beside this interpreter or this script (a venv
+    or a colcon install), else on PATH, else ``python -c`` of its main()."""
+    for d in (Path(sys.argv[0]).resolve().parent, Path(sys.executable).parent):
+        exe = d / spec.executable
+        if exe.is_file() and os.access(exe, os.X_OK):
+            return [str(exe)]
+    found = shutil.which(spec.executable)
+    if found:
+        return [found]
+    module = spec.target.partition(":")[0]
+    return [sys.executable, "-c", f"import sys, {module} as m; sys.exit(m.main())"]
+
+
+def _tail(path: Path, lines: int = 8) -> str:
+    try:
+        return "\n".join(path.read_text(errors="replace").splitlines()[-lines:])
+    except OSError:
+        return ""
+
+
+class _Stop:
+    def __init__(self) -> None:
+        self.set = False
+        self._old = {s: signal.signal(s, self._handle) for s in (signal.SIGINT, signal.SIGTERM)}
+
+    def _handle(self, *_a) -> None:
+        self.set = True
+
+    def restore(self) -> None:
+        for s, h in self._old.items():
+            signal.signal(s, h)
+
+
+def run_processes(nodes: Sequence[NodeSpec], params_file: Path, env: dict[str, str],
+                  run_dir: Path, stop: _Stop) -> tuple[int, str | None, str, list[str]]:
+    """Start every node as a process, wait for the simulator to finish, stop the rest.
+
+    Returns (exit code, failed node, reason, killed nodes).
+    """
+    logs = run_dir / "logs"
+    logs.mkdir(exist_ok=True)
+    procs: dict[str, subprocess.Popen] = {}
+    files = []
+    code, failed, reason = 0, None, ""
+    try:
+        for spec in nodes:
+            log = open(logs / f"{spec.name}.log", "wb")
+            files.append(log)
+            cmd = node_command(spec) + ["--ros-args", "--params-file", str(params_file)]
+            procs[spec.name] = subprocess.Popen(
+                cmd, env=env, stdin=subprocess.DEVNULL,
+                stdout=None if spec.name == "simulator" else log, stderr=log,
+                start_new_session=True)
+        while True:
+            if stop.set:
+                code, reason = EXIT_INTERRUPTED, "interrupted"
+                break
+            sim = procs["simulator"].poll()
+            dead = [(n, p.returncode) for n, p in procs.items()
+                    if n != "simulator" and p.poll() is not None]
+            if dead:
+                failed, rc = dead[0]
+                code = EXIT_NODE_FAILED
+                reason = f"node '{failed}' exited with code {rc}"
+                tail = _tail(logs / f"{failed}.log")
+                if tail:
+                    reason += f"; its last log lines:\n{tail}"
+                break
+            if sim is not None:
+                if sim != 0:
+                    failed, code = "simulator", EXIT_NODE_FAILED
+                    reason = f"node 'simulator' exited with code {sim}"
+                    tail = _tail(logs / "simulator.log")
+                    if tail:
+                        reason += f"; its last log lines:\n{tail}"
+                break
+            time.sleep(0.05)
+    finally:
+        killed = _stop_all(procs)
+        for f in files:
+            f.close()
+    return code, failed, reason, killed
+
+
+def _stop_all(procs: dict[str, subprocess.Popen]) -> list[str]:
+    """SIGINT to every running node, the recorder last (it drains and finalises the bag);
+    SIGKILL for a node that does not exit within STOP_TIMEOUT_S."""
+    killed = []
+    order = [n for n in procs if n != "recorder"] + (["recorder"] if "recorder" in procs else [])
+    for group in ([n for n in order if n != "recorder"], ["recorder"]):
+        live = [n for n in group if n in procs and procs[n].poll() is None]
+        for n in live:
+            try:
+                os.kill(procs[n].pid, signal.SIGINT)
+            except ProcessLookupError:
+                pass
+        deadline = time.monotonic() + STOP_TIMEOUT_S
+        for n in live:
+            try:
+                procs[n].wait(timeout=max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                try:
+                    os.killpg(procs[n].pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+                procs[n].wait()
+                killed.append(n)
+    if killed:
+        clean_shm()
+    return killed
+
+
+def clean_shm() -> None:
+    """Remove the Fast DDS shared-memory files a killed process left (ENVIRONMENT.md)."""
+    exe = Path(sys.executable).parent / "fastdds"
+    cmd = [str(exe)] if exe.is_file() else ([shutil.which("fastdds")] if shutil.which("fastdds") else None)
+    if cmd:
+        subprocess.run(cmd + ["shm", "clean"], stdout=subprocess.DEVNULL,
+                       stderr=subprocess.DEVNULL, check=False)
+
+
+# ----------------------------------------------------------------------------- composed
+def run_composed(nodes: Sequence[NodeSpec], params_file: Path, env: dict[str, str],
+                 stop: _Stop) -> tuple[int, str | None, str, dict[str, dict[str, Any]]]:
+    """Every node in this process on one executor. Returns (code, failed, reason, stats)."""
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    from vortex_msgs_py.node import make_executor, spin_nodes
+
+    os.environ.update({k: env[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID",
+                                           "ROS_LOG_DIR", "VORTEX_STATS_DIR")})
+    context = rclpy.Context()
+    rclpy.init(args=[PROG, "--ros-args", "--params-file", str(params_file)], context=context,
+               signal_handler_options=SignalHandlerOptions.NO)
+    built = []
+    code, failed, reason = 0, None, ""
+    stats: dict[str, dict[str, Any]] = {}
+    try:
+        for spec in nodes:
+            try:
+                built.append(spec.node_class()(context=context))
+            except ValueError as exc:
+                return 2, spec.name, f"node '{spec.name}': {exc}", stats
+        executor = make_executor(context=context)
+        try:
+            code = spin_nodes(built, executor, stop)
+        except Exception as exc:  # noqa: BLE001 - a callback raised: report it, stop cleanly
+            code, reason = EXIT_NODE_FAILED, f"a node raised {type(exc).__name__}: {exc}"
+        if stop.set:
+            code, reason = EXIT_INTERRUPTED, "interrupted"
+        elif code:
+            failed = next((n.get_name() for n in built if n.exit_code), None)
+            reason = reason or f"node '{failed}' failed (exit code {code})"
+            code = EXIT_NODE_FAILED
+        executor.shutdown(timeout_sec=1.0)
+    finally:
+        for n in built:
+            stats[n.get_name()] = n.stats()
+            n.write_stats()
+            n.destroy_node()
+        rclpy.try_shutdown(context=context)
+    return code, failed, reason, stats
+
+
+# ----------------------------------------------------------------------------- the run
+def run_sil(scenario: Scenario, *, bag: Path | None = None, real_time: bool = False,
+            composed: bool = False, duration: float | None = None,
+            topics: Sequence[str] | None = None, run_dir: Path | None = None) -> SilResult:
+    """Run ``scenario`` on the graph; record to ``bag`` if given. See the module docstring."""
+    run_dir = Path(run_dir or tempfile.mkdtemp(prefix="vortex-sil-"))
+    (run_dir / "stats").mkdir(parents=True, exist_ok=True)
+    nodes = graph_nodes(bag is not None)
+    params = sil_parameters(scenario, real_time=real_time, duration=duration, bag=bag,
+                            topics=topics, nodes=nodes)
+    params_file = run_dir / "params.yaml"
+    params_file.write_text(yaml.safe_dump(params, sort_keys=False))
+    lock = DomainLock()
+    stop = _Stop()
+    t0 = time.monotonic()
+    try:
+        env = ros_environment(lock.domain, run_dir)
+        if composed:
+            code, failed, reason, stats = run_composed(nodes, params_file, env, stop)
+            killed: list[str] = []
+        else:
+            code, failed, reason, killed = run_processes(nodes, params_file, env, run_dir, stop)
+            stats = {}
+            for f in sorted((run_dir / "stats").glob("*.json")):
+                stats[f.stem] = json.loads(f.read_text())
+    finally:
+        stop.restore()
+        lock.release()
+    return SilResult(exit_code=code, failed=failed, reason=reason, stats=stats, bag=bag,
+                     wall_s=time.monotonic() - t0, run_dir=run_dir, killed=killed)
+
+
+def recorder_losses(result: SilResult) -> dict[str, tuple[int, int]]:
+    """Per recorded topic: (published by the graph, recorded). Equal counts mean nothing lost."""
+    rec = result.stats.get("recorder", {}).get("recorded", {})
+    published: dict[str, int] = {}
+    for name, st in result.stats.items():
+        if name == "recorder":
+            continue
+        for topic, n in st.get("published", {}).items():
+            published[topic] = published.get(topic, 0) + n
+    return {t: (published.get(t, 0), rec.get(t, 0)) for t in sorted(set(rec) | set(published))
+            if t in rec}
+
+
+def format_summary(scenario: Scenario, result: SilResult, metrics: dict[str, float] | None,
+                   composed: bool, real_time: bool) -> str:
+    """The human-readable summary vortex-sil prints."""
+    sim = result.stats.get("simulator", {})
+    how = "composed (one process)" if composed else f"{len(result.stats) or '?'} processes"
+    pace = "real time" if real_time else "lockstep"
+    lines = [f"{PROG}: {scenario.name}: {how}, {pace}"]
+    if sim:
+        rtf = sim.get("real_time_factor")
+        lines.append(f"  simulated {sim.get('sim_time_s', 0):.1f} s in {sim.get('wall_time_s', 0):.1f} s"
+                     + (f" ({rtf:.1f}x real time)" if rtf else "") + f", {sim.get('steps', 0)} steps")
+        lat = sim.get("latency_us")
+        if lat and real_time:
+            lines.append(f"  odometry -> thruster forces latency: median {lat['median']:.0f} us, "
+                         f"p99 {lat['p99']:.0f} us")
+    losses = recorder_losses(result)
+    if result.bag is not None and losses:
+        total = sum(r for _, r in losses.values())
+        lost = sum(max(p - r, 0) for p, r in losses.values())
+        lines.append(f"  bag {result.bag}: {len(losses)} topics, {total} messages, {lost} lost")
+    if metrics:
+        m = metrics
+        lines += [
+            f"  cross-track error   max {m['cross_track_max_m']:.3f} m, rms {m['cross_track_rms_m']:.3f} m",
+            f"  along-track error   max {m['along_track_max_m']:.3f} m",
+            f"  heading error       max {m['heading_error_max_deg']:.1f} deg, "
+            f"rms {m['heading_error_rms_deg']:.1f} deg",
+            f"  depth error         max {m['depth_error_max_m']:.3f} m",
+            f"  path finished after {m['duration_s']:.1f} s; final position error "
+            f"{m['final_position_error_m']:.3f} m",
+            f"  max thruster force  {m['max_thruster_force_N']:.1f} N, saturated "
+            f"{100 * m['saturated_fraction']:.1f} % of steps",
+        ]
+    return "\n".join(lines)
+
+
+def main_args(argv: Sequence[str] | None) -> int:
+    parser = ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0])
+    parser.add_argument("--scenario", default="path_a",
+                        help="scenario file or name in config/scenarios/ (default: path_a)")
+    parser.add_argument("--record", metavar="FILE.mcap", help="record the contract topics here")
+    parser.add_argument("--topics", nargs="+", metavar="TOPIC",
+                        help="record only these topics (default: every contract topic)")
+    mode = parser.add_mutually_exclusive_group()
+    mode.add_argument("--processes", action="store_true",
+                      help="every node its own process (default, as deployed)")
+    mode.add_argument("--composed", action="store_true", help="every node in this process")
+    parser.add_argument("--real-time", action="store_true", help="pace sim time to the wall clock")
+    parser.add_argument("--duration", type=float, metavar="S",
+                        help="stop after S seconds of sim time (default: the scenario's)")
+    parser.add_argument("--json", metavar="FILE", help="write the summary metrics here")
+    parser.add_argument("--keep-run-dir", action="store_true",
+                        help="keep the run directory (params, logs, stats) and print its path")
+    args = parser.parse_args(argv)
+    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
+        raise ValueError(f"--duration: must be a number > 0, got {args.duration}")
+    if args.topics:
+        for t in args.topics:
+            C.topic(t)
+        if not args.record:
+            raise ValueError("--topics: only with --record")
+    if args.record and not args.record.endswith(".mcap"):
+        raise ValueError(f"--record: '{args.record}' should end in .mcap")
+    scenario = load_scenario(args.scenario)
+    keep_bag = args.record is not None
+    run_dir = Path(tempfile.mkdtemp(prefix="vortex-sil-"))
+    bag = Path(args.record).resolve() if keep_bag else run_dir / "run.mcap"
+    if keep_bag:
+        bag.parent.mkdir(parents=True, exist_ok=True)
+        if bag.exists():
+            bag.unlink()
+    result = run_sil(scenario, bag=bag, real_time=args.real_time, composed=args.composed,
+                     duration=args.duration, topics=args.topics, run_dir=run_dir)
+    metrics = None
+    if result.exit_code == 0 and bag.exists():
+        from .bag_metrics import bag_metrics, read_run
+        if args.topics is None or {C.ODOMETRY.name, C.REFERENCE.name, C.SEGMENTS.name} <= set(args.topics):
+            metrics = bag_metrics(read_run(bag))
+    print(format_summary(scenario, result, metrics, args.composed, args.real_time))
+    if result.killed:
+        print(f"{PROG}: warning: killed {', '.join(result.killed)} (did not stop within "
+              f"{STOP_TIMEOUT_S:g} s)", file=sys.stderr)
+    if metrics and args.json:
+        Path(args.json).write_text(json.dumps({"scenario": scenario.name, **metrics}, indent=1))
+    if result.exit_code:
+        print(f"{PROG}: error: {result.reason}", file=sys.stderr)
+    if args.keep_run_dir or result.exit_code:
+        print(f"{PROG}: run directory (params, logs, stats): {run_dir}", file=sys.stderr)
+    else:
+        shutil.rmtree(run_dir, ignore_errors=True)
+    return result.exit_code
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Console script ``vortex-sil``."""
+    return run_cli(PROG, main_args, argv)
