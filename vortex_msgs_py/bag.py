@@ -215,8 +215,8 @@ class BagWriter:
     path : the ``.mcap`` file (overwritten); topics : (name, type_name, qos_profile) rows, one
     channel each, all registered up front so that they are in the first chunk (and survive a
     SIGKILL with it); chunk_size : uncompressed bytes per chunk; flush_period_s : a chunk is
-    also closed when it is this old [s, wall] (None: only when full), bounding what a SIGKILL
-    loses at a slow message rate.
+    also closed by the first write that finds it this old [s, wall] (None: only when full; 0:
+    one chunk per message), bounding what a SIGKILL loses at a slow message rate.
 
     ``counts`` holds the messages written per topic. Use as a context manager or call
     :meth:`close`; without it the file has no summary (see :func:`recover`).
@@ -264,9 +264,9 @@ class BagWriter:
         self.counts[topic] += 1
         if self._flush_period_s is not None:
             now = time.monotonic()
-            if self._chunk_opened is None:
+            if self._chunk_opened is None:      # this message opened a chunk
                 self._chunk_opened = now
-            elif now - self._chunk_opened >= self._flush_period_s:
+            if now - self._chunk_opened >= self._flush_period_s:
                 self._writer.flush()
                 self._chunk_opened = None
 
