@@ -1,0 +1,55 @@
+"""vortex-bag: look into a recorded MCAP bag (``info``) and repair one whose recorder was killed
+(``recover``)."""
+from __future__ import annotations
+
+from typing import Sequence
+
+from vortex_control.cliutil import ArgumentParser, run_cli
+from vortex_msgs_py.bag import BagInfo, info, recover
+
+PROG = "vortex-bag"
+
+
+def format_info(b: BagInfo) -> str:
+    """The ``info`` table: one row per topic, then totals."""
+    name_w = max([len("topic")] + [len(t.name) for t in b.topics])
+    type_w = max([len("type")] + [len(t.type_name) for t in b.topics])
+    lines = [f"file:     {b.path}",
+             f"duration: {b.duration_s:.3f} s (log time {b.start_ns * 1e-9:.3f} .. "
+             f"{b.end_ns * 1e-9:.3f} s)" if b.message_count else "duration: - (no messages)",
+             f"messages: {b.message_count} in {b.chunk_count} chunks",
+             "",
+             f"{'topic':<{name_w}}  {'type':<{type_w}}  {'count':>8}  {'rate':>9}"]
+    for t in b.topics:
+        rate = f"{t.count / b.duration_s:7.1f}/s" if b.duration_s > 0 else "-"
+        lines.append(f"{t.name:<{name_w}}  {t.type_name:<{type_w}}  {t.count:>8}  {rate:>9}")
+    return "\n".join(lines)
+
+
+def _main(argv: Sequence[str] | None) -> int:
+    ap = ArgumentParser(prog=PROG, description="Inspect or repair an MCAP bag of the stack.")
+    sub = ap.add_subparsers(dest="command", required=True, metavar="{info,recover}")
+    p_info = sub.add_parser("info", help="topics, types, counts and duration of a bag")
+    p_info.add_argument("file")
+    p_rec = sub.add_parser("recover", help="rewrite the complete chunks of a bag whose writer "
+                           "was killed (no footer) into a valid bag")
+    p_rec.add_argument("input")
+    p_rec.add_argument("output")
+    a = ap.parse_args(argv)
+    if a.command == "info":
+        print(format_info(info(a.file)))
+    else:
+        counts = recover(a.input, a.output)
+        total = sum(counts.values())
+        per_topic = ", ".join(f"{n} {c}" for n, c in counts.items())
+        print(f"{PROG}: recovered {total} messages into {a.output}: {per_topic}")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Console script ``vortex-bag``."""
+    return run_cli(PROG, _main, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
