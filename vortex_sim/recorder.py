@@ -1,0 +1,165 @@
+"""rclpy node that records contract topics, as the serialized bytes received, to an MCAP bag.
+
+Log time of a message = when the recorder received it, on the node clock: wall time on the
+robot; with ``use_sim_time`` (SIL) the simulation time, taken as the later of the node clock and
+the last /clock the recorder itself received (the node clock may not have processed that /clock
+yet), and /clock messages are logged at the time they carry. Before the first /clock the sim
+clock reads 0, so latched messages that arrive first are logged at 0. Publish time = log time
+(rclpy does not hand a raw callback the sender's time stamp).
+
+The file is finalised on SIGINT/SIGTERM after the messages still in flight are drained (see
+:meth:`RecorderNode.on_shutdown`); after a SIGKILL, ``vortex-bag recover`` keeps every complete
+chunk.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from functools import partial
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rcl_interfaces.msg import ParameterDescriptor
+
+from vortex_msgs_py import contract as C
+from vortex_msgs_py.bag import BagWriter, leading_time_ns
+from vortex_msgs_py.node import Param, ParameterError, VortexNode, run_node
+
+#: Drain on shutdown until no message arrived for this long [s wall] ...
+DRAIN_QUIET_S = 0.3
+#: ... or this long at most [s wall].
+DRAIN_MAX_S = 5.0
+
+
+@dataclass(frozen=True)
+class TopicsParam(Param):
+    """A list of contract topic names (a comma-separated string is accepted too)."""
+
+    def descriptor(self) -> ParameterDescriptor:
+        d = super().descriptor()
+        d.dynamic_typing = True     # so that `-p topics:=/odometry` (a string) reaches check()
+        d.additional_constraints = f"names from the contract: {', '.join(C.TOPICS_BY_NAME)}"
+        return d
+
+    def check(self, value: Any) -> list[str]:
+        if isinstance(value, str):
+            value = [v for v in value.replace(",", " ").split() if v]
+        if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
+            raise ParameterError(f"{self.name}: expected a list of topic names, got {value!r}")
+        unknown = [v for v in value if v not in C.TOPICS_BY_NAME]
+        if unknown:
+            raise ParameterError(f"{self.name}: unknown topic(s) {', '.join(unknown)} (the "
+                                 f"contract has: {', '.join(C.TOPICS_BY_NAME)})")
+        if not value:
+            raise ParameterError(f"{self.name}: no topic given (the contract has: "
+                                 f"{', '.join(C.TOPICS_BY_NAME)})")
+        return list(dict.fromkeys(value))      # drop repeats, keep the order
+
+
+RECORDER_PARAMS = (
+    Param("output", "", "the .mcap file to write (overwritten; missing folders are created); "
+          "required"),
+    TopicsParam("topics", [t.name for t in C.TOPICS], "contract topics to record (default: "
+                "every topic of the contract)"),
+    Param("chunk_size_kib", 32, "MCAP chunk size [KiB, uncompressed]; a SIGKILL loses the chunk "
+          "in progress", low=1, high=65536),
+    Param("flush_period_s", 1.0, "also close the chunk in progress once it is this old [s wall], "
+          "bounding the loss after a SIGKILL at low rates; 0: only when full",
+          low=0.0, high=3600.0),
+)
+
+
+class RecorderNode(VortexNode):
+    """Subscribes (raw, reader QoS that sees every message) to ``topics`` and writes each
+    message's CDR bytes to ``output``; ``stats()`` adds ``recorded``: messages per topic."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("recorder", RECORDER_PARAMS, **kwargs)
+        out = self.p["output"]
+        if not out.strip():
+            raise ParameterError("output: required (the .mcap file to write), e.g. "
+                                 "-p output:=run.mcap")
+        self.output = Path(out).expanduser()
+        if self.output.suffix != ".mcap":
+            raise ParameterError(f"output: '{out}' must end in .mcap")
+        if self.output.is_dir():
+            raise ParameterError(f"output: '{out}' is a directory")
+        self.topics = [C.topic(n) for n in self.p["topics"]]
+        period = self.p["flush_period_s"]
+        try:
+            self.output.parent.mkdir(parents=True, exist_ok=True)
+            self.writer = BagWriter(self.output,
+                                    [(t.name, t.type_name, t.qos) for t in self.topics],
+                                    chunk_size=self.p["chunk_size_kib"] * 1024,
+                                    flush_period_s=period if period > 0.0 else None)
+        except OSError as exc:
+            raise ParameterError(f"output: cannot write '{out}': {exc.strerror or exc}") from None
+        self.sim_time = bool(self.get_parameter("use_sim_time").value)
+        self._clock_ns = 0          # latest /clock received here (sim time only)
+        for t in self.topics:
+            self.subscribe(t, partial(self.on_message, t.name), raw=True, every=True)
+        self.get_logger().info(f"recording {len(self.topics)} topics to {self.output}")
+
+    def on_message(self, name: str, data: bytes) -> None:
+        if self.sim_time and name == C.CLOCK.name:
+            try:
+                stamp = leading_time_ns(data)
+            except ValueError as exc:
+                self.reject("clock", str(exc))
+                stamp = self._clock_ns
+            self._clock_ns = max(self._clock_ns, stamp)
+        else:
+            stamp = self.get_clock().now().nanoseconds
+            if self.sim_time:
+                stamp = max(stamp, self._clock_ns)
+        self.writer.write(name, data, stamp)
+
+    # --------------------------------------------------------------- shutdown
+    def on_shutdown(self, executor) -> None:
+        """Drain what is still in flight (spin until :data:`DRAIN_QUIET_S` pass without a new
+        message, at most :data:`DRAIN_MAX_S`), then finalise the file."""
+        if self.writer.closed:
+            return
+        start = last_change = time.monotonic()
+        seen = self.writer.total
+        try:
+            while rclpy.ok(context=executor.context):
+                now = time.monotonic()
+                if now - last_change >= DRAIN_QUIET_S or now - start >= DRAIN_MAX_S:
+                    break
+                executor.spin_once(timeout_sec=0.05)
+                if self.writer.total != seen:
+                    seen, last_change = self.writer.total, time.monotonic()
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        self.close()
+
+    def close(self) -> None:
+        """Finalise the bag (idempotent) and log what was recorded."""
+        if self.writer.closed:
+            return
+        self.writer.close()
+        counts = ", ".join(f"{n} {c}" for n, c in self.writer.counts.items())
+        self.get_logger().info(f"wrote {self.writer.total} messages to {self.output}: {counts}")
+
+    def destroy_node(self) -> None:
+        if hasattr(self, "writer"):
+            self.close()
+        super().destroy_node()
+
+    def stats(self) -> dict[str, Any]:
+        s = super().stats()
+        s["recorded"] = dict(self.writer.counts) if hasattr(self, "writer") else {}
+        s["output"] = str(getattr(self, "output", ""))
+        return s
+
+
+def main(args=None) -> int:
+    """Console script ``vortex-recorder``."""
+    return run_node(RecorderNode, "vortex-recorder", args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
