@@ -12,9 +12,9 @@ import numpy as np
 from rclpy.clock import Clock, ClockType
 
 from vortex_msgs_py import contract as C
-from vortex_msgs_py.convert import (MessageError, OdometryState, control_state_msg, forces_msg,
-                                    odometry_from_cdr, reference_from_cdr, wrench_from_msg,
-                                    wrench_msg)
+from vortex_msgs_py.convert import (MessageError, OdometryState, control_state_encoder,
+                                    forces_encoder, odometry_from_cdr, reference_from_cdr,
+                                    wrench_encoder, wrench_from_cdr)
 from vortex_msgs_py.node import Param, VortexNode, run_node
 
 from .allocation import ThrustAllocator
@@ -89,6 +89,8 @@ class ControllerNode(VortexNode):
         self.last = None                                  # (t_ns, ControlOutput)
         self.pub_wrench = self.publisher(C.WRENCH)
         self.pub_state = self.publisher(C.CONTROL_STATE)
+        self.encode_wrench = wrench_encoder().encode
+        self.encode_state = control_state_encoder().encode
         self.subscribe(C.ODOMETRY, self.on_odometry, raw=True)
         self.subscribe(C.REFERENCE, self.on_reference, raw=True)
 
@@ -153,8 +155,8 @@ class ControllerNode(VortexNode):
         tau_k, tau_m = level_hold(phi, theta, p, q, self.level)
         tau = self.lead.step(np.array([out.tau[0], out.tau[1], tau_z, tau_k, tau_m, out.tau[2]]))
         self.last = (odo.t_ns, out)
-        self.publish(self.pub_wrench, wrench_msg(odo.t_ns, tau))
-        self.publish(self.pub_state, control_state_msg(
+        self.publish(self.pub_wrench, self.encode_wrench(odo.t_ns, tau.tolist()))
+        self.publish(self.pub_state, self.encode_state(
             odo.t_ns, (*out.z1.tolist(), *out.z2.tolist(), *self.controller.xi.tolist(), *zd)))
 
 
@@ -189,13 +191,14 @@ class ThrustAllocatorNode(VortexNode):
         self.last_zero_ns = 0
         self.trips = 0
         self.pub = self.publisher(C.FORCES)
-        self.subscribe(C.WRENCH, self.on_wrench)
+        self.encode_forces = forces_encoder(self.m).encode
+        self.subscribe(C.WRENCH, self.on_wrench, raw=True)
         self.subscribe(C.CLOCK, lambda _msg: self.check_watchdog())
         self.create_timer(0.02, self.check_watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def on_wrench(self, msg) -> None:
         try:
-            t_ns, tau = wrench_from_msg(msg)
+            t_ns, tau = wrench_from_cdr(msg)
         except MessageError as exc:
             self.reject("wrench", str(exc))
             return
@@ -207,7 +210,7 @@ class ThrustAllocatorNode(VortexNode):
         if self.holding:
             self.get_logger().info("wrenches are back: watchdog released")
             self.holding = False
-        self.publish(self.pub, forces_msg(self.allocator.allocate(tau).f))
+        self.publish(self.pub, self.encode_forces(0, self.allocator.allocate(tau).f.tolist()))
 
     def check_watchdog(self) -> None:
         if self.last_wrench_ns is None:
@@ -223,7 +226,7 @@ class ThrustAllocatorNode(VortexNode):
         elif now - self.last_zero_ns < self.period_ns:
             return
         self.last_zero_ns = now
-        self.publish(self.pub, forces_msg(np.zeros(self.m)))
+        self.publish(self.pub, self.encode_forces(0, [0.0] * self.m))
 
     def stats(self) -> dict:
         out = super().stats()

@@ -8,9 +8,9 @@ from __future__ import annotations
 import numpy as np
 
 from vortex_msgs_py import contract as C
-from vortex_msgs_py.convert import (MessageError, PathSegments, OdometryState, mode_from_msg,
-                                    odometry_from_cdr, path_msg, reference_msg,
-                                    reference_pose_msg, segments_from_msg, segments_msg,
+from vortex_msgs_py.convert import (MessageError, OdometryState, PathSegments, mode_from_msg,
+                                    odometry_from_cdr, path_msg, reference_encoder,
+                                    reference_pose_encoder, segments_from_msg, segments_msg,
                                     waypoints_from_msg)
 from vortex_msgs_py.node import Param, VortexNode, run_node
 
@@ -134,6 +134,8 @@ class GuidanceNode(VortexNode):
         self.last = None                     # (t_ns, GuidanceOutput) of the last reference
         self.timeout_ns = int(p["odometry_timeout_s"] * 1e9)
         self.pub_ref = self.publisher(C.REFERENCE)
+        self.encode_ref = reference_encoder().encode
+        self.encode_pose = reference_pose_encoder()
         self.pub_pose = self.publisher(C.REFERENCE_POSE)
         self.subscribe(C.SEGMENTS, self.on_segments)
         self.subscribe(C.CONTROL_MODE, self.on_mode)
@@ -214,9 +216,9 @@ class GuidanceNode(VortexNode):
         r = out.ref
         values = (*r.eta_d.tolist(), *r.eta_d_s.tolist(), *r.eta_d_s2.tolist(), r.v_s, r.v_s_s,
                   r.v_s_t, r.s_dot, self.depth, out.s, out.u_d, out.omega)
-        self.publish(self.pub_ref, reference_msg(odo.t_ns, values))
+        self.publish(self.pub_ref, self.encode_ref(odo.t_ns, values))
         xd, yd, psid = r.eta_d.tolist()
-        self.publish(self.pub_pose, reference_pose_msg(odo.t_ns, xd, yd, self.depth, psid))
+        self.publish(self.pub_pose, self.encode_pose(odo.t_ns, xd, yd, self.depth, psid))
 
 
 def path_generator_main(args=None) -> int:

@@ -417,38 +417,159 @@ class OdometryEncoder:
         return bytes(b)
 
 
-def _reference_names_block() -> tuple[int, bytes]:
-    data = serialize_message(reference_msg(0, [0.0] * len(REFERENCE_NAMES)))
-    _, off = _cdr_string(data, 12)               # header.frame_id
-    off = _align(off, 4)
-    end = off + 4
-    for _ in REFERENCE_NAMES:
-        _, end = _cdr_string(data, end)
-    return off, bytes(data[off:_align(end, 4)])
+class _ReferenceLayout:
+    """Where the names of a /guidance/reference message are, and which of their bytes are not
+    padding (CDR padding is left uninitialised by the serializer, so it is not compared)."""
+
+    def __init__(self) -> None:
+        data = serialize_message(reference_msg(0, [0.0] * len(REFERENCE_NAMES)))
+        _, off = _cdr_string(data, 12)
+        self.start = _align(off, 4)
+        mask = []
+        o = self.start + 4
+        for _ in REFERENCE_NAMES:
+            a = _align(o, 4)
+            mask += [False] * (a - o)
+            _, o = _cdr_string(data, a)
+            mask += [True] * (o - a)
+        self.end = _align(o, 4)
+        mask += [False] * (self.end - o)
+        self.mask = np.array(mask)
+        self.expected = np.frombuffer(data, np.uint8, count=self.end - self.start - 4,
+                                      offset=self.start + 4)[self.mask]
+        self.count = struct.pack("<I", len(REFERENCE_NAMES))
+        self.raw = bytes(data[self.start:self.end + 4])   # names as our encoder writes them
+
+    def names_match(self, buf) -> bool:
+        if bytes(buf[self.start:self.end + 4]) == self.raw:        # fast path, same padding
+            return True
+        names = np.frombuffer(buf, np.uint8, count=self.end - self.start - 4,
+                              offset=self.start + 4)
+        return (bytes(buf[self.start:self.start + 4]) == self.count
+                and np.array_equal(names[self.mask], self.expected)
+                and bytes(buf[self.end:self.end + 4]) == self.count)
 
 
-_REF_BLOCK: tuple[int, bytes] | None = None
+_REF_LAYOUT: _ReferenceLayout | None = None
 
 
 def reference_from_cdr(buf) -> tuple[int, np.ndarray]:
     """:func:`reference_from_msg` of a serialized /guidance/reference JointState (bytes)."""
-    global _REF_BLOCK
-    if _REF_BLOCK is None:
-        _REF_BLOCK = _reference_names_block()
-    off, block = _REF_BLOCK
+    global _REF_LAYOUT
+    lay = _REF_LAYOUT = _REF_LAYOUT or _ReferenceLayout()
+    n = len(REFERENCE_NAMES)
     try:
         sec, nsec = _STAMP.unpack_from(buf, 4)
-        frame, o = _cdr_string(buf, 12)
-        if frame != FRAME_WORLD or _align(o, 4) != off or bytes(buf[off:off + len(block)]) != block:
+        frame, off = _cdr_string(buf, 12)
+        if frame != FRAME_WORLD or _align(off, 4) != lay.start or not lay.names_match(buf):
             raise MessageError("reference: names/frame do not match the contract")
-        o = off + len(block)
-        (n,) = _U32.unpack_from(buf, o)
-        if n != len(REFERENCE_NAMES):
-            raise MessageError("reference: names/positions do not match the contract")
-        values = np.frombuffer(bytes(buf[_align(o + 4, 8):_align(o + 4, 8) + 8 * n]), dtype="<f8")
-    except struct.error:
+        values = struct.unpack_from(f"<{n}d", buf, _align(lay.end + 4, 8))
+    except (struct.error, ValueError) as exc:
+        if isinstance(exc, MessageError):
+            raise
         raise MessageError("reference: truncated message") from None
-    if values.size != n or not np.all(np.isfinite(values)):
-        raise MessageError("reference: contains NaN or infinity" if values.size == n
-                           else "reference: truncated message")
-    return sec * NS + nsec, values.astype(float)
+    _finite(values, "reference")
+    return sec * NS + nsec, np.array(values)
+
+
+_WRENCH = struct.Struct("<6d")
+
+
+def wrench_from_cdr(buf) -> tuple[int, np.ndarray]:
+    """:func:`wrench_from_msg` of a serialized WrenchStamped (bytes)."""
+    try:
+        sec, nsec = _STAMP.unpack_from(buf, 4)
+        frame, off = _cdr_string(buf, 12)
+        tau = _WRENCH.unpack_from(buf, _align(off, 8))
+    except struct.error:
+        raise MessageError("wrench: truncated message") from None
+    if frame != FRAME_BODY:
+        raise MessageError(f"wrench: frame must be {FRAME_BODY}, got '{frame}'")
+    _finite(tau, "wrench")
+    return sec * NS + nsec, np.array(tau)
+
+
+def forces_from_cdr(buf, count: int) -> np.ndarray:
+    """:func:`forces_from_msg` of a serialized Float64MultiArray (bytes)."""
+    try:
+        (ndim,) = _U32.unpack_from(buf, 4)
+        off = 8
+        for _ in range(ndim):
+            _, off = _cdr_string(buf, off)
+            off = _align(off, 4) + 8                   # size, stride
+        off += 4                                       # data_offset
+        (n,) = _U32.unpack_from(buf, off)
+        if n != count:
+            raise MessageError(f"thruster forces: expected {count} values, got {n}")
+        f = struct.unpack_from(f"<{n}d", buf, _align(off + 4, 8))
+    except struct.error:
+        raise MessageError("thruster forces: truncated message") from None
+    _finite(f, "thruster forces")
+    return np.array(f)
+
+
+class TemplateEncoder:
+    """Serialized messages of one fixed layout (same strings, same sequence lengths) with new
+    numbers: the message is serialized once with sentinel values, their offsets found, and
+    each :meth:`encode` packs the stamp and the values into a copy. Equal, field by field, to
+    serializing the message built the slow way (test_convert.py checks it).
+
+    ``build(t_ns, values)`` must place ``values`` unchanged and in order into consecutive
+    float64 fields; ``stamped``: the message starts with a std_msgs/Header.
+    """
+
+    def __init__(self, build, n: int, stamped: bool = True) -> None:
+        sentinels = [struct.unpack("<d", b"VtxS" + struct.pack("<I", 0x100 + i))[0]
+                     for i in range(n)]
+        data = bytearray(serialize_message(build(0, sentinels)))
+        first = data.find(struct.pack("<d", sentinels[0]))
+        if first < 0 or any(data[first + 8 * i:first + 8 * i + 8] != struct.pack("<d", x)
+                            for i, x in enumerate(sentinels)):
+            raise ValueError("TemplateEncoder: the values are not consecutive float64 fields")
+        self._tmpl, self._off, self._stamped = data, first, stamped
+        self._pack = struct.Struct(f"<{n}d")
+
+    def encode(self, t_ns: int, values: Sequence[float]) -> bytes:
+        b = self._tmpl
+        if self._stamped:
+            sec, nsec = divmod(int(t_ns), NS)
+            _STAMP.pack_into(b, 4, sec, nsec)
+        self._pack.pack_into(b, self._off, *values)
+        return bytes(b)
+
+
+def _pose_fields(t_ns: int, v: Sequence[float]) -> PoseStamped:
+    m = reference_pose_msg(t_ns, v[0], v[1], v[2], 0.0)
+    o = m.pose.orientation
+    o.x, o.y, o.z, o.w = v[3], v[4], v[5], v[6]
+    return m
+
+
+def reference_encoder() -> TemplateEncoder:
+    """Fast :func:`reference_msg` (values in :data:`REFERENCE_NAMES` order)."""
+    return TemplateEncoder(reference_msg, len(REFERENCE_NAMES))
+
+
+def reference_pose_encoder():
+    """Fast :func:`reference_pose_msg`: ``encode(t_ns, x, y, z, psi)``."""
+    enc = TemplateEncoder(_pose_fields, 7)
+
+    def encode(t_ns: int, x: float, y: float, z: float, psi: float) -> bytes:
+        _, _, qz, qw = quaternion_from_euler(0.0, 0.0, psi)
+        return enc.encode(t_ns, (x, y, z, 0.0, 0.0, qz, qw))
+    return encode
+
+
+def wrench_encoder() -> TemplateEncoder:
+    """Fast :func:`wrench_msg` (tau = [X, Y, Z, K, M, N])."""
+    return TemplateEncoder(wrench_msg, 6)
+
+
+def control_state_encoder() -> TemplateEncoder:
+    """Fast :func:`control_state_msg`."""
+    return TemplateEncoder(control_state_msg, len(CONTROL_STATE_NAMES))
+
+
+def forces_encoder(count: int) -> TemplateEncoder:
+    """Fast :func:`forces_msg` of ``count`` thrusters (``encode(0, f)``; no stamp)."""
+    return TemplateEncoder(lambda _t, f: forces_msg(f), count, stamped=False)

@@ -109,10 +109,7 @@ def read_run(path: str | os.PathLike[str]) -> RunSeries:
 
 
 def bag_metrics(run: RunSeries, vehicle: VehicleParams | None = None) -> dict[str, float]:
-    """The summary metrics of :func:`vortex_sim.closed_loop.path_metrics` for a recorded run.
-
-    ``saturated_fraction`` is the fraction of thruster commands with a thruster at a limit.
-    """
+    """The summary metrics of :func:`vortex_sim.closed_loop.path_metrics` for a recorded run."""
     vehicle = vehicle or load_vehicle()
     th = vehicle.thrusters
     eta_d = run.ref[:, _XD:_XD + 3]
@@ -120,7 +117,6 @@ def bag_metrics(run: RunSeries, vehicle: VehicleParams | None = None) -> dict[st
     along, cross = path_frame_errors(eta_d[:, :2], tangent, run.eta[:, :2])
     heading = wrap_to_pi(run.eta[:, 5] - eta_d[:, 2])
     f = run.forces if run.forces.size else np.zeros((1, th.count))
-    sat = (np.isclose(f, th.f_max, rtol=0, atol=1e-9) | np.isclose(f, th.f_min, rtol=0, atol=1e-9))
     z_d = np.where(np.isfinite(run.z_d), run.z_d, run.ref[:, reference_index("z_d")])
     return path_metrics(run.t, run.eta, along, cross, heading, z_d, run.t_finish, run.path,
-                        run.path.waypoints[-1], saturated=sat.any(axis=1), forces=f)
+                        run.path.waypoints[-1], forces=f, f_min=th.f_min, f_max=th.f_max)

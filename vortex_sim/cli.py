@@ -30,7 +30,7 @@ METRIC_ROWS = [
     ("final_position_error_m", "final position error", "m", "{:.3f}"),
     ("depth_error_max_m", "depth error, max", "m", "{:.3f}"),
     ("saturated_fraction", "steps saturated", "", "{:.1%}"),
-    ("max_thruster_force_N", "largest thruster force", "N", "{:.1f}"),
+    ("max_thruster_force_N", "largest thruster command", "N", "{:.1f}"),
 ]
 
 

@@ -16,7 +16,7 @@ from vortex_control.allocation import ThrustAllocator
 from vortex_control.backstepping import BacksteppingController, lyapunov_V2
 from vortex_control.depth import DepthController, DepthParams, level_hold
 from vortex_control.lead import LeadCompensator
-from vortex_control.vehicle import VehicleParams, load_vehicle
+from vortex_control.vehicle import ThrusterParams, VehicleParams, load_vehicle
 from vortex_guidance.guidance import ManeuveringGuidance
 from vortex_guidance.path import StepwisePath, wrap_to_pi
 from vortex_guidance.speed import SpeedAssignment
@@ -189,30 +189,35 @@ def run_closed_loop(scenario: Scenario, vehicle: VehicleParams | None = None, *,
     result = ClosedLoopResult(saturated=saturated[:n].copy(), along=along, cross=cross,
                               heading_error=heading_error, t_finish=t_finish, path=path,
                               scenario=scenario, **data)
-    result.metrics = summarize(result)
+    result.metrics = summarize(result, vehicle.thrusters)
     return result
 
 
-def summarize(r: ClosedLoopResult) -> dict[str, float]:
+def summarize(r: ClosedLoopResult, thrusters: ThrusterParams) -> dict[str, float]:
     """Summary metrics of an in-process run (see :func:`path_metrics`)."""
     return path_metrics(r.t, r.eta, r.along, r.cross, r.heading_error, r.z_d, r.t_finish, r.path,
-                        r.scenario.waypoints[-1], saturated=r.saturated, forces=r.f)
+                        r.scenario.waypoints[-1], forces=r.f_cmd, f_min=thrusters.f_min,
+                        f_max=thrusters.f_max)
 
 
 def path_metrics(t: np.ndarray, eta: np.ndarray, along: np.ndarray, cross: np.ndarray,
                  heading_error: np.ndarray, z_d: np.ndarray, t_finish: float | None,
-                 path: StepwisePath, final_waypoint: np.ndarray, *, saturated: np.ndarray,
-                 forces: np.ndarray) -> dict[str, float]:
+                 path: StepwisePath, final_waypoint: np.ndarray, *, forces: np.ndarray,
+                 f_min: np.ndarray, f_max: np.ndarray) -> dict[str, float]:
     """Summary metrics of a run, in-process or read from a bag; errors are taken over the
     path-following phase (until s reaches the end of the path).
 
     Inputs are the time series of the run: t (N,) [s], eta (N, 6), along/cross (N,) [m] (4.1e),
-    heading_error (N,) [rad], z_d (N,) depth reference [m], saturated (N,) bool, forces (N, m) [N].
+    heading_error (N,) [rad], z_d (N,) depth reference [m], forces (M, m) the thruster commands
+    [N] with their limits f_min, f_max (m,); a command with a thruster at a limit counts as saturated.
     Returns cross_track_max_m / _rms_m, along_track_max_m, heading_error_max_deg / _rms_deg,
     distance_to_path_max_m (geometric, to the whole path), duration_s (time to reach the end of
     the path; NaN if it did not), final_position_error_m (at the end of the run, from the last
-    waypoint), depth_error_max_m (|z - z_d| over the run), saturated_fraction, max_thruster_force_N.
+    waypoint), depth_error_max_m (|z - z_d| over the run), saturated_fraction (of the commands),
+    max_thruster_force_N (largest commanded |f|).
     """
+    saturated = (np.isclose(forces, f_max, rtol=0.0, atol=1e-9)
+                 | np.isclose(forces, f_min, rtol=0.0, atol=1e-9)).any(axis=1)
     follow = t <= (t_finish if t_finish is not None else t[-1])
     dist = distance_to_path(path, eta[follow, :2])
     return {

@@ -18,7 +18,7 @@ from rclpy.clock import Clock, ClockType
 
 from vortex_control.vehicle import load_vehicle
 from vortex_msgs_py import contract as C
-from vortex_msgs_py.convert import (MessageError, clock_msg, forces_from_msg, mode_from_msg,
+from vortex_msgs_py.convert import (MessageError, clock_msg, forces_from_cdr, mode_from_msg,
                                     OdometryEncoder)
 from vortex_msgs_py.node import Param, VortexNode, run_node
 
@@ -90,7 +90,7 @@ class SimulatorNode(VortexNode):
         self.pub_clock = self.publisher(C.CLOCK)
         self.pub_odom = self.publisher(C.ODOMETRY)
         self.odom_encoder = OdometryEncoder()
-        self.subscribe(C.FORCES, self.on_forces)
+        self.subscribe(C.FORCES, self.on_forces, raw=True)
         self.subscribe(C.CONTROL_MODE, self.on_mode)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         if p["real_time"]:
@@ -166,7 +166,7 @@ class SimulatorNode(VortexNode):
 
     def on_forces(self, msg) -> None:
         try:
-            f = forces_from_msg(msg, self.m)
+            f = forces_from_cdr(msg, self.m)
         except MessageError as exc:
             self.reject("thruster forces", str(exc))
             return

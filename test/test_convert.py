@@ -1,0 +1,197 @@
+"""vortex_msgs_py.convert: every codec against rclpy's own (de)serialisation and the model's
+rotation matrix; every decoder rejects malformed input with a MessageError."""
+import math
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from nav_msgs.msg import Odometry, Path
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, String
+
+from vortex_msgs_py import convert as V
+from vortex_msgs_py.contract import FRAME_BODY, FRAME_WORLD
+from vortex_sim.model import rotation_matrix
+
+rng = np.random.default_rng(7)
+
+
+def quat_to_matrix(x, y, z, w):
+    """Rotation matrix of a unit quaternion (the textbook formula, independent of convert.py)."""
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+@pytest.mark.parametrize("k", range(50))
+def test_quaternion_is_the_rotation_of_4_4(k):
+    phi, psi = rng.uniform(-math.pi, math.pi, 2)
+    theta = rng.uniform(-1.5, 1.5)
+    q = V.quaternion_from_euler(phi, theta, psi)
+    np.testing.assert_allclose(np.linalg.norm(q), 1.0, atol=1e-15)
+    np.testing.assert_allclose(quat_to_matrix(*q), rotation_matrix(phi, theta, psi), atol=1e-14)
+    np.testing.assert_allclose(V.euler_from_quaternion(*q), (phi, theta, psi), atol=1e-9)
+
+
+def random_state():
+    eta = np.concatenate([rng.normal(0, 10, 3), rng.uniform(-1, 1, 2), rng.uniform(-3, 3, 1)])
+    return eta, rng.normal(0, 1, 6)
+
+
+def test_odometry_round_trip_and_frames():
+    eta, nu = random_state()
+    m = V.odometry_msg(12_345_678_901, eta, nu)
+    assert (m.header.frame_id, m.child_frame_id) == (FRAME_WORLD, FRAME_BODY)
+    back = V.odometry_from_msg(deserialize_message(serialize_message(m), Odometry))
+    assert back.t_ns == 12_345_678_901
+    np.testing.assert_allclose(back.eta, eta, atol=1e-12)
+    np.testing.assert_array_equal(back.nu, nu)
+
+
+def test_odometry_encoder_equals_rclpy_and_cdr_decoder_equals_msg_decoder():
+    enc = V.OdometryEncoder()
+    for _ in range(20):
+        eta, nu = random_state()
+        t = int(rng.integers(0, 10**12))
+        fast = enc.encode(t, eta, nu)
+        assert deserialize_message(fast, Odometry) == V.odometry_msg(t, eta, nu)
+        slow = serialize_message(V.odometry_msg(t, eta, nu))
+        a, b = V.odometry_from_cdr(slow), V.odometry_from_msg(V.odometry_msg(t, eta, nu))
+        assert a.t_ns == b.t_ns == t
+        np.testing.assert_array_equal(a.eta, b.eta)
+        np.testing.assert_array_equal(a.nu, b.nu)
+
+
+@pytest.mark.parametrize("spoil", ["nan", "inf", "frame", "quaternion", "truncated"])
+def test_odometry_decoders_reject(spoil):
+    m = V.odometry_msg(1, np.zeros(6), np.zeros(6))
+    if spoil == "nan":
+        m.pose.pose.position.x = math.nan
+    elif spoil == "inf":
+        m.twist.twist.angular.z = math.inf
+    elif spoil == "frame":
+        m.header.frame_id = "map"
+    elif spoil == "quaternion":
+        m.pose.pose.orientation.w = 0.5
+    data = serialize_message(m)
+    if spoil == "truncated":
+        data = data[:60]
+    else:
+        with pytest.raises(V.MessageError):
+            V.odometry_from_msg(m)
+    with pytest.raises(V.MessageError):
+        V.odometry_from_cdr(data)
+
+
+def test_reference_codecs():
+    vals = rng.normal(0, 3, len(V.REFERENCE_NAMES))
+    fast = V.reference_encoder().encode(987_654_321, vals)
+    assert deserialize_message(fast, JointState) == V.reference_msg(987_654_321, vals)
+    for data in (fast, serialize_message(V.reference_msg(987_654_321, vals))):
+        t, v = V.reference_from_cdr(data)
+        assert t == 987_654_321
+        np.testing.assert_array_equal(v, vals)
+    t, v = V.reference_from_msg(V.reference_msg(5, vals))
+    np.testing.assert_array_equal(v, vals)
+    assert V.reference_index("s") == V.REFERENCE_NAMES.index("s")
+
+
+@pytest.mark.parametrize("spoil", ["name", "count", "nan", "frame", "truncated"])
+def test_reference_decoders_reject(spoil):
+    m = V.reference_msg(5, np.ones(len(V.REFERENCE_NAMES)))
+    if spoil == "name":
+        m.name[4] = "y_d_t"
+    elif spoil == "count":
+        m.position = m.position[:-1]
+    elif spoil == "nan":
+        m.position[3] = math.nan
+    elif spoil == "frame":
+        m.header.frame_id = "base_link"
+    data = serialize_message(m)
+    if spoil == "truncated":
+        data = data[:-20]
+    for decode in ([V.reference_from_cdr] + ([] if spoil in ("truncated", "frame") else
+                                             [lambda d: V.reference_from_msg(deserialize_message(d, JointState))])):
+        with pytest.raises(V.MessageError):
+            decode(data)
+
+
+def test_wrench_and_forces_codecs():
+    tau = rng.normal(0, 10, 6)
+    fast = V.wrench_encoder().encode(42, tau)
+    assert deserialize_message(fast, WrenchStamped) == V.wrench_msg(42, tau)
+    t, back = V.wrench_from_cdr(serialize_message(V.wrench_msg(42, tau)))
+    assert t == 42
+    np.testing.assert_array_equal(back, tau)
+    f = rng.uniform(-29, 34, 8)
+    fast = V.forces_encoder(8).encode(0, f)
+    assert deserialize_message(fast, Float64MultiArray) == V.forces_msg(f)
+    np.testing.assert_array_equal(V.forces_from_cdr(serialize_message(V.forces_msg(f)), 8), f)
+    np.testing.assert_array_equal(V.forces_from_msg(V.forces_msg(f), 8), f)
+
+
+def test_wrench_and_forces_decoders_reject():
+    bad = V.wrench_msg(1, [0, 0, math.nan, 0, 0, 0])
+    with pytest.raises(V.MessageError, match="NaN"):
+        V.wrench_from_cdr(serialize_message(bad))
+    with pytest.raises(V.MessageError, match="NaN"):
+        V.wrench_from_msg(bad)
+    other = V.wrench_msg(1, np.zeros(6))
+    other.header.frame_id = "odom"
+    with pytest.raises(V.MessageError, match="frame"):
+        V.wrench_from_cdr(serialize_message(other))
+    with pytest.raises(V.MessageError, match="expected 8"):
+        V.forces_from_cdr(serialize_message(V.forces_msg(np.zeros(7))), 8)
+    with pytest.raises(V.MessageError, match="NaN"):
+        V.forces_from_cdr(serialize_message(V.forces_msg([0.0] * 7 + [math.inf])), 8)
+    with pytest.raises(V.MessageError):
+        V.forces_from_cdr(serialize_message(V.forces_msg(np.zeros(8)))[:30], 8)
+
+
+def test_pose_and_control_state_encoders():
+    fast = V.reference_pose_encoder()(7, 1.0, -2.0, 3.0, 2.5)
+    assert deserialize_message(fast, PoseStamped) == V.reference_pose_msg(7, 1.0, -2.0, 3.0, 2.5)
+    vals = rng.normal(size=len(V.CONTROL_STATE_NAMES))
+    fast = V.control_state_encoder().encode(9, vals)
+    assert deserialize_message(fast, JointState) == V.control_state_msg(9, vals)
+
+
+def test_waypoints():
+    wp = np.array([[0.0, 0.0], [5.0, 1.0], [9.0, -2.0]])
+    m = deserialize_message(serialize_message(V.path_msg(3, wp, 1.5)), Path)
+    back, depth = V.waypoints_from_msg(m)
+    np.testing.assert_array_equal(back, wp)
+    assert depth == 1.5
+    for bad, match in ((np.array([[0.0, 0.0], [0.0, 0.0]]), "duplicate"),
+                       (np.array([[0.0, 0.0], [math.nan, 1.0]]), "NaN"),
+                       (np.array([[0.0, 0.0]]), "at least 2")):
+        with pytest.raises(V.MessageError, match=match):
+            V.waypoints_from_msg(V.path_msg(0, bad, 1.0))
+
+
+def test_segments_round_trip():
+    seg = V.PathSegments(3, 0.35, 1.2, rng.normal(size=(4, 2)), rng.normal(size=(3, 8, 2)))
+    back = V.segments_from_msg(deserialize_message(serialize_message(V.segments_msg(seg)),
+                                                   Float64MultiArray))
+    assert (back.generation, back.lam, back.depth) == (3, 0.35, 1.2)
+    np.testing.assert_array_equal(back.waypoints, seg.waypoints)
+    np.testing.assert_array_equal(back.coefficients, seg.coefficients)
+    m = V.segments_msg(seg)
+    m.data = m.data[:-1]
+    with pytest.raises(V.MessageError, match="do not fit"):
+        V.segments_from_msg(m)
+
+
+def test_modes():
+    for mode in ("MANEUVER", "DP", "RISK_DP"):
+        assert V.mode_from_msg(V.mode_msg(mode)) == mode
+    with pytest.raises(V.MessageError, match="not one of"):
+        V.mode_from_msg(String(data="PANIC"))
+
+
+def test_time():
+    for t in (0, 1, 999_999_999, 1_000_000_000, 123_456_789_012_345):
+        assert V.stamp_ns(V.time_msg(t)) == t
