@@ -1,11 +1,11 @@
 """rclpy node that records contract topics, as the serialized bytes received, to an MCAP bag.
 
 Log time of a message = when the recorder received it, on the node clock: wall time on the
-robot; with ``use_sim_time`` (SIL) the simulation time, taken as the later of the node clock and
-the last /clock the recorder itself received (the node clock may not have processed that /clock
-yet), and /clock messages are logged at the time they carry. Before the first /clock the sim
-clock reads 0, so latched messages that arrive first are logged at 0. Publish time = log time
-(rclpy does not hand a raw callback the sender's time stamp).
+robot; with ``use_sim_time`` (SIL) the simulation time: /clock messages are logged at the time
+they carry and every other message at the last /clock the recorder received (the node clock
+when /clock is not recorded). Before the first /clock the sim time is 0, so latched messages
+that arrive first are logged at 0. Publish time = log time (rclpy does not hand a raw callback
+the sender's time stamp).
 
 The file is finalised on SIGINT/SIGTERM after the messages still in flight are drained (see
 :meth:`RecorderNode.on_shutdown`); after a SIGKILL, ``vortex-bag recover`` keeps every complete
@@ -97,23 +97,26 @@ class RecorderNode(VortexNode):
         except OSError as exc:
             raise ParameterError(f"output: cannot write '{out}': {exc.strerror or exc}") from None
         self.sim_time = bool(self.get_parameter("use_sim_time").value)
+        self.clock_recorded = any(t is C.CLOCK for t in self.topics)
         self._clock_ns = 0          # latest /clock received here (sim time only)
         for t in self.topics:
             self.subscribe(t, partial(self.on_message, t.name), raw=True, every=True)
         self.get_logger().info(f"recording {len(self.topics)} topics to {self.output}")
 
     def on_message(self, name: str, data: bytes) -> None:
-        if self.sim_time and name == C.CLOCK.name:
+        if not self.sim_time:
+            stamp = time.time_ns()          # = the node's ROS clock, at 1/40 of the cost of now()
+        elif name == C.CLOCK.name:
             try:
-                stamp = leading_time_ns(data)
+                stamp = max(self._clock_ns, leading_time_ns(data))
             except ValueError as exc:
                 self.reject("clock", str(exc))
                 stamp = self._clock_ns
-            self._clock_ns = max(self._clock_ns, stamp)
+            self._clock_ns = stamp
+        elif self.clock_recorded:
+            stamp = self._clock_ns
         else:
             stamp = self.get_clock().now().nanoseconds
-            if self.sim_time:
-                stamp = max(stamp, self._clock_ns)
         self.writer.write(name, data, stamp)
 
     # --------------------------------------------------------------- shutdown
