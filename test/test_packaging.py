@@ -53,8 +53,8 @@ def test_colcon_build_and_built_scripts_run(tmp_path):
     src.mkdir(parents=True)
     for name in ("package.xml", "setup.py", "setup.cfg"):
         shutil.copy(REPO / name, src)
-    for name in ("resource", "config", "vortex_guidance", "vortex_control", "vortex_supervisor",
-                 "vortex_sim", "vortex_msgs_py"):
+    for name in ("resource", "config", "launch", "vortex_guidance", "vortex_control",
+                 "vortex_supervisor", "vortex_sim", "vortex_msgs_py"):
         shutil.copytree(REPO / name, src / name, ignore=shutil.ignore_patterns("__pycache__"))
     ws = tmp_path / "ws"
     env = dict(os.environ, PATH=f"{VENV_BIN}:{os.environ['PATH']}")
@@ -67,6 +67,7 @@ def test_colcon_build_and_built_scripts_run(tmp_path):
         assert (libexec / script).is_file(), script
     assert (prefix / "share" / PKG / "config" / "vehicle.yaml").is_file()
     assert (prefix / "share" / PKG / "package.xml").is_file()
+    assert (prefix / "share" / PKG / "launch" / "vortex_robot.launch.py").is_file()
     assert (prefix / "share" / "ament_index" / "resource_index" / "packages" / PKG).is_file()
     # Run the built scripts the way a robot does: source the workspace, run from elsewhere.
     probe = (f"export AMENT_PREFIX_PATH={VENV_BIN.parent}; source {ws}/install/setup.bash; cd /; "
