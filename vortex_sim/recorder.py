@@ -108,7 +108,7 @@ class RecorderNode(VortexNode):
             stamp = time.time_ns()          # = the node's ROS clock, at 1/40 of the cost of now()
         elif name == C.CLOCK.name:
             try:
-                stamp = max(self._clock_ns, leading_time_ns(data))
+                stamp = leading_time_ns(data)   # as carried, also when the sim time jumps back
             except ValueError as exc:
                 self.reject("clock", str(exc))
                 stamp = self._clock_ns
