@@ -292,11 +292,14 @@ def test_recover_and_info_refuse_bad_files(tmp_path):
     header_only = tmp_path / "header.mcap"
     header_only.write_bytes(full.read_bytes()[:40])
     out = tmp_path / "out.mcap"
+    out.write_bytes(b"kept")
     cases = [(tmp_path / "missing.mcap", "no such file"), (empty, "empty file"),
              (text, "not an MCAP file"), (header_only, "no complete chunk")]
     for src, why in cases:
         with pytest.raises(BagError, match=why):
             recover(src, out)
+    assert out.read_bytes() == b"kept"                 # a failed recovery replaces nothing
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith("out")) == ["out.mcap"]
     with pytest.raises(BagError, match="must not be the input"):
         recover(full, full)
     for src, why in cases[:3] + [(header_only, "not finalised")]:

@@ -424,56 +424,60 @@ def recover(src: str | os.PathLike, dst: str | os.PathLike) -> dict[str, int]:
     """Rewrite every complete chunk of ``src`` (a bag whose writer was killed, no footer) into a
     valid, finalised bag ``dst``; returns the messages kept per topic.
 
-    Reads sequentially like ``mcap``'s NonSeekingReader and stops at the first truncated or
-    damaged record; schemas, channels (with their metadata) and message times are kept. A
-    complete file is simply copied record by record. BagError for a missing, empty or non-MCAP
-    file, when nothing complete is left, or if ``dst`` is ``src``.
+    Reads sequentially, as ``mcap``'s NonSeekingReader does, and stops at the first truncated
+    or damaged record (a chunk counts only when it is complete and its CRC matches); schemas,
+    channels with their metadata, and message times are kept. Streams (memory stays small);
+    ``dst`` is replaced only when the rewrite succeeded. A complete file is simply copied record
+    by record. BagError for a missing, empty or non-MCAP file, when nothing complete is left, or
+    if ``dst`` is ``src``.
     """
     s = _check_file(src)
     d = Path(dst)
     if d.exists() and d.resolve() == s.resolve():
         raise BagError(f"{d}: the output must not be the input")
-    schemas: dict[int, Schema] = {}
+    part = d.with_name(d.name + ".part")
     channels: dict[int, Channel] = {}
-    messages: list[Message] = []
-    profile = "ros2"
+    counts: Counter[str] = Counter()
     damaged = ""
-    with open(s, "rb") as f:
-        records = StreamReader(f, emit_chunks=True).records
-        while True:
-            try:
-                record = next(records)
-                inner = breakup_chunk(record, validate_crc=True) if isinstance(record, Chunk) \
-                    else [record]
-            except StopIteration:
-                break
-            except Exception as exc:   # EndOfFile, a short read, a bad CRC, garbage
-                damaged = f"{type(exc).__name__}: {exc}"
-                break
-            for r in inner:
-                if isinstance(r, Header):
-                    profile = r.profile or profile
-                elif isinstance(r, Schema):
-                    schemas[r.id] = r
-                elif isinstance(r, Channel):
-                    channels[r.id] = r
-                elif isinstance(r, Message) and r.channel_id in channels:
-                    messages.append(r)
-    if not channels:
-        raise BagError(f"{s}: no complete chunk to recover (the writer was stopped before its "
-                       f"first chunk was written{'; ' + damaged if damaged else ''})")
-    counts: Counter[str] = Counter({c.topic: 0 for c in channels.values()})
-    with _UnbufferedFile(d) as out:
-        writer = Writer(out, chunk_size=DEFAULT_CHUNK_SIZE, compression=_compression())
-        writer.start(profile=profile, library="vortex_msgs_py.bag recover")
-        sid = {old: writer.register_schema(sc.name, sc.encoding, sc.data)
-               for old, sc in schemas.items()}
-        cid = {old: writer.register_channel(ch.topic, ch.message_encoding,
-                                            sid.get(ch.schema_id, 0), dict(ch.metadata))
-               for old, ch in channels.items()}
-        for m in sorted(messages, key=lambda m: m.log_time):
-            writer.add_message(cid[m.channel_id], log_time=m.log_time, data=m.data,
-                               publish_time=m.publish_time, sequence=m.sequence)
-            counts[channels[m.channel_id].topic] += 1
-        writer.finish()
+    try:
+        with open(s, "rb") as f, open(part, "wb") as out:
+            writer = Writer(out, chunk_size=DEFAULT_CHUNK_SIZE, compression=_compression())
+            sid: dict[int, int] = {}
+            cid: dict[int, int] = {}
+            records = StreamReader(f, emit_chunks=True).records
+            started = False
+            while True:
+                try:
+                    record = next(records)
+                    inner = (breakup_chunk(record, validate_crc=True)
+                             if isinstance(record, Chunk) else [record])
+                except StopIteration:
+                    break
+                except Exception as exc:   # EndOfFile, a short read, a bad CRC, garbage
+                    damaged = f"{type(exc).__name__}: {exc}"
+                    break
+                for r in inner:
+                    if isinstance(r, Header) and not started:
+                        writer.start(profile=r.profile, library="vortex_msgs_py.bag recover")
+                        started = True
+                    elif isinstance(r, Schema) and r.id not in sid:
+                        sid[r.id] = writer.register_schema(r.name, r.encoding, r.data)
+                    elif isinstance(r, Channel) and r.id not in cid:
+                        cid[r.id] = writer.register_channel(r.topic, r.message_encoding,
+                                                            sid.get(r.schema_id, 0),
+                                                            dict(r.metadata))
+                        channels[r.id] = r
+                        counts[r.topic] += 0
+                    elif isinstance(r, Message) and r.channel_id in cid:
+                        writer.add_message(cid[r.channel_id], log_time=r.log_time, data=r.data,
+                                           publish_time=r.publish_time, sequence=r.sequence)
+                        counts[channels[r.channel_id].topic] += 1
+            if not channels:
+                raise BagError(f"{s}: no complete chunk to recover (the writer was stopped "
+                               "before its first chunk was written"
+                               f"{'; ' + damaged if damaged else ''})")
+            writer.finish()
+        os.replace(part, d)
+    finally:
+        part.unlink(missing_ok=True)
     return dict(counts)

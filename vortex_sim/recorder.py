@@ -104,6 +104,9 @@ class RecorderNode(VortexNode):
         self.get_logger().info(f"recording {len(self.topics)} topics to {self.output}")
 
     def on_message(self, name: str, data: bytes) -> None:
+        if self.writer.closed:      # another node's shutdown spins the shared executor on
+            self.reject("message after the bag was closed", name)
+            return
         if not self.sim_time:
             stamp = time.time_ns()          # = the node's ROS clock, at 1/40 of the cost of now()
         elif name == C.CLOCK.name:
