@@ -21,10 +21,13 @@ from typing import Any, Callable, Sequence
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.exceptions import ParameterException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from .contract import Topic, reader_qos
+
+RCLError = _rclpy.RCLError
 
 #: Minimum wall time between two log lines about the same kind of rejected input [s].
 REJECT_LOG_PERIOD_S = 1.0
@@ -236,6 +239,9 @@ def run_node(factory: Callable[..., VortexNode], name: str,
     except ValueError as exc:       # ParameterError, ConfigError and every core error
         print(f"{name}: error: {exc}", file=sys.stderr)
         code = EXIT_CONFIG
+    except RCLError as exc:         # e.g. a ROS_DOMAIN_ID DDS cannot use
+        print(f"{name}: error: ROS: {str(exc).splitlines()[0]}", file=sys.stderr)
+        code = 1
     finally:
         if node is not None:
             node.write_stats()

@@ -26,6 +26,7 @@ from typing import Any, Sequence
 import yaml
 
 from vortex_control.cliutil import ArgumentParser, run_cli
+from vortex_control.params import config_path
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.graph import NODES, NodeSpec
 
@@ -91,9 +92,12 @@ class DomainLock:
 
 def ros_environment(domain: int, run_dir: Path) -> dict[str, str]:
     """The environment of the graph: loopback discovery and the run's own domain unless the
-    user set them; logs and stats in the run directory unless ROS_LOG_DIR is set."""
+    user set them, the fast-discovery profile of config/fastdds.xml, logs and stats in the run
+    directory unless ROS_LOG_DIR is set."""
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    if "FASTRTPS_DEFAULT_PROFILES_FILE" not in env:
+        env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(config_path("fastdds.xml"))
     env["ROS_DOMAIN_ID"] = str(domain)
     env.setdefault("ROS_LOG_DIR", str(run_dir / "ros_log"))
     env["VORTEX_STATS_DIR"] = str(run_dir / "stats")
@@ -222,28 +226,29 @@ def run_processes(nodes: Sequence[NodeSpec], params_file: Path, env: dict[str, s
 
 
 def _stop_all(procs: dict[str, subprocess.Popen]) -> list[str]:
-    """SIGINT to every running node, the recorder last (it drains and finalises the bag);
-    SIGKILL for a node that does not exit within STOP_TIMEOUT_S."""
+    """SIGINT to every running node at once (the simulator has stopped, so nothing new is
+    published; the recorder drains what is in flight and finalises the bag); SIGKILL for a node
+    that does not exit within STOP_TIMEOUT_S."""
     killed = []
-    order = [n for n in procs if n != "recorder"] + (["recorder"] if "recorder" in procs else [])
-    for group in ([n for n in order if n != "recorder"], ["recorder"]):
-        live = [n for n in group if n in procs and procs[n].poll() is None]
-        for n in live:
+    live = [n for n in procs if procs[n].poll() is None]
+    for n in live:
+        try:
+            os.kill(procs[n].pid, signal.SIGINT)
+        except ProcessLookupError:
+            pass
+    deadline = time.monotonic() + STOP_TIMEOUT_S
+    for n in live:
+        try:
+            procs[n].wait(timeout=max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
             try:
-                os.kill(procs[n].pid, signal.SIGINT)
+                os.killpg(procs[n].pid, signal.SIGKILL)
             except ProcessLookupError:
                 pass
-        deadline = time.monotonic() + STOP_TIMEOUT_S
-        for n in live:
-            try:
-                procs[n].wait(timeout=max(0.0, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                try:
-                    os.killpg(procs[n].pid, signal.SIGKILL)
-                except ProcessLookupError:
-                    pass
-                procs[n].wait()
-                killed.append(n)
+            procs[n].wait()
+            killed.append(n)
+    if any(p.returncode is not None and p.returncode < 0 for p in procs.values()):
+        killed.append("(a node that died by a signal)")
     if killed:
         clean_shm()
     return killed
@@ -268,7 +273,8 @@ def run_composed(nodes: Sequence[NodeSpec], params_file: Path, env: dict[str, st
     from vortex_msgs_py.node import make_executor, spin_nodes
 
     os.environ.update({k: env[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID",
-                                           "ROS_LOG_DIR", "VORTEX_STATS_DIR")})
+                                           "ROS_LOG_DIR", "VORTEX_STATS_DIR",
+                                           "FASTRTPS_DEFAULT_PROFILES_FILE")})
     context = rclpy.Context()
     rclpy.init(args=[PROG, "--ros-args", "--params-file", str(params_file)], context=context,
                signal_handler_options=SignalHandlerOptions.NO)

@@ -1,0 +1,21 @@
+<?xml version="1.0" encoding="UTF-8" ?>
+<!-- Fast DDS participant profile of the SIL runs and tests (vortex-sil sets
+     FASTRTPS_DEFAULT_PROFILES_FILE to this file unless the user set it).
+     Faster discovery on one machine: participants announce themselves 20 times 50 ms apart at
+     start-up and then every 250 ms (defaults: 5 times 100 ms apart, then every 3 s). With the
+     defaults, a participant that missed another's first announcements waited up to 3 s for the
+     next one (ENVIRONMENT.md measured 1.7-2.5 s in 4 of 12 runs); with this, the graph of a
+     SIL run is connected in about 1 s. Transports and locators are untouched:
+     ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST still keeps everything on loopback. -->
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <participant profile_name="vortex_fast_discovery" is_default_profile="true">
+    <rtps>
+      <builtin>
+        <discovery_config>
+          <leaseAnnouncement><sec>0</sec><nanosec>250000000</nanosec></leaseAnnouncement>
+          <initialAnnouncements><count>20</count><period><sec>0</sec><nanosec>50000000</nanosec></period></initialAnnouncements>
+        </discovery_config>
+      </builtin>
+    </rtps>
+  </participant>
+</profiles>

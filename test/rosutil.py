@@ -1,0 +1,82 @@
+"""Harness of the ROS tests of the graph: a context and a domain of the test's own, spinning
+until a condition holds, the processes a test leaves, and /dev/shm files it leaves."""
+from __future__ import annotations
+
+import os
+import time
+import zlib
+from pathlib import Path
+from typing import Callable
+
+import rclpy
+from rclpy.signals import SignalHandlerOptions
+
+from vortex_msgs_py.node import make_executor
+
+#: Domains of these tests (test_recorder/test_replay use 150..229).
+DOMAINS = range(100, 150)
+
+
+def domain_for(nodeid: str) -> int:
+    return DOMAINS[zlib.crc32(nodeid.encode()) % len(DOMAINS)]
+
+
+class Ros:
+    """A context on the test's domain, an executor, and helpers to spin it."""
+
+    def __init__(self, domain: int) -> None:
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain,
+                   signal_handler_options=SignalHandlerOptions.NO)
+        self.executor = make_executor(context=self.context)
+        self.nodes = []
+
+    def add(self, node):
+        self.nodes.append(node)
+        self.executor.add_node(node)
+        return node
+
+    def spin_until(self, cond: Callable[[], bool], timeout: float = 10.0) -> bool:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if cond():
+                return True
+            self.executor.spin_once(timeout_sec=0.01)
+        return cond()
+
+    def spin_for(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def close(self) -> None:
+        self.executor.shutdown(timeout_sec=1.0)
+        for n in self.nodes:
+            n.destroy_node()
+        self.context.try_shutdown()
+
+
+def processes_in_domain(domain: int) -> list[tuple[int, str]]:
+    """(pid, command) of every process but this one whose environment has ROS_DOMAIN_ID=domain."""
+    me = os.getpid()
+    out = []
+    want = f"ROS_DOMAIN_ID={domain}".encode()
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit() or int(d.name) == me:
+            continue
+        try:
+            env = (d / "environ").read_bytes().split(b"\0")
+            cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+        except OSError:
+            continue
+        if want in env:
+            out.append((int(d.name), cmd))
+    return out
+
+
+def shm_files() -> set[str]:
+    """Fast DDS files in /dev/shm."""
+    try:
+        return {p.name for p in Path("/dev/shm").iterdir() if "fastrtps" in p.name}
+    except OSError:
+        return set()

@@ -1,0 +1,291 @@
+"""The nodes one at a time, in-process, fed by a test node: bad input on every topic is rejected
+(counted, logged at most once a second per kind), nothing crashes and good input still gets
+through; the allocator's watchdog; parameters refused with a reason."""
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from vortex_control.nodes import ControllerNode, ThrustAllocatorNode
+from vortex_guidance.nodes import GuidanceNode, PathGeneratorNode
+from vortex_msgs_py import contract as C
+from vortex_msgs_py import convert as V
+from vortex_sim.nodes import SimulatorNode
+
+BIN = Path(sys.executable).parent
+NS = 1_000_000_000
+SIM_TIME = [Parameter("use_sim_time", value=True)]
+WAYPOINTS = np.array([[0.0, 0.0], [4.0, 1.0], [8.0, 0.0]])
+
+
+class Feeder(Node):
+    """Publishes on every contract topic and keeps what it hears on the outputs."""
+
+    def __init__(self, context) -> None:
+        super().__init__("feeder", context=context)
+        self.pub = {t.name: self.create_publisher(t.msg_type, t.name, t.qos) for t in C.TOPICS}
+        self.got: dict[str, list] = {t.name: [] for t in C.TOPICS}
+        self.got_at: dict[str, list] = {t.name: [] for t in C.TOPICS}   # sim time [ns] when heard
+        self.t_ns = 0
+        for t in (C.SEGMENTS, C.PATH, C.REFERENCE, C.WRENCH, C.FORCES, C.ODOMETRY):
+            self.create_subscription(t.msg_type, t.name, self._keeper(t.name), C.reader_qos(t))
+
+    def _keeper(self, name):
+        def keep(msg):
+            self.got[name].append(msg)
+            self.got_at[name].append(self.t_ns)
+        return keep
+
+    def send(self, topic: C.Topic, msg) -> None:
+        self.pub[topic.name].publish(msg)
+
+    def clock(self, t_ns: int) -> None:
+        self.t_ns = t_ns
+        self.send(C.CLOCK, V.clock_msg(t_ns))
+
+    def odometry(self, t_ns: int, eta=(0.0, 0.0, 1.0, 0.0, 0.0, 0.2), nu=(0.0,) * 6) -> None:
+        self.send(C.ODOMETRY, V.odometry_msg(t_ns, eta, nu))
+
+
+def matched(ros, feeder, topic, n=1) -> bool:
+    return ros.spin_until(lambda: feeder.pub[topic.name].get_subscription_count() >= n, 10.0)
+
+
+def clock_reaches(ros, node, t_ns) -> bool:
+    return ros.spin_until(lambda: node.get_clock().now().nanoseconds >= t_ns, 5.0)
+
+
+# ----------------------------------------------------------------------------- path generator
+def test_path_generator_rejects_bad_waypoints_and_keeps_its_path(ros):
+    gen = ros.add(PathGeneratorNode(context=ros.context))
+    feed = ros.add(Feeder(ros.context))
+    assert matched(ros, feed, C.WAYPOINTS)
+    feed.send(C.WAYPOINTS, V.path_msg(0, WAYPOINTS, 1.0))
+    assert ros.spin_until(lambda: len(feed.got[C.SEGMENTS.name]) == 1)
+    first = V.segments_from_msg(feed.got[C.SEGMENTS.name][0])
+    assert first.generation == 1 and first.coefficients.shape == (2, 8, 2)
+    assert first.depth == 1.0
+    bad = [np.array([[0.0, 0.0], [4.0, 1.0], [4.0, 1.0]]),          # duplicate
+           np.array([[0.0, 0.0], [4.0, math.nan], [8.0, 0.0]]),       # non-finite
+           np.array([[0.0, 0.0], [4.0, math.inf], [8.0, 0.0]]),
+           np.array([[0.0, 0.0], [4.0, 0.0], [0.0, 0.0]])]            # exact reversal
+    for wp in bad:
+        feed.send(C.WAYPOINTS, V.path_msg(0, wp, 1.0))
+        ros.spin_for(0.2)
+    assert gen.rejected["waypoints"] == len(bad)
+    assert len(feed.got[C.SEGMENTS.name]) == 1                         # nothing published
+    np.testing.assert_array_equal(gen.path.waypoints, WAYPOINTS)       # old path kept
+    # The list grows: the path grows with the same generation, the old segments unchanged.
+    longer = np.vstack([WAYPOINTS, [[12.0, 2.0]]])
+    feed.send(C.WAYPOINTS, V.path_msg(0, longer, 1.0))
+    assert ros.spin_until(lambda: len(feed.got[C.SEGMENTS.name]) == 2)
+    grown = V.segments_from_msg(feed.got[C.SEGMENTS.name][1])
+    assert grown.generation == 1 and grown.coefficients.shape == (3, 8, 2)
+    np.testing.assert_array_equal(grown.coefficients[:2], first.coefficients)
+    # Sampled display path: starts and ends at the waypoints, in odom.
+    path = feed.got[C.PATH.name] if feed.got[C.PATH.name] else None
+    assert ros.spin_until(lambda: len(feed.got[C.PATH.name]) == 2)
+    path = feed.got[C.PATH.name][-1]
+    assert path.header.frame_id == C.FRAME_WORLD
+    p0, p1 = path.poses[0].pose.position, path.poses[-1].pose.position
+    np.testing.assert_allclose([p0.x, p0.y, p1.x, p1.y], [0.0, 0.0, 12.0, 2.0], atol=1e-9)
+
+
+# ----------------------------------------------------------------------------- guidance
+@pytest.fixture
+def guidance_graph(ros):
+    gen = ros.add(PathGeneratorNode(context=ros.context, parameter_overrides=SIM_TIME))
+    gd = ros.add(GuidanceNode(context=ros.context, parameter_overrides=SIM_TIME))
+    feed = ros.add(Feeder(ros.context))
+    assert matched(ros, feed, C.ODOMETRY) and matched(ros, feed, C.CLOCK, 2)
+    feed.clock(10 * NS)
+    feed.send(C.WAYPOINTS, V.path_msg(0, WAYPOINTS, 1.0))
+    feed.send(C.CONTROL_MODE, V.mode_msg(C.MODE_MANEUVER))
+    assert ros.spin_until(lambda: gd.guidance is not None and gd.mode == C.MODE_MANEUVER)
+    assert clock_reaches(ros, gd, 10 * NS)
+    return gen, gd, feed
+
+
+def test_guidance_rejects_bad_odometry_and_answers_good(ros, guidance_graph, capfd):
+    _, gd, feed = guidance_graph
+    bad = [((math.nan, 0.0, 1.0, 0.0, 0.0, 0.0), 10 * NS),
+           ((0.0, math.inf, 1.0, 0.0, 0.0, 0.0), 10 * NS),
+           ((0.0, 0.0, 1.0, 0.0, 0.0, 0.0), 5 * NS)]          # stale: 5 s old
+    for eta, t in bad:
+        feed.odometry(t, eta)
+    assert ros.spin_until(lambda: gd.rejected["odometry"] == 3)
+    feed.odometry(10 * NS)
+    assert ros.spin_until(lambda: len(feed.got[C.REFERENCE.name]) == 1)
+    t, values = V.reference_from_msg(feed.got[C.REFERENCE.name][0])
+    assert t == 10 * NS and values[V.reference_index("z_d")] == 1.0
+    # A flood of bad odometry: every message counted, a warning at most once a second.
+    for _ in range(50):
+        feed.odometry(10 * NS + 1, (math.nan,) * 6)
+    assert ros.spin_until(lambda: gd.rejected["odometry"] == 53)
+    feed.odometry(10 * NS + 20_000_000)                                  # still alive
+    assert ros.spin_until(lambda: len(feed.got[C.REFERENCE.name]) == 2)
+    err = capfd.readouterr().err
+    warnings = [ln for ln in err.splitlines() if "rejected odometry" in ln]
+    assert 1 <= len(warnings) <= 3, warnings
+    assert any("stale" in ln for ln in warnings) or any("NaN" in ln for ln in warnings)
+
+
+def test_guidance_rejects_out_of_order_odometry(ros, guidance_graph):
+    _, gd, feed = guidance_graph
+    feed.odometry(10 * NS)
+    assert ros.spin_until(lambda: len(feed.got[C.REFERENCE.name]) == 1)
+    feed.odometry(10 * NS)                 # the same stamp again
+    feed.odometry(10 * NS - 20_000_000)    # older
+    assert ros.spin_until(lambda: gd.rejected["odometry"] == 2)
+    assert len(feed.got[C.REFERENCE.name]) == 1
+
+
+def test_guidance_holds_the_path_variable_in_dp(ros, guidance_graph):
+    _, gd, feed = guidance_graph
+    for k in range(10):
+        feed.odometry(10 * NS + k * 20_000_000)
+    assert ros.spin_until(lambda: len(feed.got[C.REFERENCE.name]) == 10)
+    s_moving = V.reference_from_msg(feed.got[C.REFERENCE.name][-1])[1][V.reference_index("s")]
+    assert s_moving > 0.0
+    feed.send(C.CONTROL_MODE, V.mode_msg(C.MODE_DP))
+    assert ros.spin_until(lambda: gd.mode == C.MODE_DP)
+    for k in range(10, 20):
+        feed.odometry(10 * NS + k * 20_000_000)
+    assert ros.spin_until(lambda: len(feed.got[C.REFERENCE.name]) == 20)
+    s = [V.reference_from_msg(m)[1][V.reference_index("s")] for m in feed.got[C.REFERENCE.name][11:]]
+    np.testing.assert_array_equal(s, s[0])
+    v_s = V.reference_from_msg(feed.got[C.REFERENCE.name][-1])[1][V.reference_index("v_s")]
+    assert v_s == 0.0
+
+
+# ----------------------------------------------------------------------------- controller
+def test_controller_rejects_bad_input_and_pairs_by_stamp(ros):
+    ctl = ros.add(ControllerNode(context=ros.context, parameter_overrides=SIM_TIME))
+    feed = ros.add(Feeder(ros.context))
+    assert matched(ros, feed, C.ODOMETRY) and matched(ros, feed, C.REFERENCE)
+    feed.clock(NS)
+    assert clock_reaches(ros, ctl, NS)
+    ref = np.zeros(len(V.REFERENCE_NAMES))
+    ref[V.reference_index("x_d_s")] = 1.0
+    ref[V.reference_index("z_d")] = 1.0
+    feed.odometry(NS, (math.nan,) * 6)
+    bad_ref = V.reference_msg(NS, ref)
+    bad_ref.position[2] = math.inf
+    feed.send(C.REFERENCE, bad_ref)
+    renamed = V.reference_msg(NS, ref)
+    renamed.name[0] = "north"
+    feed.send(C.REFERENCE, renamed)
+    assert ros.spin_until(lambda: ctl.rejected["odometry"] == 1 and ctl.rejected["reference"] == 2)
+    assert not feed.got[C.WRENCH.name]
+    # A reference for a stamp with no odometry yet waits; its odometry then completes the pair.
+    feed.send(C.REFERENCE, V.reference_msg(NS, ref))
+    ros.spin_for(0.2)
+    assert not feed.got[C.WRENCH.name]
+    feed.odometry(NS, (0.0, 0.0, 1.0, 0.0, 0.0, 0.0))
+    assert ros.spin_until(lambda: len(feed.got[C.WRENCH.name]) == 1)
+    t, tau = V.wrench_from_msg(feed.got[C.WRENCH.name][0])
+    assert t == NS and np.all(np.isfinite(tau))
+
+
+# ----------------------------------------------------------------------------- allocator
+def test_allocator_rejects_nan_wrench_and_watchdog_zeroes_thrust(ros):
+    alloc = ros.add(ThrustAllocatorNode(context=ros.context, parameter_overrides=SIM_TIME))
+    feed = ros.add(Feeder(ros.context))
+    assert matched(ros, feed, C.WRENCH) and matched(ros, feed, C.CLOCK, 2)
+    step = 20_000_000
+    tau = [10.0, 0.0, 5.0, 0.0, 0.0, 1.0]
+    t = NS
+    for _ in range(25):                                  # 0.5 s of wrenches at 50 Hz
+        feed.clock(t)
+        assert clock_reaches(ros, alloc, t)
+        feed.send(C.WRENCH, V.wrench_msg(t, tau))
+        n = len(feed.got[C.FORCES.name])
+        assert ros.spin_until(lambda: len(feed.got[C.FORCES.name]) == n + 1)
+        t += step
+    f = V.forces_from_msg(feed.got[C.FORCES.name][-1], 8)
+    assert np.abs(f).max() > 1.0
+    n = len(feed.got[C.FORCES.name])
+    feed.send(C.WRENCH, V.wrench_msg(t - step, [0.0, math.nan, 0.0, 0.0, 0.0, 0.0]))
+    other = V.wrench_msg(t - step, tau)
+    other.header.frame_id = C.FRAME_WORLD
+    feed.send(C.WRENCH, other)
+    assert ros.spin_until(lambda: alloc.rejected["wrench"] == 2)
+    assert len(feed.got[C.FORCES.name]) == n            # nothing allocated for them
+    t_last = t - step
+    # The wrenches stop; the clock goes on. Zero thrust within 0.5 s of sim time.
+    t_zero = None
+    while t < t_last + 2 * NS:
+        feed.clock(t)
+        assert clock_reaches(ros, alloc, t)
+        ros.spin_for(0.005)
+        zeros = [at for m, at in zip(feed.got[C.FORCES.name][n:], feed.got_at[C.FORCES.name][n:])
+                 if not np.any(V.forces_from_msg(m, 8))]
+        if zeros:
+            t_zero = zeros[0]
+            break
+        t += step
+    assert t_zero is not None, "the watchdog never commanded zero thrust"
+    assert t_zero - t_last <= 0.5 * NS, (t_zero - t_last) / NS
+    assert alloc.holding and alloc.trips == 1
+    # Wrenches come back: thrust again.
+    feed.send(C.WRENCH, V.wrench_msg(t, tau))
+    assert ros.spin_until(lambda: not alloc.holding)
+
+
+# ----------------------------------------------------------------------------- simulator
+def test_simulator_rejects_bad_forces(ros):
+    sim = ros.add(SimulatorNode(context=ros.context, parameter_overrides=[
+        Parameter("scenario_file", value="path_a")]))
+    feed = ros.add(Feeder(ros.context))
+    assert matched(ros, feed, C.FORCES)
+    assert ros.spin_until(lambda: len(feed.got[C.ODOMETRY.name]) >= 1)     # step 0 is out
+    feed.send(C.FORCES, V.forces_msg(np.zeros(7)))
+    feed.send(C.FORCES, V.forces_msg([math.nan] + [0.0] * 7))
+    assert ros.spin_until(lambda: sim.rejected["thruster forces"] == 2)
+    assert sim.k == 0                                       # lockstep still waits
+    feed.send(C.FORCES, V.forces_msg(np.zeros(8)))
+    assert ros.spin_until(lambda: sim.k == 1 and len(feed.got[C.ODOMETRY.name]) == 2)
+    o = V.odometry_from_msg(feed.got[C.ODOMETRY.name][1])
+    assert o.t_ns == 20_000_000
+
+
+# ----------------------------------------------------------------------------- parameters
+def run_script(name, *ros_args, env_domain):
+    env = dict(os.environ, ROS_DOMAIN_ID=str(env_domain))
+    return subprocess.run([str(BIN / name), "--ros-args", *ros_args], capture_output=True,
+                          text=True, timeout=60, env=env)
+
+
+@pytest.mark.parametrize("script, args, words", [
+    ("vortex-controller", ["-p", "K1:=[0.5, 0.5]"], ["K1", "3 elements"]),
+    ("vortex-controller", ["-p", "K2:=[20.0, -1.0, 4.0]"], ["K2", "minimum"]),
+    ("vortex-path-generator", ["-p", "lambda:=-1.0"], ["lambda"]),
+    ("vortex-guidance", ["-p", "u_max:=fast"], ["u_max"]),
+    ("vortex-thrust-allocator", ["-p", "vehicle_file:=/nonexistent.yaml"], ["no such file"]),
+    ("vortex-simulator", ["-p", "scenario_file:=no_such_scenario"], ["no_such_scenario"]),
+])
+def test_bad_parameters_are_refused_with_a_reason(request, script, args, words):
+    from rosutil import domain_for
+    r = run_script(script, *args, env_domain=domain_for(request.node.nodeid))
+    assert r.returncode == 2, r.stderr
+    line = [ln for ln in r.stderr.splitlines() if "error:" in ln]
+    assert len(line) == 1 and "Traceback" not in r.stderr, r.stderr
+    for w in words:
+        assert w in line[0], line[0]
+
+
+def test_parameters_are_read_only_at_run_time_and_described(ros):
+    gd = ros.add(GuidanceNode(context=ros.context))
+    res = gd.set_parameters([Parameter("mu", value=0.1)])[0]
+    assert not res.successful and "read-only" in res.reason
+    assert gd.p["mu"] == 0.02
+    d = gd.describe_parameter("u_max")
+    assert d.description and d.floating_point_range[0].to_value == 3.0
