@@ -26,12 +26,11 @@ def _arg(name, value_type):
 
 
 def generate_launch_description():
+    config = os.path.join(get_package_share_directory('vortex_autonomy'), 'config')
     params_file = LaunchConfiguration('params_file')
     return LaunchDescription([
         DeclareLaunchArgument(
-            'params_file',
-            default_value=os.path.join(get_package_share_directory('vortex_autonomy'),
-                                       'config', 'tuning.yaml'),
+            'params_file', default_value=os.path.join(config, 'tuning.yaml'),
             description='ROS 2 params file, one section per node'),
         DeclareLaunchArgument(
             'use_sim_time', default_value='true',
@@ -47,6 +46,11 @@ def generate_launch_description():
         SetEnvironmentVariable(
             'ROS_AUTOMATIC_DISCOVERY_RANGE',
             EnvironmentVariable('ROS_AUTOMATIC_DISCOVERY_RANGE', default_value='LOCALHOST')),
+        # The fast-discovery profile of vortex-sil unless the caller set a profile.
+        SetEnvironmentVariable(
+            'FASTRTPS_DEFAULT_PROFILES_FILE',
+            EnvironmentVariable('FASTRTPS_DEFAULT_PROFILES_FILE',
+                                default_value=os.path.join(config, 'fastdds.xml'))),
         # recorder: records the contract topics to MCAP
         Node(
             package='vortex_autonomy',

@@ -89,8 +89,9 @@ def test_pipes_in_a_cell_are_escaped():
 
 def test_update_readme_rewrites_only_the_regions(tmp_path, capsys):
     readme = tmp_path / "README.md"
-    before = "# title\n\ntext\n\n<!-- topic-table:start -->\nSTALE ROW\n<!-- topic-table:end -->\n" \
-             "middle\n<!-- node-table:start -->\n<!-- node-table:end -->\nend\n"
+    before = ("# title\n\ntext\n\n<!-- topic-table:start -->\nSTALE ROW\n"
+              "<!-- topic-table:end -->\nmiddle\n<!-- node-table:start -->\n"
+              "<!-- node-table:end -->\nend\n")
     readme.write_text(before)
     assert docs.main(["--update-readme", "--readme", str(readme)]) == 0
     after = readme.read_text()

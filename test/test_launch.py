@@ -186,15 +186,20 @@ def test_launch_description(kind, describe):
     assert args["bag"]["default_value"].endswith(".mcap")
 
     env = [k for k, a in enumerate(actions) if isinstance(a, classes["SetEnvironmentVariable"])]
-    assert len(env) == 1
-    name, value = actions[env[0]].args
-    assert name == "ROS_AUTOMATIC_DISCOVERY_RANGE"
-    # the caller's value if set, else LOCALHOST
-    assert isinstance(value, classes["EnvironmentVariable"])
-    assert value.args == (name,) and value.kwargs == {"default_value": "LOCALHOST"}
+    defaults = {}
+    for k in env:
+        name, value = actions[k].args
+        # the caller's value if set, else the default
+        assert isinstance(value, classes["EnvironmentVariable"]) and value.args == (name,)
+        defaults[name] = value.kwargs["default_value"]
+    expected = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+    if kind == "sil":        # the Fast DDS profile vortex-sil uses, installed with the config
+        expected["FASTRTPS_DEFAULT_PROFILES_FILE"] = os.path.join(SHARE, "config", "fastdds.xml")
+        assert (REPO / "config" / "fastdds.xml").is_file()
+    assert defaults == expected
 
     nodes = [(k, a) for k, a in enumerate(actions) if isinstance(a, classes["Node"])]
-    assert all(k > env[0] for k, _ in nodes), "the environment must be set before the nodes start"
+    assert all(k > max(env) for k, _ in nodes), "the environment is set before the nodes start"
     assert [a.kwargs["name"] for _, a in nodes] == [n.name for n in expected_nodes(kind)]
     launched = {a.kwargs["name"] for _, a in nodes}
     for _, node in nodes:

@@ -26,6 +26,8 @@ LAUNCH_DIR = Path(__file__).resolve().parent.parent / "launch"
 DEFAULT_SCENARIO = "path_a"
 DEFAULT_BAG = "vortex_run.mcap"
 DISCOVERY_VAR = "ROS_AUTOMATIC_DISCOVERY_RANGE"
+#: The Fast DDS profile vortex-sil uses (faster discovery, config/fastdds.xml); SIL file only.
+PROFILES_VAR = "FASTRTPS_DEFAULT_PROFILES_FILE"
 
 #: Parameters a node gets from launch arguments, beyond params_file and use_sim_time
 #: (node name -> parameter -> launch argument).
@@ -120,12 +122,11 @@ def launch_source(kind: str) -> str:
         "",
         "",
         "def generate_launch_description():",
+        f"    config = os.path.join(get_package_share_directory({PACKAGE!r}), 'config')",
         "    params_file = LaunchConfiguration('params_file')",
         "    return LaunchDescription([",
         "        DeclareLaunchArgument(",
-        "            'params_file',",
-        f"            default_value=os.path.join(get_package_share_directory({PACKAGE!r}),",
-        "                                       'config', 'tuning.yaml'),",
+        "            'params_file', default_value=os.path.join(config, 'tuning.yaml'),",
         "            description='ROS 2 params file, one section per node'),",
         "        DeclareLaunchArgument(",
         f"            'use_sim_time', default_value={'true' if sim else 'false'!r},",
@@ -154,6 +155,14 @@ def launch_source(kind: str) -> str:
         f"            {DISCOVERY_VAR!r},",
         f"            EnvironmentVariable({DISCOVERY_VAR!r}, default_value='LOCALHOST')),",
     ]
+    if sim:
+        lines += [
+            "        # The fast-discovery profile of vortex-sil unless the caller set a profile.",
+            "        SetEnvironmentVariable(",
+            f"            {PROFILES_VAR!r},",
+            f"            EnvironmentVariable({PROFILES_VAR!r},",
+            "                                default_value=os.path.join(config, 'fastdds.xml'))),",
+        ]
     for n in nodes:
         lines += _node_source(n, names)
     lines += ["    ])", ""]
