@@ -88,6 +88,8 @@ class RecorderNode(VortexNode):
             raise ParameterError(f"output: '{out}' is a directory")
         self.topics = [C.topic(n) for n in self.p["topics"]]
         period = self.p["flush_period_s"]
+        if self.output.exists():
+            self.get_logger().warning(f"overwriting {self.output}")
         try:
             self.output.parent.mkdir(parents=True, exist_ok=True)
             self.writer = BagWriter(self.output,
