@@ -80,3 +80,39 @@ def shm_files() -> set[str]:
         return {p.name for p in Path("/dev/shm").iterdir() if "fastrtps" in p.name}
     except OSError:
         return set()
+
+
+def _mapped_shm() -> set[str]:
+    """Names of /dev/shm files some live process has mapped or open."""
+    names = set()
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            for line in (d / "maps").read_text().splitlines():
+                if "/dev/shm/" in line:
+                    names.add(line.rsplit("/dev/shm/", 1)[1].strip())
+            for fd in (d / "fd").iterdir():
+                target = os.readlink(fd)
+                if target.startswith("/dev/shm/"):
+                    names.add(target[len("/dev/shm/"):])
+        except OSError:
+            continue
+    return names
+
+
+def leaked_shm(before: set[str], wait: float = 2.0) -> set[str]:
+    """Fast DDS files created since ``before`` that no live process holds: what a run left.
+
+    (Files of other test processes running at the same time are held by them, so they do not
+    count; files still held are given ``wait`` seconds to go.)"""
+    end = time.monotonic() + wait
+    while True:
+        new = shm_files() - before
+        leaked = {n for n in new if n not in _mapped_shm()
+                  and not n.startswith("sem.")}  # semaphores are neither mapped nor open
+        if not new or time.monotonic() > end:
+            return leaked
+        if not leaked and not (new - _mapped_shm()):
+            return set()
+        time.sleep(0.2)

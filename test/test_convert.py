@@ -195,3 +195,27 @@ def test_modes():
 def test_time():
     for t in (0, 1, 999_999_999, 1_000_000_000, 123_456_789_012_345):
         assert V.stamp_ns(V.time_msg(t)) == t
+
+
+def test_every_encoder_output_decodes_in_rosbags():
+    """rosbags (the independent reader of the bags) refuses more than 3 trailing bytes: rclpy's
+    own JointState with empty velocity/effort has 8, the encoders none."""
+    from rosbags.typesys import Stores, get_typestore
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    vals = rng.normal(size=len(V.REFERENCE_NAMES))
+    ref = ts.deserialize_cdr(V.reference_encoder().encode(3, vals), "sensor_msgs/msg/JointState")
+    np.testing.assert_array_equal(ref.position, vals)
+    assert list(ref.name) == list(V.REFERENCE_NAMES)
+    st = ts.deserialize_cdr(V.control_state_encoder().encode(3, np.arange(12.0)),
+                            "sensor_msgs/msg/JointState")
+    np.testing.assert_array_equal(st.position, np.arange(12.0))
+    w = ts.deserialize_cdr(V.wrench_encoder().encode(3, np.arange(6.0)), "geometry_msgs/msg/WrenchStamped")
+    assert (w.wrench.force.x, w.wrench.torque.z) == (0.0, 5.0)
+    f = ts.deserialize_cdr(V.forces_encoder(8).encode(0, np.arange(8.0)), "std_msgs/msg/Float64MultiArray")
+    np.testing.assert_array_equal(f.data, np.arange(8.0))
+    o = ts.deserialize_cdr(V.OdometryEncoder().encode(3, [1, 2, 3, 0, 0, 0], np.arange(6.0)),
+                           "nav_msgs/msg/Odometry")
+    assert o.pose.pose.position.z == 3.0 and o.twist.twist.angular.z == 5.0
+    p = ts.deserialize_cdr(V.reference_pose_encoder()(3, 1.0, 2.0, 3.0, 0.0), "geometry_msgs/msg/PoseStamped")
+    assert p.pose.orientation.w == 1.0
+    assert len(V.exact_serialize(V.reference_msg(0, vals))) == len(serialize_message(V.reference_msg(0, vals))) - 8

@@ -31,12 +31,18 @@ def test_one_version_and_ament_layout():
         assert init.startswith('"""') and len(init.strip()) > 10, pkg
 
 
+#: The ROS side of each package: nodes and tools. Everything else is a core and knows no ROS.
+ROS_MODULES = {"nodes.py", "sil.py", "recorder.py", "replay.py", "bagtool.py", "bag_metrics.py",
+               "waypoint_source.py"}
+
+
 def test_cores_do_not_import_rclpy():
-    cores = [p for pkg in ("vortex_guidance", "vortex_control", "vortex_sim")
-             for p in (REPO / pkg).glob("*.py")]
-    assert cores
+    cores = [p for pkg in ("vortex_guidance", "vortex_control", "vortex_sim", "vortex_supervisor")
+             for p in (REPO / pkg).glob("*.py") if p.name not in ROS_MODULES]
+    assert len(cores) > 10
     for p in cores:
-        assert not re.search(r"^\s*(import rclpy|from rclpy)", p.read_text(), re.M), p
+        assert not re.search(r"^\s*(import rclpy|from rclpy|import vortex_msgs_py|from vortex_msgs_py)",
+                             p.read_text(), re.M), p
 
 
 @pytest.mark.parametrize("script", SCRIPTS)

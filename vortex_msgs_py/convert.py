@@ -17,7 +17,7 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry, Path
-from rclpy.serialization import serialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
@@ -508,6 +508,32 @@ def forces_from_cdr(buf, count: int) -> np.ndarray:
     return np.array(f)
 
 
+def exact_serialize(msg) -> bytes:
+    """``serialize_message(msg)`` without trailing bytes past its last field.
+
+    rclpy (Fast CDR) sizes the buffer of a JointState with empty velocity and effort 8 bytes
+    too long; rosbags, the independent reader the bags are checked with, refuses a message with
+    more than 3 trailing bytes. The shortest prefix that still deserialises to ``msg`` is the
+    message itself (found by bisection; for templates and rare messages only).
+    """
+    data = serialize_message(msg)
+    kind = type(msg)
+
+    def whole(n: int) -> bool:
+        try:
+            return deserialize_message(data[:n], kind) == msg
+        except Exception:  # noqa: BLE001 - rclpy raises assorted errors for a cut buffer
+            return False
+    lo, hi = 4, len(data)          # whole(hi) holds
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if whole(mid):
+            hi = mid
+        else:
+            lo = mid + 1
+    return data[:hi]
+
+
 class TemplateEncoder:
     """Serialized messages of one fixed layout (same strings, same sequence lengths) with new
     numbers: the message is serialized once with sentinel values, their offsets found, and
@@ -521,7 +547,7 @@ class TemplateEncoder:
     def __init__(self, build, n: int, stamped: bool = True) -> None:
         sentinels = [struct.unpack("<d", b"VtxS" + struct.pack("<I", 0x100 + i))[0]
                      for i in range(n)]
-        data = bytearray(serialize_message(build(0, sentinels)))
+        data = bytearray(exact_serialize(build(0, sentinels)))
         first = data.find(struct.pack("<d", sentinels[0]))
         if first < 0 or any(data[first + 8 * i:first + 8 * i + 8] != struct.pack("<d", x)
                             for i, x in enumerate(sentinels)):

@@ -247,10 +247,9 @@ def _stop_all(procs: dict[str, subprocess.Popen]) -> list[str]:
                 pass
             procs[n].wait()
             killed.append(n)
-    if any(p.returncode is not None and p.returncode < 0 for p in procs.values()):
-        killed.append("(a node that died by a signal)")
-    if killed:
-        clean_shm()
+    died_by_signal = any(p.returncode is not None and p.returncode < 0 for p in procs.values())
+    if killed or died_by_signal:
+        clean_shm()          # a process that did not exit cleanly leaves its /dev/shm files
     return killed
 
 

@@ -1,0 +1,210 @@
+"""System tests of vortex-sil: the whole graph on a short scenario, as processes and composed,
+recorded, and the bag read back (by rosbags, an independent reader, and by our metrics).
+
+The lockstep SIL computes what the in-process loop computes, so the three ways of running agree
+to rounding; the run is deterministic; every node exits, nothing is left in /dev/shm; a node
+that dies or a Ctrl-C stops the run with a finalised bag."""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rosbags.highlevel import AnyReader
+
+from rosutil import domain_for, leaked_shm, processes_in_domain, shm_files
+from vortex_control.vehicle import load_vehicle
+from vortex_msgs_py import contract as C
+from vortex_sim.bag_metrics import bag_metrics, read_run
+from vortex_sim.closed_loop import run_closed_loop
+from vortex_sim.scenario import load_scenario
+
+REPO = Path(__file__).resolve().parents[1]
+SHORT = REPO / "test" / "scenarios" / "short.yaml"
+BIN = Path(sys.executable).parent
+
+
+def sil_env(domain: int, tmp: Path) -> dict[str, str]:
+    return dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_LOG_DIR=str(tmp / "ros_log"),
+                ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+
+
+def sil(args, domain, tmp, timeout=180):
+    return subprocess.run([str(BIN / "vortex-sil"), *map(str, args)], capture_output=True,
+                          text=True, timeout=timeout, env=sil_env(domain, tmp))
+
+
+class Run:
+    def __init__(self, mode: str, tmp: Path, domain: int) -> None:
+        self.bag = tmp / f"{mode}.mcap"
+        self.shm_before = shm_files()
+        args = ["--scenario", SHORT, "--record", self.bag] + (["--composed"] if mode == "composed" else [])
+        self.proc = sil(args, domain, tmp)
+        self.domain = domain
+        self.shm_left = leaked_shm(self.shm_before)
+
+
+@pytest.fixture(scope="module")
+def inprocess():
+    return run_closed_loop(load_scenario(SHORT)).metrics
+
+
+@pytest.fixture(scope="module", params=["processes", "composed"])
+def run(request, tmp_path_factory):
+    tmp = tmp_path_factory.mktemp(request.param)
+    return Run(request.param, tmp, domain_for(f"test_sil::{request.param}"))
+
+
+def test_run_exits_cleanly_and_loses_nothing(run):
+    assert run.proc.returncode == 0, run.proc.stderr
+    assert "0 lost" in run.proc.stdout, run.proc.stdout
+    assert processes_in_domain(run.domain) == []
+    assert not run.shm_left, f"Fast DDS files left in /dev/shm: {run.shm_left}"
+    assert run.bag.is_file()
+
+
+def test_bag_has_every_contract_topic_with_its_type_and_decodes(run):
+    with AnyReader([run.bag]) as reader:          # rosbags: definitions from the bag only
+        types = {c.topic: c.msgtype for c in reader.connections}
+        for t in C.TOPICS:
+            assert types.get(t.name) == t.type_name, (t.name, types.get(t.name))
+        n = 0
+        for conn, _t, raw in reader.messages():
+            reader.deserialize(raw, conn.msgtype)
+            n += 1
+    assert n > 1000
+
+
+def test_one_answer_per_step(run):
+    counts = read_run(run.bag).counts
+    steps = counts[C.ODOMETRY.name]
+    for t in (C.CLOCK, C.REFERENCE, C.REFERENCE_POSE, C.WRENCH, C.CONTROL_STATE, C.FORCES):
+        assert counts[t.name] == steps, (t.name, counts[t.name], steps)
+    assert counts[C.WAYPOINTS.name] == counts[C.SEGMENTS.name] == counts[C.PATH.name] == 1
+
+
+def test_three_ways_of_running_agree(run, inprocess):
+    m = bag_metrics(read_run(run.bag))
+    for key in ("cross_track_max_m", "cross_track_rms_m", "along_track_max_m",
+                "heading_error_max_deg", "distance_to_path_max_m", "depth_error_max_m",
+                "duration_s", "saturated_fraction", "max_thruster_force_N"):
+        np.testing.assert_allclose(m[key], inprocess[key], rtol=1e-6, atol=1e-9, err_msg=key)
+    assert m["cross_track_max_m"] < 0.25
+
+
+def test_forces_within_limits_and_modes(run):
+    r = read_run(run.bag)
+    th = load_vehicle().thrusters
+    assert r.forces.shape[1] == 8
+    assert np.all(r.forces <= th.f_max + 1e-9) and np.all(r.forces >= th.f_min - 1e-9)
+    assert [m for _, m in r.modes] == [C.MODE_MANEUVER, C.MODE_DP]
+    t_dp = r.modes[1][0]
+    assert r.t_finish is not None and t_dp >= r.t_finish
+
+
+def test_runs_are_deterministic(tmp_path):
+    """Two runs of the same scenario record the same odometry, bit for bit."""
+    a = Run("processes", tmp_path, domain_for("test_sil::determinism"))
+    b_dir = tmp_path / "b"
+    b_dir.mkdir()
+    b = Run("processes", b_dir, domain_for("test_sil::determinism"))
+    assert a.proc.returncode == 0 and b.proc.returncode == 0, (a.proc.stderr, b.proc.stderr)
+    ra, rb = read_run(a.bag), read_run(b.bag)
+    np.testing.assert_array_equal(ra.t, rb.t)
+    np.testing.assert_array_equal(ra.eta, rb.eta)
+    np.testing.assert_array_equal(ra.nu, rb.nu)
+    np.testing.assert_array_equal(ra.forces, rb.forces)
+
+
+def wait_for_stepping(domain, timeout=60.0):
+    """Wait until the simulator process of the domain exists and has run for a while."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if any("vortex-simulator" in c for _, c in processes_in_domain(domain)):
+            time.sleep(4.0)          # start-up and discovery, then some steps
+            return
+        time.sleep(0.1)
+    raise AssertionError("the simulator never started")
+
+
+def test_a_dying_node_stops_the_run_and_is_named(request, tmp_path):
+    domain = domain_for(request.node.nodeid)
+    before = shm_files()
+    bag = tmp_path / "die.mcap"
+    p = subprocess.Popen([str(BIN / "vortex-sil"), "--scenario", "path_a", "--record", str(bag)],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         env=sil_env(domain, tmp_path))
+    try:
+        wait_for_stepping(domain)
+        victim = [pid for pid, c in processes_in_domain(domain) if "vortex-controller" in c]
+        assert victim
+        os.kill(victim[0], signal.SIGKILL)
+        out, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 1, err
+    assert "controller" in err and "exited with code -9" in err
+    assert processes_in_domain(domain) == []
+    assert not leaked_shm(before)
+    with AnyReader([bag]) as reader:              # the bag was finalised anyway
+        assert sum(1 for _ in reader.messages()) > 0
+
+
+def test_ctrl_c_stops_everything_and_finalises_the_bag(request, tmp_path):
+    domain = domain_for(request.node.nodeid)
+    bag = tmp_path / "int.mcap"
+    p = subprocess.Popen([str(BIN / "vortex-sil"), "--scenario", "path_a", "--record", str(bag)],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         env=sil_env(domain, tmp_path))
+    try:
+        wait_for_stepping(domain)
+        p.send_signal(signal.SIGINT)
+        out, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 130, err
+    assert processes_in_domain(domain) == []
+    with AnyReader([bag]) as reader:
+        topics = {c.topic for c in reader.connections}
+        assert C.ODOMETRY.name in topics
+        assert sum(1 for _ in reader.messages()) > 100
+
+
+def test_real_time_paces_sim_time_and_measures_latency(request, tmp_path):
+    t0 = time.monotonic()
+    r = sil(["--scenario", SHORT, "--real-time", "--duration", "2"], domain_for(request.node.nodeid),
+            tmp_path)
+    wall = time.monotonic() - t0
+    assert r.returncode == 0, r.stderr
+    assert "latency: median" in r.stdout
+    assert wall >= 2.0                     # 2 s of sim time took at least 2 s
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--scenario", "no_such_scenario"], "no such file"),
+    (["--duration", "-1"], "--duration"),
+    (["--record", "x.bag"], ".mcap"),
+    (["--topics", "/odometry"], "only with --record"),
+    (["--record", "x.mcap", "--topics", "/nope"], "unknown topic"),
+    (["--processes", "--composed"], "not allowed"),
+])
+def test_bad_arguments_are_one_line_errors(request, tmp_path, args, words):
+    r = sil(args, domain_for(request.node.nodeid), tmp_path, timeout=60)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and words in lines[0], r.stderr
+
+
+def test_bad_scenario_file_is_refused_naming_the_field(request, tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(SHORT.read_text().replace("[4.0, 1.0]", "[0.0, 0.0]"))
+    r = sil(["--scenario", bad], domain_for(request.node.nodeid), tmp_path, timeout=60)
+    assert r.returncode == 2
+    assert "waypoints[1]" in r.stderr and len(r.stderr.strip().splitlines()) == 1
