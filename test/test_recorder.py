@@ -21,6 +21,7 @@ from rclpy.signals import SignalHandlerOptions
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
+from rosutil import leaked_shm, processes_in_domain, shm_files
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.bag import BagError, recover, topic_counts
 from vortex_msgs_py.node import ParameterError
@@ -37,13 +38,15 @@ PROBE = -1.0      # value marking the probe messages sent until the recorder is 
 # ----------------------------------------------------------------------------- harness
 @pytest.fixture
 def ros_env(request, tmp_path, monkeypatch):
-    """Environment of this test's ROS processes: loopback, a domain of its own in 150..229."""
+    """Environment of this test's ROS processes: loopback, a domain of its own in 150..229;
+    afterwards no process may be left in that domain."""
     domain = 150 + zlib.crc32(request.node.nodeid.encode()) % 80
     env = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_DOMAIN_ID": str(domain),
            "ROS_LOG_DIR": str(tmp_path / "ros_log"), "VORTEX_STATS_DIR": str(tmp_path)}
     for k, v in env.items():
         monkeypatch.setenv(k, v)
-    return dict(os.environ, **env)
+    yield dict(os.environ, **env)
+    assert processes_in_domain(domain) == [], "a process of this test is still running"
 
 
 @pytest.fixture
@@ -56,7 +59,7 @@ def ctx(ros_env):
 
 
 @pytest.fixture
-def procs():
+def procs(ros_env):
     """Processes started by a test; any still running at the end are SIGKILLed (and their
     shared-memory files removed)."""
     started: list[subprocess.Popen] = []
@@ -225,6 +228,7 @@ def test_recorder_keeps_every_message_and_finalises_on_signal(ros_env, ctx, proc
 
 
 def test_sigkilled_bag_is_recovered_by_vortex_bag(ros_env, ctx, procs, tmp_path):
+    shm_before = shm_files()
     n = 400
     out = tmp_path / "killed.mcap"
     rec = start_recorder(procs, ros_env, tmp_path, out,
@@ -243,6 +247,7 @@ def test_sigkilled_bag_is_recovered_by_vortex_bag(ros_env, ctx, procs, tmp_path)
     os.killpg(rec.pid, signal.SIGKILL)
     rec.wait(timeout=10)
     clean_shm()
+    assert not leaked_shm(shm_before), "the SIGKILLed recorder's /dev/shm files are left"
     fixed = tmp_path / "fixed.mcap"
     r = subprocess.run([*_script("vortex-bag", "vortex_sim.bagtool"), "recover", str(out),
                         str(fixed)], env=ros_env, capture_output=True, text=True, timeout=60)
