@@ -21,7 +21,7 @@ from rclpy.signals import SignalHandlerOptions
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
-from rosutil import leaked_shm, processes_in_domain, shm_files
+from rosutil import processes_in_domain
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.bag import BagError, recover, topic_counts
 from vortex_msgs_py.node import ParameterError
@@ -72,6 +72,17 @@ def procs(ros_env):
             killed = True
     if killed:
         clean_shm()
+
+
+def shm_held_by(pid: int) -> set[str]:
+    """The Fast DDS files in /dev/shm that process ``pid`` has mapped or open."""
+    names = {line.rsplit("/dev/shm/", 1)[1].strip()
+             for line in Path(f"/proc/{pid}/maps").read_text().splitlines() if "/dev/shm/" in line}
+    for fd in Path(f"/proc/{pid}/fd").iterdir():
+        target = os.readlink(fd)
+        if target.startswith("/dev/shm/"):
+            names.add(target[len("/dev/shm/"):])
+    return {n for n in names if "fastrtps" in n and not n.endswith(" (deleted)")}
 
 
 def clean_shm() -> None:
@@ -228,7 +239,6 @@ def test_recorder_keeps_every_message_and_finalises_on_signal(ros_env, ctx, proc
 
 
 def test_sigkilled_bag_is_recovered_by_vortex_bag(ros_env, ctx, procs, tmp_path):
-    shm_before = shm_files()
     n = 400
     out = tmp_path / "killed.mcap"
     rec = start_recorder(procs, ros_env, tmp_path, out,
@@ -244,10 +254,13 @@ def test_sigkilled_bag_is_recovered_by_vortex_bag(ros_env, ctx, procs, tmp_path)
         time.sleep(0.3)
     finally:
         src.close()
+    # its own segments (the port files are shared with every participant on the machine)
+    held = {n for n in shm_held_by(rec.pid) if not n.startswith("fastrtps_port")}
+    assert held
     os.killpg(rec.pid, signal.SIGKILL)
     rec.wait(timeout=10)
     clean_shm()
-    assert not leaked_shm(shm_before), "the SIGKILLed recorder's /dev/shm files are left"
+    assert not {n for n in held if (Path("/dev/shm") / n).exists()}, "/dev/shm files left"
     fixed = tmp_path / "fixed.mcap"
     r = subprocess.run([*_script("vortex-bag", "vortex_sim.bagtool"), "recover", str(out),
                         str(fixed)], env=ros_env, capture_output=True, text=True, timeout=60)
