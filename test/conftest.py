@@ -34,3 +34,9 @@ def ros(request, monkeypatch):
     r.domain = domain
     yield r
     r.close()
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """Whatever DDS left in /dev/shm (processes killed on purpose by the tests) goes."""
+    from vortex_sim.sil import remove_unused_shm
+    remove_unused_shm()

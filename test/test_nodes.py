@@ -138,14 +138,19 @@ def test_guidance_rejects_bad_odometry_and_answers_good(ros, guidance_graph, cap
     assert any("stale" in ln for ln in warnings) or any("NaN" in ln for ln in warnings)
 
 
-def test_guidance_rejects_out_of_order_odometry(ros, guidance_graph):
+def test_guidance_rejects_old_odometry_and_answers_a_resent_one_again(ros, guidance_graph):
     _, gd, feed = guidance_graph
     feed.odometry(10 * NS)
     assert ros.spin_until(lambda: len(feed.got[C.REFERENCE.name]) == 1)
-    feed.odometry(10 * NS)                 # the same stamp again
-    feed.odometry(10 * NS - 20_000_000)    # older
-    assert ros.spin_until(lambda: gd.rejected["odometry"] == 2)
-    assert len(feed.got[C.REFERENCE.name]) == 1
+    s0 = gd.guidance.s
+    feed.odometry(10 * NS)                 # the same stamp again: the same answer again
+    assert ros.spin_until(lambda: len(feed.got[C.REFERENCE.name]) == 2)
+    assert feed.got[C.REFERENCE.name][1] == feed.got[C.REFERENCE.name][0]
+    assert gd.guidance.s == s0             # nothing integrated
+    feed.odometry(10 * NS - 20_000_000)    # older: rejected
+    assert ros.spin_until(lambda: gd.rejected["odometry"] == 1)
+    ros.spin_for(0.2)
+    assert len(feed.got[C.REFERENCE.name]) == 2
 
 
 def test_guidance_holds_the_path_variable_in_dp(ros, guidance_graph):

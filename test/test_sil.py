@@ -51,7 +51,7 @@ class Run:
 
 @pytest.fixture(scope="module")
 def inprocess():
-    return run_closed_loop(load_scenario(SHORT)).metrics
+    return run_closed_loop(load_scenario(SHORT))
 
 
 @pytest.fixture(scope="module", params=["processes", "composed"])
@@ -81,19 +81,33 @@ def test_bag_has_every_contract_topic_with_its_type_and_decodes(run):
 
 
 def test_one_answer_per_step(run):
-    counts = read_run(run.bag).counts
-    steps = counts[C.ODOMETRY.name]
-    for t in (C.CLOCK, C.REFERENCE, C.REFERENCE_POSE, C.WRENCH, C.CONTROL_STATE, C.FORCES):
-        assert counts[t.name] == steps, (t.name, counts[t.name], steps)
+    r = read_run(run.bag)
+    counts = r.counts
+    steps = len(r.t)                      # distinct stamps answered by guidance
+    assert steps > 1000
+    # The first step is resent if the chain did not answer it in 0.5 s (discovery), so a
+    # stream may have a copy or two of it, never more.
+    for t in (C.CLOCK, C.ODOMETRY, C.REFERENCE, C.REFERENCE_POSE, C.WRENCH, C.CONTROL_STATE,
+              C.FORCES):
+        assert steps <= counts[t.name] <= steps + 3, (t.name, counts[t.name], steps)
     assert counts[C.WAYPOINTS.name] == counts[C.SEGMENTS.name] == counts[C.PATH.name] == 1
 
 
 def test_three_ways_of_running_agree(run, inprocess):
-    m = bag_metrics(read_run(run.bag))
+    """Lockstep over topics computes what the in-process loop computes: the same trajectory
+    step for step, so the same path-following metrics. (The runs end differently: in-process
+    settle_s after s reached the end, the simulator settle_s after the vehicle arrived.)"""
+    r = read_run(run.bag)
+    n = min(len(r.t), len(inprocess.t))
+    assert n > 0.9 * len(inprocess.t)
+    np.testing.assert_allclose(r.t[:n], inprocess.t[:n], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(r.eta[:n], inprocess.eta[:n], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(r.nu[:n], inprocess.nu[:n], rtol=0, atol=1e-9)
+    m, ref = bag_metrics(r), inprocess.metrics
     for key in ("cross_track_max_m", "cross_track_rms_m", "along_track_max_m",
-                "heading_error_max_deg", "distance_to_path_max_m", "depth_error_max_m",
-                "duration_s", "saturated_fraction", "max_thruster_force_N"):
-        np.testing.assert_allclose(m[key], inprocess[key], rtol=1e-6, atol=1e-9, err_msg=key)
+                "heading_error_max_deg", "heading_error_rms_deg", "distance_to_path_max_m",
+                "duration_s"):
+        np.testing.assert_allclose(m[key], ref[key], rtol=1e-6, atol=1e-9, err_msg=key)
     assert m["cross_track_max_m"] < 0.25
 
 
@@ -103,8 +117,7 @@ def test_forces_within_limits_and_modes(run):
     assert r.forces.shape[1] == 8
     assert np.all(r.forces <= th.f_max + 1e-9) and np.all(r.forces >= th.f_min - 1e-9)
     assert [m for _, m in r.modes] == [C.MODE_MANEUVER, C.MODE_DP]
-    t_dp = r.modes[1][0]
-    assert r.t_finish is not None and t_dp >= r.t_finish
+    assert r.t_finish is not None and r.t[-1] > r.t_finish    # the run went on in DP
 
 
 def test_runs_are_deterministic(tmp_path):
@@ -118,7 +131,17 @@ def test_runs_are_deterministic(tmp_path):
     np.testing.assert_array_equal(ra.t, rb.t)
     np.testing.assert_array_equal(ra.eta, rb.eta)
     np.testing.assert_array_equal(ra.nu, rb.nu)
-    np.testing.assert_array_equal(ra.forces, rb.forces)
+    np.testing.assert_array_equal(without_resent_first_step(ra.forces),
+                                  without_resent_first_step(rb.forces))
+
+
+def without_resent_first_step(f):
+    """The commands with the copies of the first step's answer dropped (see vortex_sim.nodes:
+    the first odometry is resent until the chain answers it)."""
+    k = 1
+    while k < len(f) and np.array_equal(f[k], f[0]):
+        k += 1
+    return np.vstack([f[:1], f[k:]])
 
 
 def wait_for_stepping(domain, timeout=60.0):

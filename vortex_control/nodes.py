@@ -87,6 +87,7 @@ class ControllerNode(VortexNode):
         self.odom: dict[int, OdometryState] = {}
         self.refs: dict[int, np.ndarray] = {}
         self.last = None                                  # (t_ns, ControlOutput)
+        self.last_wrench = b""                            # ... and its wrench message
         self.pub_wrench = self.publisher(C.WRENCH)
         self.pub_state = self.publisher(C.CONTROL_STATE)
         self.encode_wrench = wrench_encoder().encode
@@ -108,7 +109,9 @@ class ControllerNode(VortexNode):
             self.reject("odometry", f"stale: stamp {odo.t_ns / 1e9:.3f} s is "
                         f"{(now - odo.t_ns) / 1e9:.3f} s old")
             return
-        if odo.t_ns <= self._newest() or odo.t_ns in self.odom:
+        if odo.t_ns == self._newest():
+            return                        # a resent odometry; its reference repeats the answer
+        if odo.t_ns < self._newest() or odo.t_ns in self.odom:
             self.reject("odometry", f"stamp {odo.t_ns / 1e9:.3f} s not after the last one")
             return
         self.odom[odo.t_ns] = odo
@@ -120,7 +123,10 @@ class ControllerNode(VortexNode):
         except MessageError as exc:
             self.reject("reference", str(exc))
             return
-        if t_ns <= self._newest():
+        if t_ns == self._newest():        # a resent step: the same answer again
+            self.publish(self.pub_wrench, self.last_wrench)
+            return
+        if t_ns < self._newest():
             self.reject("reference", f"stamp {t_ns / 1e9:.3f} s not after the last one")
             return
         self.refs[t_ns] = values
@@ -155,7 +161,8 @@ class ControllerNode(VortexNode):
         tau_k, tau_m = level_hold(phi, theta, p, q, self.level)
         tau = self.lead.step(np.array([out.tau[0], out.tau[1], tau_z, tau_k, tau_m, out.tau[2]]))
         self.last = (odo.t_ns, out)
-        self.publish(self.pub_wrench, self.encode_wrench(odo.t_ns, tau.tolist()))
+        self.last_wrench = self.encode_wrench(odo.t_ns, tau.tolist())
+        self.publish(self.pub_wrench, self.last_wrench)
         self.publish(self.pub_state, self.encode_state(
             odo.t_ns, (*out.z1.tolist(), *out.z2.tolist(), *self.controller.xi.tolist(), *zd)))
 

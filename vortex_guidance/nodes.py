@@ -111,7 +111,8 @@ class GuidanceNode(VortexNode):
     """/odometry + /guidance/segments + /supervisor/control_mode -> /guidance/reference (+ pose).
 
     One reference per odometry message, stamped with the odometry's stamp, so the controller
-    pairs them exactly. The path variable is integrated between odometry stamps (6.4):
+    pairs them exactly; the newest odometry received again is answered again with the same
+    reference (older ones are rejected). The path variable is integrated between odometry stamps (6.4):
     s_{k+1} = s_k + s_dot_k (t_{k+1} - t_k), as the in-process loop does with its fixed step.
     Odometry that arrives before there is a path and a control mode waits (the latest one) and
     is answered as soon as both are there.
@@ -132,6 +133,7 @@ class GuidanceNode(VortexNode):
         self.mode: str | None = None
         self.pending: OdometryState | None = None
         self.last = None                     # (t_ns, GuidanceOutput) of the last reference
+        self.last_ref = b""                  # ... and its message
         self.timeout_ns = int(p["odometry_timeout_s"] * 1e9)
         self.pub_ref = self.publisher(C.REFERENCE)
         self.encode_ref = reference_encoder().encode
@@ -187,6 +189,11 @@ class GuidanceNode(VortexNode):
             self.reject("odometry", f"stale: stamp {odo.t_ns / 1e9:.3f} s is "
                         f"{(now - odo.t_ns) / 1e9:.3f} s old")
             return
+        if self.last is not None and odo.t_ns == self.last[0] and self.pending is None:
+            # The same odometry again (the simulator resends its first step until the chain
+            # answers): answer again with the same reference, nothing integrated.
+            self.publish(self.pub_ref, self.last_ref)
+            return
         newest = self.last[0] if self.last is not None else -1
         if self.pending is not None:
             newest = max(newest, self.pending.t_ns)
@@ -216,7 +223,8 @@ class GuidanceNode(VortexNode):
         r = out.ref
         values = (*r.eta_d.tolist(), *r.eta_d_s.tolist(), *r.eta_d_s2.tolist(), r.v_s, r.v_s_s,
                   r.v_s_t, r.s_dot, self.depth, out.s, out.u_d, out.omega)
-        self.publish(self.pub_ref, self.encode_ref(odo.t_ns, values))
+        self.last_ref = self.encode_ref(odo.t_ns, values)
+        self.publish(self.pub_ref, self.last_ref)
         xd, yd, psid = r.eta_d.tolist()
         self.publish(self.pub_pose, self.encode_pose(odo.t_ns, xd, yd, self.depth, psid))
 

@@ -97,7 +97,7 @@ REFERENCE_POSE = Topic("/guidance/reference_pose", "geometry_msgs/msg/PoseStampe
                        "guidance", ("recorder",))
 CONTROL_MODE = Topic("/supervisor/control_mode", "std_msgs/msg/String", QOS_STATE,
                      "on change (latched)", "-", "-", "MANEUVER, DP or RISK_DP",
-                     "waypoint_source", ("guidance", "simulator", "recorder"))
+                     "waypoint_source", ("guidance", "recorder"))
 WRENCH = Topic("/control/wrench", "geometry_msgs/msg/WrenchStamped", QOS_STREAM,
                "50 Hz (one per odometry)", "base_link", "N, N m",
                "commanded body wrench tau (after lag compensation); stamp = the odometry",

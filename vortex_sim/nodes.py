@@ -18,8 +18,7 @@ from rclpy.clock import Clock, ClockType
 
 from vortex_control.vehicle import load_vehicle
 from vortex_msgs_py import contract as C
-from vortex_msgs_py.convert import (MessageError, clock_msg, forces_from_cdr, mode_from_msg,
-                                    OdometryEncoder)
+from vortex_msgs_py.convert import MessageError, OdometryEncoder, clock_msg, forces_from_cdr
 from vortex_msgs_py.node import Param, VortexNode, run_node
 
 from .model import PlantParams, VehicleModel
@@ -31,18 +30,26 @@ EXIT_STALLED = 3
 
 SIMULATOR_PARAMS = (
     Param("vehicle_file", "vehicle.yaml", "vehicle description of the plant"),
-    Param("scenario_file", "", "scenario (start pose, model error alpha, bias, duration, "
-          "settle); empty: start at the origin, nominal plant, run until stopped"),
+    Param("scenario_file", "", "scenario (start pose, model error alpha, bias, last waypoint, "
+          "duration, settle); empty: start at the origin, nominal plant, run until stopped"),
     Param("step_s", 0.02, "simulation step = odometry period [s]", low=1e-4, high=1.0),
     Param("substeps", 1, "RK4 steps of the plant per simulation step", low=1, high=100),
     Param("real_time", False, "pace the steps to the wall clock with the latest forces; false: "
           "lockstep, each step waits for the forces answering its odometry (deterministic)"),
     Param("duration_s", 0.0, "stop after this much sim time [s]; 0: the scenario's duration_s "
           "(none without a scenario)", low=0.0, high=1e6),
+    Param("arrival_radius_m", 0.05, "the run ends settle_s (scenario) after the vehicle first "
+          "came this close to the last waypoint [m]", low=1e-4, high=100.0),
     Param("expected_subscribers", 0, "lockstep: wait until /odometry has this many subscribers "
           "and /thrusters/forces a publisher before the first step", low=0, high=100),
     Param("startup_timeout_s", 30.0, "give up if the graph is not there after this long [s wall]",
           low=0.1, high=600.0),
+    Param("resend_period_s", 0.5, "lockstep: resend the first step this often until the chain "
+          "answers it (a message sent just after discovery can be lost) [s wall]",
+          low=0.01, high=60.0),
+    Param("first_step_settle_s", 0.2, "lockstep: after the first answer, wait this long for "
+          "answers to resent copies of the first step before going on [s wall]",
+          low=0.0, high=10.0),
     Param("stall_timeout_s", 10.0, "lockstep: give up if no forces answer a step within this "
           "long [s wall]", low=0.1, high=600.0),
     Param("progress", False, "print progress (sim time, real-time factor) every 5 s on stdout"),
@@ -52,16 +59,21 @@ SIMULATOR_PARAMS = (
 class SimulatorNode(VortexNode):
     """The 6-DOF plant (4.9) of :mod:`vortex_sim.model` behind /thrusters/forces -> /odometry.
 
-    The run ends (``done``, exit code 0) at ``duration_s`` or ``settle_s`` after the control
-    mode turned DP, whichever comes first; a stalled lockstep ends it with exit code 3.
+    The run ends (``done``, exit code 0) at ``duration_s``, or ``settle_s`` after the vehicle
+    first came within ``arrival_radius_m`` of the last waypoint, whichever comes first; a
+    stalled lockstep ends it with exit code 3. (The end is decided on the plant's own state:
+    the control mode arrives asynchronously to the lockstep, so ending on it would make the
+    length of a run vary by a step.)
     """
 
     def __init__(self, **kwargs) -> None:
         super().__init__("simulator", SIMULATOR_PARAMS, **kwargs)
         p = self.p
         vehicle = load_vehicle(p["vehicle_file"])
+        self.goal: np.ndarray | None = None
         if p["scenario_file"]:
             sc = load_scenario(p["scenario_file"])
+            self.goal = sc.waypoints[-1]
             plant = PlantParams.from_vehicle(vehicle, alpha=sc.alpha, bias=sc.bias,
                                              bias_slow=sc.bias_slow, bias_period=sc.bias_period)
             eta0, duration, self.settle = sc.eta0, sc.duration, sc.settle
@@ -78,8 +90,11 @@ class SimulatorNode(VortexNode):
         self.lockstep = not p["real_time"]
         self.k = 0
         self.f = np.zeros(self.m)
-        self.t_dp_ns: int | None = None
+        self.t_arrived_ns: int | None = None
         self.waiting = False          # lockstep: odometry k is out, its forces are not yet in
+        self.first_answer: float | None = None   # wall time of the first answer to step 0
+        self.last_send = 0.0
+        self.resends = 0
         self.started = False
         self.unsolicited = 0          # forces that answered no step (the allocator's watchdog)
         self.wall0 = time.monotonic()
@@ -91,7 +106,6 @@ class SimulatorNode(VortexNode):
         self.pub_odom = self.publisher(C.ODOMETRY)
         self.odom_encoder = OdometryEncoder()
         self.subscribe(C.FORCES, self.on_forces, raw=True)
-        self.subscribe(C.CONTROL_MODE, self.on_mode)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         if p["real_time"]:
             self.create_timer(p["step_s"], self.on_real_time_tick, clock=steady)
@@ -115,9 +129,14 @@ class SimulatorNode(VortexNode):
         for _ in range(self.p["substeps"]):
             self.model.step(self.f, self.sub_dt)
         self.k += 1
-        if self.k >= self.n_steps or (self.t_dp_ns is not None
-                                      and self.t_ns >= self.t_dp_ns + self.settle * NS):
-            self.finish("end of scenario")
+        if self.goal is not None and self.t_arrived_ns is None:
+            x = self.model.x
+            if math.hypot(x[0] - self.goal[0], x[1] - self.goal[1]) <= self.p["arrival_radius_m"]:
+                self.t_arrived_ns = self.t_ns
+        if self.k >= self.n_steps:
+            self.finish("end of the scenario's duration")
+        elif self.t_arrived_ns is not None and self.t_ns >= self.t_arrived_ns + self.settle * NS:
+            self.finish(f"at the last waypoint since t = {self.t_arrived_ns / NS:.2f} s")
 
     def finish(self, why: str) -> None:
         if not self.done:
@@ -133,7 +152,7 @@ class SimulatorNode(VortexNode):
     def wait_for_graph(self, now: float) -> None:
         if self.ready():
             self.started = True
-            self.wall0 = self.wait_since = now
+            self.wall0 = self.wait_since = self.last_send = now
             self.waiting = self.lockstep
             self.publish_state()
         elif now - self.wall0 > self.p["startup_timeout_s"]:
@@ -146,7 +165,16 @@ class SimulatorNode(VortexNode):
         now = time.monotonic()
         if not self.started:
             self.wait_for_graph(now)
-        elif self.waiting and now - self.wait_since > self.p["stall_timeout_s"]:
+        elif self.waiting and self.k == 0 and self.first_answer is not None:
+            if now - self.first_answer >= self.p["first_step_settle_s"]:
+                self.wall0 = self.wait_since = now        # the run proper starts here
+                self.step_and_publish()
+        elif (self.waiting and self.k == 0 and not self.done
+              and now - self.last_send >= self.p["resend_period_s"]):
+            self.resends += 1                              # no answer yet: the first message
+            self.last_send = now                           # may have been lost in discovery
+            self.publish_state()
+        if self.waiting and now - self.wait_since > self.p["stall_timeout_s"]:
             self.fail(f"lockstep stalled at t = {self.t_ns / NS:.2f} s: no thruster forces "
                       f"within {self.p['stall_timeout_s']:g} s")
         self.report(now)
@@ -179,21 +207,21 @@ class SimulatorNode(VortexNode):
         if not self.waiting:
             self.unsolicited += 1
             return
+        if self.k == 0:
+            # The first step may have been sent more than once: keep its (identical) answers
+            # coming for first_step_settle_s, then go on from the wall timer.
+            if self.first_answer is None:
+                self.first_answer = time.monotonic()
+            return
+        self.step_and_publish()
+
+    def step_and_publish(self) -> None:
         self.advance()
         if self.done:
             self.waiting = False
             return
         self.wait_since = time.monotonic()
         self.publish_state()
-
-    def on_mode(self, msg) -> None:
-        try:
-            mode = mode_from_msg(msg)
-        except MessageError as exc:
-            self.reject("control mode", str(exc))
-            return
-        if mode == C.MODE_DP and self.t_dp_ns is None and self.started:
-            self.t_dp_ns = self.t_ns
 
     def fail(self, why: str) -> None:
         self.get_logger().error(why)
@@ -214,7 +242,7 @@ class SimulatorNode(VortexNode):
         wall = time.monotonic() - self.wall0
         out.update(steps=self.k, sim_time_s=self.t_ns / NS, wall_time_s=wall,
                    real_time_factor=(self.t_ns / NS) / wall if wall > 0 else None,
-                   unsolicited_forces=self.unsolicited)
+                   unsolicited_forces=self.unsolicited, first_step_resends=self.resends)
         if self.latency_ns:
             lat = np.array(self.latency_ns) / 1e3
             out["latency_us"] = {"n": int(lat.size), "median": float(np.median(lat)),

@@ -254,12 +254,57 @@ def _stop_all(procs: dict[str, subprocess.Popen]) -> list[str]:
 
 
 def clean_shm() -> None:
-    """Remove the Fast DDS shared-memory files a killed process left (ENVIRONMENT.md)."""
+    """Remove the Fast DDS shared-memory files that processes killed by a signal left.
+
+    ``fastdds shm clean`` (ENVIRONMENT.md) removes the segments whose lock file says their owner
+    is gone, but not the port segments that lost their lock file with the process (measured:
+    six ``fastrtps_port*`` files after a SIGKILLed node, "0 zombie ports"). So also remove every
+    ``/dev/shm/fastrtps_*`` (and its ``sem.*_mutex``) that no live process has mapped or open.
+    """
     exe = Path(sys.executable).parent / "fastdds"
-    cmd = [str(exe)] if exe.is_file() else ([shutil.which("fastdds")] if shutil.which("fastdds") else None)
+    cmd = str(exe) if exe.is_file() else shutil.which("fastdds")
     if cmd:
-        subprocess.run(cmd + ["shm", "clean"], stdout=subprocess.DEVNULL,
+        subprocess.run([cmd, "shm", "clean"], stdout=subprocess.DEVNULL,
                        stderr=subprocess.DEVNULL, check=False)
+    remove_unused_shm()
+
+
+def _shm_in_use() -> set[str]:
+    used = set()
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            for line in (d / "maps").read_text().splitlines():
+                if "/dev/shm/" in line:
+                    used.add(line.rsplit("/dev/shm/", 1)[1].split(" (deleted)")[0].strip())
+            for fd in (d / "fd").iterdir():
+                target = os.readlink(fd)
+                if target.startswith("/dev/shm/"):
+                    used.add(target[len("/dev/shm/"):])
+        except OSError:
+            continue
+    return used
+
+
+def remove_unused_shm(shm: Path = Path("/dev/shm")) -> list[str]:
+    """Delete the Fast DDS files in ``shm`` no live process uses; returns their names."""
+    try:
+        names = [p.name for p in shm.iterdir() if p.name.startswith(("fastrtps_", "sem.fastrtps_"))]
+    except OSError:
+        return []
+    used = _shm_in_use()
+    removed = []
+    for name in names:
+        base = name[len("sem."):-len("_mutex")] if name.startswith("sem.") else name
+        if name in used or base in used or f"{base}_el" in used:
+            continue
+        try:
+            (shm / name).unlink()
+            removed.append(name)
+        except OSError:
+            pass
+    return removed
 
 
 # ----------------------------------------------------------------------------- composed

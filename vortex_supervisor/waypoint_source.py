@@ -27,7 +27,9 @@ class WaypointSourceNode(VortexNode):
     """Publishes /guidance/waypoints and /supervisor/control_mode (both latched).
 
     DP is commanded when the reference has reached the end of the path (s = n on
-    /guidance/reference) and the vehicle is within ``acceptance_radius_m`` of the last waypoint.
+    /guidance/reference) and the vehicle is within ``acceptance_radius_m`` of the last waypoint,
+    both at the same stamp (the reference answers the odometry of its stamp), so the decision
+    does not depend on which of the two messages arrives first.
     """
 
     def __init__(self, **kwargs) -> None:
@@ -37,7 +39,8 @@ class WaypointSourceNode(VortexNode):
         self.depth = sc.depth
         self.n_segments = len(sc.waypoints) - 1
         self.radius = self.p["acceptance_radius_m"]
-        self.path_done = False
+        self.s_at: dict[int, float] = {}          # path variable by stamp
+        self.xy_at: dict[int, np.ndarray] = {}    # vehicle position by stamp
         self.mode = C.MODE_MANEUVER
         self.pub_wp = self.publisher(C.WAYPOINTS)
         self.pub_mode = self.publisher(C.CONTROL_MODE)
@@ -51,11 +54,12 @@ class WaypointSourceNode(VortexNode):
 
     def on_reference(self, msg) -> None:
         try:
-            _, values = reference_from_cdr(msg)
+            t_ns, values = reference_from_cdr(msg)
         except MessageError as exc:
             self.reject("reference", str(exc))
             return
-        self.path_done = values[_S] >= self.n_segments - 1e-9
+        self.s_at[t_ns] = float(values[_S])
+        self._decide(t_ns)
 
     def on_odometry(self, msg) -> None:
         try:
@@ -63,13 +67,23 @@ class WaypointSourceNode(VortexNode):
         except MessageError as exc:
             self.reject("odometry", str(exc))
             return
-        if self.mode != C.MODE_MANEUVER or not self.path_done:
+        self.xy_at[odo.t_ns] = odo.eta[:2]
+        self._decide(odo.t_ns)
+
+    def _decide(self, t_ns: int) -> None:
+        if t_ns not in self.s_at or t_ns not in self.xy_at:
+            for buf in (self.s_at, self.xy_at):          # keep the buffers short
+                while len(buf) > 50:
+                    del buf[min(buf)]
             return
-        d = float(np.hypot(*(odo.eta[:2] - self.waypoints[-1])))
+        s, xy = self.s_at.pop(t_ns), self.xy_at.pop(t_ns)
+        if self.mode != C.MODE_MANEUVER or s < self.n_segments - 1e-9:
+            return
+        d = float(np.hypot(*(xy - self.waypoints[-1])))
         if d <= self.radius:
             self.mode = C.MODE_DP
             self.publish(self.pub_mode, mode_msg(self.mode))
-            self.get_logger().info(f"last waypoint reached at t = {odo.t_ns / 1e9:.2f} s "
+            self.get_logger().info(f"last waypoint reached at t = {t_ns / 1e9:.2f} s "
                                    f"({d:.2f} m): control mode {self.mode}")
 
 
