@@ -123,7 +123,7 @@ def generate_launch_description():
             parameters=[params_file, {
                 'use_sim_time': False,
                 'scenario_file': _arg('scenario_file', str),
-                'expected_subscribers': 4,
+                'expected_subscribers': 3,
             }],
             output='screen',
             on_exit=[Shutdown(reason='the simulator stopped')],

@@ -289,7 +289,7 @@ def test_recorder_parameters_are_checked(ctx, tmp_path):
         assert [t.name for t in node.topics] == ["/odometry", "/clock"]
         assert node.stats()["recorded"] == {"/odometry": 0, "/clock": 0}
         node.close()
-        node.on_message("/odometry", b"\x00\x01\x00\x00")     # late: counted, not written
+        node.on_message("/odometry", True, b"\x00\x01\x00\x00")  # late: counted, not written
         assert node.stats()["rejected"] == {"message after the bag was closed": 1}
     finally:
         node.destroy_node()

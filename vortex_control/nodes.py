@@ -104,7 +104,7 @@ class ControllerNode(VortexNode):
         except MessageError as exc:
             self.reject("odometry", str(exc))
             return
-        now = self.get_clock().now().nanoseconds
+        now = self.now_ns()
         if now > 0 and odo.t_ns < now - self.timeout_ns:
             self.reject("odometry", f"stale: stamp {odo.t_ns / 1e9:.3f} s is "
                         f"{(now - odo.t_ns) / 1e9:.3f} s old")
@@ -209,7 +209,7 @@ class ThrustAllocatorNode(VortexNode):
         except MessageError as exc:
             self.reject("wrench", str(exc))
             return
-        now = self.get_clock().now().nanoseconds
+        now = self.now_ns()
         if now > 0 and t_ns < now - self.timeout_ns:
             self.reject("wrench", f"stale: stamp {t_ns / 1e9:.3f} s is {(now - t_ns) / 1e9:.3f} s old")
             return
@@ -222,7 +222,7 @@ class ThrustAllocatorNode(VortexNode):
     def check_watchdog(self) -> None:
         if self.last_wrench_ns is None:
             return                            # nothing was ever commanded: nothing to stop
-        now = self.get_clock().now().nanoseconds
+        now = self.now_ns()
         if now - self.last_wrench_ns <= self.timeout_ns:
             return
         if not self.holding:

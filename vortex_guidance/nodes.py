@@ -76,7 +76,7 @@ class PathGeneratorNode(VortexNode):
 
     def publish_path(self) -> None:
         path = self.path
-        now = self.get_clock().now().nanoseconds
+        now = self.now_ns()
         self.publish(self.pub_segments, segments_msg(PathSegments(
             self.generation, path.lam, self.depth, path.waypoints, path.coefficients)))
         th = np.linspace(0.0, 1.0, self.p["samples_per_segment"])
@@ -184,7 +184,7 @@ class GuidanceNode(VortexNode):
         except MessageError as exc:
             self.reject("odometry", str(exc))
             return
-        now = self.get_clock().now().nanoseconds
+        now = self.now_ns()
         if now > 0 and odo.t_ns < now - self.timeout_ns:
             self.reject("odometry", f"stale: stamp {odo.t_ns / 1e9:.3f} s is "
                         f"{(now - odo.t_ns) / 1e9:.3f} s old")

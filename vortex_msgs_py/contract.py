@@ -75,8 +75,7 @@ CLOCK = Topic("/clock", "rosgraph_msgs/msg/Clock", QOS_STREAM, "50 Hz (every ste
 ODOMETRY = Topic("/odometry", "nav_msgs/msg/Odometry", QOS_STREAM, "50 Hz", "odom / base_link",
                  "m, rad; m/s, rad/s",
                  "pose eta in odom (NED, quaternion of R_z R_y R_x (4.4)); twist nu in base_link "
-                 "(body u v w p q r)", "simulator", ("guidance", "controller", "waypoint_source",
-                                                     "recorder"))
+                 "(body u v w p q r)", "simulator", ("guidance", "controller", "recorder"))
 WAYPOINTS = Topic("/guidance/waypoints", "nav_msgs/msg/Path", QOS_STATE, "on change (latched)",
                   "odom", "m", "the active waypoint list; pose.position.z is the commanded depth",
                   "waypoint_source", ("path_generator", "recorder"))

@@ -372,20 +372,38 @@ def _align(off: int, size: int) -> int:
 _ODOM = struct.Struct("<85d")   # pose 3 + quaternion 4 + covariance 36, twist 6 + covariance 36
 
 
+def _odometry_prefix() -> tuple[bytes, int]:
+    """The CDR of the two frame ids from offset 12, padding zeroed (the encoder writes exactly
+    this), and the offset of the first float64 after them."""
+    out = bytearray()
+    for name in (FRAME_WORLD, FRAME_BODY):
+        out += b"\0" * ((-len(out)) % 4)
+        raw = name.encode() + b"\0"
+        out += _U32.pack(len(raw)) + raw
+    return bytes(out), _align(12 + len(out), 8)
+
+
+_ODOM_PREFIX, _ODOM_OFF = _odometry_prefix()   # the two frame ids as the contract has them
+
+
 def odometry_from_cdr(buf) -> OdometryState:
     """:func:`odometry_from_msg` of a serialized nav_msgs/Odometry (bytes)."""
     try:
         if bytes(buf[:2]) != _CDR_HEADER[:2]:
             raise MessageError("odometry: not little-endian CDR")
         sec, nsec = _STAMP.unpack_from(buf, 4)
-        frame, off = _cdr_string(buf, 12)
-        child, off = _cdr_string(buf, off)
-        v = _ODOM.unpack_from(buf, _align(off, 8))
+        if buf[12:12 + len(_ODOM_PREFIX)] == _ODOM_PREFIX:     # odom / base_link: fixed layout
+            off = _ODOM_OFF
+        else:
+            frame, off = _cdr_string(buf, 12)
+            child, off = _cdr_string(buf, off)
+            if frame != FRAME_WORLD or child != FRAME_BODY:
+                raise MessageError(f"odometry: frames must be {FRAME_WORLD}/{FRAME_BODY}, got "
+                                   f"'{frame}'/'{child}'")
+            off = _align(off, 8)
+        v = _ODOM.unpack_from(buf, off)
     except struct.error:
         raise MessageError("odometry: truncated message") from None
-    if frame != FRAME_WORLD or child != FRAME_BODY:
-        raise MessageError(f"odometry: frames must be {FRAME_WORLD}/{FRAME_BODY}, got "
-                           f"'{frame}'/'{child}'")
     vals = v[0:7] + v[43:49]
     _finite(vals, "odometry")
     phi, theta, psi = euler_from_quaternion(*v[3:7])
@@ -400,9 +418,8 @@ class OdometryEncoder:
 
     def __init__(self) -> None:
         tmpl = bytearray(serialize_message(odometry_msg(0, np.zeros(6), np.zeros(6))))
-        _, off = _cdr_string(tmpl, 12)
-        _, off = _cdr_string(tmpl, off)
-        self._off = _align(off, 8)
+        tmpl[12:12 + len(_ODOM_PREFIX)] = _ODOM_PREFIX     # zeroed padding: the fast path
+        self._off = _ODOM_OFF
         self._tmpl = tmpl
         self._pose = struct.Struct("<7d")
         self._twist = struct.Struct("<6d")

@@ -112,6 +112,8 @@ class VortexNode(Node):
         self.rejected: Counter[str] = Counter()
         self._last_reject_log: dict[str, float] = {}
         self._suppressed: Counter[str] = Counter()
+        self._pub_names: dict[Any, str] = {}
+        self._clock_handle = self.get_clock().handle
         self.done = False          # set by a node whose job is over (the simulator at the end)
         self.exit_code = 0
         for prm in params:
@@ -124,12 +126,22 @@ class VortexNode(Node):
     # --------------------------------------------------------------- topics
     def publisher(self, t: Topic):
         """A publisher of contract row ``t`` (its QoS); publish through :meth:`publish`."""
-        return self.create_publisher(t.msg_type, t.name, t.qos)
+        pub = self.create_publisher(t.msg_type, t.name, t.qos)
+        self._pub_names[pub] = t.name
+        return pub
 
     def publish(self, pub, msg: Any) -> None:
-        """Publish and count (the counts go to the stats file the recorder loss check reads)."""
+        """Publish a message (or its CDR bytes) and count it (the counts go to the stats file
+        the recorder loss check reads)."""
         pub.publish(msg)
-        self.published[pub.topic_name] += 1
+        self.published[self._pub_names[pub]] += 1
+
+    def now_ns(self) -> int:
+        """The node clock [ns] (sim time with use_sim_time): ``get_clock().now()`` without
+        building a Time object (a third of its 7 us, on every message of the hot path)."""
+        h = self._clock_handle
+        with h:
+            return h.get_now().nanoseconds
 
     def subscribe(self, t: Topic, callback: Callable[[Any], None], *, raw: bool = False,
                   every: bool = False):
@@ -199,17 +211,32 @@ class StopFlag:
         self.signal = signum
 
 
-def spin_nodes(nodes: Sequence[VortexNode], executor, stop: StopFlag) -> int:
-    """Spin until a signal, rclpy shutdown, or every node with work has set ``done``.
+def nodes_done(nodes: Sequence[VortexNode]) -> bool:
+    for n in nodes:
+        if n.done:
+            return True
+    return False
+
+
+def spin_nodes(nodes: Sequence[VortexNode], executor, stop: StopFlag,
+               check: Callable[[], bool] | None = None) -> int:
+    """Spin until a signal, rclpy shutdown, a node has set ``done``, or ``check()`` is true
+    (looked at every few events).
 
     Returns the first nonzero ``exit_code`` of the nodes, else 0.
     """
     for n in nodes:
         executor.add_node(n)
+    context = executor.context
+    spin_once = executor.spin_once
+    i = 0
     try:
-        while not stop.set and rclpy.ok(context=executor.context):
-            executor.spin_once(timeout_sec=0.05)
-            if any(n.done for n in nodes):
+        while not stop.set:
+            spin_once(timeout_sec=0.05)
+            i += 1
+            if i % 32 == 0 and (not context.ok() or (check is not None and check())):
+                break                                # (4.5 us a call: not after every event)
+            if nodes_done(nodes):
                 break
     except KeyboardInterrupt:
         pass

@@ -33,6 +33,11 @@ SIMULATOR_PARAMS = (
     Param("scenario_file", "", "scenario (start pose, model error alpha, bias, last waypoint, "
           "duration, settle); empty: start at the origin, nominal plant, run until stopped"),
     Param("step_s", 0.02, "simulation step = odometry period [s]", low=1e-4, high=1.0),
+    Param("clock_period_s", 0.1, "publish /clock every this much sim time (rounded to whole "
+          "steps) [s]. Every node with use_sim_time takes each /clock, so every step would "
+          "cost 6 deliveries a step (a quarter of the SIL's CPU); the stale-input checks and the "
+          "watchdog need 0.1 s, and messages carry their own stamps",
+          low=1e-4, high=10.0),
     Param("substeps", 1, "RK4 steps of the plant per simulation step", low=1, high=100),
     Param("real_time", False, "pace the steps to the wall clock with the latest forces; false: "
           "lockstep, each step waits for the forces answering its odometry (deterministic)"),
@@ -85,6 +90,7 @@ class SimulatorNode(VortexNode):
         self.model = VehicleModel(plant, eta0=eta0)
         self.m = plant.n_thrusters
         self.step_ns = int(round(p["step_s"] * NS))
+        self.clock_every = max(1, int(round(p["clock_period_s"] * NS / self.step_ns)))
         self.n_steps = math.inf if math.isinf(duration) else int(math.ceil(duration * NS / self.step_ns))
         self.sub_dt = p["step_s"] / p["substeps"]
         self.lockstep = not p["real_time"]
@@ -119,7 +125,8 @@ class SimulatorNode(VortexNode):
 
     def publish_state(self) -> None:
         t = self.t_ns
-        self.publish(self.pub_clock, clock_msg(t))
+        if self.k % self.clock_every == 0:
+            self.publish(self.pub_clock, clock_msg(t))
         x = self.model.x
         self.sent_wall = time.perf_counter_ns()
         self.publish(self.pub_odom, self.odom_encoder.encode(t, x[:6], x[6:12]))

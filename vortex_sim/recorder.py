@@ -1,11 +1,14 @@
 """rclpy node that records contract topics, as the serialized bytes received, to an MCAP bag.
 
-Log time of a message = when the recorder received it, on the node clock: wall time on the
-robot; with ``use_sim_time`` (SIL) the simulation time: /clock messages are logged at the time
-they carry and every other message at the last /clock the recorder received (the node clock
-when /clock is not recorded). Before the first /clock the sim time is 0, so latched messages
-that arrive first are logged at 0. Publish time = log time (rclpy does not hand a raw callback
-the sender's time stamp).
+Log time of a message: on the robot, when the recorder received it (wall time). With
+``use_sim_time`` (SIL) the simulation time the message belongs to: the time a /clock carries,
+the header stamp of a stamped message (every answer in the lockstep chain carries the stamp of
+the odometry it answers), and for a message without a header (thruster forces, control mode,
+segments) the latest of those times received before it. So a SIL bag is the same from run to
+run, log times included, however far behind the recorder runs, and /clock may be published
+less often than every step without coarsening the log times. A stamp of 0 (latched messages
+sent before the first /clock) is logged at the latest time. Publish time = log time (rclpy does
+not hand a raw callback the sender's time stamp).
 
 The file is finalised on SIGINT/SIGTERM after the messages still in flight are drained (see
 :meth:`RecorderNode.on_shutdown`); after a SIGKILL, ``vortex-bag recover`` keeps every complete
@@ -71,6 +74,12 @@ RECORDER_PARAMS = (
 )
 
 
+def _has_header(t: C.Topic) -> bool:
+    """Whether messages of ``t`` begin with a std_msgs/Header (whose stamp leads the CDR)."""
+    fields = t.msg_type.get_fields_and_field_types()
+    return next(iter(fields.items()), ("", ""))[1] == "std_msgs/Header"
+
+
 class RecorderNode(VortexNode):
     """Subscribes (raw, reader QoS that sees every message) to ``topics`` and writes each
     message's CDR bytes to ``output``; ``stats()`` adds ``recorded``: messages per topic."""
@@ -99,29 +108,32 @@ class RecorderNode(VortexNode):
         except OSError as exc:
             raise ParameterError(f"output: cannot write '{out}': {exc.strerror or exc}") from None
         self.sim_time = bool(self.get_parameter("use_sim_time").value)
-        self.clock_recorded = any(t is C.CLOCK for t in self.topics)
-        self._clock_ns = 0          # latest /clock received here (sim time only)
+        self._time_ns = 0           # latest sim time carried by a message received here
         for t in self.topics:
-            self.subscribe(t, partial(self.on_message, t.name), raw=True, every=True)
+            timed = t is C.CLOCK or _has_header(t)
+            self.subscribe(t, partial(self.on_message, t.name, timed), raw=True, every=True)
         self.get_logger().info(f"recording {len(self.topics)} topics to {self.output}")
 
-    def on_message(self, name: str, data: bytes) -> None:
+    def on_message(self, name: str, timed: bool, data: bytes) -> None:
         if self.writer.closed:      # another node's shutdown spins the shared executor on
             self.reject("message after the bag was closed", name)
             return
         if not self.sim_time:
             stamp = time.time_ns()          # = the node's ROS clock, at 1/40 of the cost of now()
-        elif name == C.CLOCK.name:
+        elif timed:
             try:
                 stamp = leading_time_ns(data)   # as carried, also when the sim time jumps back
             except ValueError as exc:
-                self.reject("clock", str(exc))
-                stamp = self._clock_ns
-            self._clock_ns = stamp
-        elif self.clock_recorded:
-            stamp = self._clock_ns
+                self.reject(name, str(exc))
+                stamp = 0
+            if name == C.CLOCK.name:
+                self._time_ns = stamp
+            elif stamp > 0:
+                self._time_ns = max(self._time_ns, stamp)
+            else:
+                stamp = self._time_ns
         else:
-            stamp = self.get_clock().now().nanoseconds
+            stamp = self._time_ns
         self.writer.write(name, data, stamp)
 
     # --------------------------------------------------------------- shutdown

@@ -181,19 +181,11 @@ def run_processes(nodes: Sequence[NodeSpec], params_file: Path, env: dict[str, s
     Returns (exit code, failed node, reason, killed nodes).
     """
     logs = run_dir / "logs"
-    logs.mkdir(exist_ok=True)
     procs: dict[str, subprocess.Popen] = {}
-    files = []
     code, failed, reason = 0, None, ""
     try:
         for spec in nodes:
-            log = open(logs / f"{spec.name}.log", "wb")
-            files.append(log)
-            cmd = node_command(spec) + ["--ros-args", "--params-file", str(params_file)]
-            procs[spec.name] = subprocess.Popen(
-                cmd, env=env, stdin=subprocess.DEVNULL,
-                stdout=None if spec.name == "simulator" else log, stderr=log,
-                start_new_session=True)
+            procs[spec.name] = start_node(spec, params_file, env, logs)
         while True:
             if stop.set:
                 code, reason = EXIT_INTERRUPTED, "interrupted"
@@ -220,9 +212,19 @@ def run_processes(nodes: Sequence[NodeSpec], params_file: Path, env: dict[str, s
             time.sleep(0.05)
     finally:
         killed = _stop_all(procs)
-        for f in files:
-            f.close()
     return code, failed, reason, killed
+
+
+def start_node(spec: NodeSpec, params_file: Path, env: dict[str, str], logs: Path) -> subprocess.Popen:
+    """Start a node's console script in a session of its own (a Ctrl-C in the terminal reaches
+    vortex-sil only, which stops the nodes in order); output to ``logs/<node>.log``, the
+    simulator's progress lines to this terminal."""
+    logs.mkdir(exist_ok=True)
+    with open(logs / f"{spec.name}.log", "wb") as log:
+        cmd = node_command(spec) + ["--ros-args", "--params-file", str(params_file)]
+        return subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL,
+                                stdout=None if spec.name == "simulator" else log, stderr=log,
+                                start_new_session=True)
 
 
 def _stop_all(procs: dict[str, subprocess.Popen]) -> list[str]:
@@ -309,8 +311,11 @@ def remove_unused_shm(shm: Path = Path("/dev/shm")) -> list[str]:
 
 # ----------------------------------------------------------------------------- composed
 def run_composed(nodes: Sequence[NodeSpec], params_file: Path, env: dict[str, str],
-                 stop: _Stop) -> tuple[int, str | None, str, dict[str, dict[str, Any]]]:
-    """Every node in this process on one executor. Returns (code, failed, reason, stats)."""
+                 stop: _Stop, watch: dict[str, subprocess.Popen] | None = None,
+                 ) -> tuple[int, str | None, str, dict[str, dict[str, Any]]]:
+    """Every node in this process on one executor; the processes in ``watch`` (the recorder)
+    must stay alive meanwhile. Returns (code, failed, reason, stats)."""
+    watch = watch or {}
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
@@ -333,10 +338,15 @@ def run_composed(nodes: Sequence[NodeSpec], params_file: Path, env: dict[str, st
                 return 2, spec.name, f"node '{spec.name}': {exc}", stats
         executor = make_executor(context=context)
         try:
-            code = spin_nodes(built, executor, stop)
+            code = spin_nodes(built, executor, stop,
+                              check=lambda: any(p.poll() is not None for p in watch.values()))
         except Exception as exc:  # noqa: BLE001 - a callback raised: report it, stop cleanly
             code, reason = EXIT_NODE_FAILED, f"a node raised {type(exc).__name__}: {exc}"
-        if stop.set:
+        dead = [(n, p.returncode) for n, p in watch.items() if p.poll() is not None]
+        if dead and not stop.set:
+            failed = dead[0][0]
+            code, reason = EXIT_NODE_FAILED, f"node '{failed}' exited with code {dead[0][1]}"
+        elif stop.set:
             code, reason = EXIT_INTERRUPTED, "interrupted"
         elif code:
             failed = next((n.get_name() for n in built if n.exit_code), None)
@@ -370,13 +380,20 @@ def run_sil(scenario: Scenario, *, bag: Path | None = None, real_time: bool = Fa
     try:
         env = ros_environment(lock.domain, run_dir)
         if composed:
-            code, failed, reason, stats = run_composed(nodes, params_file, env, stop)
-            killed: list[str] = []
+            # The recorder stays a process of its own, as rosbag2 record would: in the
+            # simulation's process it would take a third of the step time.
+            procs = {n.name: start_node(n, params_file, env, run_dir / "logs")
+                     for n in nodes if n.name == "recorder"}
+            try:
+                code, failed, reason, stats = run_composed(
+                    [n for n in nodes if n.name != "recorder"], params_file, env, stop, procs)
+            finally:
+                killed = _stop_all(procs)
         else:
             code, failed, reason, killed = run_processes(nodes, params_file, env, run_dir, stop)
             stats = {}
-            for f in sorted((run_dir / "stats").glob("*.json")):
-                stats[f.stem] = json.loads(f.read_text())
+        for f in sorted((run_dir / "stats").glob("*.json")):
+            stats.setdefault(f.stem, json.loads(f.read_text()))
     finally:
         stop.restore()
         lock.release()
