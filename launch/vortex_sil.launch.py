@@ -123,7 +123,7 @@ def generate_launch_description():
             parameters=[params_file, {
                 'use_sim_time': False,
                 'scenario_file': _arg('scenario_file', str),
-                'expected_subscribers': 3,
+                'wait_for_nodes': 'controller,guidance,path_generator,recorder,thrust_allocator,waypoint_source',
             }],
             output='screen',
             on_exit=[Shutdown(reason='the simulator stopped')],

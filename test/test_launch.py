@@ -10,7 +10,7 @@ import types
 import pytest
 
 from conftest import REPO
-from vortex_msgs_py import contract as C
+
 from vortex_msgs_py import launchgen
 from vortex_msgs_py.graph import NODES, NODES_BY_NAME, PACKAGE
 from vortex_msgs_py.node import Param
@@ -214,8 +214,7 @@ def test_launch_description(kind, describe):
         if spec.name == "simulator":
             assert overrides["use_sim_time"] is False          # it publishes /clock
             assert arg_value(overrides["scenario_file"], classes, "scenario_file", str)
-            readers = [s for s in C.ODOMETRY.subscribers if s in launched]
-            assert overrides["expected_subscribers"] == len(readers) == 4
+            assert set(overrides["wait_for_nodes"].split(",")) == set(launched) - {"simulator"}
             (shutdown,) = kw["on_exit"]
             assert isinstance(shutdown, classes["Shutdown"])
         else:
@@ -228,5 +227,5 @@ def test_launch_description(kind, describe):
         assert set(overrides) == {"use_sim_time", *{"recorder": ["output"],
                                                     "waypoint_source": ["scenario_file"],
                                                     "simulator": ["scenario_file",
-                                                                  "expected_subscribers"]}
+                                                                  "wait_for_nodes"]}
                                   .get(spec.name, [])}

@@ -294,3 +294,33 @@ def test_parameters_are_read_only_at_run_time_and_described(ros):
     assert gd.p["mu"] == 0.02
     d = gd.describe_parameter("u_max")
     assert d.description and d.floating_point_range[0].to_value == 3.0
+
+
+def test_the_contract_says_who_publishes_and_subscribes(ros, tmp_path):
+    """Every node built together: the publishers and subscribers of each contract topic are
+    the ones the contract (and so the README table and the lockstep start-up) names."""
+    from vortex_msgs_py.graph import NODES
+    overrides = {"recorder": [Parameter("output", value=str(tmp_path / "c.mcap"))],
+                 "simulator": [Parameter("scenario_file", value="path_a")]}
+    built = [ros.add(spec.node_class()(context=ros.context,
+                                       parameter_overrides=overrides.get(spec.name, [])))
+             for spec in NODES]
+    probe = built[0]
+
+    def endpoints(t, kind):
+        infos = (probe.get_publishers_info_by_topic if kind == "pub"
+                 else probe.get_subscriptions_info_by_topic)(t.name)
+        return {i.node_name for i in infos}
+
+    assert ros.spin_until(lambda: all(endpoints(t, "pub") for t in C.TOPICS), 10.0)
+    ros.spin_for(0.5)
+    for t in C.TOPICS:
+        assert endpoints(t, "pub") == {t.publisher}, t.name
+        subs = endpoints(t, "sub")
+        if t is C.CLOCK:                 # every node with use_sim_time takes /clock
+            assert {"thrust_allocator", "recorder"} <= subs, subs
+        else:
+            assert subs == set(t.subscribers), (t.name, subs)
+    for n in built:
+        if hasattr(n, "writer"):
+            n.writer.close()

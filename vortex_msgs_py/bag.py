@@ -25,6 +25,7 @@ from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.records import Channel, Chunk, Header, Message, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
+import mcap.writer as _mcap_writer
 from mcap.writer import CompressionType, Writer
 
 #: Chunk size of the recorder [bytes] (uncompressed). After a SIGKILL everything after the last
@@ -209,6 +210,32 @@ def _compression() -> CompressionType:
             else CompressionType.NONE)
 
 
+class _FastMessage(Message):
+    """mcap's Message with a ``write`` that packs the record in one call: the library's own
+    writes six fields one struct.pack each (about 20 of the recorder's 80 us per message).
+    The bytes are the same (test_bag.py reads the files back with three readers)."""
+
+    _HEAD = struct.Struct("<BQHIQQ")   # opcode, record length, channel, sequence, log, publish
+
+    def write(self, stream) -> None:
+        buf = stream._buffer
+        buf.write(self._HEAD.pack(0x05, 22 + len(self.data), self.channel_id, self.sequence,
+                                  self.log_time, self.publish_time))
+        buf.write(self.data)
+
+
+class _FastWriter(Writer):
+    """mcap's Writer whose messages are :class:`_FastMessage`."""
+
+    def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int,
+                    sequence: int = 0) -> None:
+        saved, _mcap_writer.Message = _mcap_writer.Message, _FastMessage   # (mcap pinned 1.6.0)
+        try:
+            super().add_message(channel_id, log_time, data, publish_time, sequence)
+        finally:
+            _mcap_writer.Message = saved
+
+
 class BagWriter:
     """Write serialized (CDR) messages to an MCAP file in the rosbag2 layout.
 
@@ -233,7 +260,7 @@ class BagWriter:
         self.path = Path(path)
         definitions = {type_name: message_definition(type_name) for _, type_name, _ in topics}
         self._file = _UnbufferedFile(self.path)
-        self._writer = Writer(self._file, chunk_size=chunk_size, compression=_compression())
+        self._writer = _FastWriter(self._file, chunk_size=chunk_size, compression=_compression())
         self._writer.start(profile="ros2", library="vortex_msgs_py.bag")
         schema_ids = {type_name: self._writer.register_schema(type_name, "ros2msg",
                                                               text.encode())

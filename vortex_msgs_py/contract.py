@@ -81,7 +81,7 @@ WAYPOINTS = Topic("/guidance/waypoints", "nav_msgs/msg/Path", QOS_STATE, "on cha
                   "waypoint_source", ("path_generator", "recorder"))
 PATH = Topic("/guidance/path", "nav_msgs/msg/Path", QOS_STATE, "when the path grows (latched)",
              "odom", "m, rad", "the generated C3 path, densely sampled, heading psi_d as "
-             "orientation", "path_generator", ("guidance", "recorder"))
+             "orientation (for display)", "path_generator", ("recorder",))
 SEGMENTS = Topic("/guidance/segments", "std_msgs/msg/Float64MultiArray", QOS_STATE,
                  "when the path grows (latched)", "odom", "m",
                  "C3 segment coefficients (6.2): [lambda, z_d, then for each segment its 8x2 "

@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
-from . import contract as C
+
 from .graph import NODES, PACKAGE, NodeSpec
 
 PROG = "python -m vortex_msgs_py.launchgen"
@@ -59,9 +59,9 @@ def _node_source(n: NodeSpec, names: set[str]) -> list[str]:
     extra: list[str] = []
     if n.name == "simulator":
         # The simulator is the clock: it publishes /clock from its own steps and must not wait
-        # for it. Lockstep needs to know how many readers of /odometry to wait for.
+        # for it. Lockstep waits for the other nodes' subscriptions before the first step.
         params["use_sim_time"] = "False"
-        params["expected_subscribers"] = str(sum(1 for s in C.ODOMETRY.subscribers if s in names))
+        params["wait_for_nodes"] = repr(",".join(sorted(names - {"simulator"})))
         comment.append("        # It publishes /clock, so it runs on its own clock; the launch "
                        "ends when it stops")
         comment.append("        # (end of the scenario), which also stops the recorder cleanly.")

@@ -134,7 +134,10 @@ class VortexNode(Node):
         """Publish a message (or its CDR bytes) and count it (the counts go to the stats file
         the recorder loss check reads)."""
         pub.publish(msg)
-        self.published[self._pub_names[pub]] += 1
+        name = self._pub_names.get(pub)
+        if name is None:                       # a publisher not made by publisher()
+            name = self._pub_names[pub] = pub.topic_name
+        self.published[name] += 1
 
     def now_ns(self) -> int:
         """The node clock [ns] (sim time with use_sim_time): ``get_clock().now()`` without

@@ -45,8 +45,11 @@ SIMULATOR_PARAMS = (
           "(none without a scenario)", low=0.0, high=1e6),
     Param("arrival_radius_m", 0.05, "the run ends settle_s (scenario) after the vehicle first "
           "came this close to the last waypoint [m]", low=1e-4, high=100.0),
-    Param("expected_subscribers", 0, "lockstep: wait until /odometry has this many subscribers "
-          "and /thrusters/forces a publisher before the first step", low=0, high=100),
+    Param("wait_for_nodes", "", "comma-separated nodes of the graph: before the first step, wait "
+          "until every contract topic has the subscribers these nodes make (and /thrusters/"
+          "forces a publisher), then startup_settle_s more; empty: start at once"),
+    Param("startup_settle_s", 0.3, "wait this long after the graph is seen complete, so that "
+          "every other participant has matched too [s wall]", low=0.0, high=60.0),
     Param("startup_timeout_s", 30.0, "give up if the graph is not there after this long [s wall]",
           low=0.1, high=600.0),
     Param("resend_period_s", 0.5, "lockstep: resend the first step this often until the chain "
@@ -100,6 +103,12 @@ class SimulatorNode(VortexNode):
         self.waiting = False          # lockstep: odometry k is out, its forces are not yet in
         self.first_answer: float | None = None   # wall time of the first answer to step 0
         self.last_send = 0.0
+        nodes = {n.strip() for n in p["wait_for_nodes"].split(",") if n.strip()}
+        if nodes:
+            nodes.add(self.get_name())      # its own subscription counts too
+        self.wanted = {t.name: sum(1 for s in t.subscribers if s in nodes) for t in C.TOPICS}
+        self.wanted = {t: n for t, n in self.wanted.items() if n > 0}
+        self.seen_complete: float | None = None
         self.resends = 0
         self.started = False
         self.unsolicited = 0          # forces that answered no step (the allocator's watchdog)
@@ -151,21 +160,33 @@ class SimulatorNode(VortexNode):
             self.get_logger().info(f"{why}: stopped at t = {self.t_ns / NS:.2f} s after "
                                    f"{self.k} steps")
 
-    def ready(self) -> bool:
-        n = self.p["expected_subscribers"]
-        return n == 0 or (self.count_subscribers(C.ODOMETRY.name) >= n
-                          and self.count_publishers(C.FORCES.name) >= 1)
+    def missing(self) -> list[str]:
+        """What the graph still lacks: ``topic (have/want)`` for each short topic."""
+        out = []
+        for t, want in self.wanted.items():
+            have = self.count_subscribers(t)
+            if have < want:
+                out.append(f"{t} ({have}/{want} subscribers)")
+        if self.wanted and self.count_publishers(C.FORCES.name) < 1:
+            out.append(f"{C.FORCES.name} (no publisher)")
+        return out
+
+    def ready(self, now: float) -> bool:
+        if self.seen_complete is None:
+            if self.missing():
+                return False
+            self.seen_complete = now
+        return now - self.seen_complete >= (self.p["startup_settle_s"] if self.wanted else 0.0)
 
     def wait_for_graph(self, now: float) -> None:
-        if self.ready():
+        if self.ready(now):
             self.started = True
             self.wall0 = self.wait_since = self.last_send = now
             self.waiting = self.lockstep
             self.publish_state()
         elif now - self.wall0 > self.p["startup_timeout_s"]:
-            self.fail(f"the graph did not come up within {self.p['startup_timeout_s']:g} s "
-                      f"({self.count_subscribers(C.ODOMETRY.name)} of "
-                      f"{self.p['expected_subscribers']} /odometry subscribers)")
+            self.fail(f"the graph did not come up within {self.p['startup_timeout_s']:g} s; "
+                      f"missing: {', '.join(self.missing())}")
 
     def on_wall_tick(self) -> None:
         """Lockstep: start the run once the graph is there, then watch for a stall."""

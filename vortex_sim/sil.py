@@ -126,7 +126,7 @@ def sil_parameters(scenario: Scenario, *, real_time: bool, duration: float | Non
         out[n.name] = {"ros__parameters": params}
     sim = out["simulator"]["ros__parameters"]
     sim.update(scenario_file=scenario.source, step_s=scenario.tuning.dt, real_time=real_time,
-               expected_subscribers=sum(1 for s in C.ODOMETRY.subscribers if s in names),
+               wait_for_nodes=",".join(sorted(names - {"simulator"})),
                progress=True)
     if duration is not None:
         sim["duration_s"] = float(duration)
