@@ -12,6 +12,7 @@ import pytest
 from conftest import REPO
 
 from vortex_msgs_py import launchgen
+from vortex_msgs_py.contract import expected_subscribers, parse_expected
 from vortex_msgs_py.graph import NODES, NODES_BY_NAME, PACKAGE
 from vortex_msgs_py.node import Param
 from vortex_sim.scenario import load_scenario
@@ -214,7 +215,8 @@ def test_launch_description(kind, describe):
         if spec.name == "simulator":
             assert overrides["use_sim_time"] is False          # it publishes /clock
             assert arg_value(overrides["scenario_file"], classes, "scenario_file", str)
-            assert set(overrides["wait_for_nodes"].split(",")) == set(launched) - {"simulator"}
+            assert parse_expected(overrides["wait_for_subscribers"]) == expected_subscribers(launched)
+            assert parse_expected(overrides["wait_for_subscribers"])["/odometry"] == 3
             (shutdown,) = kw["on_exit"]
             assert isinstance(shutdown, classes["Shutdown"])
         else:
@@ -227,5 +229,5 @@ def test_launch_description(kind, describe):
         assert set(overrides) == {"use_sim_time", *{"recorder": ["output"],
                                                     "waypoint_source": ["scenario_file"],
                                                     "simulator": ["scenario_file",
-                                                                  "wait_for_nodes"]}
+                                                                  "wait_for_subscribers"]}
                                   .get(spec.name, [])}

@@ -232,3 +232,42 @@ def test_bad_scenario_file_is_refused_naming_the_field(request, tmp_path):
     r = sil(["--scenario", bad], domain_for(request.node.nodeid), tmp_path, timeout=60)
     assert r.returncode == 2
     assert "waypoints[1]" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_replayed_odometry_drives_the_guidance_offline(request, tmp_path, run, ros):
+    """vortex-replay of a SIL bag's /clock, /odometry, segments and control mode into a guidance
+    node of this test: it computes, stamp for stamp, the references the bag recorded."""
+    from rclpy.parameter import Parameter
+
+    from vortex_guidance.nodes import GuidanceNode
+    from vortex_msgs_py import convert as V
+    if run.proc.returncode:
+        pytest.skip("the SIL run failed (reported by another test)")
+    recorded = read_run(run.bag)
+    gd = ros.add(GuidanceNode(context=ros.context,
+                              parameter_overrides=[Parameter("use_sim_time", value=True)]))
+    got = {}
+
+    def keep(msg):
+        t, v = V.reference_from_cdr(msg)
+        got[t] = v
+    sink = ros.add(__import__("rclpy").create_node("sink", context=ros.context))
+    sink.create_subscription(C.REFERENCE.msg_type, C.REFERENCE.name, keep, C.reader_qos(C.REFERENCE),
+                             raw=True)
+    env = sil_env(ros.domain, tmp_path)
+    p = subprocess.Popen([str(BIN / "vortex-replay"), str(run.bag), "--topics", C.CLOCK.name,
+                          C.ODOMETRY.name, C.SEGMENTS.name, C.CONTROL_MODE.name, "--rate", "8"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        ros.spin_until(lambda: p.poll() is not None, 60.0)
+        ros.spin_for(0.5)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    out, err = p.communicate()
+    assert p.returncode == 0, err
+    stamps = (recorded.t * 1e9).round().astype(np.int64)
+    common = [k for k, t in enumerate(stamps) if int(t) in got]
+    assert len(common) > 0.95 * len(stamps), (len(common), len(stamps))
+    for k in common:
+        np.testing.assert_allclose(got[int(stamps[k])], recorded.ref[k], rtol=0, atol=1e-12)

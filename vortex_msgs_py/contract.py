@@ -68,8 +68,9 @@ class Topic:
         return self.qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
 
 
-CLOCK = Topic("/clock", "rosgraph_msgs/msg/Clock", QOS_STREAM, "50 Hz (every step)", "-", "s",
-              "simulation time", "simulator",
+CLOCK = Topic("/clock", "rosgraph_msgs/msg/Clock", QOS_STREAM,
+              "10 Hz of sim time (simulator clock_period_s)", "-", "s",
+              "simulation time; every node with use_sim_time takes it", "simulator",
               ("guidance", "controller", "thrust_allocator", "path_generator", "waypoint_source",
                "recorder"))
 ODOMETRY = Topic("/odometry", "nav_msgs/msg/Odometry", QOS_STREAM, "50 Hz", "odom / base_link",
@@ -84,8 +85,9 @@ PATH = Topic("/guidance/path", "nav_msgs/msg/Path", QOS_STATE, "when the path gr
              "orientation (for display)", "path_generator", ("recorder",))
 SEGMENTS = Topic("/guidance/segments", "std_msgs/msg/Float64MultiArray", QOS_STATE,
                  "when the path grows (latched)", "odom", "m",
-                 "C3 segment coefficients (6.2): [lambda, z_d, then for each segment its 8x2 "
-                 "coefficient matrix, row-major]", "path_generator", ("guidance", "recorder"))
+                 "the C3 path (6.1)-(6.3): [generation, lambda, z_d], the waypoints, and each "
+                 "segment's 8x2 coefficients, row-major (layout dims give the sizes)",
+                 "path_generator", ("guidance", "recorder"))
 REFERENCE = Topic("/guidance/reference", "sensor_msgs/msg/JointState", QOS_STREAM,
                   "50 Hz (one per odometry)", "odom", "see names",
                   "controller input (6.9): eta_d, eta_d^s, eta_d^s2, v_s, v_s^s, v_s^t, s_dot, "
@@ -128,6 +130,40 @@ def topic(name: str) -> Topic:
     except KeyError:
         raise ValueError(f"unknown topic '{name}' (the contract has: "
                          f"{', '.join(TOPICS_BY_NAME)})") from None
+
+
+def expected_subscribers(nodes, recorded=None) -> dict[str, int]:
+    """Subscriptions per topic that a graph of ``nodes`` (names) has once it is up, from the
+    contract; the recorder takes only ``recorded`` (topic names; None: every topic)."""
+    nodes = set(nodes)
+    out = {}
+    for t in TOPICS:
+        n = sum(1 for s in t.subscribers if s in nodes and s != "recorder")
+        if "recorder" in nodes and "recorder" in t.subscribers and (recorded is None
+                                                                   or t.name in recorded):
+            n += 1
+        if n:
+            out[t.name] = n
+    return out
+
+
+def format_expected(expected: dict[str, int]) -> str:
+    """``topic:count,...`` (the simulator's wait_for_subscribers parameter)."""
+    return ",".join(f"{t}:{n}" for t, n in expected.items())
+
+
+def parse_expected(text: str) -> dict[str, int]:
+    """Inverse of :func:`format_expected`; a ValueError naming a malformed entry."""
+    out = {}
+    for item in (x.strip() for x in text.split(",")):
+        if not item:
+            continue
+        name, sep, count = item.rpartition(":")
+        if not sep or not count.isdigit():
+            raise ValueError(f"'{item}' is not topic:count")
+        topic(name)
+        out[name] = int(count)
+    return out
 
 
 def reader_qos(t: Topic) -> QoSProfile:

@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
-
+from .contract import expected_subscribers, format_expected
 from .graph import NODES, PACKAGE, NodeSpec
 
 PROG = "python -m vortex_msgs_py.launchgen"
@@ -39,18 +39,15 @@ LAUNCH_PARAMS: dict[str, dict[str, str]] = {
 #: Parameter type of each launch argument passed to a node.
 ARG_TYPES = {"use_sim_time": "bool", "scenario_file": "str", "bag": "str"}
 
-
 def launch_nodes(kind: str) -> tuple[NodeSpec, ...]:
     """The nodes of a launch file of ``kind`` ("robot" or "sil"), in start order."""
     if kind not in KINDS:
         raise ValueError(f"unknown launch file kind '{kind}' (known: {', '.join(KINDS)})")
     return tuple(n for n in NODES if kind == "sil" or n.robot)
 
-
 def launch_path(kind: str, directory: Path = LAUNCH_DIR) -> Path:
     """The file of the launch file of ``kind`` in ``directory``."""
     return Path(directory) / f"vortex_{kind}.launch.py"
-
 
 def _node_source(n: NodeSpec, names: set[str]) -> list[str]:
     args = {"use_sim_time": "use_sim_time", **LAUNCH_PARAMS.get(n.name, {})}
@@ -61,7 +58,7 @@ def _node_source(n: NodeSpec, names: set[str]) -> list[str]:
         # The simulator is the clock: it publishes /clock from its own steps and must not wait
         # for it. Lockstep waits for the other nodes' subscriptions before the first step.
         params["use_sim_time"] = "False"
-        params["wait_for_nodes"] = repr(",".join(sorted(names - {"simulator"})))
+        params["wait_for_subscribers"] = repr(format_expected(expected_subscribers(names)))
         comment.append("        # It publishes /clock, so it runs on its own clock; the launch "
                        "ends when it stops")
         comment.append("        # (end of the scenario), which also stops the recorder cleanly.")
@@ -79,7 +76,6 @@ def _node_source(n: NodeSpec, names: set[str]) -> list[str]:
         *extra,
         "        ),",
     ]
-
 
 def launch_source(kind: str) -> str:
     """The Python source of the launch file of ``kind`` ("robot" or "sil")."""
@@ -168,7 +164,6 @@ def launch_source(kind: str) -> str:
     lines += ["    ])", ""]
     return "\n".join(lines)
 
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Write launch/vortex_{robot,sil}.launch.py, or with ``--check`` report whether they are
     up to date (exit code 1 if not)."""
@@ -195,7 +190,6 @@ def main(argv: Sequence[str] | None = None) -> int:
               "and commit the result", file=sys.stderr)
         return 1
     return 0
-
 
 if __name__ == "__main__":
     sys.exit(main())

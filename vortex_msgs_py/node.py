@@ -7,6 +7,7 @@ call :func:`run_node`.
 """
 from __future__ import annotations
 
+import gc
 import json
 import math
 import os
@@ -263,6 +264,10 @@ def run_node(factory: Callable[..., VortexNode], name: str,
     code = 0
     try:
         node = factory()
+        # What exists now lives as long as the process: out of the collector's sight, so that
+        # its collections (every ~700 allocations, and the hot path allocates) stay short.
+        gc.collect()
+        gc.freeze()
         executor = make_executor()
         code = spin_nodes([node], executor, stop)
         executor.shutdown(timeout_sec=1.0)

@@ -19,7 +19,7 @@ from rclpy.clock import Clock, ClockType
 from vortex_control.vehicle import load_vehicle
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.convert import MessageError, OdometryEncoder, clock_msg, forces_from_cdr
-from vortex_msgs_py.node import Param, VortexNode, run_node
+from vortex_msgs_py.node import Param, ParameterError, VortexNode, run_node
 
 from .model import PlantParams, VehicleModel
 from .scenario import load_scenario
@@ -45,9 +45,10 @@ SIMULATOR_PARAMS = (
           "(none without a scenario)", low=0.0, high=1e6),
     Param("arrival_radius_m", 0.05, "the run ends settle_s (scenario) after the vehicle first "
           "came this close to the last waypoint [m]", low=1e-4, high=100.0),
-    Param("wait_for_nodes", "", "comma-separated nodes of the graph: before the first step, wait "
-          "until every contract topic has the subscribers these nodes make (and /thrusters/"
-          "forces a publisher), then startup_settle_s more; empty: start at once"),
+    Param("wait_for_subscribers", "", "before the first step, wait until each of these topics "
+          "has this many subscribers (topic:count,...; contract.expected_subscribers of the "
+          "graph's nodes) and /thrusters/forces a publisher, then startup_settle_s more; empty: "
+          "start at once"),
     Param("startup_settle_s", 0.3, "wait this long after the graph is seen complete, so that "
           "every other participant has matched too [s wall]", low=0.0, high=60.0),
     Param("startup_timeout_s", 30.0, "give up if the graph is not there after this long [s wall]",
@@ -103,11 +104,10 @@ class SimulatorNode(VortexNode):
         self.waiting = False          # lockstep: odometry k is out, its forces are not yet in
         self.first_answer: float | None = None   # wall time of the first answer to step 0
         self.last_send = 0.0
-        nodes = {n.strip() for n in p["wait_for_nodes"].split(",") if n.strip()}
-        if nodes:
-            nodes.add(self.get_name())      # its own subscription counts too
-        self.wanted = {t.name: sum(1 for s in t.subscribers if s in nodes) for t in C.TOPICS}
-        self.wanted = {t: n for t, n in self.wanted.items() if n > 0}
+        try:
+            self.wanted = C.parse_expected(p["wait_for_subscribers"])
+        except ValueError as exc:
+            raise ParameterError(f"wait_for_subscribers: {exc}") from None
         self.seen_complete: float | None = None
         self.resends = 0
         self.started = False

@@ -38,6 +38,10 @@ EXIT_NODE_FAILED = 1
 EXIT_INTERRUPTED = 130
 #: Wall time a node gets to exit after SIGINT before it is killed [s].
 STOP_TIMEOUT_S = 10.0
+#: Nodes off the control chain run at a lower CPU priority (nice), so that on two cores the
+#: chain sim -> guidance -> controller -> allocator gets the CPU first; the recorder's deep
+#: queues (contract.STREAM_DEPTH) absorb its lag and it catches up when the chain waits.
+BACKGROUND_NICE = {"recorder": 10, "waypoint_source": 5, "path_generator": 5}
 #: ROS domains vortex-sil picks from when ROS_DOMAIN_ID is not set (locked per run).
 DOMAIN_RANGE = range(1, 101)
 
@@ -126,7 +130,7 @@ def sil_parameters(scenario: Scenario, *, real_time: bool, duration: float | Non
         out[n.name] = {"ros__parameters": params}
     sim = out["simulator"]["ros__parameters"]
     sim.update(scenario_file=scenario.source, step_s=scenario.tuning.dt, real_time=real_time,
-               wait_for_nodes=",".join(sorted(names - {"simulator"})),
+               wait_for_subscribers=C.format_expected(C.expected_subscribers(names, topics)),
                progress=True)
     if duration is not None:
         sim["duration_s"] = float(duration)
@@ -222,9 +226,11 @@ def start_node(spec: NodeSpec, params_file: Path, env: dict[str, str], logs: Pat
     logs.mkdir(exist_ok=True)
     with open(logs / f"{spec.name}.log", "wb") as log:
         cmd = node_command(spec) + ["--ros-args", "--params-file", str(params_file)]
+        nice = BACKGROUND_NICE.get(spec.name, 0)
         return subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL,
                                 stdout=None if spec.name == "simulator" else log, stderr=log,
-                                start_new_session=True)
+                                start_new_session=True,
+                                preexec_fn=(lambda: os.nice(nice)) if nice else None)
 
 
 def _stop_all(procs: dict[str, subprocess.Popen]) -> list[str]:
@@ -444,7 +450,7 @@ def format_summary(scenario: Scenario, result: SilResult, metrics: dict[str, flo
             f"  depth error         max {m['depth_error_max_m']:.3f} m",
             f"  path finished after {m['duration_s']:.1f} s; final position error "
             f"{m['final_position_error_m']:.3f} m",
-            f"  max thruster force  {m['max_thruster_force_N']:.1f} N, saturated "
+            f"  largest thruster command {m['max_thruster_force_N']:.1f} N, saturated "
             f"{100 * m['saturated_fraction']:.1f} % of steps",
         ]
     return "\n".join(lines)

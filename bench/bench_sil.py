@@ -1,0 +1,73 @@
+"""Benchmark of the ROS 2 graph: SIL real-time factor in lockstep (separate processes and
+composed), odometry -> thruster-command latency across the node chain in real time, and
+messages the recorder lost.
+
+Run:  .venv/bin/python bench/bench_sil.py [--runs N] [--scenario path_a] [--real-time-s 20]
+Prints numbers; asserts nothing. ROS_DOMAIN_ID and loopback discovery are set as vortex-sil
+sets them.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import sys
+import time
+
+from vortex_sim.scenario import load_scenario
+from vortex_sim.sil import recorder_losses, run_sil
+
+
+def one(scenario, *, composed: bool, real_time: bool = False, duration: float | None = None):
+    import tempfile
+    from pathlib import Path
+    run_dir = Path(tempfile.mkdtemp(prefix="vortex-bench-"))
+    t0 = time.monotonic()
+    r = run_sil(scenario, bag=run_dir / "bench.mcap", composed=composed, real_time=real_time,
+                duration=duration, run_dir=run_dir)
+    wall = time.monotonic() - t0
+    if r.exit_code:
+        sys.exit(f"run failed: {r.reason}")
+    sim = r.stats["simulator"]
+    losses = recorder_losses(r)
+    lost = sum(max(p - n, 0) for p, n in losses.values())
+    total = sum(n for _, n in losses.values())
+    return sim, wall, lost, total
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--runs", type=int, default=3, help="runs per mode (default 3)")
+    ap.add_argument("--scenario", default="path_a")
+    ap.add_argument("--real-time-s", type=float, default=20.0,
+                    help="sim seconds of the real-time latency run (default 20)")
+    args = ap.parse_args()
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    sc = load_scenario(args.scenario)
+    print(f"scenario {sc.name}; {os.cpu_count()} cores; {args.runs} runs per mode\n")
+    print(f"{'lockstep mode':<24}{'RTF median':>11}{'min':>8}{'max':>8}{'steps/s':>9}"
+          f"{'wall/run':>10}{'lost':>7}{'recorded':>10}")
+    for composed in (False, True):
+        rtf, walls, lost, total, steps = [], [], 0, 0, []
+        for _ in range(args.runs):
+            sim, wall, l, n = one(sc, composed=composed)
+            rtf.append(sim["real_time_factor"])
+            steps.append(sim["steps"] / sim["wall_time_s"])
+            walls.append(wall)
+            lost += l
+            total += n
+        name = "composed (1 process)" if composed else "processes (7)"
+        print(f"{name:<24}{statistics.median(rtf):>10.1f}x{min(rtf):>7.1f}x{max(rtf):>7.1f}x"
+              f"{statistics.median(steps):>9.0f}{statistics.median(walls):>9.1f}s{lost:>7}"
+              f"{total:>10}")
+    print("\n(RTF: simulated time / wall time of the stepping; wall/run adds start-up, "
+          "shut-down and reading the bag)")
+    sim, wall, lost, total = one(sc, composed=False, real_time=True, duration=args.real_time_s)
+    lat = sim["latency_us"]
+    print(f"\nreal time, processes, {args.real_time_s:g} s: odometry -> thruster forces latency "
+          f"median {lat['median']:.0f} us, p99 {lat['p99']:.0f} us, max {lat['max']:.0f} us "
+          f"over {lat['n']} steps; recorder lost {lost} of {total}")
+
+
+if __name__ == "__main__":
+    main()
