@@ -15,7 +15,7 @@ import sys
 import time
 
 from vortex_sim.scenario import load_scenario
-from vortex_sim.sil import recorder_losses, run_sil
+from vortex_sim.sil import chain_latency_us, recorder_losses, run_sil
 
 
 def one(scenario, *, composed: bool, real_time: bool = False, duration: float | None = None):
@@ -32,6 +32,7 @@ def one(scenario, *, composed: bool, real_time: bool = False, duration: float | 
     losses = recorder_losses(r)
     lost = sum(max(p - n, 0) for p, n in losses.values())
     total = sum(n for _, n in losses.values())
+    sim["chain_latency_us"] = chain_latency_us(r)
     return sim, wall, lost, total
 
 
@@ -63,10 +64,13 @@ def main() -> None:
     print("\n(RTF: simulated time / wall time of the stepping; wall/run adds start-up, "
           "shut-down and reading the bag)")
     sim, wall, lost, total = one(sc, composed=False, real_time=True, duration=args.real_time_s)
-    lat = sim["latency_us"]
-    print(f"\nreal time, processes, {args.real_time_s:g} s: odometry -> thruster forces latency "
-          f"median {lat['median']:.0f} us, p99 {lat['p99']:.0f} us, max {lat['max']:.0f} us "
-          f"over {lat['n']} steps; recorder lost {lost} of {total}")
+    print(f"\nreal time, processes, {args.real_time_s:g} s of sim time; recorder lost {lost} of "
+          f"{total}")
+    for name, lat in (("odometry -> thruster command (sim publishes -> allocator publishes)",
+                       sim["chain_latency_us"]),
+                      ("round trip (sim publishes -> sim receives the forces)", sim["latency_us"])):
+        print(f"  {name:<70} median {lat['median']:6.0f} us  p99 {lat['p99']:6.0f} us  "
+              f"max {lat['max']:6.0f} us  ({lat['n']} steps)")
 
 
 if __name__ == "__main__":

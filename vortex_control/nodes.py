@@ -7,6 +7,7 @@ Thin shells around :mod:`vortex_control.backstepping`, :mod:`.depth`, :mod:`.lea
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 from rclpy.clock import Clock, ClockType
@@ -23,6 +24,8 @@ from .depth import DepthController, DepthParams, LevelParams, level_hold
 from .lead import LeadCompensator
 from .vehicle import load_vehicle
 
+#: Publication times the allocator keeps for the latency measurement (vortex-sil, bench).
+TIMES_KEPT = 200_000
 #: How many unmatched odometry / reference messages the controller keeps while pairing them.
 PAIR_BUFFER = 50
 
@@ -197,6 +200,7 @@ class ThrustAllocatorNode(VortexNode):
         self.holding = False
         self.last_zero_ns = 0
         self.trips = 0
+        self.command_times: list[tuple[int, int]] = []   # (wrench stamp, CLOCK_MONOTONIC ns)
         self.pub = self.publisher(C.FORCES)
         self.encode_forces = forces_encoder(self.m).encode
         self.subscribe(C.WRENCH, self.on_wrench, raw=True)
@@ -218,6 +222,8 @@ class ThrustAllocatorNode(VortexNode):
             self.get_logger().info("wrenches are back: watchdog released")
             self.holding = False
         self.publish(self.pub, self.encode_forces(0, self.allocator.allocate(tau).f.tolist()))
+        if len(self.command_times) < TIMES_KEPT:
+            self.command_times.append((t_ns, time.perf_counter_ns()))
 
     def check_watchdog(self) -> None:
         if self.last_wrench_ns is None:
@@ -238,6 +244,7 @@ class ThrustAllocatorNode(VortexNode):
     def stats(self) -> dict:
         out = super().stats()
         out["watchdog_trips"] = self.trips
+        out["command_times"] = self.command_times      # for the latency across the chain
         return out
 
 

@@ -117,6 +117,7 @@ class SimulatorNode(VortexNode):
         self.last_progress = self.wall0
         self.sent_wall: int | None = None      # perf_counter_ns when odometry k was published
         self.latency_ns: list[int] = []
+        self.odometry_times: list[tuple[int, int]] = []   # (stamp, CLOCK_MONOTONIC ns)
         self.pub_clock = self.publisher(C.CLOCK)
         self.pub_odom = self.publisher(C.ODOMETRY)
         self.odom_encoder = OdometryEncoder()
@@ -138,6 +139,8 @@ class SimulatorNode(VortexNode):
             self.publish(self.pub_clock, clock_msg(t))
         x = self.model.x
         self.sent_wall = time.perf_counter_ns()
+        if len(self.odometry_times) < 200_000:
+            self.odometry_times.append((t, self.sent_wall))
         self.publish(self.pub_odom, self.odom_encoder.encode(t, x[:6], x[6:12]))
 
     def advance(self) -> None:
@@ -227,7 +230,8 @@ class SimulatorNode(VortexNode):
             self.reject("thruster forces", str(exc))
             return
         if self.sent_wall is not None:
-            self.latency_ns.append(time.perf_counter_ns() - self.sent_wall)
+            if self.t_ns >= NS:               # steady state: not the start-up of the graph
+                self.latency_ns.append(time.perf_counter_ns() - self.sent_wall)
             self.sent_wall = None
         self.f = f
         if not self.lockstep or self.done:
@@ -273,6 +277,7 @@ class SimulatorNode(VortexNode):
                    unsolicited_forces=self.unsolicited, first_step_resends=self.resends)
         if self.latency_ns:
             lat = np.array(self.latency_ns) / 1e3
+            out["odometry_times"] = self.odometry_times
             out["latency_us"] = {"n": int(lat.size), "median": float(np.median(lat)),
                                  "p99": float(np.percentile(lat, 99)), "max": float(lat.max())}
         return out

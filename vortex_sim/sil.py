@@ -407,6 +407,26 @@ def run_sil(scenario: Scenario, *, bag: Path | None = None, real_time: bool = Fa
                      wall_s=time.monotonic() - t0, run_dir=run_dir, killed=killed)
 
 
+#: The latency statistics leave out the start-up of a run (sim time before this) [ns].
+STEADY_AFTER_NS = 1_000_000_000
+
+
+def chain_latency_us(result: SilResult) -> dict[str, float] | None:
+    """Odometry published by the simulator -> thruster forces published by the allocator for
+    it, per step, from both nodes' CLOCK_MONOTONIC time stamps (one clock for every process of
+    the machine): n, median, p99, max [us], from 1 s of sim time on (the first odometry waits
+    for the path and the control mode). None without both records."""
+    import numpy as np
+    sent = dict(map(tuple, result.stats.get("simulator", {}).get("odometry_times", [])))
+    cmds = result.stats.get("thrust_allocator", {}).get("command_times", [])
+    lat = [(pub - sent[t]) / 1e3 for t, pub in cmds if t in sent and t >= STEADY_AFTER_NS]
+    if not lat:
+        return None
+    a = np.array(lat)
+    return {"n": int(a.size), "median": float(np.median(a)), "p99": float(np.percentile(a, 99)),
+            "max": float(a.max())}
+
+
 def recorder_losses(result: SilResult) -> dict[str, tuple[int, int]]:
     """Per recorded topic: (published by the graph, recorded). Equal counts mean nothing lost."""
     rec = result.stats.get("recorder", {}).get("recorded", {})
@@ -431,9 +451,13 @@ def format_summary(scenario: Scenario, result: SilResult, metrics: dict[str, flo
         rtf = sim.get("real_time_factor")
         lines.append(f"  simulated {sim.get('sim_time_s', 0):.1f} s in {sim.get('wall_time_s', 0):.1f} s"
                      + (f" ({rtf:.1f}x real time)" if rtf else "") + f", {sim.get('steps', 0)} steps")
-        lat = sim.get("latency_us")
+        lat, chain = sim.get("latency_us"), chain_latency_us(result)
+        if chain and real_time:
+            lines.append(f"  odometry -> thruster command latency: median {chain['median']:.0f} us, "
+                         f"p99 {chain['p99']:.0f} us (published by the simulator -> by the "
+                         f"allocator)")
         if lat and real_time:
-            lines.append(f"  odometry -> thruster forces latency: median {lat['median']:.0f} us, "
+            lines.append(f"  round trip to the simulator:          median {lat['median']:.0f} us, "
                          f"p99 {lat['p99']:.0f} us")
     losses = recorder_losses(result)
     if result.bag is not None and losses:
