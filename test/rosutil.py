@@ -84,21 +84,8 @@ def shm_files() -> set[str]:
 
 def _mapped_shm() -> set[str]:
     """Names of /dev/shm files some live process has mapped or open."""
-    names = set()
-    for d in Path("/proc").iterdir():
-        if not d.name.isdigit():
-            continue
-        try:
-            for line in (d / "maps").read_text().splitlines():
-                if "/dev/shm/" in line:
-                    names.add(line.rsplit("/dev/shm/", 1)[1].strip())
-            for fd in (d / "fd").iterdir():
-                target = os.readlink(fd)
-                if target.startswith("/dev/shm/"):
-                    names.add(target[len("/dev/shm/"):])
-        except OSError:
-            continue
-    return names
+    from vortex_sim.sil import shm_in_use
+    return shm_in_use()
 
 
 def leaked_shm(before: set[str], wait: float = 2.0) -> set[str]:

@@ -13,7 +13,7 @@ import numpy as np
 from rclpy.clock import Clock, ClockType
 
 from vortex_msgs_py import contract as C
-from vortex_msgs_py.convert import (MessageError, OdometryState, control_state_encoder,
+from vortex_msgs_py.convert import (OdometryState, control_state_encoder,
                                     forces_encoder, odometry_from_cdr, reference_from_cdr,
                                     wrench_encoder, wrench_from_cdr)
 from vortex_msgs_py.node import Param, VortexNode, run_node
@@ -102,15 +102,8 @@ class ControllerNode(VortexNode):
         return self.last[0] if self.last is not None else -1
 
     def on_odometry(self, msg) -> None:
-        try:
-            odo = odometry_from_cdr(msg)
-        except MessageError as exc:
-            self.reject("odometry", str(exc))
-            return
-        now = self.now_ns()
-        if now > 0 and odo.t_ns < now - self.timeout_ns:
-            self.reject("odometry", f"stale: stamp {odo.t_ns / 1e9:.3f} s is "
-                        f"{(now - odo.t_ns) / 1e9:.3f} s old")
+        odo = self.decode("odometry", odometry_from_cdr, msg)
+        if odo is None or not self.fresh("odometry", odo.t_ns, self.timeout_ns):
             return
         if odo.t_ns == self._newest():
             return                        # a resent odometry; its reference repeats the answer
@@ -121,11 +114,10 @@ class ControllerNode(VortexNode):
         self._pair(odo.t_ns)
 
     def on_reference(self, msg) -> None:
-        try:
-            t_ns, values = reference_from_cdr(msg)
-        except MessageError as exc:
-            self.reject("reference", str(exc))
+        ref = self.decode("reference", reference_from_cdr, msg)
+        if ref is None:
             return
+        t_ns, values = ref
         if t_ns == self._newest():        # a resent step: the same answer again
             self.publish(self.pub_wrench, self.last_wrench)
             return
@@ -208,16 +200,11 @@ class ThrustAllocatorNode(VortexNode):
         self.create_timer(0.02, self.check_watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def on_wrench(self, msg) -> None:
-        try:
-            t_ns, tau = wrench_from_cdr(msg)
-        except MessageError as exc:
-            self.reject("wrench", str(exc))
+        w = self.decode("wrench", wrench_from_cdr, msg)
+        if w is None or not self.fresh("wrench", w[0], self.timeout_ns):
             return
-        now = self.now_ns()
-        if now > 0 and t_ns < now - self.timeout_ns:
-            self.reject("wrench", f"stale: stamp {t_ns / 1e9:.3f} s is {(now - t_ns) / 1e9:.3f} s old")
-            return
-        self.last_wrench_ns = now
+        t_ns, tau = w
+        self.last_wrench_ns = self.now_ns()
         if self.holding:
             self.get_logger().info("wrenches are back: watchdog released")
             self.holding = False

@@ -48,11 +48,10 @@ class PathGeneratorNode(VortexNode):
         self.subscribe(C.WAYPOINTS, self.on_waypoints)
 
     def on_waypoints(self, msg) -> None:
-        try:
-            wp, depth = waypoints_from_msg(msg)
-        except MessageError as exc:
-            self.reject("waypoints", str(exc))
+        decoded = self.decode("waypoints", waypoints_from_msg, msg)
+        if decoded is None:
             return
+        wp, depth = decoded
         old = self.path
         grows = (old is not None and depth == self.depth and len(wp) >= old.n_segments + 1
                  and np.allclose(wp[:old.n_segments + 1], old.waypoints, rtol=0.0,
@@ -171,23 +170,14 @@ class GuidanceNode(VortexNode):
         self._answer_pending()
 
     def on_mode(self, msg) -> None:
-        try:
-            self.mode = mode_from_msg(msg)
-        except MessageError as exc:
-            self.reject("control mode", str(exc))
-            return
-        self._answer_pending()
+        mode = self.decode("control mode", mode_from_msg, msg)
+        if mode is not None:
+            self.mode = mode
+            self._answer_pending()
 
     def on_odometry(self, msg) -> None:
-        try:
-            odo = odometry_from_cdr(msg)
-        except MessageError as exc:
-            self.reject("odometry", str(exc))
-            return
-        now = self.now_ns()
-        if now > 0 and odo.t_ns < now - self.timeout_ns:
-            self.reject("odometry", f"stale: stamp {odo.t_ns / 1e9:.3f} s is "
-                        f"{(now - odo.t_ns) / 1e9:.3f} s old")
+        odo = self.decode("odometry", odometry_from_cdr, msg)
+        if odo is None or not self.fresh("odometry", odo.t_ns, self.timeout_ns):
             return
         if self.last is not None and odo.t_ns == self.last[0] and self.pending is None:
             # The same odometry again (the simulator resends its first step until the chain

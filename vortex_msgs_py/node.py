@@ -171,6 +171,24 @@ class VortexNode(Node):
         self._last_reject_log[kind] = now
         self.get_logger().warning(f"rejected {kind}: {message}{extra}")
 
+    def decode(self, kind: str, decoder: Callable[..., Any], msg: Any, *args: Any) -> Any:
+        """``decoder(msg, *args)``, or None after :meth:`reject` if it raises a ValueError
+        (every codec's MessageError is one)."""
+        try:
+            return decoder(msg, *args)
+        except ValueError as exc:
+            self.reject(kind, str(exc))
+            return None
+
+    def fresh(self, kind: str, t_ns: int, timeout_ns: int) -> bool:
+        """Whether a stamp is at most ``timeout_ns`` older than the node clock; a stale one is
+        rejected. (Before the first /clock, with use_sim_time, the clock is 0: no check.)"""
+        now = self.now_ns()
+        if now > 0 and t_ns < now - timeout_ns:
+            self.reject(kind, f"stale: stamp {t_ns / 1e9:.3f} s is {(now - t_ns) / 1e9:.3f} s old")
+            return False
+        return True
+
     # --------------------------------------------------------------- stats
     def stats(self) -> dict[str, Any]:
         """Counters of this node: published, received and rejected per topic/kind."""

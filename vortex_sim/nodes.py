@@ -18,7 +18,7 @@ from rclpy.clock import Clock, ClockType
 
 from vortex_control.vehicle import load_vehicle
 from vortex_msgs_py import contract as C
-from vortex_msgs_py.convert import MessageError, OdometryEncoder, clock_msg, forces_from_cdr
+from vortex_msgs_py.convert import OdometryEncoder, clock_msg, forces_from_cdr
 from vortex_msgs_py.node import Param, ParameterError, VortexNode, run_node
 
 from .model import PlantParams, VehicleModel
@@ -224,10 +224,8 @@ class SimulatorNode(VortexNode):
         self.report(now)
 
     def on_forces(self, msg) -> None:
-        try:
-            f = forces_from_cdr(msg, self.m)
-        except MessageError as exc:
-            self.reject("thruster forces", str(exc))
+        f = self.decode("thruster forces", forces_from_cdr, msg, self.m)
+        if f is None:
             return
         if self.sent_wall is not None:
             if self.t_ns >= NS:               # steady state: not the start-up of the graph

@@ -277,7 +277,8 @@ def clean_shm() -> None:
     remove_unused_shm()
 
 
-def _shm_in_use() -> set[str]:
+def shm_in_use() -> set[str]:
+    """Names of the /dev/shm files some live process has mapped or open."""
     used = set()
     for d in Path("/proc").iterdir():
         if not d.name.isdigit():
@@ -301,7 +302,7 @@ def remove_unused_shm(shm: Path = Path("/dev/shm")) -> list[str]:
         names = [p.name for p in shm.iterdir() if p.name.startswith(("fastrtps_", "sem.fastrtps_"))]
     except OSError:
         return []
-    used = _shm_in_use()
+    used = shm_in_use()
     removed = []
     for name in names:
         base = name[len("sem."):-len("_mutex")] if name.startswith("sem.") else name

@@ -6,8 +6,7 @@ The supervisor issue replaces this node with the statechart; the topics stay.
 from __future__ import annotations
 
 from vortex_msgs_py import contract as C
-from vortex_msgs_py.convert import (MessageError, mode_msg, path_msg, reference_from_cdr,
-                                    reference_index)
+from vortex_msgs_py.convert import mode_msg, path_msg, reference_from_cdr, reference_index
 from vortex_msgs_py.node import Param, VortexNode, run_node
 from vortex_sim.scenario import load_scenario
 
@@ -44,11 +43,10 @@ class WaypointSourceNode(VortexNode):
                                f"control mode {self.mode}")
 
     def on_reference(self, msg) -> None:
-        try:
-            t_ns, values = reference_from_cdr(msg)
-        except MessageError as exc:
-            self.reject("reference", str(exc))
+        ref = self.decode("reference", reference_from_cdr, msg)
+        if ref is None:
             return
+        t_ns, values = ref
         if self.mode == C.MODE_MANEUVER and values[_S] >= self.n_segments - 1e-9:
             self.mode = C.MODE_DP
             self.publish(self.pub_mode, mode_msg(self.mode))
