@@ -9,7 +9,8 @@ import numpy as np
 
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.convert import (MessageError, OdometryState, PathSegments, mode_from_msg,
-                                    odometry_from_cdr, path_msg, reference_encoder,
+                                    odometry_from_cdr, path_msg, path_status_msg,
+                                    reference_encoder,
                                     reference_pose_encoder, segments_from_msg, segments_msg,
                                     waypoints_from_msg)
 from vortex_msgs_py.node import Param, VortexNode, run_node
@@ -138,6 +139,8 @@ class GuidanceNode(VortexNode):
         self.encode_ref = reference_encoder().encode
         self.encode_pose = reference_pose_encoder()
         self.pub_pose = self.publisher(C.REFERENCE_POSE)
+        self.pub_status = self.publisher(C.PATH_STATUS)
+        self.status: str | None = None
         self.subscribe(C.SEGMENTS, self.on_segments)
         self.subscribe(C.CONTROL_MODE, self.on_mode)
         self.subscribe(C.ODOMETRY, self.on_odometry, raw=True)
@@ -217,6 +220,12 @@ class GuidanceNode(VortexNode):
         self.publish(self.pub_ref, self.last_ref)
         xd, yd, psid = r.eta_d.tolist()
         self.publish(self.pub_pose, self.encode_pose(odo.t_ns, xd, yd, self.depth, psid))
+        status = C.PATH_FINISHED if out.finished else C.PATH_FOLLOWING
+        if status != self.status:
+            self.status = status
+            self.publish(self.pub_status, path_status_msg(status))
+            self.get_logger().info(f"path {status.lower()} at t = {odo.t_ns / 1e9:.2f} s "
+                                   f"(s = {out.s:.3f})")
 
 
 def path_generator_main(args=None) -> int:

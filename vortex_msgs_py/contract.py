@@ -92,7 +92,11 @@ REFERENCE = Topic("/guidance/reference", "sensor_msgs/msg/JointState", QOS_STREA
                   "50 Hz (one per odometry)", "odom", "see names",
                   "controller input (6.9): eta_d, eta_d^s, eta_d^s2, v_s, v_s^s, v_s^t, s_dot, "
                   "z_d, s, u_d, omega as named positions; stamp = the odometry it answers",
-                  "guidance", ("controller", "waypoint_source", "recorder"))
+                  "guidance", ("controller", "recorder"))
+PATH_STATUS = Topic("/guidance/status", "std_msgs/msg/String", QOS_STATE, "on change (latched)",
+                    "-", "-", "FOLLOWING while the path variable moves along the path, FINISHED "
+                    "once the reference is at the last waypoint (s = n)", "guidance",
+                    ("waypoint_source", "recorder"))
 REFERENCE_POSE = Topic("/guidance/reference_pose", "geometry_msgs/msg/PoseStamped", QOS_STREAM,
                        "50 Hz", "odom", "m, rad", "eta_d = (x_d, y_d, z_d, psi_d) for display",
                        "guidance", ("recorder",))
@@ -115,8 +119,13 @@ FORCES = Topic("/thrusters/forces", "std_msgs/msg/Float64MultiArray", QOS_STREAM
 
 #: The contract, in the order of the README table.
 TOPICS: tuple[Topic, ...] = (CLOCK, ODOMETRY, WAYPOINTS, PATH, SEGMENTS, REFERENCE,
-                             REFERENCE_POSE, CONTROL_MODE, WRENCH, CONTROL_STATE, FORCES)
+                             REFERENCE_POSE, PATH_STATUS, CONTROL_MODE, WRENCH, CONTROL_STATE,
+                             FORCES)
 TOPICS_BY_NAME: dict[str, Topic] = {t.name: t for t in TOPICS}
+
+#: Path states on /guidance/status.
+PATH_FOLLOWING, PATH_FINISHED = "FOLLOWING", "FINISHED"
+PATH_STATES = (PATH_FOLLOWING, PATH_FINISHED)
 
 #: Control modes on /supervisor/control_mode.
 MODE_MANEUVER, MODE_DP, MODE_RISK_DP = "MANEUVER", "DP", "RISK_DP"

@@ -22,7 +22,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 
-from .contract import CONTROL_MODES, FRAME_BODY, FRAME_WORLD
+from .contract import CONTROL_MODES, FRAME_BODY, FRAME_WORLD, PATH_STATES
 
 NS = 1_000_000_000
 
@@ -311,6 +311,18 @@ def forces_from_msg(m: Float64MultiArray, count: int) -> np.ndarray:
     if not np.all(np.isfinite(f)):
         raise MessageError("thruster forces: contains NaN or infinity")
     return f
+
+
+def path_status_msg(status: str) -> String:
+    """std_msgs/String of a path state (checked)."""
+    return String(data=path_status_from_msg(String(data=status)))
+
+
+def path_status_from_msg(m: String) -> str:
+    """The path state; MessageError unless it is one of :data:`PATH_STATES`."""
+    if m.data not in PATH_STATES:
+        raise MessageError(f"path status: '{m.data}' is not one of {', '.join(PATH_STATES)}")
+    return m.data
 
 
 def mode_msg(mode: str) -> String:
