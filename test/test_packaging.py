@@ -10,10 +10,15 @@ from pathlib import Path
 
 import pytest
 
+from vortex_msgs_py.graph import NODES
+
 from conftest import REPO
 
 PKG = "vortex_autonomy"
-SCRIPTS = ("vortex-path", "vortex-allocate", "vortex-closed-loop")
+SCRIPTS = ("vortex-path", "vortex-allocate", "vortex-closed-loop", "vortex-sil", "vortex-replay",
+           "vortex-bag")
+#: The node scripts (they take --ros-args, not --help).
+NODE_SCRIPTS = tuple(n.executable for n in NODES)
 VENV_BIN = Path(sys.executable).parent
 
 
@@ -69,8 +74,9 @@ def test_colcon_build_and_built_scripts_run(tmp_path):
     assert build.returncode == 0, build.stdout + build.stderr
     prefix = ws / "install" / PKG
     libexec = prefix / "lib" / PKG
-    for script in SCRIPTS:
+    for script in SCRIPTS + NODE_SCRIPTS:
         assert (libexec / script).is_file(), script
+    assert (prefix / "share" / PKG / "config" / "fastdds.xml").is_file()
     assert (prefix / "share" / PKG / "config" / "vehicle.yaml").is_file()
     assert (prefix / "share" / PKG / "package.xml").is_file()
     assert (prefix / "share" / PKG / "launch" / "vortex_robot.launch.py").is_file()
@@ -90,3 +96,12 @@ def test_colcon_build_and_built_scripts_run(tmp_path):
     assert alloc[0]["achieved"][0] == pytest.approx(10.0)
     assert lines[-1].startswith(str(prefix)), "the built package, not the source tree, was imported"
     assert len(json.loads((tmp_path / "p.json").read_text())["segments"]) == 2
+    # The whole graph from the install space: vortex-sil finds the node scripts beside itself
+    # and the scenario and the Fast DDS profile in share/.
+    sil = (f"export AMENT_PREFIX_PATH={VENV_BIN.parent}; source {ws}/install/setup.bash; cd /; "
+           f"{libexec}/vortex-sil --scenario path_a --duration 2 --record {tmp_path}/b.mcap")
+    run = subprocess.run(["bash", "-c", sil], capture_output=True, text=True, timeout=180,
+                         env=dict(os.environ, VORTEX_CONFIG_DIR="", ROS_DOMAIN_ID="149",
+                                  ROS_LOG_DIR=str(tmp_path / "log")))
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert "0 lost" in run.stdout and (tmp_path / "b.mcap").is_file()
