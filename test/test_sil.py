@@ -271,3 +271,29 @@ def test_replayed_odometry_drives_the_guidance_offline(request, tmp_path, run, r
     assert len(common) > 0.95 * len(stamps), (len(common), len(stamps))
     for k in common:
         np.testing.assert_allclose(got[int(stamps[k])], recorded.ref[k], rtol=0, atol=1e-12)
+
+
+def test_figure_from_the_bag(run, tmp_path):
+    """vortex-bag plot draws the summary figure of a recorded run; bad input is one line."""
+    if run.proc.returncode:
+        pytest.skip("the SIL run failed (reported by another test)")
+    png = tmp_path / "run.png"
+    r = subprocess.run([str(BIN / "vortex-bag"), "plot", str(run.bag), str(png)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert png.stat().st_size > 50_000 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    m = bag_metrics(read_run(run.bag))
+    assert f"cross-track max {m['cross_track_max_m']:.3f} m" in r.stdout
+    only_clock = tmp_path / "clock.mcap"
+    from vortex_msgs_py.bag import BagWriter
+    from vortex_msgs_py.convert import clock_msg
+    from rclpy.serialization import serialize_message
+    with BagWriter(only_clock, [(C.CLOCK.name, C.CLOCK.type_name, C.CLOCK.qos)]) as w:
+        w.write(C.CLOCK.name, serialize_message(clock_msg(5)), 5)
+    for args, words in ((["plot", str(run.bag), str(tmp_path / "x.jpg")], ".png"),
+                        (["plot", str(tmp_path / "none.mcap"), str(png)], "cannot read"),
+                        (["plot", str(only_clock), str(png)], "no /odometry")):
+        bad = subprocess.run([str(BIN / "vortex-bag"), *args], capture_output=True, text=True,
+                             timeout=60)
+        assert bad.returncode == 2 and words in bad.stderr, bad.stderr
+        assert len(bad.stderr.strip().splitlines()) == 1

@@ -35,7 +35,8 @@ class RunSeries:
 
     t (N,) [s]; eta (N, 6); nu (N, 6); ref (N, 17) /guidance/reference values; z_d (N,) depth
     reference-model output [m]; forces (M, m) thruster commands in publication order [N];
-    modes [(t [s], mode)]; path : the C3 path of the last /guidance/segments; counts per topic.
+    forces_t (M,) their log times [s]; modes [(t [s], mode)]; path : the C3 path of the last
+    /guidance/segments; counts per topic.
     """
 
     t: np.ndarray
@@ -47,6 +48,7 @@ class RunSeries:
     modes: list[tuple[float, str]]
     path: StepwisePath
     counts: dict[str, int] = field(default_factory=dict)
+    forces_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def t_finish(self) -> float | None:
@@ -60,7 +62,7 @@ def read_run(path: str | os.PathLike[str]) -> RunSeries:
     odom: dict[int, tuple[np.ndarray, np.ndarray]] = {}
     ref: dict[int, np.ndarray] = {}
     state: dict[int, np.ndarray] = {}
-    forces, modes, segments = [], [], None
+    forces, forces_t, modes, segments = [], [], [], None
     counts: dict[str, int] = {}
     n_thr = 8
     try:
@@ -80,6 +82,7 @@ def read_run(path: str | os.PathLike[str]) -> RunSeries:
                 elif topic == C.FORCES.name:
                     m = deserialize_message(msg.data, C.FORCES.msg_type)
                     forces.append(forces_from_msg(m, len(m.data)))
+                    forces_t.append(msg.log_time / 1e9)
                     n_thr = len(m.data)
                 elif topic == C.CONTROL_MODE.name:
                     modes.append((msg.log_time / 1e9,
@@ -105,18 +108,45 @@ def read_run(path: str | os.PathLike[str]) -> RunSeries:
     return RunSeries(t=np.array(stamps) / 1e9, eta=eta, nu=nu,
                      ref=np.array([ref[k] for k in stamps]), z_d=zd,
                      forces=np.array(forces).reshape(-1, n_thr), modes=modes,
-                     path=build_path(segments.waypoints, segments.lam), counts=counts)
+                     path=build_path(segments.waypoints, segments.lam), counts=counts,
+                     forces_t=np.array(forces_t))
 
 
 def bag_metrics(run: RunSeries, vehicle: VehicleParams | None = None) -> dict[str, float]:
     """The summary metrics of :func:`vortex_sim.closed_loop.path_metrics` for a recorded run."""
     vehicle = vehicle or load_vehicle()
     th = vehicle.thrusters
-    eta_d = run.ref[:, _XD:_XD + 3]
-    tangent = run.ref[:, _XDS:_XDS + 2]
-    along, cross = path_frame_errors(eta_d[:, :2], tangent, run.eta[:, :2])
-    heading = wrap_to_pi(run.eta[:, 5] - eta_d[:, 2])
+    along, cross, heading = path_errors(run)
     f = run.forces if run.forces.size else np.zeros((1, th.count))
     z_d = np.where(np.isfinite(run.z_d), run.z_d, run.ref[:, reference_index("z_d")])
     return path_metrics(run.t, run.eta, along, cross, heading, z_d, run.t_finish, run.path,
                         run.path.waypoints[-1], forces=f, f_min=th.f_min, f_max=th.f_max)
+
+
+def path_errors(run: RunSeries) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(along, cross, heading error) of a recorded run [m, m, rad], as in the in-process loop."""
+    eta_d = run.ref[:, _XD:_XD + 3]
+    along, cross = path_frame_errors(eta_d[:, :2], run.ref[:, _XDS:_XDS + 2], run.eta[:, :2])
+    return along, cross, wrap_to_pi(run.eta[:, 5] - eta_d[:, 2])
+
+
+def bag_figure(run: RunSeries, metrics: dict[str, float], name: str, description: str = ""):
+    """The in-process loop's summary figure (:func:`vortex_sim.plots.closed_loop_figure`:
+    map, path errors, heading, speed, depth and attitude, thruster forces) of a recorded run."""
+    from types import SimpleNamespace
+
+    from .plots import closed_loop_figure
+    along, cross, heading = path_errors(run)
+    if run.forces.size:      # the command in force at each odometry stamp (zero before the first)
+        k = np.searchsorted(run.forces_t, run.t, side="right") - 1
+        f = np.where((k >= 0)[:, None], run.forces[np.clip(k, 0, None)], 0.0)
+    else:
+        f = np.zeros((len(run.t), 8))
+    z_d = np.where(np.isfinite(run.z_d), run.z_d, run.ref[:, reference_index("z_d")])
+    shim = SimpleNamespace(
+        t=run.t, eta=run.eta, nu=run.nu, eta_d=run.ref[:, _XD:_XD + 3],
+        u_d=run.ref[:, reference_index("u_d")], z_d=z_d, along=along, cross=cross,
+        heading_error=heading, f=f, path=run.path, metrics=metrics,
+        scenario=SimpleNamespace(name=name, description=description,
+                                 waypoints=run.path.waypoints))
+    return closed_loop_figure(shim, title=f"{name}: {description}" if description else name)

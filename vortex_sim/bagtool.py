@@ -1,5 +1,5 @@
-"""vortex-bag: look into a recorded MCAP bag (``info``) and repair one whose recorder was killed
-(``recover``)."""
+"""vortex-bag: look into a recorded MCAP bag (``info``), repair one whose recorder was killed
+(``recover``), draw the summary figure of a recorded run (``plot``)."""
 from __future__ import annotations
 
 from typing import Sequence
@@ -28,16 +28,32 @@ def format_info(b: BagInfo) -> str:
 
 def _main(argv: Sequence[str] | None) -> int:
     ap = ArgumentParser(prog=PROG, description="Inspect or repair an MCAP bag of the stack.")
-    sub = ap.add_subparsers(dest="command", required=True, metavar="{info,recover}")
+    sub = ap.add_subparsers(dest="command", required=True, metavar="{info,recover,plot}")
     p_info = sub.add_parser("info", help="topics, types, counts and duration of a bag")
     p_info.add_argument("file")
     p_rec = sub.add_parser("recover", help="rewrite the complete chunks of a bag whose writer "
                            "was killed (no footer) into a valid bag")
     p_rec.add_argument("input")
     p_rec.add_argument("output")
+    p_plot = sub.add_parser("plot", help="summary metrics and figure of a recorded run (map, "
+                            "path errors, heading, speed, depth, thruster forces)")
+    p_plot.add_argument("file")
+    p_plot.add_argument("figure", help="the .png to write")
     a = ap.parse_args(argv)
     if a.command == "info":
         print(format_info(info(a.file)))
+    elif a.command == "plot":
+        from pathlib import Path
+
+        from .bag_metrics import bag_figure, bag_metrics, read_run
+        from .plots import save
+        if not a.figure.endswith(".png"):
+            raise ValueError(f"figure: '{a.figure}' should end in .png")
+        run = read_run(a.file)
+        m = bag_metrics(run)
+        save(bag_figure(run, m, Path(a.file).stem), a.figure)
+        print(f"{PROG}: cross-track max {m['cross_track_max_m']:.3f} m, heading error max "
+              f"{m['heading_error_max_deg']:.1f} deg; figure {a.figure}")
     else:
         counts = recover(a.input, a.output)
         total = sum(counts.values())

@@ -496,6 +496,8 @@ def main_args(argv: Sequence[str] | None) -> int:
     parser.add_argument("--duration", type=float, metavar="S",
                         help="stop after S seconds of sim time (default: the scenario's)")
     parser.add_argument("--json", metavar="FILE", help="write the summary metrics here")
+    parser.add_argument("--figure", metavar="FILE.png", help="draw the run's summary figure "
+                        "(map, path errors, heading, speed, depth, thruster forces)")
     parser.add_argument("--keep-run-dir", action="store_true",
                         help="keep the run directory (params, logs, stats) and print its path")
     args = parser.parse_args(argv)
@@ -506,6 +508,8 @@ def main_args(argv: Sequence[str] | None) -> int:
             C.topic(t)
         if not args.record:
             raise ValueError("--topics: only with --record")
+    if args.figure and not args.figure.endswith(".png"):
+        raise ValueError(f"--figure: '{args.figure}' should end in .png")
     if args.record and not args.record.endswith(".mcap"):
         raise ValueError(f"--record: '{args.record}' should end in .mcap")
     scenario = load_scenario(args.scenario)
@@ -522,7 +526,12 @@ def main_args(argv: Sequence[str] | None) -> int:
     if result.exit_code == 0 and bag.exists():
         from .bag_metrics import bag_metrics, read_run
         if args.topics is None or {C.ODOMETRY.name, C.REFERENCE.name, C.SEGMENTS.name} <= set(args.topics):
-            metrics = bag_metrics(read_run(bag))
+            run = read_run(bag)
+            metrics = bag_metrics(run)
+            if args.figure:
+                from .bag_metrics import bag_figure
+                from .plots import save
+                save(bag_figure(run, metrics, scenario.name, scenario.description), args.figure)
     print(format_summary(scenario, result, metrics, args.composed, args.real_time))
     if result.killed:
         print(f"{PROG}: warning: killed {', '.join(result.killed)} (did not stop within "
