@@ -10,6 +10,7 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -226,12 +227,19 @@ def test_bad_arguments_are_one_line_errors(request, tmp_path, args, words):
     assert len(lines) == 1 and words in lines[0], r.stderr
 
 
-def test_bad_scenario_file_is_refused_naming_the_field(request, tmp_path):
+@pytest.mark.parametrize("old, new, words", [
+    ("[4.0, 1.0]", "[0.0, 0.0]", "waypoints[1]"),                     # the scenario's own check
+    ("u_max: 0.5", "u_max: 5.0", "guidance.u_max: 5.0 is above the maximum 3"),  # a node's range
+])
+def test_bad_scenario_file_is_refused_naming_the_field(request, tmp_path, old, new, words):
     bad = tmp_path / "bad.yaml"
-    bad.write_text(SHORT.read_text().replace("[4.0, 1.0]", "[0.0, 0.0]"))
+    bad.write_text(SHORT.read_text().replace(old, new))
+    before = {p.name for p in Path(tempfile.gettempdir()).glob("vortex-sil-*")}
     r = sil(["--scenario", bad], domain_for(request.node.nodeid), tmp_path, timeout=60)
     assert r.returncode == 2
-    assert "waypoints[1]" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert words in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert processes_in_domain(domain_for(request.node.nodeid)) == []
+    assert {p.name for p in Path(tempfile.gettempdir()).glob("vortex-sil-*")} <= before
 
 
 def test_replayed_odometry_drives_the_guidance_offline(request, tmp_path, run, ros):

@@ -70,8 +70,10 @@ class ControllerNode(VortexNode):
     stamps.
     """
 
+    PARAMS = CONTROLLER_PARAMS
+
     def __init__(self, **kwargs) -> None:
-        super().__init__("controller", CONTROLLER_PARAMS, **kwargs)
+        super().__init__("controller", self.PARAMS, **kwargs)
         p = self.p
         vehicle = load_vehicle(p["vehicle_file"])
         gains = BacksteppingGains.from_values(K1=p["K1"], K2=p["K2"], kappa=p["kappa"],
@@ -181,8 +183,10 @@ class ThrustAllocatorNode(VortexNode):
     NaN/inf, another frame or a stale stamp are rejected and do not feed the watchdog.
     """
 
+    PARAMS = ALLOCATOR_PARAMS
+
     def __init__(self, **kwargs) -> None:
-        super().__init__("thrust_allocator", ALLOCATOR_PARAMS, **kwargs)
+        super().__init__("thrust_allocator", self.PARAMS, **kwargs)
         vehicle = load_vehicle(self.p["vehicle_file"])
         self.allocator = ThrustAllocator.from_params(vehicle.thrusters)
         self.m = vehicle.thrusters.count

@@ -39,8 +39,10 @@ class PathGeneratorNode(VortexNode):
     waypoint, a reversal the heading is undefined for) is rejected whole and the path kept.
     """
 
+    PARAMS = PATH_GENERATOR_PARAMS
+
     def __init__(self, **kwargs) -> None:
-        super().__init__("path_generator", PATH_GENERATOR_PARAMS, **kwargs)
+        super().__init__("path_generator", self.PARAMS, **kwargs)
         self.path: StepwisePath | None = None
         self.depth = 0.0
         self.generation = 0
@@ -118,8 +120,10 @@ class GuidanceNode(VortexNode):
     is answered as soon as both are there.
     """
 
+    PARAMS = GUIDANCE_PARAMS
+
     def __init__(self, **kwargs) -> None:
-        super().__init__("guidance", GUIDANCE_PARAMS, **kwargs)
+        super().__init__("guidance", self.PARAMS, **kwargs)
         p = self.p
         try:
             self.speed_params = SpeedParams(u_max=p["u_max"], a_max=p["a_max"],

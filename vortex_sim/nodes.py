@@ -75,8 +75,10 @@ class SimulatorNode(VortexNode):
     length of a run vary by a step.)
     """
 
+    PARAMS = SIMULATOR_PARAMS
+
     def __init__(self, **kwargs) -> None:
-        super().__init__("simulator", SIMULATOR_PARAMS, **kwargs)
+        super().__init__("simulator", self.PARAMS, **kwargs)
         p = self.p
         vehicle = load_vehicle(p["vehicle_file"])
         self.goal: np.ndarray | None = None

@@ -84,8 +84,10 @@ class RecorderNode(VortexNode):
     """Subscribes (raw, reader QoS that sees every message) to ``topics`` and writes each
     message's CDR bytes to ``output``; ``stats()`` adds ``recorded``: messages per topic."""
 
+    PARAMS = RECORDER_PARAMS
+
     def __init__(self, **kwargs) -> None:
-        super().__init__("recorder", RECORDER_PARAMS, **kwargs)
+        super().__init__("recorder", self.PARAMS, **kwargs)
         out = self.p["output"]
         if not out.strip():
             raise ParameterError("output: required (the .mcap file to write), e.g. "

@@ -143,6 +143,25 @@ def sil_parameters(scenario: Scenario, *, real_time: bool, duration: float | Non
     return out
 
 
+def check_parameters(params: dict[str, Any], nodes: Sequence[NodeSpec], source: str) -> None:
+    """Check the generated parameters against each node's declared parameters (names, types,
+    ranges) before anything starts, so that a scenario's tuning override a node would refuse
+    is one line naming the scenario, the node and the parameter."""
+    for spec in nodes:
+        table = {p.name: p for p in getattr(spec.node_class(), "PARAMS", ())}
+        for key, value in params[spec.name]["ros__parameters"].items():
+            if key == "use_sim_time":
+                continue
+            if key not in table:
+                raise ValueError(f"{source}: {spec.name}: unknown parameter '{key}'")
+            try:
+                table[key].check(value)
+            except ValueError as exc:
+                raise ValueError(f"{source}: {spec.name}.{exc}") from None
+            if isinstance(table[key].default, float) and isinstance(value, bool):
+                raise ValueError(f"{source}: {spec.name}.{key}: expected a number, got {value!r}")
+
+
 # ----------------------------------------------------------------------------- processes
 def node_command(spec: NodeSpec) -> list[str]:
     """The command of a node's console script: beside this interpreter or this script (a venv
@@ -379,6 +398,7 @@ def run_sil(scenario: Scenario, *, bag: Path | None = None, real_time: bool = Fa
     nodes = graph_nodes(bag is not None)
     params = sil_parameters(scenario, real_time=real_time, duration=duration, bag=bag,
                             topics=topics, nodes=nodes)
+    check_parameters(params, nodes, scenario.source)
     params_file = run_dir / "params.yaml"
     params_file.write_text(yaml.safe_dump(params, sort_keys=False))
     lock = DomainLock()
@@ -520,8 +540,12 @@ def main_args(argv: Sequence[str] | None) -> int:
         bag.parent.mkdir(parents=True, exist_ok=True)
         if bag.exists():
             bag.unlink()
-    result = run_sil(scenario, bag=bag, real_time=args.real_time, composed=args.composed,
-                     duration=args.duration, topics=args.topics, run_dir=run_dir)
+    try:
+        result = run_sil(scenario, bag=bag, real_time=args.real_time, composed=args.composed,
+                         duration=args.duration, topics=args.topics, run_dir=run_dir)
+    except ValueError:                     # refused before anything started
+        shutil.rmtree(run_dir, ignore_errors=True)
+        raise
     metrics = None
     if result.exit_code == 0 and bag.exists():
         from .bag_metrics import bag_metrics, read_run

@@ -23,8 +23,10 @@ class WaypointSourceNode(VortexNode):
     a few cm. (A latched state topic, a message or two a run, rather than the 50 Hz reference.)
     """
 
+    PARAMS = WAYPOINT_SOURCE_PARAMS
+
     def __init__(self, **kwargs) -> None:
-        super().__init__("waypoint_source", WAYPOINT_SOURCE_PARAMS, **kwargs)
+        super().__init__("waypoint_source", self.PARAMS, **kwargs)
         sc = load_scenario(self.p["scenario_file"])
         self.waypoints = sc.waypoints
         self.depth = sc.depth
