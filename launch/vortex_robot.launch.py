@@ -5,10 +5,12 @@
 """ROS 2 launch file: the autonomy stack on the vehicle (every node but the simulator).
 
     ros2 launch vortex_autonomy vortex_robot.launch.py
-        [params_file:=FILE] [use_sim_time:=true|false] [scenario_file:=NAME|FILE] [bag:=FILE.mcap]
+        [params_file:=FILE] [node_params_file:=FILE] [use_sim_time:=true|false] [scenario_file:=NAME|FILE] [bag:=FILE.mcap]
 
-Every node reads params_file (default: the installed config/tuning.yaml, one section per
-node); vortex-sil also applies a scenario's `tuning:` overrides, this file does not.
+Every node reads node_params_file (default: the installed config/nodes.yaml: input checks,
+watchdog, files) and then params_file (default: config/tuning.yaml, the algorithms'
+tuning), one section per node; vortex-sil also applies a scenario's `tuning:` overrides,
+this file does not.
 """
 import os
 
@@ -28,10 +30,14 @@ def _arg(name, value_type):
 def generate_launch_description():
     config = os.path.join(get_package_share_directory('vortex_autonomy'), 'config')
     params_file = LaunchConfiguration('params_file')
+    node_params_file = LaunchConfiguration('node_params_file')
     return LaunchDescription([
         DeclareLaunchArgument(
             'params_file', default_value=os.path.join(config, 'tuning.yaml'),
-            description='ROS 2 params file, one section per node'),
+            description='ROS 2 params file of the tuning, one section per node'),
+        DeclareLaunchArgument(
+            'node_params_file', default_value=os.path.join(config, 'nodes.yaml'),
+            description='ROS 2 params file of the nodes\' run-time parameters'),
         DeclareLaunchArgument(
             'use_sim_time', default_value='false',
             description='the nodes follow /clock (a bag replay, a simulator elsewhere)'),
@@ -51,7 +57,7 @@ def generate_launch_description():
             package='vortex_autonomy',
             executable='vortex-recorder',
             name='recorder',
-            parameters=[params_file, {
+            parameters=[node_params_file, params_file, {
                 'use_sim_time': _arg('use_sim_time', bool),
                 'output': _arg('bag', str),
             }],
@@ -62,7 +68,7 @@ def generate_launch_description():
             package='vortex_autonomy',
             executable='vortex-waypoint-source',
             name='waypoint_source',
-            parameters=[params_file, {
+            parameters=[node_params_file, params_file, {
                 'use_sim_time': _arg('use_sim_time', bool),
                 'scenario_file': _arg('scenario_file', str),
             }],
@@ -73,7 +79,7 @@ def generate_launch_description():
             package='vortex_autonomy',
             executable='vortex-path-generator',
             name='path_generator',
-            parameters=[params_file, {
+            parameters=[node_params_file, params_file, {
                 'use_sim_time': _arg('use_sim_time', bool),
             }],
             output='screen',
@@ -83,7 +89,7 @@ def generate_launch_description():
             package='vortex_autonomy',
             executable='vortex-guidance',
             name='guidance',
-            parameters=[params_file, {
+            parameters=[node_params_file, params_file, {
                 'use_sim_time': _arg('use_sim_time', bool),
             }],
             output='screen',
@@ -93,7 +99,7 @@ def generate_launch_description():
             package='vortex_autonomy',
             executable='vortex-controller',
             name='controller',
-            parameters=[params_file, {
+            parameters=[node_params_file, params_file, {
                 'use_sim_time': _arg('use_sim_time', bool),
             }],
             output='screen',
@@ -103,7 +109,7 @@ def generate_launch_description():
             package='vortex_autonomy',
             executable='vortex-thrust-allocator',
             name='thrust_allocator',
-            parameters=[params_file, {
+            parameters=[node_params_file, params_file, {
                 'use_sim_time': _arg('use_sim_time', bool),
             }],
             output='screen',

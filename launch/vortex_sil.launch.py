@@ -5,10 +5,12 @@
 """ROS 2 launch file: the autonomy stack in software-in-the-loop (every node, with the simulator).
 
     ros2 launch vortex_autonomy vortex_sil.launch.py
-        [params_file:=FILE] [use_sim_time:=true|false] [scenario_file:=NAME|FILE] [bag:=FILE.mcap]
+        [params_file:=FILE] [node_params_file:=FILE] [use_sim_time:=true|false] [scenario_file:=NAME|FILE] [bag:=FILE.mcap]
 
-Every node reads params_file (default: the installed config/tuning.yaml, one section per
-node); vortex-sil also applies a scenario's `tuning:` overrides, this file does not.
+Every node reads node_params_file (default: the installed config/nodes.yaml: input checks,
+watchdog, files) and then params_file (default: config/tuning.yaml, the algorithms'
+tuning), one section per node; vortex-sil also applies a scenario's `tuning:` overrides,
+this file does not.
 """
 import os
 
@@ -28,10 +30,14 @@ def _arg(name, value_type):
 def generate_launch_description():
     config = os.path.join(get_package_share_directory('vortex_autonomy'), 'config')
     params_file = LaunchConfiguration('params_file')
+    node_params_file = LaunchConfiguration('node_params_file')
     return LaunchDescription([
         DeclareLaunchArgument(
             'params_file', default_value=os.path.join(config, 'tuning.yaml'),
-            description='ROS 2 params file, one section per node'),
+            description='ROS 2 params file of the tuning, one section per node'),
+        DeclareLaunchArgument(
+            'node_params_file', default_value=os.path.join(config, 'nodes.yaml'),
+            description='ROS 2 params file of the nodes\' run-time parameters'),
         DeclareLaunchArgument(
             'use_sim_time', default_value='true',
             description='the nodes but the simulator follow its /clock'),
@@ -56,7 +62,7 @@ def generate_launch_description():
             package='vortex_autonomy',
             executable='vortex-recorder',
             name='recorder',
-            parameters=[params_file, {
+            parameters=[node_params_file, params_file, {
                 'use_sim_time': _arg('use_sim_time', bool),
                 'output': _arg('bag', str),
             }],
@@ -67,7 +73,7 @@ def generate_launch_description():
             package='vortex_autonomy',
             executable='vortex-waypoint-source',
             name='waypoint_source',
-            parameters=[params_file, {
+            parameters=[node_params_file, params_file, {
                 'use_sim_time': _arg('use_sim_time', bool),
                 'scenario_file': _arg('scenario_file', str),
             }],
@@ -78,7 +84,7 @@ def generate_launch_description():
             package='vortex_autonomy',
             executable='vortex-path-generator',
             name='path_generator',
-            parameters=[params_file, {
+            parameters=[node_params_file, params_file, {
                 'use_sim_time': _arg('use_sim_time', bool),
             }],
             output='screen',
@@ -88,7 +94,7 @@ def generate_launch_description():
             package='vortex_autonomy',
             executable='vortex-guidance',
             name='guidance',
-            parameters=[params_file, {
+            parameters=[node_params_file, params_file, {
                 'use_sim_time': _arg('use_sim_time', bool),
             }],
             output='screen',
@@ -98,7 +104,7 @@ def generate_launch_description():
             package='vortex_autonomy',
             executable='vortex-controller',
             name='controller',
-            parameters=[params_file, {
+            parameters=[node_params_file, params_file, {
                 'use_sim_time': _arg('use_sim_time', bool),
             }],
             output='screen',
@@ -108,7 +114,7 @@ def generate_launch_description():
             package='vortex_autonomy',
             executable='vortex-thrust-allocator',
             name='thrust_allocator',
-            parameters=[params_file, {
+            parameters=[node_params_file, params_file, {
                 'use_sim_time': _arg('use_sim_time', bool),
             }],
             output='screen',
@@ -120,7 +126,7 @@ def generate_launch_description():
             package='vortex_autonomy',
             executable='vortex-simulator',
             name='simulator',
-            parameters=[params_file, {
+            parameters=[node_params_file, params_file, {
                 'use_sim_time': False,
                 'scenario_file': _arg('scenario_file', str),
                 'wait_for_subscribers': '/clock:6,/odometry:3,/guidance/waypoints:2,/guidance/path:1,/guidance/segments:2,/guidance/reference:2,/guidance/reference_pose:1,/guidance/status:2,/supervisor/control_mode:2,/control/wrench:2,/control/state:1,/thrusters/forces:2',

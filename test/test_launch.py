@@ -178,9 +178,10 @@ def test_launch_description(kind, describe):
     assert isinstance(ld, classes["LaunchDescription"])
     actions = ld.args[0]
     args = {a.args[0]: a.kwargs for a in actions if isinstance(a, classes["DeclareLaunchArgument"])}
-    assert set(args) == {"params_file", "use_sim_time", "scenario_file", "bag"}
+    assert set(args) == {"params_file", "node_params_file", "use_sim_time", "scenario_file", "bag"}
     assert all(a["description"] for a in args.values())
     assert args["params_file"]["default_value"] == os.path.join(SHARE, "config", "tuning.yaml")
+    assert args["node_params_file"]["default_value"] == os.path.join(SHARE, "config", "nodes.yaml")
     assert (REPO / "config" / "tuning.yaml").is_file()        # what setup.py installs there
     assert args["use_sim_time"]["default_value"] == ("true" if kind == "sil" else "false")
     load_scenario(args["scenario_file"]["default_value"])     # a scenario the nodes can load
@@ -208,7 +209,8 @@ def test_launch_description(kind, describe):
         spec = NODES_BY_NAME[kw["name"]]
         assert (kw["package"], kw["executable"], kw["output"]) == (PACKAGE, spec.executable,
                                                                     "screen")
-        params_file, overrides = kw["parameters"]
+        node_params_file, params_file, overrides = kw["parameters"]
+        assert launch_config(node_params_file, classes, "node_params_file")
         assert launch_config(params_file, classes, "params_file")
         # every parameter set here is one the node declares (use_sim_time: rclpy's own)
         assert set(overrides) - {"use_sim_time"} <= declared_params(spec), spec.name

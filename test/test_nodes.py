@@ -324,3 +324,24 @@ def test_the_contract_says_who_publishes_and_subscribes(ros, tmp_path):
     for n in built:
         if hasattr(n, "writer"):
             n.writer.close()
+
+
+def test_config_files_give_every_parameter_of_every_node():
+    """config/nodes.yaml and config/tuning.yaml together set every declared parameter of every
+    node (but the SIL wiring vortex-sil and the launch files set), each value one the node takes."""
+    from vortex_control.params import load_yaml, ros_parameters
+    from vortex_msgs_py.graph import NODES
+    REPO = Path(__file__).resolve().parents[1]
+    files = [load_yaml(REPO / "config" / f) for f in ("nodes.yaml", "tuning.yaml")]
+    wiring = {"simulator": {"wait_for_subscribers"}}
+    for spec in NODES:
+        table = {p.name: p for p in spec.node_class().PARAMS}
+        given = {}
+        for data in files:
+            given.update(ros_parameters(data, spec.name))
+        assert set(given) - {"use_sim_time"} <= set(table), (spec.name, set(given) - set(table))
+        assert set(table) - set(given) == wiring.get(spec.name, set()), spec.name
+        for name, value in given.items():
+            table[name].check(value)
+            if isinstance(table[name].default, float):
+                assert isinstance(value, float), (spec.name, name, "write floats as 1.0")

@@ -63,7 +63,7 @@ def _node_source(n: NodeSpec, names: set[str]) -> list[str]:
                        "ends when it stops")
         comment.append("        # (end of the scenario), which also stops the recorder cleanly.")
         extra.append("            on_exit=[Shutdown(reason='the simulator stopped')],")
-    parameters = ["            parameters=[params_file, {",
+    parameters = ["            parameters=[node_params_file, params_file, {",
                   *(f"                {k!r}: {v}," for k, v in params.items()),
                   "            }],"]
     return comment + [
@@ -83,7 +83,7 @@ def launch_source(kind: str) -> str:
     names = {n.name for n in nodes}
     sim = "simulator" in names
     uses = {v for n in nodes for v in LAUNCH_PARAMS.get(n.name, {}).values()}
-    args = ["[params_file:=FILE]", "[use_sim_time:=true|false]"]
+    args = ["[params_file:=FILE]", "[node_params_file:=FILE]", "[use_sim_time:=true|false]"]
     if "scenario_file" in uses:
         args.append("[scenario_file:=NAME|FILE]")
     if "bag" in uses:
@@ -98,8 +98,10 @@ def launch_source(kind: str) -> str:
         f"    ros2 launch {PACKAGE} {launch_path(kind).name}",
         f"        {' '.join(args)}",
         "",
-        "Every node reads params_file (default: the installed config/tuning.yaml, one section per",
-        "node); vortex-sil also applies a scenario's `tuning:` overrides, this file does not.",
+        "Every node reads node_params_file (default: the installed config/nodes.yaml: input checks,",
+        "watchdog, files) and then params_file (default: config/tuning.yaml, the algorithms'",
+        "tuning), one section per node; vortex-sil also applies a scenario's `tuning:` overrides,",
+        "this file does not.",
         '"""',
         "import os",
         "",
@@ -120,10 +122,14 @@ def launch_source(kind: str) -> str:
         "def generate_launch_description():",
         f"    config = os.path.join(get_package_share_directory({PACKAGE!r}), 'config')",
         "    params_file = LaunchConfiguration('params_file')",
+        "    node_params_file = LaunchConfiguration('node_params_file')",
         "    return LaunchDescription([",
         "        DeclareLaunchArgument(",
         "            'params_file', default_value=os.path.join(config, 'tuning.yaml'),",
-        "            description='ROS 2 params file, one section per node'),",
+        "            description='ROS 2 params file of the tuning, one section per node'),",
+        "        DeclareLaunchArgument(",
+        "            'node_params_file', default_value=os.path.join(config, 'nodes.yaml'),",
+        "            description='ROS 2 params file of the nodes\\' run-time parameters'),",
         "        DeclareLaunchArgument(",
         f"            'use_sim_time', default_value={'true' if sim else 'false'!r},",
         "            description=" + (repr("the nodes but the simulator follow its /clock") if sim

@@ -26,7 +26,7 @@ from typing import Any, Sequence
 import yaml
 
 from vortex_control.cliutil import ArgumentParser, run_cli
-from vortex_control.params import config_path
+from vortex_control.params import config_path, load_yaml, ros_parameters
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.graph import NODES, NodeSpec
 
@@ -118,14 +118,17 @@ def graph_nodes(record: bool) -> list[NodeSpec]:
 def sil_parameters(scenario: Scenario, *, real_time: bool, duration: float | None,
                    bag: Path | None, topics: Sequence[str] | None,
                    nodes: Sequence[NodeSpec]) -> dict[str, Any]:
-    """The ROS 2 params-file mapping of a run: the scenario's tuning (with its overrides) for
-    every node, sim time everywhere but in the simulator, and the scenario for the simulator and
-    the waypoint source."""
+    """The ROS 2 params-file mapping of a run: config/nodes.yaml (the nodes' run-time
+    parameters), the scenario's tuning (config/tuning.yaml with the scenario's overrides), sim
+    time everywhere but in the simulator, and the scenario for the simulator and the waypoint
+    source."""
     names = {n.name for n in nodes}
     tuning = _tuning_sections(scenario.tuning)
+    base = load_yaml(config_path("nodes.yaml"))
     out: dict[str, Any] = {}
     for n in nodes:
         params: dict[str, Any] = {"use_sim_time": n.name != "simulator"}
+        params.update(ros_parameters(base, n.name, "nodes.yaml"))
         params.update(tuning.get(n.name, {}))
         out[n.name] = {"ros__parameters": params}
     sim = out["simulator"]["ros__parameters"]
