@@ -157,23 +157,33 @@ def wait_for_stepping(domain, timeout=60.0):
     raise AssertionError("the simulator never started")
 
 
-def test_a_dying_node_stops_the_run_and_is_named(request, tmp_path):
-    domain = domain_for(request.node.nodeid)
-    before = shm_files()
-    bag = tmp_path / "die.mcap"
+def run_and_disturb(domain, tmp_path, bag, disturb):
+    """Start vortex-sil on path A, call ``disturb(process)`` once it is stepping, and return
+    (exit code, stderr) when it has stopped."""
     p = subprocess.Popen([str(BIN / "vortex-sil"), "--scenario", "path_a", "--record", str(bag)],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                          env=sil_env(domain, tmp_path))
     try:
         wait_for_stepping(domain)
-        victim = [pid for pid, c in processes_in_domain(domain) if "vortex-controller" in c]
-        assert victim
-        os.kill(victim[0], signal.SIGKILL)
-        out, err = p.communicate(timeout=60)
+        disturb(p)
+        _, err = p.communicate(timeout=60)
     finally:
         if p.poll() is None:
             p.kill()
-    assert p.returncode == 1, err
+    return p.returncode, err
+
+
+def test_a_dying_node_stops_the_run_and_is_named(request, tmp_path):
+    domain = domain_for(request.node.nodeid)
+    before = shm_files()
+    bag = tmp_path / "die.mcap"
+
+    def kill_controller(_p):
+        victim = [pid for pid, c in processes_in_domain(domain) if "vortex-controller" in c]
+        assert victim
+        os.kill(victim[0], signal.SIGKILL)
+    code, err = run_and_disturb(domain, tmp_path, bag, kill_controller)
+    assert code == 1, err
     assert "controller" in err and "exited with code -9" in err
     assert processes_in_domain(domain) == []
     assert not leaked_shm(before)
@@ -184,17 +194,8 @@ def test_a_dying_node_stops_the_run_and_is_named(request, tmp_path):
 def test_ctrl_c_stops_everything_and_finalises_the_bag(request, tmp_path):
     domain = domain_for(request.node.nodeid)
     bag = tmp_path / "int.mcap"
-    p = subprocess.Popen([str(BIN / "vortex-sil"), "--scenario", "path_a", "--record", str(bag)],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                         env=sil_env(domain, tmp_path))
-    try:
-        wait_for_stepping(domain)
-        p.send_signal(signal.SIGINT)
-        out, err = p.communicate(timeout=60)
-    finally:
-        if p.poll() is None:
-            p.kill()
-    assert p.returncode == 130, err
+    code, err = run_and_disturb(domain, tmp_path, bag, lambda p: p.send_signal(signal.SIGINT))
+    assert code == 130, err
     assert processes_in_domain(domain) == []
     with AnyReader([bag]) as reader:
         topics = {c.topic for c in reader.connections}
@@ -252,8 +253,8 @@ def test_replayed_odometry_drives_the_guidance_offline(request, tmp_path, run, r
     if run.proc.returncode:
         pytest.skip("the SIL run failed (reported by another test)")
     recorded = read_run(run.bag)
-    gd = ros.add(GuidanceNode(context=ros.context,
-                              parameter_overrides=[Parameter("use_sim_time", value=True)]))
+    ros.add(GuidanceNode(context=ros.context,
+                         parameter_overrides=[Parameter("use_sim_time", value=True)]))
     got = {}
 
     def keep(msg):

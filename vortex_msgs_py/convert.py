@@ -313,28 +313,30 @@ def forces_from_msg(m: Float64MultiArray, count: int) -> np.ndarray:
     return f
 
 
+def _one_of(value: str, allowed: tuple[str, ...], what: str) -> str:
+    if value not in allowed:
+        raise MessageError(f"{what}: '{value}' is not one of {', '.join(allowed)}")
+    return value
+
+
 def path_status_msg(status: str) -> String:
     """std_msgs/String of a path state (checked)."""
-    return String(data=path_status_from_msg(String(data=status)))
+    return String(data=_one_of(status, PATH_STATES, "path status"))
 
 
 def path_status_from_msg(m: String) -> str:
     """The path state; MessageError unless it is one of :data:`PATH_STATES`."""
-    if m.data not in PATH_STATES:
-        raise MessageError(f"path status: '{m.data}' is not one of {', '.join(PATH_STATES)}")
-    return m.data
+    return _one_of(m.data, PATH_STATES, "path status")
 
 
 def mode_msg(mode: str) -> String:
     """std_msgs/String of a control mode (checked)."""
-    return String(data=mode_from_msg(String(data=mode)))
+    return String(data=_one_of(mode, CONTROL_MODES, "control mode"))
 
 
 def mode_from_msg(m: String) -> str:
     """The control mode; MessageError unless it is one of :data:`CONTROL_MODES`."""
-    if m.data not in CONTROL_MODES:
-        raise MessageError(f"control mode: '{m.data}' is not one of {', '.join(CONTROL_MODES)}")
-    return m.data
+    return _one_of(m.data, CONTROL_MODES, "control mode")
 
 
 #: Names of the /control/state entries, in order.
