@@ -225,12 +225,16 @@ class StopFlag:
     def __init__(self) -> None:
         self.set = False
         self.signal = 0
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, self._handle)
+        self._old = {s: signal.signal(s, self._handle) for s in (signal.SIGINT, signal.SIGTERM)}
 
     def _handle(self, signum, _frame) -> None:
         self.set = True
         self.signal = signum
+
+    def restore(self) -> None:
+        """Put back the handlers there were before."""
+        for sig, handler in self._old.items():
+            signal.signal(sig, handler)
 
 
 def nodes_done(nodes: Sequence[VortexNode]) -> bool:

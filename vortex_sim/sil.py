@@ -29,6 +29,7 @@ from vortex_control.cliutil import ArgumentParser, run_cli
 from vortex_control.params import config_path, load_yaml, ros_parameters
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.graph import NODES, NodeSpec
+from vortex_msgs_py.node import StopFlag
 
 from .scenario import Scenario, _tuning_sections, load_scenario
 
@@ -161,14 +162,12 @@ def check_parameters(params: dict[str, Any], nodes: Sequence[NodeSpec], source: 
                 table[key].check(value)
             except ValueError as exc:
                 raise ValueError(f"{source}: {spec.name}.{exc}") from None
-            if isinstance(table[key].default, float) and isinstance(value, bool):
-                raise ValueError(f"{source}: {spec.name}.{key}: expected a number, got {value!r}")
 
 
 # ----------------------------------------------------------------------------- processes
 def node_command(spec: NodeSpec) -> list[str]:
     """The command of a node's console script: beside this interpreter or this script (a venv
-    or a colcon install), else on PATH, else ``python -c`` of its main()."""
+    or a colcon install), else on PATH, else ``python -c`` running its class."""
     for d in (Path(sys.argv[0]).resolve().parent, Path(sys.executable).parent):
         exe = d / spec.executable
         if exe.is_file() and os.access(exe, os.X_OK):
@@ -176,8 +175,9 @@ def node_command(spec: NodeSpec) -> list[str]:
     found = shutil.which(spec.executable)
     if found:
         return [found]
-    module = spec.target.partition(":")[0]
-    return [sys.executable, "-c", f"import sys, {module} as m; sys.exit(m.main())"]
+    module, _, cls = spec.target.partition(":")
+    return [sys.executable, "-c", f"import sys; from vortex_msgs_py.node import run_node; "
+            f"from {module} import {cls}; sys.exit(run_node({cls}, {spec.executable!r}))"]
 
 
 def _tail(path: Path, lines: int = 8) -> str:
@@ -187,21 +187,8 @@ def _tail(path: Path, lines: int = 8) -> str:
         return ""
 
 
-class _Stop:
-    def __init__(self) -> None:
-        self.set = False
-        self._old = {s: signal.signal(s, self._handle) for s in (signal.SIGINT, signal.SIGTERM)}
-
-    def _handle(self, *_a) -> None:
-        self.set = True
-
-    def restore(self) -> None:
-        for s, h in self._old.items():
-            signal.signal(s, h)
-
-
 def run_processes(nodes: Sequence[NodeSpec], params_file: Path, env: dict[str, str],
-                  run_dir: Path, stop: _Stop) -> tuple[int, str | None, str, list[str]]:
+                  run_dir: Path, stop: StopFlag) -> tuple[int, str | None, str, list[str]]:
     """Start every node as a process, wait for the simulator to finish, stop the rest.
 
     Returns (exit code, failed node, reason, killed nodes).
@@ -340,7 +327,7 @@ def remove_unused_shm(shm: Path = Path("/dev/shm")) -> list[str]:
 
 # ----------------------------------------------------------------------------- composed
 def run_composed(nodes: Sequence[NodeSpec], params_file: Path, env: dict[str, str],
-                 stop: _Stop, watch: dict[str, subprocess.Popen] | None = None,
+                 stop: StopFlag, watch: dict[str, subprocess.Popen] | None = None,
                  ) -> tuple[int, str | None, str, dict[str, dict[str, Any]]]:
     """Every node in this process on one executor; the processes in ``watch`` (the recorder)
     must stay alive meanwhile. Returns (code, failed, reason, stats)."""
@@ -405,7 +392,7 @@ def run_sil(scenario: Scenario, *, bag: Path | None = None, real_time: bool = Fa
     params_file = run_dir / "params.yaml"
     params_file.write_text(yaml.safe_dump(params, sort_keys=False))
     lock = DomainLock()
-    stop = _Stop()
+    stop = StopFlag()
     t0 = time.monotonic()
     try:
         env = ros_environment(lock.domain, run_dir)
