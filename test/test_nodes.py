@@ -345,3 +345,36 @@ def test_config_files_give_every_parameter_of_every_node():
             table[name].check(value)
             if isinstance(table[name].default, float):
                 assert isinstance(value, float), (spec.name, name, "write floats as 1.0")
+
+
+def test_local_bus_delivers_in_order_in_the_form_asked_and_latches_state():
+    """The composed runs' intra-process delivery (vortex_msgs_py.node.LocalBus)."""
+    from rclpy.serialization import deserialize_message, serialize_message
+    from std_msgs.msg import String
+
+    from vortex_msgs_py.node import LocalBus
+    bus = LocalBus({"simulator", "waypoint_source", "thrust_allocator"})
+    assert bus.serves(C.ODOMETRY) and bus.serves(C.CONTROL_MODE) and not bus.serves(C.REFERENCE)
+    got = []
+    bus.add(C.FORCES, lambda m: got.append(("raw", m)), raw=True)
+    bus.add(C.FORCES, lambda m: got.append(("msg", m)), raw=False)
+    f = V.forces_msg(np.arange(8.0))
+    bus.post(C.FORCES.name, f)                                  # a message ...
+    bus.post(C.FORCES.name, V.forces_encoder(8).encode(0, np.ones(8)))   # ... then bytes
+    assert bus.run() == 4 and not bus.queue
+    assert [k for k, _ in got] == ["raw", "msg", "raw", "msg"]
+    assert deserialize_message(got[0][1], type(f)) == f and got[1][1] == f
+    np.testing.assert_array_equal(V.forces_from_msg(got[3][1], 8), np.ones(8))
+    # State topics are latched: a subscriber that comes later gets the last message.
+    bus.post(C.CONTROL_MODE.name, V.mode_msg(C.MODE_MANEUVER))
+    bus.post(C.CONTROL_MODE.name, V.mode_msg(C.MODE_DP))
+    late = []
+    bus.add(C.CONTROL_MODE, late.append, raw=True)
+    bus.run()
+    assert [deserialize_message(m, String).data for m in late] == [C.MODE_DP]
+    # Streams are not latched.
+    bus.post(C.ODOMETRY.name, serialize_message(V.odometry_msg(1, np.zeros(6), np.zeros(6))))
+    later = []
+    bus.add(C.ODOMETRY, later.append, raw=True)
+    bus.run()
+    assert later == []

@@ -14,19 +14,20 @@ import os
 import signal
 import sys
 import time
-from collections import Counter
+from collections import Counter, deque
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Iterable, Sequence
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.exceptions import ParameterException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message, serialize_message
 from rclpy.signals import SignalHandlerOptions
 
-from .contract import Topic, reader_qos
+from .contract import TOPICS_BY_NAME, Topic, reader_qos
 
 RCLError = _rclpy.RCLError
 
@@ -34,6 +35,88 @@ RCLError = _rclpy.RCLError
 REJECT_LOG_PERIOD_S = 1.0
 #: Exit code of a node refused at start-up (bad parameter or configuration), as argparse uses.
 EXIT_CONFIG = 2
+
+
+class LocalBus:
+    """Intra-process delivery between the nodes of one process, as rclcpp's intra-process
+    manager does (rclpy has none): a message a node of ``local`` publishes reaches the
+    subscribers in this process from one FIFO queue, without a DDS round trip and an executor
+    event each (about 30 us apiece); it still goes out over DDS for readers in other processes
+    (the recorder, a viewer). A subscription to a topic whose contract publisher is local is
+    served from here only, so nothing arrives twice. The last message of a state topic
+    (transient local) is kept for subscribers that come later, as DDS does. The queue is
+    drained by :func:`spin_nodes`; FIFO order keeps a lockstep run deterministic.
+
+    With ``sim_time``, one TimeSource fed from /clock on this bus drives the clock of every
+    node but the one that publishes /clock (the nodes then run with use_sim_time false):
+    rclpy's own per-node /clock subscriptions are DDS events the bus would serve late, and a
+    node clock that lags and jumps made the allocator's watchdog trip.
+    """
+
+    def __init__(self, local: Iterable[str], sim_time: bool = False) -> None:
+        self.local = frozenset(local)
+        self.subs: dict[str, list[tuple[Callable[[Any], None], bool, type]]] = {}
+        self.queue: deque = deque()
+        self.latched: dict[str, Any] = {}
+        self.time_source = None
+        if sim_time:
+            from rclpy.time_source import TimeSource
+            self.time_source = TimeSource()
+            self.time_source.ros_time_is_active = True
+            self.add(TOPICS_BY_NAME["/clock"], self.time_source.clock_callback, raw=False)
+
+    def attach(self, node: "VortexNode") -> None:
+        """Let ``node``'s clock follow the bus's /clock (unless it publishes /clock)."""
+        if self.time_source is not None and node.get_name() != TOPICS_BY_NAME["/clock"].publisher:
+            self.time_source.attach_clock(node.get_clock())
+
+    def serves(self, t: Topic) -> bool:
+        """Whether subscriptions to ``t`` are served here (its publisher is in this process)."""
+        return t.publisher in self.local
+
+    def add(self, t: Topic, callback: Callable[[Any], None], raw: bool) -> None:
+        entry = (callback, raw, t.msg_type)
+        self.subs.setdefault(t.name, []).append(entry)
+        if t.name in self.latched:
+            self._queue(entry, self.latched[t.name])
+
+    def _queue(self, entry, msg: Any) -> None:
+        callback, raw, msg_type = entry
+        if raw != isinstance(msg, (bytes, bytearray)):
+            msg = serialize_message(msg) if raw else deserialize_message(bytes(msg), msg_type)
+        self.queue.append((callback, msg))
+
+    def post(self, topic_name: str, msg: Any) -> None:
+        """Queue ``msg`` (a message or its CDR bytes) for the local subscribers of the topic,
+        each in the form it asked for (raw bytes or a message)."""
+        t = TOPICS_BY_NAME.get(topic_name)
+        if t is not None and t.is_state:
+            self.latched[topic_name] = msg
+        subs = self.subs.get(topic_name)
+        if not subs:
+            return
+        is_raw = isinstance(msg, (bytes, bytearray))
+        data = obj = None
+        for callback, raw, msg_type in subs:
+            if raw == is_raw:
+                m = msg
+            elif raw:
+                data = serialize_message(msg) if data is None else data
+                m = data
+            else:
+                obj = deserialize_message(bytes(msg), msg_type) if obj is None else obj
+                m = obj
+            self.queue.append((callback, m))
+
+    def run(self, budget: int = 64) -> int:
+        """Deliver up to ``budget`` queued messages; returns how many."""
+        q = self.queue
+        n = 0
+        while q and n < budget:
+            callback, m = q.popleft()
+            callback(m)
+            n += 1
+        return n
 
 
 class ParameterError(ValueError):
@@ -105,8 +188,12 @@ class VortexNode(Node):
     :class:`rclpy.node.Node`.
     """
 
-    def __init__(self, name: str, params: Sequence[Param], **kwargs: Any) -> None:
+    def __init__(self, name: str, params: Sequence[Param], bus: LocalBus | None = None,
+                 **kwargs: Any) -> None:
         super().__init__(name, **kwargs)
+        self.bus = bus
+        if bus is not None:
+            bus.attach(self)
         self.p: dict[str, Any] = {}
         self.published: Counter[str] = Counter()
         self.received: Counter[str] = Counter()
@@ -139,6 +226,8 @@ class VortexNode(Node):
         if name is None:                       # a publisher not made by publisher()
             name = self._pub_names[pub] = pub.topic_name
         self.published[name] += 1
+        if self.bus is not None:
+            self.bus.post(name, msg)
 
     def now_ns(self) -> int:
         """The node clock [ns] (sim time with use_sim_time): ``get_clock().now()`` without
@@ -155,6 +244,9 @@ class VortexNode(Node):
         def counted(msg: Any) -> None:
             self.received[t.name] += 1
             callback(msg)
+        if self.bus is not None and self.bus.serves(t):
+            self.bus.add(t, counted, raw)
+            return None
         return self.create_subscription(t.msg_type, t.name, counted, qos, raw=raw)
 
     # --------------------------------------------------------------- bad input
@@ -245,9 +337,10 @@ def nodes_done(nodes: Sequence[VortexNode]) -> bool:
 
 
 def spin_nodes(nodes: Sequence[VortexNode], executor, stop: StopFlag,
-               check: Callable[[], bool] | None = None) -> int:
+               check: Callable[[], bool] | None = None, bus: LocalBus | None = None) -> int:
     """Spin until a signal, rclpy shutdown, a node has set ``done``, or ``check()`` is true
-    (looked at every few events).
+    (looked at every few events). With a ``bus``, its queue is drained in batches between the
+    executor's events (timers, /clock, other processes' messages).
 
     Returns the first nonzero ``exit_code`` of the nodes, else 0.
     """
@@ -258,7 +351,11 @@ def spin_nodes(nodes: Sequence[VortexNode], executor, stop: StopFlag,
     i = 0
     try:
         while not stop.set:
-            spin_once(timeout_sec=0.05)
+            if bus is not None and bus.queue:
+                bus.run()
+                spin_once(timeout_sec=0.0)
+            else:
+                spin_once(timeout_sec=0.05)
             i += 1
             if i % 32 == 0 and (not context.ok() or (check is not None and check())):
                 break                                # (4.5 us a call: not after every event)

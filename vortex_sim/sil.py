@@ -118,23 +118,28 @@ def graph_nodes(record: bool) -> list[NodeSpec]:
 
 def sil_parameters(scenario: Scenario, *, real_time: bool, duration: float | None,
                    bag: Path | None, topics: Sequence[str] | None,
-                   nodes: Sequence[NodeSpec]) -> dict[str, Any]:
+                   nodes: Sequence[NodeSpec], composed: bool = False) -> dict[str, Any]:
     """The ROS 2 params-file mapping of a run: config/nodes.yaml (the nodes' run-time
     parameters), the scenario's tuning (config/tuning.yaml with the scenario's overrides), sim
     time everywhere but in the simulator, and the scenario for the simulator and the waypoint
-    source."""
+    source. Composed, only the recorder's subscriptions go over DDS (the others are served by
+    the process's LocalBus), so only they are waited for."""
     names = {n.name for n in nodes}
+    dds_readers = names & {"recorder"} if composed else names
     tuning = _tuning_sections(scenario.tuning)
     base = load_yaml(config_path("nodes.yaml"))
     out: dict[str, Any] = {}
     for n in nodes:
-        params: dict[str, Any] = {"use_sim_time": n.name != "simulator"}
+        # Composed, the nodes' clocks follow /clock through the process's LocalBus (see
+        # run_composed), not through rclpy's own /clock subscription over DDS.
+        sim_time = n.name != "simulator" and not (composed and n.name != "recorder")
+        params: dict[str, Any] = {"use_sim_time": sim_time}
         params.update(ros_parameters(base, n.name, "nodes.yaml"))
         params.update(tuning.get(n.name, {}))
         out[n.name] = {"ros__parameters": params}
     sim = out["simulator"]["ros__parameters"]
     sim.update(scenario_file=scenario.source, step_s=scenario.tuning.dt, real_time=real_time,
-               wait_for_subscribers=C.format_expected(C.expected_subscribers(names, topics)),
+               wait_for_subscribers=C.format_expected(C.expected_subscribers(dds_readers, topics)),
                progress=True)
     if duration is not None:
         sim["duration_s"] = float(duration)
@@ -335,7 +340,7 @@ def run_composed(nodes: Sequence[NodeSpec], params_file: Path, env: dict[str, st
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    from vortex_msgs_py.node import make_executor, spin_nodes
+    from vortex_msgs_py.node import LocalBus, make_executor, spin_nodes
 
     os.environ.update({k: env[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID",
                                            "ROS_LOG_DIR", "VORTEX_STATS_DIR",
@@ -346,16 +351,18 @@ def run_composed(nodes: Sequence[NodeSpec], params_file: Path, env: dict[str, st
     built = []
     code, failed, reason = 0, None, ""
     stats: dict[str, dict[str, Any]] = {}
+    bus = LocalBus((spec.name for spec in nodes), sim_time=True)
     try:
         for spec in nodes:
             try:
-                built.append(spec.node_class()(context=context))
+                built.append(spec.node_class()(context=context, bus=bus))
             except ValueError as exc:
                 return 2, spec.name, f"node '{spec.name}': {exc}", stats
         executor = make_executor(context=context)
         try:
             code = spin_nodes(built, executor, stop,
-                              check=lambda: any(p.poll() is not None for p in watch.values()))
+                              check=lambda: any(p.poll() is not None for p in watch.values()),
+                              bus=bus)
         except Exception as exc:  # noqa: BLE001 - a callback raised: report it, stop cleanly
             code, reason = EXIT_NODE_FAILED, f"a node raised {type(exc).__name__}: {exc}"
         dead = [(n, p.returncode) for n, p in watch.items() if p.poll() is not None]
@@ -387,7 +394,7 @@ def run_sil(scenario: Scenario, *, bag: Path | None = None, real_time: bool = Fa
     (run_dir / "stats").mkdir(parents=True, exist_ok=True)
     nodes = graph_nodes(bag is not None)
     params = sil_parameters(scenario, real_time=real_time, duration=duration, bag=bag,
-                            topics=topics, nodes=nodes)
+                            topics=topics, nodes=nodes, composed=composed)
     check_parameters(params, nodes, scenario.source)
     params_file = run_dir / "params.yaml"
     params_file.write_text(yaml.safe_dump(params, sort_keys=False))
