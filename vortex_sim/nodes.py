@@ -106,6 +106,7 @@ class SimulatorNode(VortexNode):
         self.waiting = False          # lockstep: odometry k is out, its forces are not yet in
         self.first_answer: float | None = None   # wall time of the first answer to step 0
         self.last_send = 0.0
+        self.clock_due: int | None = None      # real time: a /clock to publish after the answer
         try:
             self.wanted = C.parse_expected(p["wait_for_subscribers"])
         except ValueError as exc:
@@ -138,12 +139,22 @@ class SimulatorNode(VortexNode):
     def publish_state(self) -> None:
         t = self.t_ns
         if self.k % self.clock_every == 0:
-            self.publish(self.pub_clock, clock_msg(t))
+            if self.lockstep:
+                self.publish(self.pub_clock, clock_msg(t))
+            else:
+                # Real time: /clock after the step's answer (or with the next step), so that
+                # its six readers do not wake up together with the control chain.
+                self.clock_due = t
         x = self.model.x
         self.sent_wall = time.perf_counter_ns()
         if len(self.odometry_times) < 200_000:
             self.odometry_times.append((t, self.sent_wall))
         self.publish(self.pub_odom, self.odom_encoder.encode(t, x[:6], x[6:12]))
+
+    def publish_due_clock(self) -> None:
+        if self.clock_due is not None:
+            self.publish(self.pub_clock, clock_msg(self.clock_due))
+            self.clock_due = None
 
     def advance(self) -> None:
         """Integrate the plant over one step with the held forces ``self.f``."""
@@ -220,6 +231,7 @@ class SimulatorNode(VortexNode):
         if not self.started:
             self.wait_for_graph(now)
             return
+        self.publish_due_clock()           # its answer did not come in time
         self.advance()
         if not self.done:
             self.publish_state()
@@ -234,6 +246,7 @@ class SimulatorNode(VortexNode):
                 self.latency_ns.append(time.perf_counter_ns() - self.sent_wall)
             self.sent_wall = None
         self.f = f
+        self.publish_due_clock()
         if not self.lockstep or self.done:
             return
         if not self.waiting:
