@@ -1,1 +1,1 @@
-"""Supervisory system (thesis ch. 5): mission, risk and control-mode managers as a statechart; not yet implemented."""
+"""Supervisory system (thesis ch. 5). For now `waypoint_source` stands in for the mission, risk and control-mode managers (a statechart, the next issue)."""
