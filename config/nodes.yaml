@@ -23,18 +23,21 @@ path_generator:
 
 guidance:
   ros__parameters:
-    odometry_timeout_s: 0.5         # older odometry (node clock) is rejected as stale [s]
+    odometry_timeout_s: 0.5         # odometry further than this from the node clock is rejected [s]
+    pairing: newest                 # newest fresh input (robot); vortex-sil sets exact (lockstep)
 
 controller:
   ros__parameters:
     vehicle_file: vehicle.yaml      # M, D (the controller's model)
     odometry_timeout_s: 0.5         # [s]
+    pairing: newest                 # each reference with the newest odometry; exact: by stamp
 
 thrust_allocator:
   ros__parameters:
     vehicle_file: vehicle.yaml      # thruster matrix T and limits
     watchdog_timeout_s: 0.3         # zero thrust after this long without a valid wrench [s]
     watchdog_period_s: 0.1          # zeros repeated this often while it holds [s]
+    pairing: newest                 # the newest wrench (depth-1 queue); exact: every one
 
 simulator:
   ros__parameters:

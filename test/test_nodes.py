@@ -26,6 +26,9 @@ from vortex_sim.simulator_node import SimulatorNode
 BIN = Path(sys.executable).parent
 NS = 1_000_000_000
 SIM_TIME = [Parameter("use_sim_time", value=True)]
+#: The chain nodes with the lockstep's exact pairing: every message of a burst is taken (with
+#: the robot's newest pairing a burst is one message, the newest).
+EXACT = SIM_TIME + [Parameter("pairing", value="exact")]
 WAYPOINTS = np.array([[0.0, 0.0], [4.0, 1.0], [8.0, 0.0]])
 
 
@@ -106,7 +109,7 @@ def test_path_generator_rejects_bad_waypoints_and_keeps_its_path(ros):
 @pytest.fixture
 def guidance_graph(ros):
     gen = ros.add(PathGeneratorNode(context=ros.context, parameter_overrides=SIM_TIME))
-    gd = ros.add(GuidanceNode(context=ros.context, parameter_overrides=SIM_TIME))
+    gd = ros.add(GuidanceNode(context=ros.context, parameter_overrides=EXACT))
     feed = ros.add(Feeder(ros.context))
     assert matched(ros, feed, C.ODOMETRY) and matched(ros, feed, C.CLOCK, 2)
     feed.clock(10 * NS)
@@ -176,7 +179,7 @@ def test_guidance_holds_the_path_variable_in_dp(ros, guidance_graph):
 
 # ----------------------------------------------------------------------------- controller
 def test_controller_rejects_bad_input_and_pairs_by_stamp(ros):
-    ctl = ros.add(ControllerNode(context=ros.context, parameter_overrides=SIM_TIME))
+    ctl = ros.add(ControllerNode(context=ros.context, parameter_overrides=EXACT))
     feed = ros.add(Feeder(ros.context))
     assert matched(ros, feed, C.ODOMETRY) and matched(ros, feed, C.REFERENCE)
     feed.clock(NS)
@@ -205,7 +208,7 @@ def test_controller_rejects_bad_input_and_pairs_by_stamp(ros):
 
 # ----------------------------------------------------------------------------- allocator
 def test_allocator_rejects_nan_wrench_and_watchdog_zeroes_thrust(ros):
-    alloc = ros.add(ThrustAllocatorNode(context=ros.context, parameter_overrides=SIM_TIME))
+    alloc = ros.add(ThrustAllocatorNode(context=ros.context, parameter_overrides=EXACT))
     feed = ros.add(Feeder(ros.context))
     assert matched(ros, feed, C.WRENCH) and matched(ros, feed, C.CLOCK, 2)
     step = 20_000_000
@@ -381,3 +384,163 @@ def test_local_bus_delivers_in_order_in_the_form_asked_and_latches_state():
     bus.add(C.ODOMETRY, later.append, raw=True)
     bus.run()
     assert later == []
+
+
+# ----------------------------------------------------------------------------- hardening
+def test_absurd_odometry_is_refused_like_nan(ros, guidance_graph):
+    """Finite but absurd values (issue 9, item 1): a pose 1e300 m away or a speed of 1e200 m/s
+    is no measurement; guidance and controller refuse it like NaN (before, the controller exited
+    with code 2) and answer good odometry afterwards."""
+    _, gd, feed = guidance_graph
+    ctl = ros.add(ControllerNode(context=ros.context, parameter_overrides=EXACT))
+    assert matched(ros, feed, C.ODOMETRY, 3) and matched(ros, feed, C.CLOCK, 3)
+    feed.clock(10 * NS)
+    assert clock_reaches(ros, ctl, 10 * NS)
+    feed.odometry(10 * NS, (1e300, 0.0, 1.0, 0.0, 0.0, 0.0))
+    feed.odometry(10 * NS, (0.0, 0.0, 1.0, 0.0, 0.0, 0.0), nu=(1e200, 0, 0, 0, 0, 0))
+    assert ros.spin_until(lambda: gd.rejected["odometry"] == 2 and ctl.rejected["odometry"] == 2)
+    feed.odometry(10 * NS)
+    assert ros.spin_until(lambda: len(feed.got[C.WRENCH.name]) == 1)
+    t, tau = V.wrench_from_msg(feed.got[C.WRENCH.name][0])
+    assert t == 10 * NS and np.all(np.isfinite(tau))
+
+
+def test_absurd_wrench_and_forces_are_saturated(ros):
+    """A wrench of 1e200 N (before: the allocator exited with code 2) and eight forces of 1e308
+    N (before: the simulator did; their sum overflows) are the thrusters' saturation, which is
+    the physics: the commands stay within the limits and the plant stays finite."""
+    alloc = ros.add(ThrustAllocatorNode(context=ros.context, parameter_overrides=EXACT))
+    sim = ros.add(SimulatorNode(context=ros.context, parameter_overrides=[
+        Parameter("scenario_file", value="path_a")]))
+    feed = ros.add(Feeder(ros.context))
+    assert matched(ros, feed, C.WRENCH, 2) and matched(ros, feed, C.FORCES, 2)
+    feed.send(C.WRENCH, V.wrench_msg(0, [1e200, 0.0, 0.0, 0.0, 0.0, 0.0]))
+    assert ros.spin_until(lambda: len(feed.got[C.FORCES.name]) == 1)
+    f = V.forces_from_msg(feed.got[C.FORCES.name][0], 8)
+    lim = alloc.allocator
+    assert np.all(f <= lim.f_max + 1e-9) and np.all(f >= lim.f_min - 1e-9)
+    achieved = lim.T @ f
+    assert achieved[0] > 50.0 and np.abs(achieved[1:]).max() < 1e-6     # pure surge, saturated
+    assert ros.spin_until(lambda: sim.started and sim.waiting)
+    k = sim.k
+    feed.send(C.FORCES, V.forces_msg([1e308] * 8))
+    assert ros.spin_until(lambda: sim.k == k + 1)
+    assert np.all(np.isfinite(sim.model.x)) and sim.rejected["thruster forces"] == 0
+    assert not alloc.exit_code and not sim.exit_code
+
+
+def test_an_error_raised_by_a_callback_rejects_the_message_not_the_node(ros):
+    """The node base's safety net: a ValueError or ArithmeticError raised while handling a
+    message rejects that message (counted under its topic); the node goes on."""
+    from vortex_msgs_py.node import VortexNode
+    probe = ros.add(VortexNode("probe", (), context=ros.context))
+    feed = ros.add(Feeder(ros.context))
+    calls = []
+
+    def handler(msg):
+        calls.append(msg)
+        if len(calls) == 1:
+            raise ZeroDivisionError("float division by zero")
+    probe.subscribe(C.CONTROL_MODE, handler)
+    assert matched(ros, feed, C.CONTROL_MODE)
+    feed.send(C.CONTROL_MODE, V.mode_msg(C.MODE_DP))
+    assert ros.spin_until(lambda: probe.rejected[C.CONTROL_MODE.name] == 1)
+    feed.send(C.CONTROL_MODE, V.mode_msg(C.MODE_MANEUVER))
+    assert ros.spin_until(lambda: len(calls) == 2)
+    assert probe.rejected[C.CONTROL_MODE.name] == 1
+
+
+def test_a_stamp_from_the_future_is_rejected_and_locks_nothing_out(ros, guidance_graph):
+    """An odometry stamped 1000 s ahead (item 2): before, guidance jumped to FINISHED and
+    rejected every later odometry as "not after the last one"."""
+    _, gd, feed = guidance_graph
+    feed.odometry(10 * NS + 1000 * NS)
+    assert ros.spin_until(lambda: gd.rejected["odometry"] == 1)
+    for k in range(5):
+        feed.odometry(10 * NS + k * 20_000_000)
+    assert ros.spin_until(lambda: len(feed.got[C.REFERENCE.name]) == 5)
+    assert gd.rejected["odometry"] == 1 and gd.status == C.PATH_FOLLOWING
+    s = V.reference_from_msg(feed.got[C.REFERENCE.name][-1])[1][V.reference_index("s")]
+    assert 0.0 < s < 0.1
+
+
+def test_controller_and_allocator_refuse_future_stamps(ros):
+    ctl = ros.add(ControllerNode(context=ros.context, parameter_overrides=EXACT))
+    alloc = ros.add(ThrustAllocatorNode(context=ros.context, parameter_overrides=EXACT))
+    feed = ros.add(Feeder(ros.context))
+    assert matched(ros, feed, C.ODOMETRY) and matched(ros, feed, C.REFERENCE)
+    assert matched(ros, feed, C.WRENCH, 2) and matched(ros, feed, C.CLOCK, 2)
+    feed.clock(NS)
+    assert clock_reaches(ros, ctl, NS) and clock_reaches(ros, alloc, NS)
+    ref = np.zeros(len(V.REFERENCE_NAMES))
+    ref[V.reference_index("x_d_s")] = 1.0
+    later = NS + 1000 * NS
+    feed.odometry(later)
+    feed.send(C.REFERENCE, V.reference_msg(later, ref))
+    feed.send(C.WRENCH, V.wrench_msg(later, [1.0, 0, 0, 0, 0, 0]))
+    assert ros.spin_until(lambda: ctl.rejected["odometry"] == 1 and alloc.rejected["wrench"] >= 1)
+    feed.odometry(NS)
+    feed.send(C.REFERENCE, V.reference_msg(NS, ref))
+    assert ros.spin_until(lambda: len(feed.got[C.WRENCH.name]) >= 1)
+    assert ros.spin_until(lambda: len(feed.got[C.FORCES.name]) >= 1)     # the allocator too
+    assert V.wrench_from_msg(feed.got[C.WRENCH.name][-1])[0] == NS
+
+
+def test_a_clock_that_jumps_back_is_followed(ros, guidance_graph):
+    """A simulator reset or a replayed bag started again (item 2): the node clock jumps back;
+    odometry stamped in the new time line is answered, and the allocator's watchdog still
+    trips (before, it waited until the clock passed the old time again)."""
+    _, gd, feed = guidance_graph
+    alloc = ros.add(ThrustAllocatorNode(context=ros.context, parameter_overrides=EXACT))
+    assert matched(ros, feed, C.WRENCH, 2) and matched(ros, feed, C.CLOCK, 3)
+    feed.odometry(10 * NS)
+    assert ros.spin_until(lambda: len(feed.got[C.REFERENCE.name]) == 1)
+    feed.clock(10 * NS)
+    assert clock_reaches(ros, alloc, 10 * NS)
+    feed.send(C.WRENCH, V.wrench_msg(10 * NS, [10.0, 0, 0, 0, 0, 0]))
+    assert ros.spin_until(lambda: len(feed.got[C.FORCES.name]) == 1)
+    # the clock starts again from 1 s
+    feed.clock(NS)
+    assert ros.spin_until(lambda: gd.get_clock().now().nanoseconds == NS)
+    feed.odometry(NS)
+    assert ros.spin_until(lambda: len(feed.got[C.REFERENCE.name]) == 2), gd.rejected
+    assert V.reference_from_msg(feed.got[C.REFERENCE.name][1])[0] == NS
+    assert gd.clock_jumps == 1
+    # no wrench in the new time line: zero thrust within 0.5 s of it
+    t = NS
+    while t <= 2 * NS and not alloc.holding:
+        t += 20_000_000
+        feed.clock(t)
+        assert clock_reaches(ros, alloc, t)
+        ros.spin_for(0.005)
+    assert alloc.holding and t - NS <= 0.5 * NS, (t - NS) / NS
+
+
+def test_controller_with_newest_pairing_answers_a_reference_whose_odometry_was_lost(ros):
+    """The robot's pairing (item 4): a reference is answered with the newest fresh odometry,
+    so an odometry the controller missed costs no wrench (with exact pairing it waits for an
+    odometry that never comes)."""
+    ctl = ros.add(ControllerNode(context=ros.context, parameter_overrides=SIM_TIME))
+    assert ctl.p["pairing"] == "newest"                    # the default: the robot's
+    feed = ros.add(Feeder(ros.context))
+    assert matched(ros, feed, C.ODOMETRY) and matched(ros, feed, C.REFERENCE)
+    feed.clock(NS)
+    assert clock_reaches(ros, ctl, NS)
+    ref = np.zeros(len(V.REFERENCE_NAMES))
+    ref[V.reference_index("x_d_s")] = 1.0
+    ref[V.reference_index("z_d")] = 1.0
+    dt = 20_000_000
+    feed.odometry(NS)
+    ros.spin_for(0.1)
+    feed.send(C.REFERENCE, V.reference_msg(NS, ref))
+    assert ros.spin_until(lambda: len(feed.got[C.WRENCH.name]) == 1)
+    # the odometry of the next step never reaches the controller; its reference does
+    feed.send(C.REFERENCE, V.reference_msg(NS + dt, ref))
+    assert ros.spin_until(lambda: len(feed.got[C.WRENCH.name]) == 2)
+    assert V.wrench_from_msg(feed.got[C.WRENCH.name][1])[0] == NS + dt
+    # a stale reference (older than odometry_timeout_s) is not answered
+    feed.clock(2 * NS)
+    assert clock_reaches(ros, ctl, 2 * NS)
+    feed.send(C.REFERENCE, V.reference_msg(NS + 2 * dt, ref))
+    assert ros.spin_until(lambda: ctl.rejected["reference"] == 1)
+    assert len(feed.got[C.WRENCH.name]) == 2

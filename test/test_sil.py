@@ -253,8 +253,11 @@ def test_replayed_odometry_drives_the_guidance_offline(request, tmp_path, run, r
     if run.proc.returncode:
         pytest.skip("the SIL run failed (reported by another test)")
     recorded = read_run(run.bag)
+    # exact pairing: every replayed odometry is answered (the robot's newest keeps only the
+    # newest of a burst, and the path variable would be integrated over other steps)
     ros.add(GuidanceNode(context=ros.context,
-                         parameter_overrides=[Parameter("use_sim_time", value=True)]))
+                         parameter_overrides=[Parameter("use_sim_time", value=True),
+                                              Parameter("pairing", value="exact")]))
     got = {}
 
     def keep(msg):

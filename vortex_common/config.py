@@ -48,17 +48,60 @@ def config_path(name: str | os.PathLike[str]) -> Path:
     raise ConfigError(f"{name}: no such file (looked in . and {config_dir()})")
 
 
+#: Largest configuration file read [bytes]: a scenario of 10,000 waypoints is about 300 KB.
+MAX_YAML_BYTES = 16 * 1024 * 1024
+#: Deepest nesting of mappings and sequences accepted (ours nest 4 deep).
+MAX_YAML_DEPTH = 32
+_YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)   # libyaml when available
+
+
+def _check_yaml_events(text: str, p: Path) -> None:
+    """Refuse aliases (``*name``: a few lines of them expand to gigabytes, the "billion laughs")
+    and nesting deeper than :data:`MAX_YAML_DEPTH` (PyYAML recurses once per level), from the
+    parser's event stream, before anything is built."""
+    depth = 0
+    for event in yaml.parse(text, Loader=_YAML_LOADER):
+        if isinstance(event, yaml.AliasEvent):
+            mark = event.start_mark
+            raise ConfigError(f"{p}: line {mark.line + 1}: YAML aliases (*{event.anchor}) are "
+                              "not allowed in configuration files")
+        if isinstance(event, yaml.CollectionStartEvent):
+            depth += 1
+            if depth > MAX_YAML_DEPTH:
+                raise ConfigError(f"{p}: line {event.start_mark.line + 1}: nested deeper than "
+                                  f"{MAX_YAML_DEPTH} levels")
+        elif isinstance(event, yaml.CollectionEndEvent):
+            depth -= 1
+
+
 def load_yaml(path: str | os.PathLike[str]) -> dict[str, Any]:
-    """Read a YAML mapping; a missing file, a syntax error or a non-mapping is a :class:`ConfigError`."""
+    """Read a YAML mapping. A missing, unreadable, binary, oversized (> 16 MiB) or malformed file,
+    aliases, nesting deeper than 32 levels, or a non-mapping is a :class:`ConfigError` whose
+    message begins with the file."""
     p = Path(path)
     try:
-        text = p.read_text()
+        with open(p, "rb") as f:
+            raw = f.read(MAX_YAML_BYTES + 1)
     except OSError as exc:
-        raise ConfigError(f"{p}: cannot read ({exc.strerror})") from None
+        raise ConfigError(f"{p}: cannot read ({exc.strerror or exc})") from None
+    if len(raw) > MAX_YAML_BYTES:
+        raise ConfigError(f"{p}: larger than {MAX_YAML_BYTES // (1024 * 1024)} MiB; not a "
+                          "configuration file")
     try:
-        data = yaml.safe_load(text)
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{p}: not a UTF-8 text file (byte {exc.start} is "
+                          f"0x{raw[exc.start]:02x})") from None
+    if "\0" in text:
+        raise ConfigError(f"{p}: not a text file (contains NUL bytes)")
+    try:
+        _check_yaml_events(text, p)
+        data = yaml.load(text, Loader=_YAML_LOADER)  # noqa: S506 - a safe loader, checked above
     except yaml.YAMLError as exc:
-        raise ConfigError(f"{p}: not valid YAML ({exc})") from None
+        detail = " ".join(str(exc).split())
+        raise ConfigError(f"{p}: not valid YAML ({detail})") from None
+    except (RecursionError, MemoryError):
+        raise ConfigError(f"{p}: too deeply nested or too large to read") from None
     if not isinstance(data, dict):
         raise ConfigError(f"{p}: expected a mapping at the top level")
     return data

@@ -247,8 +247,8 @@ class BacksteppingController:
 
     def compute(self, eta: np.ndarray, nu: np.ndarray, ref: PathReference) -> ControlOutput:
         """tau for the current state with the current xi (does not advance xi)."""
-        # one sum instead of two isfinite calls: NaN and inf propagate through it
-        if not math.isfinite(sum(eta.tolist()) + sum(nu.tolist())):
+        # each value on its own (a sum of large finite values overflows to inf)
+        if not all(map(math.isfinite, eta.tolist() + nu.tolist())):
             raise ControllerError("non-finite pose or velocity")
         return control_law(eta, nu, self.xi, ref, self.M, self.D, self.gains)
 

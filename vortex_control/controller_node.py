@@ -11,7 +11,7 @@ from vortex_msgs_py import contract as C
 from vortex_msgs_py.cdr import (control_state_encoder, odometry_from_cdr, reference_from_cdr,
                                 wrench_encoder)
 from vortex_msgs_py.convert import OdometryState
-from vortex_msgs_py.node import VortexNode, run_node
+from vortex_msgs_py.node import PAIRING, PAIRING_EXACT, VortexNode, run_node
 from vortex_msgs_py.parameters import Param
 
 from .backstepping import BacksteppingController, BacksteppingGains, PathReference
@@ -49,18 +49,21 @@ CONTROLLER_PARAMS = (
     Param("lag_filter_s", 0.1, "T_f of the lead filter [s]", low=1e-3, high=5.0),
     Param("control_period_s", 0.02, "control period of the depth model and lead filter [s] "
           "(the odometry period)", low=1e-3, high=1.0),
-    Param("odometry_timeout_s", 0.5, "odometry older than this (node clock) is rejected [s]",
-          low=0.001, high=60.0),
+    Param("odometry_timeout_s", 0.5, "odometry and references further than this from the node "
+          "clock (older, or ahead) are rejected [s]", low=0.001, high=60.0),
+    PAIRING,
 )
 
 
 class ControllerNode(VortexNode):
     """/odometry + /guidance/reference -> /control/wrench (+ /control/state).
 
-    The two inputs are paired by stamp (guidance stamps each reference with the odometry it
-    answers), so the wrench of step k uses exactly eta_k, nu_k and the reference computed
-    from them, as in the in-process loop. The integral state xi (6.21) is integrated between
-    stamps.
+    ``pairing: exact`` (lockstep SIL): the two inputs are paired by stamp (guidance stamps each
+    reference with the odometry it answers), so the wrench of step k uses exactly eta_k, nu_k
+    and the reference computed from them, as in the in-process loop; a resent step is answered
+    again. ``pairing: newest`` (the robot): each fresh reference is answered at once with the
+    newest fresh odometry (normally the one it answers), so a lost reference or odometry costs
+    one step, never a stall. The integral state xi (6.21) is integrated between stamps.
     """
 
     PARAMS = CONTROLLER_PARAMS
@@ -82,23 +85,38 @@ class ControllerNode(VortexNode):
         self.lead = LeadCompensator(p["lag_compensation_s"], p["lag_filter_s"], self.dt)
         self.depth: DepthController | None = None      # built at the first odometry (z0)
         self.timeout_ns = int(p["odometry_timeout_s"] * 1e9)
+        self.exact = p["pairing"] == PAIRING_EXACT
         self.odom: dict[int, OdometryState] = {}
         self.refs: dict[int, np.ndarray] = {}
+        self.newest_odom: OdometryState | None = None    # pairing newest
         self.last = None                                  # (t_ns, ControlOutput)
         self.last_wrench = b""                            # ... and its wrench message
         self.pub_wrench = self.publisher(C.WRENCH)
         self.pub_state = self.publisher(C.CONTROL_STATE)
         self.encode_wrench = wrench_encoder().encode
         self.encode_state = control_state_encoder().encode
-        self.subscribe(C.ODOMETRY, self.on_odometry, raw=True)
-        self.subscribe(C.REFERENCE, self.on_reference, raw=True)
+        latest = not self.exact
+        self.subscribe(C.ODOMETRY, self.on_odometry, raw=True, latest=latest)
+        self.subscribe(C.REFERENCE, self.on_reference, raw=True, latest=latest)
 
     def _newest(self) -> int:
         return self.last[0] if self.last is not None else -1
 
+    def on_clock_jump_back(self, now_ns: int) -> None:
+        self.odom.clear()
+        self.refs.clear()
+        self.newest_odom = None
+        self.last = None
+
     def on_odometry(self, msg) -> None:
         odo = self.decode("odometry", odometry_from_cdr, msg)
         if odo is None or not self.fresh("odometry", odo.t_ns, self.timeout_ns):
+            return
+        if not self.exact:
+            if self.newest_odom is not None and odo.t_ns <= self.newest_odom.t_ns:
+                self.reject("odometry", f"stamp {odo.t_ns / 1e9:.3f} s not after the last one")
+                return
+            self.newest_odom = odo
             return
         if odo.t_ns == self._newest():
             return                        # a resent odometry; its reference repeats the answer
@@ -113,6 +131,9 @@ class ControllerNode(VortexNode):
         if ref is None:
             return
         t_ns, values = ref
+        if not self.exact:
+            self._answer_newest(t_ns, values)
+            return
         if t_ns == self._newest():        # a resent step: the same answer again
             self.publish(self.pub_wrench, self.last_wrench)
             return
@@ -121,6 +142,20 @@ class ControllerNode(VortexNode):
             return
         self.refs[t_ns] = values
         self._pair(t_ns)
+
+    def _answer_newest(self, t_ns: int, values: np.ndarray) -> None:
+        """pairing newest: a fresh reference newer than the last one answered, with the newest
+        fresh odometry."""
+        if not self.fresh("reference", t_ns, self.timeout_ns):
+            return
+        if t_ns <= self._newest():
+            self.reject("reference", f"stamp {t_ns / 1e9:.3f} s not after the last one")
+            return
+        odo = self.newest_odom
+        if odo is None or not self.fresh("odometry", odo.t_ns, self.timeout_ns):
+            self.reject("reference", f"no fresh odometry for the reference at {t_ns / 1e9:.3f} s")
+            return
+        self.step(odo, values, t_ns)
 
     def _pair(self, t_ns: int) -> None:
         if t_ns in self.odom and t_ns in self.refs:
@@ -134,10 +169,13 @@ class ControllerNode(VortexNode):
             while len(buf) > PAIR_BUFFER:
                 del buf[min(buf)]
 
-    def step(self, odo: OdometryState, v: np.ndarray) -> None:
+    def step(self, odo: OdometryState, v: np.ndarray, t_ns: int | None = None) -> None:
+        """The wrench for ``odo`` and reference values ``v``, stamped ``t_ns`` (default: the
+        odometry's; with pairing newest, the reference's)."""
+        t_ns = odo.t_ns if t_ns is None else t_ns
         if self.last is not None:
             t_prev, out_prev = self.last
-            self.controller.integrate(out_prev, (odo.t_ns - t_prev) / 1e9)   # xi (6.21)
+            self.controller.integrate(out_prev, max(t_ns - t_prev, 0) / 1e9)   # xi (6.21)
         ref = PathReference(eta_d=v[0:3], eta_d_s=v[3:6], eta_d_s2=v[6:9], v_s=float(v[9]),
                             v_s_s=float(v[10]), v_s_t=float(v[11]), s_dot=float(v[12]))
         _, _, z, phi, theta, psi = odo.eta.tolist()
@@ -150,11 +188,12 @@ class ControllerNode(VortexNode):
         tau_z, zd = self.depth.step(float(v[13]), z, z_dot)
         tau_k, tau_m = level_hold(phi, theta, p, q, self.level)
         tau = self.lead.step(np.array([out.tau[0], out.tau[1], tau_z, tau_k, tau_m, out.tau[2]]))
-        self.last = (odo.t_ns, out)
-        self.last_wrench = self.encode_wrench(odo.t_ns, tau.tolist())
+        self.last = (t_ns, out)
+        self.last_wrench = self.encode_wrench(t_ns, tau.tolist())
         self.publish(self.pub_wrench, self.last_wrench)
+        self.answer(t_ns)
         self.publish(self.pub_state, self.encode_state(
-            odo.t_ns, (*out.z1.tolist(), *out.z2.tolist(), *self.controller.xi.tolist(), *zd)))
+            t_ns, (*out.z1.tolist(), *out.z2.tolist(), *self.controller.xi.tolist(), *zd)))
 
 
 def main(args=None) -> int:

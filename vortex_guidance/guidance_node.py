@@ -8,7 +8,7 @@ from vortex_msgs_py import contract as C
 from vortex_msgs_py.cdr import odometry_from_cdr, reference_encoder, reference_pose_encoder
 from vortex_msgs_py.convert import (MessageError, OdometryState, mode_from_msg, path_status_msg,
                                     segments_from_msg)
-from vortex_msgs_py.node import VortexNode, run_node
+from vortex_msgs_py.node import PAIRING, PAIRING_EXACT, VortexNode, run_node
 from vortex_msgs_py.parameters import Param
 
 from .guidance import ManeuveringGuidance
@@ -24,8 +24,9 @@ GUIDANCE_PARAMS = (
     Param("ramp_offset_m", 0.05, "start shift of the tanh speed ramp [m]", low=0.0, high=10.0),
     Param("transition_speed_fraction", 1.0, "speed at interior waypoints / u_max (1 = no slowdown)",
           low=0.0, high=1.0),
-    Param("odometry_timeout_s", 0.5, "odometry older than this (node clock) is rejected as stale [s]",
-          low=0.001, high=60.0),
+    Param("odometry_timeout_s", 0.5, "odometry further than this from the node clock is "
+          "rejected (older: stale; ahead: from the future) [s]", low=0.001, high=60.0),
+    PAIRING,
 )
 
 #: Control modes in which the path variable moves (sigma = 1 of sec. 6.3); the others hold it.
@@ -36,9 +37,11 @@ class GuidanceNode(VortexNode):
     """/odometry + /guidance/segments + /supervisor/control_mode -> /guidance/reference (+ pose).
 
     One reference per odometry message, stamped with the odometry's stamp, so the controller
-    pairs them exactly; the newest odometry received again is answered again with the same
-    reference (older ones are rejected). The path variable is integrated between odometry stamps (6.4):
-    s_{k+1} = s_k + s_dot_k (t_{k+1} - t_k), as the in-process loop does with its fixed step.
+    pairs them exactly; with ``pairing: exact`` (lockstep SIL) the newest odometry received again
+    is answered again with the same reference (older ones are rejected); with ``newest`` (the
+    robot) the odometry queue keeps only the newest message. The path variable is integrated
+    between odometry stamps (6.4): s_{k+1} = s_k + s_dot_k (t_{k+1} - t_k), as the in-process
+    loop does with its fixed step (over at most odometry_timeout_s after a gap).
     Odometry that arrives before there is a path and a control mode waits (the latest one) and
     is answered as soon as both are there.
     """
@@ -62,6 +65,7 @@ class GuidanceNode(VortexNode):
         self.last = None                     # (t_ns, GuidanceOutput) of the last reference
         self.last_ref = b""                  # ... and its message
         self.timeout_ns = int(p["odometry_timeout_s"] * 1e9)
+        self.exact = p["pairing"] == PAIRING_EXACT
         self.pub_ref = self.publisher(C.REFERENCE)
         self.encode_ref = reference_encoder().encode
         self.encode_pose = reference_pose_encoder()
@@ -70,7 +74,11 @@ class GuidanceNode(VortexNode):
         self.status: str | None = None
         self.subscribe(C.SEGMENTS, self.on_segments)
         self.subscribe(C.CONTROL_MODE, self.on_mode)
-        self.subscribe(C.ODOMETRY, self.on_odometry, raw=True)
+        self.subscribe(C.ODOMETRY, self.on_odometry, raw=True, latest=not self.exact)
+
+    def on_clock_jump_back(self, now_ns: int) -> None:
+        self.last = None              # the path variable stays where it is; it is not a time
+        self.pending = None
 
     # ----------------------------------------------------------------- inputs
     def on_segments(self, msg) -> None:
@@ -109,7 +117,8 @@ class GuidanceNode(VortexNode):
         odo = self.decode("odometry", odometry_from_cdr, msg)
         if odo is None or not self.fresh("odometry", odo.t_ns, self.timeout_ns):
             return
-        if self.last is not None and odo.t_ns == self.last[0] and self.pending is None:
+        if (self.exact and self.last is not None and odo.t_ns == self.last[0]
+                and self.pending is None):
             # The same odometry again (the simulator resends its first step until the chain
             # answers): answer again with the same reference, nothing integrated.
             self.publish(self.pub_ref, self.last_ref)
@@ -132,7 +141,9 @@ class GuidanceNode(VortexNode):
         self.pending = None
         if self.last is not None:
             t_prev, out_prev = self.last
-            g.advance(out_prev, (odo.t_ns - t_prev) / 1e9)       # (6.4), forward Euler
+            # (6.4), forward Euler; after a gap in the odometry (a stall) at most over the
+            # timeout, so that the reference does not leap ahead of the vehicle
+            g.advance(out_prev, min(odo.t_ns - t_prev, self.timeout_ns) / 1e9)
         x, y, _, _, _, psi = odo.eta.tolist()
         try:
             out = g.reference(np.array([x, y, psi]), sigma=1 if self.mode in MOVING_MODES else 0)
@@ -145,6 +156,7 @@ class GuidanceNode(VortexNode):
                   r.v_s_t, r.s_dot, self.depth, out.s, out.u_d, out.omega)
         self.last_ref = self.encode_ref(odo.t_ns, values)
         self.publish(self.pub_ref, self.last_ref)
+        self.answer(odo.t_ns)
         xd, yd, psid = r.eta_d.tolist()
         self.publish(self.pub_pose, self.encode_pose(odo.t_ns, xd, yd, self.depth, psid))
         status = C.PATH_FINISHED if out.finished else C.PATH_FOLLOWING

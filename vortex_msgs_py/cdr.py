@@ -12,9 +12,9 @@ import numpy as np
 from geometry_msgs.msg import PoseStamped
 from rclpy.serialization import deserialize_message, serialize_message
 
-from .contract import FRAME_BODY, FRAME_WORLD
+from .contract import FRAME_BODY, FRAME_WORLD, MAX_REFERENCE
 from .convert import (CONTROL_STATE_NAMES, NS, REFERENCE_NAMES, MessageError, OdometryState,
-                      _finite, control_state_msg, euler_from_quaternion, forces_msg,
+                      _bounded, _check_odometry, _finite, control_state_msg, euler_from_quaternion, forces_msg,
                       odometry_msg, quaternion_from_euler, reference_msg, reference_pose_msg,
                       wrench_msg)
 
@@ -82,7 +82,7 @@ def odometry_from_cdr(buf) -> OdometryState:
     except struct.error:
         raise MessageError("odometry: truncated message") from None
     vals = v[0:7] + v[43:49]
-    _finite(vals, "odometry")
+    _check_odometry(vals)
     phi, theta, psi = euler_from_quaternion(*v[3:7])
     return OdometryState(sec * NS + nsec, np.array([v[0], v[1], v[2], phi, theta, psi]),
                          np.array(v[43:49]))
@@ -162,7 +162,7 @@ def reference_from_cdr(buf) -> tuple[int, np.ndarray]:
         if isinstance(exc, MessageError):
             raise
         raise MessageError("reference: truncated message") from None
-    _finite(values, "reference")
+    _bounded(values, MAX_REFERENCE, "reference")
     return sec * NS + nsec, np.array(values)
 
 

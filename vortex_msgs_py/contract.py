@@ -35,6 +35,24 @@ QOS_STATE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
 QOS_STATE_READER = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                               reliability=ReliabilityPolicy.RELIABLE,
                               durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: A control-chain input on the robot (``pairing: newest``): only the newest sample is kept
+#: and nothing is repaired (best effort hears reliable publishers too). A node that stalled
+#: finds one fresh message, not a backlog, and a lost sample never holds back the ones after
+#: it (a reliable reader delivers in order and waited for the writer's next heartbeat, up to
+#: 3 s, before handing over anything newer: measured 2.3 s of zero thrust after a 2 s stall).
+QOS_LATEST = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                        reliability=ReliabilityPolicy.BEST_EFFORT,
+                        durability=DurabilityPolicy.VOLATILE)
+
+#: What a message may carry: a finite value beyond these is refused like NaN (a pose of 1e300 m
+#: is no measurement, and the maths after it overflows). Wrenches and thruster forces have no
+#: bound here: any finite value is saturated, which is the physics (allocation, thrusters).
+#: Positions in odom, waypoints, depths [m]:
+MAX_POSITION_M = 1e5
+#: Body velocities [m/s] and angular rates [rad/s] of the odometry:
+MAX_VELOCITY = 100.0
+#: Any entry of the guidance reference or of the C3 path's coefficients:
+MAX_REFERENCE = 1e9
 
 
 @dataclass(frozen=True)

@@ -21,7 +21,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 
-from .contract import CONTROL_MODES, FRAME_BODY, FRAME_WORLD, PATH_STATES
+from .contract import (CONTROL_MODES, FRAME_BODY, FRAME_WORLD, MAX_POSITION_M, MAX_REFERENCE,
+                       MAX_VELOCITY, PATH_STATES)
 
 NS = 1_000_000_000
 
@@ -80,6 +81,22 @@ def _finite(values: Sequence[float], what: str) -> None:
         raise MessageError(f"{what}: contains NaN or infinity")
 
 
+def _bounded(values: Sequence[float], limit: float, what: str, unit: str = "") -> None:
+    """MessageError unless every value is finite and within +-limit (the contract's bounds)."""
+    for v in values:
+        if not -limit <= v <= limit:                   # also False for NaN
+            _finite(values, what)
+            raise MessageError(f"{what}: {v:g}{unit} is beyond the +-{limit:g}{unit} the "
+                               "contract allows")
+
+
+def _check_odometry(vals: Sequence[float], what: str = "odometry") -> None:
+    """The 13 numbers of an odometry (position, quaternion, twist): finite and within bounds."""
+    _finite(vals, what)
+    _bounded(vals[0:3], MAX_POSITION_M, f"{what}: position", " m")
+    _bounded(vals[7:13], MAX_VELOCITY, f"{what}: velocity", "")
+
+
 # ----------------------------------------------------------------------------- odometry
 def odometry_msg(t_ns: int, eta: Sequence[float], nu: Sequence[float]) -> Odometry:
     """nav_msgs/Odometry: pose eta (6,) in odom (NED), twist nu (6,) in base_link (FRD)."""
@@ -117,7 +134,7 @@ def odometry_from_msg(m: Odometry) -> OdometryState:
     t = m.twist.twist
     vals = [p.x, p.y, p.z, o.x, o.y, o.z, o.w, t.linear.x, t.linear.y, t.linear.z,
             t.angular.x, t.angular.y, t.angular.z]
-    _finite(vals, "odometry")
+    _check_odometry(vals)
     phi, theta, psi = euler_from_quaternion(o.x, o.y, o.z, o.w)
     eta = np.array([p.x, p.y, p.z, phi, theta, psi])
     nu = np.array(vals[7:])
@@ -162,6 +179,11 @@ def waypoints_from_msg(m: Path) -> tuple[np.ndarray, float]:
     if not np.all(np.isfinite(xyz)):
         k = int(np.argmax(~np.all(np.isfinite(xyz), axis=1)))
         raise MessageError(f"waypoints[{k}]: contains NaN or infinity")
+    far = np.abs(xyz) > MAX_POSITION_M
+    if np.any(far):
+        k = int(np.argmax(far.any(axis=1)))
+        raise MessageError(f"waypoints[{k}]: {xyz[k].tolist()} is beyond the "
+                           f"+-{MAX_POSITION_M:g} m the contract allows")
     steps = np.linalg.norm(np.diff(xyz[:, :2], axis=0), axis=1)
     if np.any(steps < 1e-6):
         k = int(np.argmax(steps < 1e-6)) + 1
@@ -221,6 +243,8 @@ def segments_from_msg(m: Float64MultiArray) -> PathSegments:
         raise MessageError(f"segments: {data.size} values do not fit {n} segments (want {want})")
     if not np.all(np.isfinite(data)):
         raise MessageError("segments: contains NaN or infinity")
+    if np.abs(data).max() > MAX_REFERENCE:
+        raise MessageError(f"segments: a value beyond the +-{MAX_REFERENCE:g} the contract allows")
     wp = data[_SEG_HEAD:_SEG_HEAD + 2 * (n + 1)].reshape(n + 1, 2)
     coeffs = data[_SEG_HEAD + 2 * (n + 1):].reshape(n, 8, 2)
     return PathSegments(int(data[0]), float(data[1]), float(data[2]), wp, coeffs)
@@ -250,8 +274,7 @@ def reference_from_msg(m: JointState) -> tuple[int, np.ndarray]:
     if tuple(m.name) != REFERENCE_NAMES or len(m.position) != len(REFERENCE_NAMES):
         raise MessageError("reference: names/positions do not match the contract")
     values = np.asarray(m.position, dtype=float)
-    if not np.all(np.isfinite(values)):
-        raise MessageError("reference: contains NaN or infinity")
+    _bounded(values.tolist(), MAX_REFERENCE, "reference")
     return stamp_ns(m.header.stamp), values
 
 

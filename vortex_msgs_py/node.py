@@ -26,8 +26,9 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from .bus import LocalBus
-from .contract import Topic, reader_qos
-from .parameters import Param, ParameterError
+from .contract import QOS_LATEST, Topic, reader_qos
+from .parameters import (Param, ParameterError, check_params_file_syntax, check_params_files,
+                         params_files)
 
 RCLError = _rclpy.RCLError
 
@@ -35,6 +36,25 @@ RCLError = _rclpy.RCLError
 REJECT_LOG_PERIOD_S = 1.0
 #: Exit code of a node refused at start-up (bad parameter or configuration), as argparse uses.
 EXIT_CONFIG = 2
+#: A node clock that goes back by more than this is a jump (a simulator or a replayed bag
+#: restarted): what the node remembers of the input's order is dropped [ns].
+CLOCK_JUMP_BACK_NS = 100_000_000
+#: Errors a callback may raise on input it cannot use: rejected like any bad input, not fatal.
+INPUT_ERRORS = (ValueError, ArithmeticError)
+#: Signals that stop a node cleanly: Ctrl-C, kill, and SIGHUP (its terminal or SSH session
+#: closed, or its launcher died: vortex-sil sets the parent-death signal to SIGTERM).
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+#: Environment variable naming the launcher's PID; a node whose parent is no longer it stops.
+PARENT_PID_VAR = "VORTEX_PARENT_PID"
+
+#: How the chain nodes (guidance, controller, thrust allocator) take their inputs.
+PAIRING_EXACT, PAIRING_NEWEST = "exact", "newest"
+PAIRING = Param("pairing", PAIRING_NEWEST,
+                "how inputs of the control chain are taken: newest = the newest fresh message "
+                "(best-effort queues of depth 1, so a stall leaves no backlog and a lost "
+                "message costs one step: the robot); exact = every message in order, matched "
+                "by stamp, resent steps answered again (the deterministic lockstep SIL, which "
+                "vortex-sil sets)", choices=(PAIRING_EXACT, PAIRING_NEWEST))
 
 
 class VortexNode(Node):
@@ -47,8 +67,11 @@ class VortexNode(Node):
     """
 
     def __init__(self, name: str, params: Sequence[Param], bus: LocalBus | None = None,
-                 **kwargs: Any) -> None:
+                 params_files: Sequence[tuple[str, Any]] = (), **kwargs: Any) -> None:
         super().__init__(name, **kwargs)
+        # The params files the node was started with (run_node passes them), checked before
+        # rclpy applies them: a wrong name or type in any file of a stack is refused by name.
+        check_params_files(params_files, self.get_fully_qualified_name(), params)
         self.bus = bus
         if bus is not None:
             bus.attach(self)
@@ -60,8 +83,12 @@ class VortexNode(Node):
         self._suppressed: Counter[str] = Counter()
         self._pub_names: dict[Any, str] = {}
         self._clock_handle = self.get_clock().handle
+        self._clock_high = 0       # the latest node-clock time seen [ns]
+        self.clock_jumps = 0
         self.done = False          # set by a node whose job is over (the simulator at the end)
         self.exit_code = 0
+        self.answered = 0          # steps (distinct stamps) this node answered
+        self.last_answered_ns: int | None = None
         for prm in params:
             try:
                 value = self.declare_parameter(prm.name, prm.default, prm.descriptor()).value
@@ -89,19 +116,53 @@ class VortexNode(Node):
 
     def now_ns(self) -> int:
         """The node clock [ns] (sim time with use_sim_time): ``get_clock().now()`` without
-        building a Time object (a third of its 7 us, on every message of the hot path)."""
+        building a Time object (a third of its 7 us, on every message of the hot path).
+
+        A clock that went back by more than :data:`CLOCK_JUMP_BACK_NS` calls
+        :meth:`on_clock_jump_back` first (once per jump)."""
         h = self._clock_handle
         with h:
-            return h.get_now().nanoseconds
+            now = h.get_now().nanoseconds
+        if now >= self._clock_high:
+            self._clock_high = now
+        elif self._clock_high - now > CLOCK_JUMP_BACK_NS:
+            old, self._clock_high = self._clock_high, now
+            self.clock_jumps += 1
+            self.get_logger().warning(f"the node clock went back from {old / 1e9:.3f} s to "
+                                      f"{now / 1e9:.3f} s: forgetting the order of earlier input")
+            self.on_clock_jump_back(now)
+        return now
+
+    def on_clock_jump_back(self, now_ns: int) -> None:
+        """Called when the node clock jumped back (a simulator reset, a replayed bag started
+        again): a node forgets the stamps it orders its input by, so that input stamped in the
+        new time line is taken. Override it; the base does nothing."""
+
+    def answer(self, t_ns: int) -> None:
+        """Count an answer to the step stamped ``t_ns`` (once per distinct stamp): vortex-sil
+        checks that every step of a lockstep run was answered by every node of the chain."""
+        if t_ns != self.last_answered_ns:
+            self.answered += 1
+            self.last_answered_ns = t_ns
 
     def subscribe(self, t: Topic, callback: Callable[[Any], None], *, raw: bool = False,
-                  every: bool = False):
-        """Subscribe to ``t``; ``every`` uses the reader QoS that sees every message (recorder)."""
-        qos = reader_qos(t) if every else t.qos
+                  every: bool = False, latest: bool = False):
+        """Subscribe to ``t``: ``every`` with the reader QoS that sees every message (recorder);
+        ``latest`` with :data:`~vortex_msgs_py.contract.QOS_LATEST` (the newest message only:
+        control-chain inputs with ``pairing: newest``); else with the contract's QoS.
+
+        A ValueError or ArithmeticError the callback raises is input the node cannot use: it is
+        rejected (counted and logged as ``<topic>``) and the node goes on. No value on a topic
+        stops a node.
+        """
+        qos = reader_qos(t) if every else (QOS_LATEST if latest and not t.is_state else t.qos)
 
         def counted(msg: Any) -> None:
             self.received[t.name] += 1
-            callback(msg)
+            try:
+                callback(msg)
+            except INPUT_ERRORS as exc:
+                self.reject(t.name, f"{type(exc).__name__}: {exc}")
         if self.bus is not None and self.bus.serves(t):
             self.bus.add(t, counted, raw)
             return None
@@ -131,19 +192,28 @@ class VortexNode(Node):
             return None
 
     def fresh(self, kind: str, t_ns: int, timeout_ns: int) -> bool:
-        """Whether a stamp is at most ``timeout_ns`` older than the node clock; a stale one is
+        """Whether a stamp is within ``timeout_ns`` of the node clock, either way; a stale one
+        and one from the future (which would make every later message look out of order) are
         rejected. (Before the first /clock, with use_sim_time, the clock is 0: no check.)"""
         now = self.now_ns()
-        if now > 0 and t_ns < now - timeout_ns:
-            self.reject(kind, f"stale: stamp {t_ns / 1e9:.3f} s is {(now - t_ns) / 1e9:.3f} s old")
-            return False
+        if now > 0:
+            if t_ns < now - timeout_ns:
+                self.reject(kind, f"stale: stamp {t_ns / 1e9:.3f} s is "
+                                  f"{(now - t_ns) / 1e9:.3f} s old")
+                return False
+            if t_ns > now + timeout_ns:
+                self.reject(kind, f"from the future: stamp {t_ns / 1e9:.3f} s is "
+                                  f"{(t_ns - now) / 1e9:.3f} s ahead of the node clock")
+                return False
         return True
 
     # --------------------------------------------------------------- stats
     def stats(self) -> dict[str, Any]:
         """Counters of this node: published, received and rejected per topic/kind."""
         return {"node": self.get_name(), "published": dict(self.published),
-                "received": dict(self.received), "rejected": dict(self.rejected)}
+                "received": dict(self.received), "rejected": dict(self.rejected),
+                "answered": self.answered, "last_answered_ns": self.last_answered_ns,
+                "clock_jumps": self.clock_jumps}
 
     def write_stats(self) -> None:
         """Write :meth:`stats` to ``$VORTEX_STATS_DIR/<node>.json`` if that variable is set."""
@@ -169,13 +239,13 @@ def make_executor(context=None):
 
 
 class StopFlag:
-    """SIGINT/SIGTERM set a flag instead of raising (rclpy's own handlers are off: ENVIRONMENT.md
-    measured clean exits 12/12 that way)."""
+    """SIGINT/SIGTERM/SIGHUP set a flag instead of raising (rclpy's own handlers are off:
+    ENVIRONMENT.md measured clean exits 12/12 that way)."""
 
     def __init__(self) -> None:
         self.set = False
         self.signal = 0
-        self._old = {s: signal.signal(s, self._handle) for s in (signal.SIGINT, signal.SIGTERM)}
+        self._old = {s: signal.signal(s, self._handle) for s in STOP_SIGNALS}
 
     def _handle(self, signum, _frame) -> None:
         self.set = True
@@ -227,26 +297,58 @@ def spin_nodes(nodes: Sequence[VortexNode], executor, stop: StopFlag,
     return next((n.exit_code for n in nodes if n.exit_code), 0)
 
 
+def parent_watch(logger=None) -> Callable[[], bool] | None:
+    """A check that is true once the process named by ``$VORTEX_PARENT_PID`` (the launcher) is
+    no longer this process's parent (it died; the kernel's parent-death signal, which vortex-sil
+    also sets, is the first line; this is the one that needs no Linux); None without it."""
+    want = os.environ.get(PARENT_PID_VAR, "")
+    if not want.isdigit():
+        return None
+    parent = int(want)
+
+    def gone() -> bool:
+        if os.getppid() == parent:
+            return False
+        if logger is not None:
+            logger.warning(f"the launcher (pid {parent}) is gone: stopping")
+        return True
+    return gone
+
+
 def run_node(factory: Callable[..., VortexNode], name: str,
              args: Sequence[str] | None = None) -> int:
     """The ``main()`` of a node console script: init, construct, spin, clean up.
 
-    A refused parameter or configuration is one line ``<name>: error: ...`` and exit code 2.
+    A refused parameter or configuration is one line ``<name>: error: ...`` and exit code 2:
+    also a params file that cannot be read, and a params-file section for this node with an
+    unknown parameter or a value of the wrong type, whichever file of a stack it is in.
     """
     ros_defaults()
     argv = list(sys.argv if args is None else args)
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    from vortex_common.config import load_yaml
+    try:
+        files = [(f, load_yaml(f)) for f in params_files(argv)]
+        for f, data in files:
+            check_params_file_syntax(f, data)
+    except ValueError as exc:       # ConfigError or ParameterError naming the file
+        print(f"{name}: error: {exc}", file=sys.stderr)
+        return EXIT_CONFIG
+    try:
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    except RCLError as exc:         # bad ROS arguments, or a ROS_DOMAIN_ID DDS cannot use
+        print(f"{name}: error: ROS: {str(exc).splitlines()[0]}", file=sys.stderr)
+        return EXIT_CONFIG
     stop = StopFlag()
     node = None
     code = 0
     try:
-        node = factory()
+        node = factory(params_files=files)
         # What exists now lives as long as the process: out of the collector's sight, so that
         # its collections (every ~700 allocations, and the hot path allocates) stay short.
         gc.collect()
         gc.freeze()
         executor = make_executor()
-        code = spin_nodes([node], executor, stop)
+        code = spin_nodes([node], executor, stop, check=parent_watch(node.get_logger()))
         executor.shutdown(timeout_sec=1.0)
     except ValueError as exc:       # ParameterError, ConfigError and every core error
         print(f"{name}: error: {exc}", file=sys.stderr)

@@ -1,10 +1,11 @@
 """Declared node parameters: one :class:`Param` row per parameter (type from its default,
-description, range, length), checked the same way at start-up and by vortex-sil before a run."""
+description, range, length), checked the same way at start-up and by vortex-sil before a run;
+and the check of the params files a node is started with (:func:`check_params_files`)."""
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Mapping, Sequence
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 
@@ -19,7 +20,8 @@ class Param:
 
     default : float, int, bool, str or list of float (its type is the parameter's type);
     low/high : inclusive bounds, for numbers and for every element of a float list;
-    length : required length of a list (None: any).
+    length : required length of a list (None: any); choices : the values a string may take
+    (None: any).
     """
 
     name: str
@@ -28,6 +30,7 @@ class Param:
     low: float | None = None
     high: float | None = None
     length: int | None = None
+    choices: tuple[str, ...] | None = None
 
     def descriptor(self) -> ParameterDescriptor:
         d = ParameterDescriptor(description=self.description, read_only=True)
@@ -44,10 +47,18 @@ class Param:
                                                 to_value=int(min(hi, 2**63 - 1)))]
         if isinstance(self.default, list):
             d.additional_constraints = (f"{self.length or 'any number of'} elements" + rng)
+        if self.choices:
+            d.additional_constraints = f"one of: {', '.join(self.choices)}"
         return d
 
-    def check(self, value: Any) -> Any:
-        """``value`` if it satisfies this row, else ParameterError with the reason."""
+    def check(self, value: Any, strict: bool = False) -> Any:
+        """``value`` if it satisfies this row, else ParameterError with the reason.
+
+        ``strict``: the value's own type must be the parameter's, as rclpy requires of a value
+        from a params file (``1`` for a float parameter is refused: write ``1.0``).
+        """
+        if strict:
+            self._check_type(value)
         items = value if isinstance(value, (list, tuple)) else [value]
         if isinstance(self.default, list):
             if not isinstance(value, (list, tuple)):
@@ -66,4 +77,132 @@ class Param:
                     raise ParameterError(f"{self.name}: {v!r} is below the minimum {self.low:g}")
                 if self.high is not None and v > self.high:
                     raise ParameterError(f"{self.name}: {v!r} is above the maximum {self.high:g}")
+        if self.choices is not None and value not in self.choices:
+            raise ParameterError(f"{self.name}: {value!r} is not one of {', '.join(self.choices)}")
         return list(value) if isinstance(self.default, list) else value
+
+    def _check_type(self, value: Any) -> None:
+        d = self.default
+        if isinstance(d, list):
+            if not isinstance(value, (list, tuple)):
+                raise ParameterError(f"{self.name}: expected a list of floats, got {value!r}")
+            bad = [v for v in value if not isinstance(v, float)]
+            if bad:
+                raise ParameterError(f"{self.name}: expected a list of floats (write 1.0, not 1), "
+                                     f"got {bad[0]!r} in {list(value)!r}")
+            return
+        want = bool if isinstance(d, bool) else type(d)
+        if type(value) is not want:
+            hint = " (write 1.0, not 1)" if want is float and type(value) is int else ""
+            raise ParameterError(f"{self.name}: expected a {want.__name__}{hint}, got "
+                                 f"{type(value).__name__} {value!r}")
+
+
+#: Parameters every rclpy node declares itself (name -> type), accepted in params files.
+RCLPY_PARAMETERS = {"use_sim_time": bool, "start_type_description_service": bool}
+
+
+def params_files(argv: Sequence[str]) -> list[str]:
+    """The ``--params-file FILE`` arguments of the ROS arguments in ``argv`` (every
+    ``--ros-args ... [--]`` section), in order."""
+    out, in_ros, i = [], False, 0
+    args = list(argv)
+    while i < len(args):
+        a = args[i]
+        if a == "--ros-args":
+            in_ros = True
+        elif a == "--" and in_ros:
+            in_ros = False
+        elif in_ros and a == "--params-file" and i + 1 < len(args):
+            out.append(args[i + 1])
+            i += 1
+        i += 1
+    return out
+
+
+def _name_matches(key: str, fqn: str) -> bool:
+    """Whether a params-file section ``key`` applies to the node ``fqn`` (``/ns/name``), with
+    rcl's wildcards: ``*`` one token, ``**`` any number of tokens (``/**`` every node)."""
+    want = [t for t in fqn.split("/") if t]
+    pat = [t for t in str(key).split("/") if t]
+
+    def match(i: int, j: int) -> bool:
+        if i == len(pat):
+            return j == len(want)
+        if pat[i] == "**":
+            return any(match(i + 1, k) for k in range(j, len(want) + 1))
+        if j == len(want):
+            return False
+        return (pat[i] == "*" or pat[i] == want[j]) and match(i + 1, j + 1)
+    return match(0, 0)
+
+
+def _flatten(values: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested parameter mappings as rcl reads them: ``a: {b: 1}`` is parameter ``a.b``."""
+    out: dict[str, Any] = {}
+    for k, v in values.items():
+        name = f"{prefix}{k}"
+        if isinstance(v, Mapping):
+            out.update(_flatten(v, name + "."))
+        else:
+            out[name] = v
+    return out
+
+
+_SCALARS = (bool, int, float, str)
+
+
+def check_params_file_syntax(path: str, data: Mapping[str, Any]) -> None:
+    """What rcl's params-file parser requires, checked before it sees the file (it logs its
+    complaint and fails rclpy.init with a message that does not say which key): every section
+    ``{ros__parameters: {...}}``, every value a bool, an integer, a float, a string or a list
+    of one of these (all of one type). ParameterError naming the file, section and key."""
+    for key, section in data.items():
+        where = f"{path}: {key}"
+        if not isinstance(section, Mapping) or set(section) != {"ros__parameters"} \
+                or not isinstance(section["ros__parameters"], Mapping):
+            raise ParameterError(f"{where}: expected exactly one key, 'ros__parameters', "
+                                 "holding a mapping of parameters")
+        for name, value in _flatten(section["ros__parameters"]).items():
+            if isinstance(value, list):
+                kinds = {type(v) for v in value}
+                if not kinds <= set(_SCALARS) or len(kinds) > 1:
+                    raise ParameterError(f"{where}: {name}: a list must hold values of one "
+                                         f"type (bool, integer, float or string), got {value!r}")
+            elif not isinstance(value, _SCALARS):
+                raise ParameterError(f"{where}: {name}: expected a bool, number, string or "
+                                     f"list, got {value!r}")
+            if name in RCLPY_PARAMETERS and type(value) is not RCLPY_PARAMETERS[name]:
+                # every rclpy node declares these while it is built, before any check of ours
+                raise ParameterError(f"{where}: {name}: expected a "
+                                     f"{RCLPY_PARAMETERS[name].__name__}, got {value!r}")
+
+
+def check_params_files(files: Sequence[tuple[str, Mapping[str, Any]]], fqn: str,
+                       params: Sequence[Param]) -> None:
+    """Check every section of the params files ``files`` ((path, parsed YAML) pairs) that applies
+    to the node ``fqn``: each name must be one of ``params`` (or rclpy's own, e.g.
+    use_sim_time) and each value of the parameter's own type and in its range. ParameterError
+    naming the file, the section and the parameter otherwise.
+
+    rclpy refuses such a value only in some cases: stacked after another file that sets the
+    same parameter, a string for a float is silently dropped, and an unknown name (a typo)
+    always is; the node would then run on its defaults.
+    """
+    table = {p.name: p for p in params}
+    for path, data in files:
+        for key, section in data.items():
+            if not _name_matches(key, fqn):
+                continue
+            where = f"{path}: {key}"
+            check_params_file_syntax(path, {key: section})
+            for name, value in _flatten(section["ros__parameters"]).items():
+                if name in table:
+                    try:
+                        table[name].check(value, strict=True)
+                    except ParameterError as exc:
+                        raise ParameterError(f"{where}: {exc}") from None
+                elif name not in RCLPY_PARAMETERS:
+                    known = ", ".join(sorted(table)) or "none"
+                    raise ParameterError(f"{where}: unknown parameter '{name}' (this node has: "
+                                         f"{known})")

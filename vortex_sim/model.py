@@ -310,7 +310,8 @@ class VehicleModel:
     def step(self, u: np.ndarray, dt: float) -> np.ndarray:
         """Advance by ``dt`` [s] with thruster commands ``u`` (m,) [N] held; returns the new state."""
         u = np.asarray(u, dtype=float)
-        if u.shape != (self.params.n_thrusters,) or not math.isfinite(sum(u.tolist())):
+        # (each value on its own: a sum of eight finite 1e308 overflows to inf)
+        if u.shape != (self.params.n_thrusters,) or not all(map(math.isfinite, u.tolist())):
             raise ValueError(f"thruster command: expected {self.params.n_thrusters} finite "
                              f"numbers, got {u!r}")
         f_ss = commanded_force(u, self.params)

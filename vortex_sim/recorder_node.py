@@ -47,7 +47,7 @@ class TopicsParam(Param):
         d.additional_constraints = f"names from the contract: {', '.join(C.TOPICS_BY_NAME)}"
         return d
 
-    def check(self, value: Any) -> list[str]:
+    def check(self, value: Any, strict: bool = False) -> list[str]:
         if isinstance(value, str):
             value = [v for v in value.replace(",", " ").split() if v]
         if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):

@@ -137,6 +137,12 @@ def sil_parameters(scenario: Scenario, *, real_time: bool, duration: float | Non
         params.update(ros_parameters(base, n.name, "nodes.yaml"))
         params.update(tuning.get(n.name, {}))
         out[n.name] = {"ros__parameters": params}
+    # The lockstep handshake (every message, matched by stamp) is the SIL's; in real time the
+    # chain runs as on the robot.
+    pairing = "newest" if real_time else "exact"
+    for n in nodes:
+        if any(p.name == "pairing" for p in getattr(n.node_class(), "PARAMS", ())):
+            out[n.name]["ros__parameters"]["pairing"] = pairing
     sim = out["simulator"]["ros__parameters"]
     sim.update(scenario_file=scenario.source, step_s=scenario.tuning.dt, real_time=real_time,
                wait_for_subscribers=C.format_expected(C.expected_subscribers(dds_readers, topics)),

@@ -16,6 +16,7 @@ import time
 import numpy as np
 from rclpy.clock import Clock, ClockType
 
+from vortex_common.latency import LatencyHistogram, StampRing
 from vortex_control.vehicle import load_vehicle
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.cdr import OdometryEncoder, forces_from_cdr
@@ -29,6 +30,8 @@ from .scenario import load_scenario
 NS = 1_000_000_000
 #: Exit code when the lockstep stalls (a node of the chain stopped answering).
 EXIT_STALLED = 3
+#: Publication times of the odometry kept for the chain latency (the latest this many steps).
+TIMES_KEPT = 65_536
 
 SIMULATOR_PARAMS = (
     Param("vehicle_file", "vehicle.yaml", "vehicle description of the plant"),
@@ -121,12 +124,12 @@ class SimulatorNode(VortexNode):
         self.wait_since = self.wall0
         self.last_progress = self.wall0
         self.sent_wall: int | None = None      # perf_counter_ns when odometry k was published
-        self.latency_ns: list[int] = []
-        self.odometry_times: list[tuple[int, int]] = []   # (stamp, CLOCK_MONOTONIC ns)
+        self.latency_us = LatencyHistogram()    # round trip odometry -> forces, steady state
+        self.odometry_times = StampRing(TIMES_KEPT)   # (stamp, CLOCK_MONOTONIC ns)
         self.pub_clock = self.publisher(C.CLOCK)
         self.pub_odom = self.publisher(C.ODOMETRY)
         self.odom_encoder = OdometryEncoder()
-        self.subscribe(C.FORCES, self.on_forces, raw=True)
+        self.subscribe(C.FORCES, self.on_forces, raw=True, latest=not self.lockstep)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         if p["real_time"]:
             self.create_timer(p["step_s"], self.on_real_time_tick, clock=steady)
@@ -149,8 +152,7 @@ class SimulatorNode(VortexNode):
                 self.clock_due = t
         x = self.model.x
         self.sent_wall = time.perf_counter_ns()
-        if len(self.odometry_times) < 200_000:
-            self.odometry_times.append((t, self.sent_wall))
+        self.odometry_times.add(t, self.sent_wall)
         self.publish(self.pub_odom, self.odom_encoder.encode(t, x[:6], x[6:12]))
 
     def publish_due_clock(self) -> None:
@@ -245,7 +247,7 @@ class SimulatorNode(VortexNode):
             return
         if self.sent_wall is not None:
             if self.t_ns >= NS:               # steady state: not the start-up of the graph
-                self.latency_ns.append(time.perf_counter_ns() - self.sent_wall)
+                self.latency_us.add((time.perf_counter_ns() - self.sent_wall) / 1e3)
             self.sent_wall = None
         self.f = f
         self.publish_due_clock()
@@ -290,11 +292,9 @@ class SimulatorNode(VortexNode):
         out.update(steps=self.k, sim_time_s=self.t_ns / NS, wall_time_s=wall,
                    real_time_factor=(self.t_ns / NS) / wall if wall > 0 else None,
                    unsolicited_forces=self.unsolicited, first_step_resends=self.resends)
-        if self.latency_ns:
-            lat = np.array(self.latency_ns) / 1e3
-            out["odometry_times"] = self.odometry_times
-            out["latency_us"] = {"n": int(lat.size), "median": float(np.median(lat)),
-                                 "p99": float(np.percentile(lat, 99)), "max": float(lat.max())}
+        if self.latency_us.count:
+            out["odometry_times"] = self.odometry_times.pairs()
+            out["latency_us"] = self.latency_us.summary()
         return out
 
 

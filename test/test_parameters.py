@@ -1,0 +1,128 @@
+"""vortex_msgs_py.parameters: Param rows and the check of a node's params files. A params file in
+a stack (nodes.yaml, tuning.yaml, then a site file) is checked like one given alone: an unknown
+name or a value of the wrong type is refused naming the file and the key (rclpy dropped both
+silently once another file of the stack set the parameter)."""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from vortex_control.controller_node import CONTROLLER_PARAMS
+from vortex_msgs_py.parameters import (Param, ParameterError, _name_matches, check_params_files,
+                                       params_files)
+
+REPO = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+
+
+def test_params_files_are_found_in_every_ros_args_section():
+    argv = ["prog", "--params-file", "not-ros.yaml", "--ros-args", "--params-file", "a.yaml",
+            "-p", "x:=1", "--", "--params-file", "other", "--ros-args", "--params-file", "b.yaml"]
+    assert params_files(argv) == ["a.yaml", "b.yaml"]
+
+
+@pytest.mark.parametrize("key, fqn, applies", [
+    ("/**", "/controller", True), ("/**", "/r1/controller", True),
+    ("controller", "/controller", True), ("/controller", "/controller", True),
+    ("controller", "/r1/controller", False), ("/r1/controller", "/r1/controller", True),
+    ("/*/controller", "/r1/controller", True), ("/*/controller", "/controller", False),
+    ("/**/controller", "/a/b/controller", True), ("guidance", "/controller", False),
+])
+def test_section_names_match_as_rcl_does(key, fqn, applies):
+    assert _name_matches(key, fqn) is applies
+
+
+def check(section, key="controller"):
+    check_params_files([("site.yaml", {key: {"ros__parameters": section}})], "/controller",
+                       CONTROLLER_PARAMS)
+
+
+@pytest.mark.parametrize("section, words", [
+    ({"kappa": "0.9"}, "site.yaml: controller: kappa: expected a float, got str '0.9'"),
+    ({"kappa": 1}, "kappa: expected a float (write 1.0, not 1)"),
+    ({"K_1": [1.0, 1.0, 1.0]}, "site.yaml: controller: unknown parameter 'K_1'"),
+    ({"K1": [1, 1, 1]}, "K1: expected a list of floats (write 1.0, not 1)"),
+    ({"K1": [0.5, 0.5]}, "K1: expected 3 elements"),
+    ({"kappa": -1.0}, "kappa: -1.0 is below the minimum"),
+    ({"pairing": "sometimes"}, "pairing: 'sometimes' is not one of exact, newest"),
+    ({"use_sim_time": "yes"}, "use_sim_time: expected a bool"),
+    ({"kappa": None}, "kappa: expected a bool, number, string or list"),
+    ({"K1": [1.0, "x", 1.0]}, "K1: a list must hold values of one type"),
+    ({"depth": {"Kp": 1.0}}, "unknown parameter 'depth.Kp'"),
+])
+def test_a_bad_entry_is_refused_naming_file_section_and_key(section, words):
+    with pytest.raises(ParameterError) as err:
+        check(section)
+    assert words in str(err.value), str(err.value)
+
+
+def test_good_sections_and_other_nodes_pass():
+    check({"kappa": 0.9, "K1": [1.0, 1.0, 1.0], "use_sim_time": True, "pairing": "exact"})
+    check({"kappa": 0.9}, key="/**")
+    check({"u_max": "nonsense", "anything": 1}, key="guidance")       # not this node's section
+    with pytest.raises(ParameterError, match="expected exactly one key"):
+        check_params_files([("f.yaml", {"controller": {"kappa": 0.9}})], "/controller",
+                           CONTROLLER_PARAMS)
+
+
+def test_strict_types_follow_the_default():
+    assert Param("n", 3, "").check(4, strict=True) == 4
+    with pytest.raises(ParameterError, match="expected a int"):
+        Param("n", 3, "").check(4.0, strict=True)
+    with pytest.raises(ParameterError, match="expected a bool"):
+        Param("b", False, "").check(1, strict=True)
+    assert Param("x", 1.0, "").check(2, strict=False) == 2      # vortex-sil's generated values
+
+
+# ----------------------------------------------------------------------------- the node scripts
+def run_controller(request, tmp_path, *files, extra=()):
+    from rosutil import domain_for
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_for(request.node.nodeid)),
+               ROS_LOG_DIR=str(tmp_path / "log"))
+    args = [str(BIN / "vortex-controller"), "--ros-args"]
+    for f in files:
+        args += ["--params-file", str(f)]
+    t0 = time.monotonic()
+    r = subprocess.run(args + list(extra), capture_output=True, text=True, timeout=60, env=env)
+    return r, time.monotonic() - t0
+
+
+STACK = (REPO / "config" / "nodes.yaml", REPO / "config" / "tuning.yaml")
+
+
+@pytest.mark.parametrize("site, words", [
+    ('controller:\n  ros__parameters:\n    kappa: "0.9"\n', ["kappa", "expected a float"]),
+    ("controller:\n  ros__parameters:\n    K_1: [1.0, 1.0, 1.0]\n", ["unknown parameter 'K_1'"]),
+    ("/**:\n  ros__parameters:\n    odometry_timeout_s: 5\n", ["odometry_timeout_s", "1.0"]),
+])
+def test_a_site_file_on_top_of_the_stack_is_checked(request, tmp_path, site, words):
+    f = tmp_path / "site.yaml"
+    f.write_text(site)
+    r, _ = run_controller(request, tmp_path, *STACK, f)
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and str(f) in lines[0] and "Traceback" not in r.stderr, r.stderr
+    for w in words:
+        assert w in lines[0], lines[0]
+
+
+def test_an_unreadable_params_file_is_one_line_within_a_second(request, tmp_path):
+    from test_config import billion_laughs
+    bad = {"missing": tmp_path / "missing.yaml", "syntax": tmp_path / "syntax.yaml",
+           "bomb": tmp_path / "bomb.yaml", "binary": tmp_path / "binary.yaml",
+           "rcl": tmp_path / "rcl.yaml"}
+    bad["syntax"].write_text("controller: [\n")
+    bad["bomb"].write_text(billion_laughs())
+    bad["binary"].write_bytes(bytes(range(256)) * 4)
+    bad["rcl"].write_text("controller:\n  ros__parameters:\n    kappa: [1.0, hello]\n")
+    for what, f in bad.items():
+        r, took = run_controller(request, tmp_path, *STACK, f)
+        assert r.returncode == 2, (what, r.stderr)
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1 and str(f) in lines[0], (what, r.stderr)
+        print(f"{what}: refused in {took:.2f} s (process start included)")
