@@ -18,4 +18,13 @@
       </builtin>
     </rtps>
   </participant>
+  <!-- Writers announce what they hold every 100 ms (default: every 3 s), so a message a loaded
+       reader missed (a full shared-memory port drops it) is sent again within about 0.1 s,
+       while the writer still keeps it: at 30x real time a stream's 1000-message history lasts
+       0.6 s, and with 3 s heartbeats a composed run under load lost up to 3,209 messages. -->
+  <data_writer profile_name="vortex_fast_repair" is_default_profile="true">
+    <times>
+      <heartbeatPeriod><sec>0</sec><nanosec>100000000</nanosec></heartbeatPeriod>
+    </times>
+  </data_writer>
 </profiles>

@@ -54,3 +54,4 @@ simulator:
     first_step_settle_s: 0.2        # [s wall]
     stall_timeout_s: 10.0           # [s wall]
     progress: false                 # progress lines on stdout every 5 s
+    recorder_lag_s: 0.0             # lockstep: hold steps while a recorder is this far behind; 0: none

@@ -96,6 +96,7 @@ def generate_launch_description():
             name='guidance',
             parameters=[node_params_file, params_file, {
                 'use_sim_time': _arg('use_sim_time', bool),
+                'pairing': 'exact',
             }],
             output='screen',
         ),
@@ -106,6 +107,7 @@ def generate_launch_description():
             name='controller',
             parameters=[node_params_file, params_file, {
                 'use_sim_time': _arg('use_sim_time', bool),
+                'pairing': 'exact',
             }],
             output='screen',
         ),
@@ -116,6 +118,7 @@ def generate_launch_description():
             name='thrust_allocator',
             parameters=[node_params_file, params_file, {
                 'use_sim_time': _arg('use_sim_time', bool),
+                'pairing': 'exact',
             }],
             output='screen',
         ),
@@ -129,7 +132,8 @@ def generate_launch_description():
             parameters=[node_params_file, params_file, {
                 'use_sim_time': False,
                 'scenario_file': _arg('scenario_file', str),
-                'wait_for_subscribers': '/clock:6,/odometry:3,/guidance/waypoints:2,/guidance/path:1,/guidance/segments:2,/guidance/reference:2,/guidance/reference_pose:1,/guidance/status:2,/supervisor/control_mode:2,/control/wrench:2,/control/state:1,/thrusters/forces:2',
+                'wait_for_subscribers': '/clock:6,/odometry:3,/guidance/waypoints:2,/guidance/path:1,/guidance/segments:2,/guidance/reference:2,/guidance/reference_pose:1,/guidance/status:2,/supervisor/control_mode:2,/control/wrench:2,/control/state:1,/thrusters/forces:2,/recorder/progress:1',
+                'recorder_lag_s': 5.0,
             }],
             output='screen',
             on_exit=[Shutdown(reason='the simulator stopped')],

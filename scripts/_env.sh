@@ -22,8 +22,9 @@ if [ ! -f "$STAMP" ] || [ "$(cat "$STAMP")" != "$want" ]; then
   echo "$want" > "$STAMP"
 fi
 export PATH="$VENV/bin:$PATH"
-# Every ROS process started from here stays on loopback, in a domain of its own run.
+# Every ROS process started from here stays on loopback. The domain: vortex-sil takes a free one
+# and locks it (scripts/demo, so that two runs at once do not hear each other); scripts/test
+# gives its processes one of their own.
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
-export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( ($$ % 100) + 100 ))}"
 export MPLBACKEND=Agg
 cd "$REPO"

@@ -72,7 +72,7 @@ def test_run_exits_cleanly_and_loses_nothing(run):
 def test_bag_has_every_contract_topic_with_its_type_and_decodes(run):
     with AnyReader([run.bag]) as reader:          # rosbags: definitions from the bag only
         types = {c.topic: c.msgtype for c in reader.connections}
-        for t in C.TOPICS:
+        for t in C.RECORDED_TOPICS:
             assert types.get(t.name) == t.type_name, (t.name, types.get(t.name))
         n = 0
         for conn, _t, raw in reader.messages():

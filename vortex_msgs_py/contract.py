@@ -20,6 +20,9 @@ FRAME_BODY = "base_link"
 #: recorder) may fall this many messages behind before anything is lost; at 50 Hz and 30x real
 #: time that is more than half a second of wall time.
 STREAM_DEPTH = 1000
+#: How far (sim time) a recorder may fall behind a lockstep simulator before it holds its next
+#: step [s]: 5 s is 250 messages of a 50 Hz stream, a quarter of a queue.
+RECORDER_LAG_S = 5.0
 
 #: Streams (odometry, references, commands): reliable, volatile, deep queue.
 QOS_STREAM = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STREAM_DEPTH,
@@ -135,11 +138,20 @@ FORCES = Topic("/thrusters/forces", "std_msgs/msg/Float64MultiArray", QOS_STREAM
                "8 thruster forces, column order of the thruster matrix T",
                "thrust_allocator", ("simulator", "recorder"))
 
+RECORDER_PROGRESS = Topic("/recorder/progress", "rosgraph_msgs/msg/Clock", QOS_STREAM,
+                          "every 0.25 s of sim time, and when it stops (SIL only)", "-", "s",
+                          "the sim time of the newest message the recorder has written: a "
+                          "lockstep simulator holds its next step while the recorder is more than "
+                          "recorder_lag_s behind, so that no queue overflows and nothing is lost",
+                          "recorder", ("simulator",))
+
 #: The contract, in the order of the README table.
 TOPICS: tuple[Topic, ...] = (CLOCK, ODOMETRY, WAYPOINTS, PATH, SEGMENTS, REFERENCE,
                              REFERENCE_POSE, PATH_STATUS, CONTROL_MODE, WRENCH, CONTROL_STATE,
-                             FORCES)
+                             FORCES, RECORDER_PROGRESS)
 TOPICS_BY_NAME: dict[str, Topic] = {t.name: t for t in TOPICS}
+#: What the recorder records by default: every topic but its own.
+RECORDED_TOPICS: tuple[Topic, ...] = tuple(t for t in TOPICS if t.publisher != "recorder")
 
 #: Path states on /guidance/status.
 PATH_FOLLOWING, PATH_FINISHED = "FOLLOWING", "FINISHED"

@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
-from .contract import expected_subscribers, format_expected
+from .contract import RECORDER_LAG_S, expected_subscribers, format_expected
 from .graph import NODES, PACKAGE, NodeSpec
 
 PROG = "python -m vortex_msgs_py.launchgen"
@@ -54,11 +54,17 @@ def _node_source(n: NodeSpec, names: set[str]) -> list[str]:
     params = {k: f"_arg({a!r}, {ARG_TYPES[a]})" for k, a in args.items()}
     comment = [f"        # {n.name}: {n.job}"]
     extra: list[str] = []
+    if "simulator" in names and any(p.name == "pairing" for p in n.node_class().PARAMS):
+        # the lockstep handshake (nodes.yaml has the robot's newest pairing)
+        params["pairing"] = repr("exact")
     if n.name == "simulator":
         # The simulator is the clock: it publishes /clock from its own steps and must not wait
         # for it. Lockstep waits for the other nodes' subscriptions before the first step.
         params["use_sim_time"] = "False"
         params["wait_for_subscribers"] = repr(format_expected(expected_subscribers(names)))
+        if "recorder" in names:
+            # the lockstep waits for a recorder that falls behind (no queue overflows)
+            params["recorder_lag_s"] = repr(RECORDER_LAG_S)
         comment.append("        # It publishes /clock, so it runs on its own clock; the launch "
                        "ends when it stops")
         comment.append("        # (end of the scenario), which also stops the recorder cleanly.")

@@ -46,6 +46,9 @@ INPUT_ERRORS = (ValueError, ArithmeticError)
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 #: Environment variable naming the launcher's PID; a node whose parent is no longer it stops.
 PARENT_PID_VAR = "VORTEX_PARENT_PID"
+#: At shutdown, wait this long at most for the subscribers to acknowledge everything published
+#: (a message a loaded reader missed is resent on the writer's next heartbeat) [s].
+ACK_TIMEOUT_S = 1.0
 
 #: How the chain nodes (guidance, controller, thrust allocator) take their inputs.
 PAIRING_EXACT, PAIRING_NEWEST = "exact", "newest"
@@ -207,6 +210,21 @@ class VortexNode(Node):
                 return False
         return True
 
+    def wait_for_acks(self, deadline: float) -> bool:
+        """Wait until every reliable subscriber has acknowledged everything this node published
+        (or the ``time.monotonic()`` deadline): a clean stop leaves nothing unsent."""
+        from rclpy.duration import Duration
+        for pub in list(self._pub_names):
+            left = deadline - time.monotonic()
+            if left <= 0.0:
+                return False
+            try:
+                if not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+                    return False
+            except (RCLError, RuntimeError):       # a publisher already destroyed
+                continue
+        return True
+
     # --------------------------------------------------------------- stats
     def stats(self) -> dict[str, Any]:
         """Counters of this node: published, received and rejected per topic/kind."""
@@ -294,6 +312,9 @@ def spin_nodes(nodes: Sequence[VortexNode], executor, stop: StopFlag,
     for n in nodes:
         if hasattr(n, "on_shutdown"):
             n.on_shutdown(executor)
+    deadline = time.monotonic() + ACK_TIMEOUT_S
+    for n in nodes:
+        n.wait_for_acks(deadline)
     return next((n.exit_code for n in nodes if n.exit_code), 0)
 
 

@@ -28,6 +28,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.bag import BagWriter, leading_time_ns
+from vortex_msgs_py.convert import clock_msg
 from vortex_msgs_py.node import VortexNode, run_node
 from vortex_msgs_py.parameters import Param, ParameterError
 
@@ -35,6 +36,10 @@ from vortex_msgs_py.parameters import Param, ParameterError
 DRAIN_QUIET_S = 0.3
 #: ... or this long at most [s wall].
 DRAIN_MAX_S = 5.0
+#: With sim time, /recorder/progress is published every this much of it [ns] (and by a 0.1 s
+#: wall timer when it has not been since the last message): the lockstep simulator's flow
+#: control (its recorder_lag_s).
+PROGRESS_PERIOD_NS = 250_000_000
 
 
 @dataclass(frozen=True)
@@ -65,8 +70,8 @@ class TopicsParam(Param):
 RECORDER_PARAMS = (
     Param("output", "", "the .mcap file to write (overwritten; missing folders are created); "
           "required"),
-    TopicsParam("topics", [t.name for t in C.TOPICS], "contract topics to record (default: "
-                "every topic of the contract)"),
+    TopicsParam("topics", [t.name for t in C.RECORDED_TOPICS], "contract topics to record "
+                "(default: every topic of the contract but the recorder's own progress)"),
     Param("chunk_size_kib", 32, "MCAP chunk size [KiB, uncompressed]; a SIGKILL loses the chunk "
           "in progress", low=1, high=65536),
     Param("flush_period_s", 1.0, "also close the chunk in progress once it is this old [s wall], "
@@ -112,6 +117,11 @@ class RecorderNode(VortexNode):
             raise ParameterError(f"output: cannot write '{out}': {exc.strerror or exc}") from None
         self.sim_time = bool(self.get_parameter("use_sim_time").value)
         self._time_ns = 0           # latest sim time carried by a message received here
+        self._progress_sent: int | None = None
+        self.pub_progress = self.publisher(C.RECORDER_PROGRESS)
+        if self.sim_time:
+            self.create_timer(0.1, self._progress_tick,
+                              clock=rclpy.clock.Clock(clock_type=rclpy.clock.ClockType.STEADY_TIME))
         for t in self.topics:
             timed = t is C.CLOCK or _has_header(t)
             self.subscribe(t, partial(self.on_message, t.name, timed), raw=True, every=True)
@@ -138,6 +148,18 @@ class RecorderNode(VortexNode):
         else:
             stamp = self._time_ns
         self.writer.write(name, data, stamp)
+        if self.sim_time and (self._progress_sent is None
+                              or self._time_ns - self._progress_sent >= PROGRESS_PERIOD_NS):
+            self._send_progress()
+
+    def _progress_tick(self) -> None:
+        if self.writer.total and self._time_ns != self._progress_sent and not self.writer.closed:
+            self._send_progress()
+
+    def _send_progress(self) -> None:
+        """/recorder/progress: the sim time of the newest message written."""
+        self._progress_sent = self._time_ns
+        self.publish(self.pub_progress, clock_msg(self._time_ns))
 
     # --------------------------------------------------------------- shutdown
     def on_shutdown(self, executor) -> None:

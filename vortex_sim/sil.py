@@ -3,11 +3,15 @@
 Default: every node of :data:`vortex_msgs_py.graph.NODES` in its own process (as deployed), the
 simulator in lockstep sim time (deterministic, as fast as the hops allow). ``--composed`` runs
 the same node classes in this process on one executor; ``--real-time`` paces the simulator to
-the wall clock. The run stops at the end of the scenario, on Ctrl-C, or when a node dies (exit
-code 1, naming it); the bag is finalised in every case but SIGKILL.
+the wall clock. The run stops at the end of the scenario, on Ctrl-C or SIGHUP, or when a node
+dies (exit code 1, naming it); the bag is finalised in every case but a SIGKILL of the
+recorder. A run whose bag lacks messages the graph published, or whose lockstep steps were not
+all answered, exits with 4 and says what is missing, without metrics. The nodes die with
+vortex-sil (parent-death signal, and a parent watch in the node runtime).
 """
 from __future__ import annotations
 
+import ctypes
 import errno
 import fcntl
 import json
@@ -29,14 +33,18 @@ from vortex_common.cliutil import ArgumentParser, run_cli
 from vortex_common.config import config_path, load_yaml, ros_parameters
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.graph import NODES, NodeSpec
-from vortex_msgs_py.node import StopFlag
+from vortex_msgs_py.node import PARENT_PID_VAR, StopFlag
 
 from .scenario import Scenario, _tuning_sections, load_scenario
-from .sil_summary import PROG, format_summary
+from .sil_summary import PROG, blame_stall, format_summary, run_problems
 
-#: Exit codes: 0 done, 1 a node failed, 2 bad input, 130 interrupted.
+#: Exit codes: 0 done, 1 a node failed, 2 bad input, 4 the run is incomplete (messages not
+#: recorded, steps not answered), 130 interrupted.
 EXIT_NODE_FAILED = 1
+EXIT_INCOMPLETE = 4
 EXIT_INTERRUPTED = 130
+#: The simulator's exit code for a stalled lockstep (vortex_sim.simulator_node.EXIT_STALLED).
+EXIT_STALLED = 3
 #: Wall time a node gets to exit after SIGINT before it is killed [s].
 STOP_TIMEOUT_S = 10.0
 #: Nodes off the control chain run at a lower CPU priority (nice), so that on two cores the
@@ -45,6 +53,15 @@ STOP_TIMEOUT_S = 10.0
 BACKGROUND_NICE = {"recorder": 10, "waypoint_source": 5, "path_generator": 5}
 #: ROS domains vortex-sil picks from when ROS_DOMAIN_ID is not set (locked per run).
 DOMAIN_RANGE = range(1, 101)
+#: Domains Fast DDS can use with its default ports (ROS_DOMAIN_ID given by the user).
+DOMAIN_LIMIT = 232
+
+#: prctl(2) of the C library, looked up before any fork (the child only calls it).
+PR_SET_PDEATHSIG = 1
+try:
+    _prctl = ctypes.CDLL(None, use_errno=True).prctl if sys.platform.startswith("linux") else None
+except (OSError, AttributeError):       # pragma: no cover - not Linux
+    _prctl = None
 
 
 @dataclass
@@ -63,31 +80,61 @@ class SilResult:
 
 
 # ----------------------------------------------------------------------------- environment
+class DomainError(ValueError):
+    """The ROS domain of a run is taken or unusable; the message says which and what to do."""
+
+
+def _lock_path(domain: int) -> Path:
+    return Path(tempfile.gettempdir()) / f"vortex-sil-domain-{domain}.lock"
+
+
 class DomainLock:
-    """A ROS_DOMAIN_ID no other vortex-sil on this machine uses while this one runs
-    (an flock on /tmp/vortex-sil-domain-<id>.lock); the user's ROS_DOMAIN_ID wins if set."""
+    """A ROS_DOMAIN_ID no other vortex-sil on this machine uses while this one runs: an flock on
+    /tmp/vortex-sil-domain-<id>.lock (holding the owner's PID), taken whatever chose the domain.
+    Without ROS_DOMAIN_ID the first free one of 1..100 is taken; a ROS_DOMAIN_ID that another
+    run holds is refused (DomainError), as two runs on one domain hear each other."""
 
     def __init__(self) -> None:
         self.fd: int | None = None
-        env = os.environ.get("ROS_DOMAIN_ID")
+        env = os.environ.get("ROS_DOMAIN_ID", "").strip()
         if env:
-            self.domain = int(env)
+            if not env.isdigit() or int(env) > DOMAIN_LIMIT:
+                raise DomainError(f"ROS_DOMAIN_ID: '{env}' is not a domain id (0..{DOMAIN_LIMIT})")
+            d = int(env)
+            if not self._try(d):
+                raise DomainError(f"ROS_DOMAIN_ID={d} is in use by another vortex-sil run "
+                                  f"({self._holder(d)}); two runs on one domain hear each "
+                                  "other. Unset ROS_DOMAIN_ID to let vortex-sil choose a free "
+                                  "one, or choose another")
             return
         start = os.getpid() % len(DOMAIN_RANGE)
         for i in range(len(DOMAIN_RANGE)):
-            d = DOMAIN_RANGE[(start + i) % len(DOMAIN_RANGE)]
-            fd = os.open(f"{tempfile.gettempdir()}/vortex-sil-domain-{d}.lock",
-                         os.O_CREAT | os.O_RDWR, 0o666)
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError as exc:
-                os.close(fd)
-                if exc.errno in (errno.EAGAIN, errno.EACCES):
-                    continue
-                raise
-            self.fd, self.domain = fd, d
-            return
-        raise RuntimeError("no free ROS domain id (all locked by other vortex-sil runs)")
+            if self._try(DOMAIN_RANGE[(start + i) % len(DOMAIN_RANGE)]):
+                return
+        raise DomainError(f"no free ROS domain id: {DOMAIN_RANGE.start}..{DOMAIN_RANGE.stop - 1} "
+                          "are all locked by other vortex-sil runs")
+
+    def _try(self, d: int) -> bool:
+        fd = os.open(_lock_path(d), os.O_CREAT | os.O_RDWR, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            os.close(fd)
+            if exc.errno in (errno.EAGAIN, errno.EACCES):
+                return False
+            raise
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode())
+        self.fd, self.domain = fd, d
+        return True
+
+    @staticmethod
+    def _holder(d: int) -> str:
+        try:
+            pid = _lock_path(d).read_text().split()[0]
+            return f"pid {pid}, lock {_lock_path(d)}"
+        except (OSError, IndexError):
+            return f"lock {_lock_path(d)}"
 
     def release(self) -> None:
         if self.fd is not None:
@@ -107,6 +154,7 @@ def ros_environment(domain: int, run_dir: Path) -> dict[str, str]:
     env.setdefault("ROS_LOG_DIR", str(run_dir / "ros_log"))
     env["VORTEX_STATS_DIR"] = str(run_dir / "stats")
     env["PYTHONUNBUFFERED"] = "1"
+    env[PARENT_PID_VAR] = str(os.getpid())       # the nodes stop when this process is gone
     return env
 
 
@@ -151,6 +199,9 @@ def sil_parameters(scenario: Scenario, *, real_time: bool, duration: float | Non
         sim["duration_s"] = float(duration)
     out["waypoint_source"]["ros__parameters"]["scenario_file"] = scenario.source
     if "recorder" in names:
+        # lockstep waits for a recorder that falls behind (starved of CPU by other work on the
+        # machine) rather than overflow the queues towards it
+        sim["recorder_lag_s"] = C.RECORDER_LAG_S
         rec = out["recorder"]["ros__parameters"]
         rec["output"] = str(bag)
         if topics:
@@ -198,12 +249,23 @@ def _tail(path: Path, lines: int = 8) -> str:
         return ""
 
 
+def _state(pid: int) -> str:
+    """The state letter of a process (R, S, T stopped, Z, ...), '' if it is gone."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return ""
+
+
 def run_processes(nodes: Sequence[NodeSpec], params_file: Path, env: dict[str, str],
-                  run_dir: Path, stop: StopFlag) -> tuple[int, str | None, str, list[str]]:
+                  run_dir: Path, stop: StopFlag, stopped: set[str] | None = None
+                  ) -> tuple[int, str | None, str, list[str]]:
     """Start every node as a process, wait for the simulator to finish, stop the rest.
 
-    Returns (exit code, failed node, reason, killed nodes).
+    Returns (exit code, failed node, reason, killed nodes); ``stopped`` gets the nodes found
+    stopped (SIGSTOP, state T) when the run ended.
     """
+    stopped = set() if stopped is None else stopped
     logs = run_dir / "logs"
     procs: dict[str, subprocess.Popen] = {}
     code, failed, reason = 0, None, ""
@@ -235,6 +297,7 @@ def run_processes(nodes: Sequence[NodeSpec], params_file: Path, env: dict[str, s
                 break
             time.sleep(0.05)
     finally:
+        stopped.update(n for n, p in procs.items() if _state(p.pid) == "T")
         killed = _stop_all(procs)
     return code, failed, reason, killed
 
@@ -246,35 +309,53 @@ def start_node(spec: NodeSpec, params_file: Path, env: dict[str, str], logs: Pat
     logs.mkdir(exist_ok=True)
     with open(logs / f"{spec.name}.log", "wb") as log:
         cmd = node_command(spec) + ["--ros-args", "--params-file", str(params_file)]
-        nice = BACKGROUND_NICE.get(spec.name, 0)
         return subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL,
                                 stdout=None if spec.name == "simulator" else log, stderr=log,
                                 start_new_session=True,
-                                preexec_fn=(lambda: os.nice(nice)) if nice else None)
+                                preexec_fn=_child_setup(os.getpid(),
+                                                        BACKGROUND_NICE.get(spec.name, 0)))
+
+
+def _child_setup(parent: int, nice: int):
+    """What a node's process does between fork and exec: SIGTERM when vortex-sil dies (even by
+    SIGKILL: the kernel's parent-death signal; the node stops cleanly and the recorder finalises
+    the bag), exit at once if it already did, then its CPU priority."""
+    def setup() -> None:
+        if _prctl is not None:
+            _prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+        if os.getppid() != parent:
+            os._exit(1)
+        if nice:
+            os.nice(nice)
+    return setup
 
 
 def _stop_all(procs: dict[str, subprocess.Popen]) -> list[str]:
-    """SIGINT to every running node at once (the simulator has stopped, so nothing new is
-    published; the recorder drains what is in flight and finalises the bag); SIGKILL for a node
-    that does not exit within STOP_TIMEOUT_S."""
+    """SIGINT to every running node at once but the recorder (the simulator has stopped, so
+    nothing new is published; each waits until its subscribers have acknowledged what it
+    sent), then, once they are gone, to the recorder (it drains what is in flight and finalises
+    the bag); SIGKILL for a node that does not exit within STOP_TIMEOUT_S."""
     killed = []
     live = [n for n in procs if procs[n].poll() is None]
-    for n in live:
-        try:
-            os.kill(procs[n].pid, signal.SIGINT)
-        except ProcessLookupError:
-            pass
-    deadline = time.monotonic() + STOP_TIMEOUT_S
-    for n in live:
-        try:
-            procs[n].wait(timeout=max(0.0, deadline - time.monotonic()))
-        except subprocess.TimeoutExpired:
+    for group in ([n for n in live if n != "recorder"], [n for n in live if n == "recorder"]):
+        for n in group:
             try:
-                os.killpg(procs[n].pid, signal.SIGKILL)
+                if _state(procs[n].pid) == "T":
+                    os.kill(procs[n].pid, signal.SIGCONT)    # stopped: let it see the SIGINT
+                os.kill(procs[n].pid, signal.SIGINT)
             except ProcessLookupError:
                 pass
-            procs[n].wait()
-            killed.append(n)
+        deadline = time.monotonic() + STOP_TIMEOUT_S
+        for n in group:
+            try:
+                procs[n].wait(timeout=max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                try:
+                    os.killpg(procs[n].pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+                procs[n].wait()
+                killed.append(n)
     died_by_signal = any(p.returncode is not None and p.returncode < 0 for p in procs.values())
     if killed or died_by_signal:
         clean_shm()          # a process that did not exit cleanly leaves its /dev/shm files
@@ -408,6 +489,7 @@ def run_sil(scenario: Scenario, *, bag: Path | None = None, real_time: bool = Fa
     lock = DomainLock()
     stop = StopFlag()
     t0 = time.monotonic()
+    stopped: set[str] = set()
     try:
         env = ros_environment(lock.domain, run_dir)
         if composed:
@@ -421,15 +503,31 @@ def run_sil(scenario: Scenario, *, bag: Path | None = None, real_time: bool = Fa
             finally:
                 killed = _stop_all(procs)
         else:
-            code, failed, reason, killed = run_processes(nodes, params_file, env, run_dir, stop)
+            code, failed, reason, killed = run_processes(nodes, params_file, env, run_dir, stop,
+                                                         stopped)
             stats = {}
         for f in sorted((run_dir / "stats").glob("*.json")):
-            stats.setdefault(f.stem, json.loads(f.read_text()))
+            try:
+                stats.setdefault(f.stem, json.loads(f.read_text()))
+            except ValueError:              # a node killed while writing it
+                pass
     finally:
         stop.restore()
         lock.release()
-    return SilResult(exit_code=code, failed=failed, reason=reason, stats=stats, bag=bag,
-                     wall_s=time.monotonic() - t0, run_dir=run_dir, killed=killed)
+    sim = stats.get("simulator", {})
+    if code and failed == "simulator" and sim.get("stalled"):
+        # the simulator only sees that no forces came: find who did not answer
+        culprit, why = blame_stall(stats, sim, stopped, [n.name for n in nodes])
+        failed, reason = culprit, f"{sim['stalled']}: {why}"
+    result = SilResult(exit_code=code, failed=failed, reason=reason, stats=stats, bag=bag,
+                       wall_s=time.monotonic() - t0, run_dir=run_dir, killed=killed)
+    if code == 0:
+        problems = run_problems(result, lockstep=not real_time,
+                                expected=[n.name for n in nodes])
+        if problems:
+            result.exit_code = EXIT_INCOMPLETE
+            result.reason = "the run is incomplete: " + "; ".join(problems)
+    return result
 
 
 def main_args(argv: Sequence[str] | None) -> int:
@@ -466,11 +564,14 @@ def main_args(argv: Sequence[str] | None) -> int:
     scenario = load_scenario(args.scenario)
     keep_bag = args.record is not None
     run_dir = Path(tempfile.mkdtemp(prefix="vortex-sil-"))
-    bag = Path(args.record).resolve() if keep_bag else run_dir / "run.mcap"
-    if keep_bag:
-        bag.parent.mkdir(parents=True, exist_ok=True)
-        if bag.exists():
-            bag.unlink()
+    final = Path(args.record).resolve() if keep_bag else None
+    if final is not None:
+        final.parent.mkdir(parents=True, exist_ok=True)
+        # recorded under a name of this run's own, renamed into place once finalised: two runs
+        # recording to the same file at once each read their own bag (the last one stays)
+        bag = final.with_name(f"{final.stem}.{os.getpid()}.part.mcap")
+    else:
+        bag = run_dir / "run.mcap"
     try:
         result = run_sil(scenario, bag=bag, real_time=args.real_time, composed=args.composed,
                          duration=args.duration, topics=args.topics, run_dir=run_dir)
@@ -479,20 +580,32 @@ def main_args(argv: Sequence[str] | None) -> int:
         raise
     metrics = None
     if result.exit_code == 0 and bag.exists():
+        from vortex_msgs_py.bag import BagError
         from .bag_metrics import bag_metrics, read_run
         if args.topics is None or {C.ODOMETRY.name, C.REFERENCE.name, C.SEGMENTS.name} <= set(args.topics):
-            run = read_run(bag)
-            metrics = bag_metrics(run)
-            if args.figure:
-                from .bag_metrics import bag_figure
-                from .plots import save
-                save(bag_figure(run, metrics, scenario.name, scenario.description), args.figure)
+            try:
+                run = read_run(bag)
+            except BagError as exc:
+                result.exit_code = EXIT_INCOMPLETE
+                result.reason = f"the bag is incomplete: {exc}"
+            else:
+                metrics = bag_metrics(run)
+                if args.figure:
+                    from .bag_metrics import bag_figure
+                    from .plots import save
+                    save(bag_figure(run, metrics, scenario.name, scenario.description),
+                         args.figure)
+    if final is not None and bag.exists():
+        os.replace(bag, final)
+        result.bag = final
     print(format_summary(scenario, result, metrics, args.composed, args.real_time))
     if result.killed:
         print(f"{PROG}: warning: killed {', '.join(result.killed)} (did not stop within "
               f"{STOP_TIMEOUT_S:g} s)", file=sys.stderr)
     if metrics and args.json:
-        Path(args.json).write_text(json.dumps({"scenario": scenario.name, **metrics}, indent=1))
+        tmp = Path(f"{args.json}.{os.getpid()}.part")
+        tmp.write_text(json.dumps({"scenario": scenario.name, **metrics}, indent=1))
+        os.replace(tmp, args.json)
     if result.exit_code:
         print(f"{PROG}: error: {result.reason}", file=sys.stderr)
     if args.keep_run_dir or result.exit_code:

@@ -2,7 +2,7 @@
 control chain, from the per-node counters of the run directory."""
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Sequence
 
 if TYPE_CHECKING:
     from .scenario import Scenario
@@ -42,6 +42,67 @@ def recorder_losses(result: SilResult) -> dict[str, tuple[int, int]]:
             published[topic] = published.get(topic, 0) + n
     return {t: (published.get(t, 0), rec.get(t, 0)) for t in sorted(set(rec) | set(published))
             if t in rec}
+
+
+#: The control chain in the order a step travels it: node, what it answers each step with.
+CHAIN = (("guidance", "/guidance/reference"), ("controller", "/control/wrench"),
+         ("thrust_allocator", "/thrusters/forces"))
+
+
+def blame_stall(stats: dict, sim: dict, stopped: set[str], nodes: Sequence[str]
+                ) -> tuple[str, str]:
+    """(node, why) of a stalled lockstep: the first node of the chain that did not answer the
+    step the simulator was waiting for, from each node's last answered stamp (its counters)
+    and the processes found stopped. The simulator itself is blamed only when every node
+    answered (the forces were lost on the way back)."""
+    t = sim.get("last_sent_ns")
+    at = f"t = {t / 1e9:.2f} s" if t is not None else "the first step"
+    for node, topic in CHAIN:
+        if node not in nodes:
+            continue
+        if node in stopped:
+            return node, (f"the {node} did not answer the step at {at}: its process is stopped "
+                          "(state T: SIGSTOP, or a debugger)")
+        st = stats.get(node)
+        if st is None:
+            return node, f"the {node} did not answer the step at {at} and left no counters"
+        last = st.get("last_answered_ns")
+        if t is None or last is None or last < t:
+            had = "nothing" if last is None else f"t = {last / 1e9:.2f} s"
+            return node, (f"the {node} did not answer the step at {at} (its last {topic}: "
+                          f"{had})")
+    return "simulator", (f"every node answered the step at {at}; the thruster forces did not "
+                         "reach the simulator")
+
+
+def run_problems(result: SilResult, lockstep: bool, expected: Sequence[str]) -> list[str]:
+    """What makes a run that ended normally incomplete, as sentences (empty: it is whole).
+
+    The recorder must have recorded every message the graph published on each topic it
+    records; every node must have left its counters; in lockstep every node of the chain must
+    have answered every step the simulator took, and the allocator's watchdog must never have
+    answered one with zeros."""
+    out = []
+    missing = [n for n in expected if n not in result.stats]
+    if missing:
+        out.append(f"no counters from {', '.join(missing)}")
+    if result.bag is not None and "recorder" in result.stats:
+        short = [f"{t} {r} of {p}" for t, (p, r) in recorder_losses(result).items() if r < p]
+        if short:
+            out.append("the bag lacks messages the graph published (recorded of published: "
+                       + ", ".join(short) + ")")
+    sim = result.stats.get("simulator", {})
+    steps = sim.get("steps")
+    if lockstep and steps is not None:
+        for node, _topic in CHAIN:
+            st = result.stats.get(node)
+            if st is not None and st.get("answered", steps) < steps:
+                out.append(f"the {node} answered {st['answered']} of {steps} steps")
+        trips = result.stats.get("thrust_allocator", {}).get("watchdog_trips", 0)
+        if trips:
+            out.append(f"the thrust allocator's watchdog commanded zero thrust {trips} times "
+                       "(wrenches went missing)")
+    return out
 
 
 def format_summary(scenario: Scenario, result: SilResult, metrics: dict[str, float] | None,

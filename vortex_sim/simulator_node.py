@@ -67,6 +67,11 @@ SIMULATOR_PARAMS = (
     Param("stall_timeout_s", 10.0, "lockstep: give up if no forces answer a step within this "
           "long [s wall]", low=0.1, high=600.0),
     Param("progress", False, "print progress (sim time, real-time factor) every 5 s on stdout"),
+    Param("recorder_lag_s", 0.0, "lockstep: hold the next step while the recorder's "
+          "/recorder/progress is more than this much sim time behind, and at the end wait until "
+          "it has caught up, so that no queue towards a recorder starved of CPU overflows (the "
+          "stream queues hold 1000 messages: 20 s at 50 Hz); 0: no recorder to wait for [s]",
+          low=0.0, high=10.0),
 )
 
 
@@ -126,8 +131,18 @@ class SimulatorNode(VortexNode):
         self.sent_wall: int | None = None      # perf_counter_ns when odometry k was published
         self.latency_us = LatencyHistogram()    # round trip odometry -> forces, steady state
         self.odometry_times = StampRing(TIMES_KEPT)   # (stamp, CLOCK_MONOTONIC ns)
+        # flow control towards the recorder (lockstep): its progress, a step held for it, an
+        # end that waits for it
+        self.lag_ns = int(p["recorder_lag_s"] * NS) if self.lockstep else 0
+        self.recorder_ns = 0
+        self.held = False
+        self.ending: str | None = None
+        self.last_sent_ns = 0
+        self.holds = 0
+        self.stalled: str | None = None          # why the lockstep stalled waiting for forces
         self.pub_clock = self.publisher(C.CLOCK)
         self.pub_odom = self.publisher(C.ODOMETRY)
+        self.subscribe(C.RECORDER_PROGRESS, self.on_recorder_progress)
         self.odom_encoder = OdometryEncoder()
         self.subscribe(C.FORCES, self.on_forces, raw=True, latest=not self.lockstep)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -151,6 +166,7 @@ class SimulatorNode(VortexNode):
                 # its six readers do not wake up together with the control chain.
                 self.clock_due = t
         x = self.model.x
+        self.last_sent_ns = t
         self.sent_wall = time.perf_counter_ns()
         self.odometry_times.add(t, self.sent_wall)
         self.publish(self.pub_odom, self.odom_encoder.encode(t, x[:6], x[6:12]))
@@ -175,10 +191,34 @@ class SimulatorNode(VortexNode):
             self.finish(f"at the last waypoint since t = {self.t_arrived_ns / NS:.2f} s")
 
     def finish(self, why: str) -> None:
-        if not self.done:
-            self.done = True
-            self.get_logger().info(f"{why}: stopped at t = {self.t_ns / NS:.2f} s after "
-                                   f"{self.k} steps")
+        if self.done:
+            return
+        if self.lag_ns and self.recorder_ns < self.last_sent_ns:
+            self.ending = why          # done once the recorder has what was sent (on_progress)
+            self.wait_since = time.monotonic()
+            return
+        self.done = True
+        self.get_logger().info(f"{why}: stopped at t = {self.t_ns / NS:.2f} s after "
+                               f"{self.k} steps")
+
+    def on_recorder_progress(self, msg) -> None:
+        """The recorder has written everything up to ``msg``'s time: release a held step, or
+        the end."""
+        from vortex_msgs_py.convert import stamp_ns
+        self.recorder_ns = stamp_ns(msg.clock)
+        if not self.lag_ns:
+            return
+        if self.ending is not None:
+            if self.recorder_ns >= self.last_sent_ns:
+                why, self.ending = self.ending, None
+                self.finish(why)
+            return
+        if self.held:
+            self.wait_since = time.monotonic()            # it moves: not a stall
+            if self.t_ns - self.recorder_ns <= self.lag_ns:
+                self.held = False
+                self.waiting = True
+                self.publish_state()
 
     def missing(self) -> list[str]:
         """What the graph still lacks: ``topic (have/want)`` for each short topic."""
@@ -222,9 +262,16 @@ class SimulatorNode(VortexNode):
             self.resends += 1                              # no answer yet: the first message
             self.last_send = now                           # may have been lost in discovery
             self.publish_state()
-        if self.waiting and now - self.wait_since > self.p["stall_timeout_s"]:
-            self.fail(f"lockstep stalled at t = {self.t_ns / NS:.2f} s: no thruster forces "
-                      f"within {self.p['stall_timeout_s']:g} s")
+        if (self.waiting or self.held or self.ending is not None) and \
+                now - self.wait_since > self.p["stall_timeout_s"]:
+            if self.held or self.ending is not None:
+                self.fail(f"lockstep stalled at t = {self.t_ns / NS:.2f} s: the recorder "
+                          f"reported no progress for {self.p['stall_timeout_s']:g} s (it has "
+                          f"written up to t = {self.recorder_ns / NS:.2f} s)")
+            else:
+                self.stalled = f"lockstep stalled at t = {self.t_ns / NS:.2f} s"
+                self.fail(f"{self.stalled}: no thruster forces within "
+                          f"{self.p['stall_timeout_s']:g} s")
         self.report(now)
 
     def on_real_time_tick(self) -> None:
@@ -266,10 +313,15 @@ class SimulatorNode(VortexNode):
 
     def step_and_publish(self) -> None:
         self.advance()
-        if self.done:
+        if self.done or self.ending is not None:
             self.waiting = False
             return
         self.wait_since = time.monotonic()
+        if self.lag_ns and self.t_ns - self.recorder_ns > self.lag_ns:
+            self.held = True              # the recorder is behind: let it catch up first
+            self.waiting = False          # (forces now answer no step)
+            self.holds += 1
+            return
         self.publish_state()
 
     def fail(self, why: str) -> None:
@@ -291,7 +343,9 @@ class SimulatorNode(VortexNode):
         wall = time.monotonic() - self.wall0
         out.update(steps=self.k, sim_time_s=self.t_ns / NS, wall_time_s=wall,
                    real_time_factor=(self.t_ns / NS) / wall if wall > 0 else None,
-                   unsolicited_forces=self.unsolicited, first_step_resends=self.resends)
+                   unsolicited_forces=self.unsolicited, first_step_resends=self.resends,
+                   recorder_holds=self.holds, held=self.held, stalled=self.stalled,
+                   last_sent_ns=self.last_sent_ns if self.started else None)
         if self.latency_us.count:
             out["odometry_times"] = self.odometry_times.pairs()
             out["latency_us"] = self.latency_us.summary()
