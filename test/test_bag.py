@@ -19,7 +19,7 @@ from mcap.reader import make_reader
 
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.bag import (DEFINITION_SEPARATOR, BagError, BagWriter, info, leading_time_ns,
-                                message_definition, read_messages, recover, topic_counts)
+                                message_definition, read_messages, read_raw, recover, topic_counts)
 from vortex_sim import bagtool
 
 CONTRACT_TYPES = sorted({t.type_name for t in C.TOPICS})
@@ -334,3 +334,54 @@ def test_bagtool_mistakes_are_one_line(argv, why, capsys):
     assert bagtool.main(argv) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("vortex-bag: error: ") and why in err
+
+
+def _damage(data: bytes, offset: int, n: int = 16) -> bytes:
+    return data[:offset] + bytes(b ^ 0xFF for b in data[offset:offset + n]) + data[offset + n:]
+
+
+@pytest.mark.parametrize("where", ["body", "length"])
+def test_recover_skips_a_damaged_chunk_and_keeps_every_intact_one_after_it(tmp_path, where):
+    """A finalised bag with one chunk damaged in the middle (issue 9, item 13): before, recovery
+    stopped at it and silently dropped the intact chunks after it."""
+    full = tmp_path / "full.mcap"
+    w, msgs = _odometry_bag(full, 200, chunk=4096)
+    w.close()
+    with open(full, "rb") as f:
+        chunks = sorted(make_reader(f).get_summary().chunk_indexes,
+                        key=lambda c: c.chunk_start_offset)
+    assert len(chunks) >= 5
+    bad = chunks[len(chunks) // 2]
+    # the chunk's compressed records, or its length field (then the next chunk must be found)
+    offset = bad.chunk_start_offset + (bad.chunk_length // 2 if where == "body" else 1)
+    damaged = tmp_path / "damaged.mcap"
+    damaged.write_bytes(_damage(full.read_bytes(), offset, 16 if where == "body" else 8))
+    out = tmp_path / "rec.mcap"
+    rec = recover(damaged, out)
+    lost = set(range(bad.message_start_time, bad.message_end_time + 1))
+    kept = [i for i in range(len(msgs)) if i not in lost]
+    assert rec == {C.ODOMETRY.name: len(kept), C.CLOCK.name: 0}
+    assert len(rec.skipped) >= 1 and any(str(bad.chunk_start_offset) in s for s in rec.skipped)
+    _, got = _rosbags_messages(out)
+    assert [t for _, t, _ in got] == kept                 # every intact chunk, both sides
+    for (_, t, a) in got:
+        assert_same(msgs[t], a)
+
+
+def test_a_damaged_finalised_bag_is_one_line_for_the_tools(tmp_path, capsys):
+    from vortex_sim import replay
+    full = tmp_path / "full.mcap"
+    w, _ = _odometry_bag(full, 200, chunk=4096)
+    w.close()
+    with open(full, "rb") as f:
+        c = sorted(make_reader(f).get_summary().chunk_indexes, key=lambda c: c.chunk_start_offset)[2]
+    damaged = tmp_path / "damaged.mcap"
+    damaged.write_bytes(_damage(full.read_bytes(), c.chunk_start_offset + c.chunk_length // 2))
+    with pytest.raises(BagError, match="damaged.mcap.*vortex-bag recover"):
+        list(read_raw(damaged))
+    assert replay.main([str(damaged), "--wait", "0"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "damaged.mcap" in err, err
+    assert bagtool.main(["recover", str(damaged), str(tmp_path / "rec.mcap")]) == 0
+    out = capsys.readouterr().out
+    assert "recovered" in out and "skipped" in out, out

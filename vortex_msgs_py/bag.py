@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import functools
 import importlib.util
+import io
+import mmap
 import os
 import re
 import struct
@@ -21,7 +23,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Iterator, Sequence
 
-from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.records import Channel, Chunk, Header, Message, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
@@ -391,8 +392,9 @@ def info(path: str | os.PathLike) -> BagInfo:
     try:
         with open(p, "rb") as f:
             summary = make_reader(f).get_summary()
-    except (McapError, struct.error, EOFError) as exc:
-        raise BagError(f"{p}: unreadable MCAP summary ({exc})") from None
+    except Exception as exc:  # noqa: BLE001 - whatever a damaged summary makes mcap raise
+        raise BagError(f"{p}: unreadable MCAP summary ({type(exc).__name__}: "
+                       f"{' '.join(str(exc).split())[:160]})") from None
     if summary is None or summary.statistics is None:
         raise BagError(f"{p}: the MCAP file has no summary statistics")
     stats = summary.statistics
@@ -412,6 +414,12 @@ def topic_counts(path: str | os.PathLike) -> dict[str, int]:
     return {t.name: t.count for t in info(path).topics}
 
 
+def _damaged(p: Path, exc: BaseException) -> BagError:
+    detail = " ".join(str(exc).split())[:160] or type(exc).__name__
+    return BagError(f"{p}: damaged MCAP data ({type(exc).__name__}: {detail}); "
+                    "'vortex-bag recover' keeps every intact chunk")
+
+
 def read_raw(path: str | os.PathLike, topics: Iterable[str] | None = None,
              start_ns: int | None = None) -> Iterator[tuple[str, str, int, bytes]]:
     """(topic, type_name, log_time_ns, cdr_bytes) of a finalised bag in log-time order,
@@ -425,8 +433,8 @@ def read_raw(path: str | os.PathLike, topics: Iterable[str] | None = None,
                     log_time_order=True):
                 yield (channel.topic, schema.name if schema else "", message.log_time,
                        message.data)
-        except (McapError, struct.error, EOFError) as exc:
-            raise BagError(f"{p}: unreadable MCAP data ({exc})") from None
+        except Exception as exc:  # noqa: BLE001 - McapError, struct, EOF, zstd/lz4 errors
+            raise _damaged(p, exc) from None
 
 
 def read_messages(path: str | os.PathLike, topics: Iterable[str] | None = None
@@ -442,69 +450,143 @@ def read_messages(path: str | os.PathLike, topics: Iterable[str] | None = None
             for _schema, channel, message, decoded in reader.iter_decoded_messages(
                     topics=None if topics is None else list(topics), log_time_order=True):
                 yield channel.topic, message.log_time, decoded
-        except (McapError, struct.error, EOFError) as exc:
-            raise BagError(f"{p}: unreadable MCAP data ({exc})") from None
+        except Exception as exc:  # noqa: BLE001 - McapError, struct, EOF, zstd/lz4 errors
+            raise _damaged(p, exc) from None
 
 
 # --------------------------------------------------------------------------- recovery
-def recover(src: str | os.PathLike, dst: str | os.PathLike) -> dict[str, int]:
-    """Rewrite every complete chunk of ``src`` (a bag whose writer was killed, no footer) into a
-    valid, finalised bag ``dst``; returns the messages kept per topic.
+#: MCAP opcodes (mcap specification, "Records").
+_OP_DATA_END, _OP_CHUNK, _OP_FOOTER = 0x0F, 0x06, 0x02
+_RECORD_HEAD = struct.Struct("<BQ")            # opcode, length of the record's content
+_COMPRESSIONS = (b"", b"zstd", b"lz4")
 
-    Reads sequentially, as ``mcap``'s NonSeekingReader does, and stops at the first truncated
-    or damaged record (a chunk counts only when it is complete and its CRC matches); schemas,
-    channels with their metadata, and message times are kept. Streams (memory stays small);
-    ``dst`` is replaced only when the rewrite succeeded. A complete file is simply copied record
-    by record. BagError for a missing, empty or non-MCAP file, when nothing complete is left, or
-    if ``dst`` is ``src``.
+
+class Recovery(dict):
+    """What :func:`recover` kept: messages per topic (the dict), and ``skipped``: one line per
+    damaged or truncated part of the input that was left out."""
+
+    def __init__(self, counts: dict[str, int], skipped: Sequence[str]) -> None:
+        super().__init__(counts)
+        self.skipped = list(skipped)
+
+
+def _plausible_chunk(buf, off: int, size: int) -> bool:
+    """Whether a chunk record could start at ``off``: its length fits the file and its
+    compression field is one MCAP knows (to find the next chunk after damaged bytes)."""
+    if off + 9 + 8 * 3 + 4 + 4 > size or buf[off] != _OP_CHUNK:
+        return False
+    (length,) = struct.unpack_from("<Q", buf, off + 1)
+    if off + 9 + length > size or length < 8 * 3 + 4 + 4 + 8:
+        return False
+    (n,) = struct.unpack_from("<I", buf, off + 9 + 28)
+    return n <= 4 and bytes(buf[off + 9 + 32:off + 9 + 32 + n]) in _COMPRESSIONS
+
+
+def _records(buf, size: int, skipped: list[str]):
+    """Each record of an MCAP file (``buf`` after the magic) as mcap objects, chunks broken up
+    with their CRCs checked. A damaged record is reported in ``skipped`` and passed over: by
+    its length when that fits the file, else to the next place a chunk can start."""
+    off = len(_MAGIC)
+    while off < size:
+        if off + 9 > size:
+            skipped.append(f"{size - off} bytes at the end (a record cut short: the writer "
+                           "was killed)")
+            return
+        opcode, length = _RECORD_HEAD.unpack_from(buf, off)
+        end = off + 9 + length
+        if opcode == 0 or end > size:
+            nxt = next((o for o in range(off + 1, size - 9) if _plausible_chunk(buf, o, size)),
+                       None)
+            if nxt is None:
+                skipped.append(f"{size - off} bytes from offset {off} (a record cut short or "
+                               "damaged, no complete chunk after it)")
+                return
+            skipped.append(f"{nxt - off} damaged bytes at offset {off}")
+            off = nxt
+            continue
+        if opcode == _OP_FOOTER:
+            return
+        try:
+            record = next(StreamReader(io.BytesIO(bytes(buf[off:end])), skip_magic=True,
+                                       emit_chunks=True).records)
+            inner = breakup_chunk(record, validate_crc=True) if isinstance(record, Chunk) \
+                else [record]
+        except Exception as exc:  # noqa: BLE001 - a bad CRC, bad compression, garbage fields
+            what = "chunk" if opcode == _OP_CHUNK else f"record (opcode 0x{opcode:02x})"
+            skipped.append(f"{what} at offset {off} ({length} bytes): {type(exc).__name__}: "
+                           f"{' '.join(str(exc).split())[:120]}")
+        else:
+            yield from inner
+        off = end
+
+
+def recover(src: str | os.PathLike, dst: str | os.PathLike) -> Recovery:
+    """Rewrite every intact chunk of ``src`` (a bag whose writer was killed, no footer, or a
+    damaged one) into a valid, finalised bag ``dst``; returns the messages kept per topic and
+    what was skipped (:class:`Recovery`).
+
+    Reads the records in order; a chunk counts only when it is complete and its CRC matches. A
+    damaged chunk is skipped (and reported) and reading goes on after it, so every intact
+    chunk after it is kept too; schemas and channels are taken from wherever they are intact
+    (a finalised file repeats them in its summary). Message times are kept. ``dst`` is replaced
+    only when the rewrite succeeded. BagError for a missing, empty or non-MCAP file, when
+    nothing complete is left, or if ``dst`` is ``src``.
     """
     s = _check_file(src)
     d = Path(dst)
     if d.exists() and d.resolve() == s.resolve():
         raise BagError(f"{d}: the output must not be the input")
     part = d.with_name(d.name + ".part")
-    channels: dict[int, Channel] = {}
     counts: Counter[str] = Counter()
-    damaged = ""
+    skipped: list[str] = []
+    orphans = 0
     try:
-        with open(s, "rb") as f, open(part, "wb") as out:
-            writer = Writer(out, chunk_size=DEFAULT_CHUNK_SIZE, compression=_compression())
-            sid: dict[int, int] = {}
-            cid: dict[int, int] = {}
-            records = StreamReader(f, emit_chunks=True).records
-            started = False
-            while True:
-                try:
-                    record = next(records)
-                    inner = (breakup_chunk(record, validate_crc=True)
-                             if isinstance(record, Chunk) else [record])
-                except StopIteration:
-                    break
-                except Exception as exc:   # EndOfFile, a short read, a bad CRC, garbage
-                    damaged = f"{type(exc).__name__}: {exc}"
-                    break
-                for r in inner:
-                    if isinstance(r, Header) and not started:
-                        writer.start(profile=r.profile, library="vortex_msgs_py.bag recover")
-                        started = True
-                    elif isinstance(r, Schema) and r.id not in sid:
-                        sid[r.id] = writer.register_schema(r.name, r.encoding, r.data)
-                    elif isinstance(r, Channel) and r.id not in cid:
-                        cid[r.id] = writer.register_channel(r.topic, r.message_encoding,
-                                                            sid.get(r.schema_id, 0),
-                                                            dict(r.metadata))
-                        channels[r.id] = r
-                        counts[r.topic] += 0
-                    elif isinstance(r, Message) and r.channel_id in cid:
-                        writer.add_message(cid[r.channel_id], log_time=r.log_time, data=r.data,
-                                           publish_time=r.publish_time, sequence=r.sequence)
-                        counts[channels[r.channel_id].topic] += 1
-            if not channels:
+        with open(s, "rb") as f:
+            size = os.fstat(f.fileno()).st_size
+            buf = mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ)
+        try:
+            # pass 1: the header, schemas and channels, wherever they are intact
+            header: Header | None = None
+            schemas: dict[int, Schema] = {}
+            channels: dict[int, Channel] = {}
+            for r in _records(buf, size, skipped):
+                if isinstance(r, Header) and header is None:
+                    header = r
+                elif isinstance(r, Schema):
+                    schemas.setdefault(r.id, r)
+                elif isinstance(r, Channel):
+                    channels.setdefault(r.id, r)
+            usable = {i: c for i, c in channels.items() if not c.schema_id or c.schema_id in schemas}
+            if header is None or not usable:
                 raise BagError(f"{s}: no complete chunk to recover (the writer was stopped "
                                "before its first chunk was written"
-                               f"{'; ' + damaged if damaged else ''})")
-            writer.finish()
+                               f"{'; ' + skipped[-1] if skipped else ''})")
+            # pass 2: every message of an intact chunk
+            with open(part, "wb") as out:
+                writer = Writer(out, chunk_size=DEFAULT_CHUNK_SIZE, compression=_compression())
+                writer.start(profile=header.profile, library="vortex_msgs_py.bag recover")
+                sid = {i: writer.register_schema(sc.name, sc.encoding, sc.data)
+                       for i, sc in schemas.items()}
+                cid = {i: writer.register_channel(c.topic, c.message_encoding,
+                                                  sid.get(c.schema_id, 0), dict(c.metadata))
+                       for i, c in usable.items()}
+                for c in usable.values():
+                    counts[c.topic] += 0
+                for r in _records(buf, size, []):
+                    if isinstance(r, Message):
+                        if r.channel_id in cid:
+                            writer.add_message(cid[r.channel_id], log_time=r.log_time,
+                                               data=r.data, publish_time=r.publish_time,
+                                               sequence=r.sequence)
+                            counts[usable[r.channel_id].topic] += 1
+                        else:
+                            orphans += 1
+                writer.finish()
+        finally:
+            buf.close()
         os.replace(part, d)
     finally:
         part.unlink(missing_ok=True)
-    return dict(counts)
+    if orphans:
+        skipped.append(f"{orphans} messages of channels whose definition was lost")
+    return Recovery(dict(counts), skipped)

@@ -31,8 +31,9 @@ def _main(argv: Sequence[str] | None) -> int:
     sub = ap.add_subparsers(dest="command", required=True, metavar="{info,recover,plot}")
     p_info = sub.add_parser("info", help="topics, types, counts and duration of a bag")
     p_info.add_argument("file")
-    p_rec = sub.add_parser("recover", help="rewrite the complete chunks of a bag whose writer "
-                           "was killed (no footer) into a valid bag")
+    p_rec = sub.add_parser("recover", help="rewrite every intact chunk of a bag whose writer "
+                           "was killed (no footer) or that is damaged into a valid bag, and "
+                           "say what was skipped")
     p_rec.add_argument("input")
     p_rec.add_argument("output")
     p_plot = sub.add_parser("plot", help="summary metrics and figure of a recorded run (map, "
@@ -59,6 +60,8 @@ def _main(argv: Sequence[str] | None) -> int:
         total = sum(counts.values())
         per_topic = ", ".join(f"{n} {c}" for n, c in counts.items())
         print(f"{PROG}: recovered {total} messages into {a.output}: {per_topic}")
+        for what in counts.skipped:
+            print(f"{PROG}: skipped {what}")
     return 0
 
 
