@@ -88,7 +88,7 @@ def test_path_generator_rejects_bad_waypoints_and_keeps_its_path(ros):
         ros.spin_for(0.2)
     assert gen.rejected["waypoints"] == len(bad)
     assert len(feed.got[C.SEGMENTS.name]) == 1                         # nothing published
-    np.testing.assert_array_equal(gen.path.waypoints, WAYPOINTS)       # old path kept
+    np.testing.assert_array_equal(gen.waypoints, WAYPOINTS)            # old path kept
     # The list grows: the path grows with the same generation, the old segments unchanged.
     longer = np.vstack([WAYPOINTS, [[12.0, 2.0]]])
     feed.send(C.WAYPOINTS, V.path_msg(0, longer, 1.0))

@@ -12,7 +12,7 @@ from vortex_msgs_py.node import PAIRING, PAIRING_EXACT, VortexNode, run_node
 from vortex_msgs_py.parameters import Param
 
 from .guidance import ManeuveringGuidance
-from .path import PathError, StepwisePath
+from .path import SEGMENTS_PER_STEP, PathError, PathFeed, segment_coefficients
 from .speed import SpeedAssignment, SpeedParams
 
 GUIDANCE_PARAMS = (
@@ -58,6 +58,9 @@ class GuidanceNode(VortexNode):
         except ValueError as exc:
             raise ValueError(f"bad guidance parameters: {exc}") from None
         self.guidance: ManeuveringGuidance | None = None
+        self.feed: PathFeed | None = None     # the path, built a few segments per answer
+        self.given = np.zeros((0, 2))         # the waypoints of the segments message
+        self.horizon = self.speed_params.horizon_m
         self.generation = -1
         self.depth = 0.0
         self.mode: str | None = None
@@ -82,28 +85,35 @@ class GuidanceNode(VortexNode):
 
     # ----------------------------------------------------------------- inputs
     def on_segments(self, msg) -> None:
+        """A path (or the same path grown): checked against its waypoints and lambda (a
+        vectorised solve, a millisecond for 1000 segments), then built a few segments per
+        answer ahead of s (:class:`~vortex_guidance.path.PathFeed`), so that no waypoint list
+        holds up the references (1000 waypoints took 1.6 s to rebuild and compare)."""
         try:
             seg = segments_from_msg(msg)
-            path = StepwisePath(seg.waypoints[0], seg.lam)
-            for p in seg.waypoints[1:]:
-                path.add_waypoint(p)
+            coefficients = segment_coefficients(seg.waypoints, seg.lam)
         except (MessageError, PathError) as exc:
             self.reject("segments", str(exc))
             return
-        # The path is rebuilt from its waypoints with the same core (bit-identical); the
-        # coefficients on the wire must agree, else the generator and we disagree on the path.
+        # The coefficients on the wire must be those of the waypoints and lambda (the same
+        # core, bit for bit), else the generator and we disagree on the path.
         scale = 1.0 + float(np.abs(seg.coefficients).max())
-        if not np.allclose(path.coefficients, seg.coefficients, rtol=0.0, atol=1e-9 * scale):
+        if not np.allclose(coefficients, seg.coefficients, rtol=0.0, atol=1e-9 * scale):
             self.reject("segments", "coefficients do not match the waypoints and lambda")
             return
-        g = self.guidance
-        if g is not None and seg.generation == self.generation and path.n_segments >= g.path.n_segments:
-            s = g.s                                   # the path grew: keep the path variable
+        n = len(self.given)
+        grows = (self.feed is not None and seg.generation == self.generation
+                 and seg.lam == self.feed.path.lam and len(seg.waypoints) >= n
+                 and np.array_equal(seg.waypoints[:n], self.given))
+        if grows:
+            self.feed.append(seg.waypoints[n:])      # the path grew: keep the path variable
         else:
-            s = 0.0
+            self.feed = PathFeed(seg.waypoints, seg.lam)
+            path = self.feed.path
+            self.guidance = ManeuveringGuidance(path, SpeedAssignment(self.speed_params, path),
+                                                self.p["mu"], s0=0.0)
             self.last = None
-        self.guidance = ManeuveringGuidance(path, SpeedAssignment(self.speed_params, path),
-                                            self.p["mu"], s0=s)
+        self.given = seg.waypoints
         self.generation, self.depth = seg.generation, seg.depth
         self._answer_pending()
 
@@ -146,6 +156,10 @@ class GuidanceNode(VortexNode):
             g.advance(out_prev, min(odo.t_ns - t_prev, self.timeout_ns) / 1e9)
         x, y, _, _, _, psi = odo.eta.tolist()
         try:
+            self.feed.extend(g.s, self.horizon, SEGMENTS_PER_STEP)
+            if self.feed.refused is not None:       # (checked by the path generator already)
+                self.reject("segments", f"{self.feed.refused}; the path ends before it")
+                self.feed.refused = None
             out = g.reference(np.array([x, y, psi]), sigma=1 if self.mode in MOVING_MODES else 0)
         except ValueError as exc:
             self.reject("odometry", str(exc))

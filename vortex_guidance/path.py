@@ -17,11 +17,18 @@ from fractions import Fraction
 
 import numpy as np
 
-__all__ = ["PathError", "StepwisePath", "wrap_to_pi"]
+__all__ = ["SEGMENTS_PER_STEP", "PathError", "PathFeed", "StepwisePath", "check_waypoints", "sample_positions",
+           "segment_coefficients", "wrap_to_pi"]
 
 
 class PathError(ValueError):
-    """A waypoint, parameter or query the path cannot honour; the message says why."""
+    """A waypoint, parameter or query the path cannot honour; the message says why.
+
+    ``index``: the waypoint (0-based, in the list given) it is about, when there is one."""
+
+    def __init__(self, message: str, index: int | None = None) -> None:
+        super().__init__(message)
+        self.index = index
 
 
 #: Polynomial degree of a segment per axis: 8 coefficients for the 8 conditions of (6.3).
@@ -147,6 +154,220 @@ def _tangent(D: np.ndarray, theta: np.ndarray) -> np.ndarray:
     return (theta[:, None] ** _K) @ D[1]
 
 
+#: Segments whose tangent is checked at once (memory: 513 x 2 floats per segment).
+_CHECK_BLOCK = 512
+
+
+def _solve(p0: np.ndarray, p1: np.ndarray, T0: np.ndarray, T1: np.ndarray, lam: float
+           ) -> tuple[np.ndarray, np.ndarray]:
+    """(6.3) for segments p0 -> p1 with unit end tangents T0, T1 ((n, 2) each): the (n, 8, 2)
+    coefficients, and those of the same segment seen backwards, q(sigma) = p(1 - sigma), about
+    its end (see :meth:`StepwisePath.add_waypoint`).
+
+    Boundary values relative to p0 (so the high coefficients keep their digits); only rows 1
+    (lambda T0), 4 (the chord) and 5 (lambda T1) of the right-hand side are nonzero, so
+    A^-1 b is three products, added in a fixed order: the same bits whatever the batch size.
+    Sec. 6.1.2 writes the end tangent as "p_{d,i}(1) = lambda T_{1,i}" (twice); it is the
+    derivative p^theta_{d,i}(1) = lambda T_{1,i}, as the C1 conditions under (6.2) say, and
+    (6.2)'s y'' line has 6 b_3 theta^2 for 6 b_3 theta. test_path.py checks all eight
+    conditions and the C0..C3 joins.
+    """
+    a1, a4, a5 = (_A_INV[:, j][None, :, None] for j in (1, 4, 5))
+    chord = (p1 - p0)[:, None, :]
+    lt0, lt1 = (lam * T0)[:, None, :], (lam * T1)[:, None, :]
+    c = a1 * lt0 + a4 * chord + a5 * lt1
+    c[:, 0] = p0
+    # backwards: q(0) = p_t, q'(0) = -lambda T_1, q(1) = p_0, q'(1) = -lambda T_0
+    cq = a1 * -lt1 + a4 * -chord + a5 * -lt0
+    cq[:, 0] = p1
+    return c, cq
+
+
+def _unit_chords(waypoints: np.ndarray, first: int = 0) -> np.ndarray:
+    """(n, 2) unit chords of consecutive waypoints; PathError naming the first coincident one
+    (``first`` is the index of waypoints[0] in the caller's list)."""
+    chord = np.diff(waypoints, axis=0)
+    dist = np.hypot(chord[:, 0], chord[:, 1])
+    bad = np.flatnonzero(~(dist > COINCIDENT_TOL_M))
+    if bad.size:
+        k = int(bad[0]) + 1
+        p = waypoints[k]
+        raise PathError(f"waypoint {first + k} ({p[0]:g}, {p[1]:g}) coincides with the previous "
+                        f"waypoint (within {COINCIDENT_TOL_M:g} m)", first + k)
+    return chord / dist[:, None]
+
+
+def segment_coefficients(waypoints, lam: float, initial_tangent=None) -> np.ndarray:
+    """The (n, 8, 2) coefficients (6.1)-(6.3) of the stepwise path through ``waypoints``
+    ((n+1, 2) [m]), all at once: what :class:`StepwisePath` builds one :meth:`add_waypoint`
+    at a time, bit for bit, without its arc-length and heading tables. PathError (with the
+    waypoint's ``index``) for a coincident or non-finite waypoint. ``initial_tangent``: the
+    direction of p'(0) (default: the first chord; the last chord of a path being extended)."""
+    wp = np.asarray(waypoints, dtype=float)
+    if wp.ndim != 2 or wp.shape[1] != 2 or wp.shape[0] < 2:
+        raise PathError(f"waypoints: expected (n >= 2, 2) [m], got shape {wp.shape}")
+    if not np.all(np.isfinite(wp)):
+        k = int(np.argmax(~np.all(np.isfinite(wp), axis=1)))
+        raise PathError(f"waypoint {k}: {wp[k].tolist()} contains NaN or infinity", k)
+    T1 = _unit_chords(wp)
+    if initial_tangent is None:
+        first = T1[:1]
+    else:
+        t = np.asarray(initial_tangent, dtype=float)
+        first = (t / math.hypot(t[0], t[1]))[None]
+    T0 = np.vstack([first, T1[:-1]])
+    return _solve(wp[:-1], wp[1:], T0, T1, float(lam))[0]
+
+
+def _derivative_tensors(c: np.ndarray, orders: int = 4) -> np.ndarray:
+    """(n, orders, 8, 2): :func:`_derivative_tensor` of each of (n, 8, 2) coefficients."""
+    D = np.zeros((c.shape[0], orders, DEGREE + 1, 2))
+    for r in range(orders):
+        for k in range(DEGREE + 1 - r):
+            D[:, r, k] = math.perm(k + r, r) * c[:, k + r]
+    return D
+
+
+def _min_tangent(D1: np.ndarray, D2: np.ndarray, D3: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """min |p'(theta)| over [0, 1] of each segment and where it is: (n,) values, (n,) thetas,
+    for the (n, 8, 2) coefficient tensors of the first three derivatives.
+
+    Local minima of |p'|^2 on a 513-point grid, then Newton on g = p' . p'' (half the
+    derivative of |p'|^2) from each to reach the true minimum (an exact reversal has a double
+    zero of |p'|^2 that a grid misses)."""
+    th = np.linspace(0.0, 1.0, 513)
+    q = (np.matmul(th[:, None] ** _K, D1) ** 2).sum(axis=2)                  # (n, 513)
+    cand = np.zeros(q.shape, dtype=bool)
+    cand[:, [0, -1]] = True
+    cand[:, 1:-1] = (q[:, 1:-1] <= q[:, :-2]) & (q[:, 1:-1] <= q[:, 2:])
+    seg, idx = np.nonzero(cand)
+    t = th[idx]
+    reached = np.sqrt(q[seg, idx])            # the least |p'| each candidate has seen
+    where = t.copy()
+    d1s, d2s, d3s = D1[seg], D2[seg], D3[seg]
+    def at(Vt, d):                      # (c, 2): the candidates' polynomials at their t
+        return (Vt[:, :, None] * d).sum(axis=1)
+    for _ in range(8):
+        Vt = t[:, None] ** _K
+        d1, d2, d3 = at(Vt, d1s), at(Vt, d2s), at(Vt, d3s)
+        g = (d1 * d2).sum(axis=1)
+        dg = (d2 * d2).sum(axis=1) + (d1 * d3).sum(axis=1)
+        step = np.divide(g, dg, out=np.zeros_like(g), where=dg > 0.0)
+        t = np.clip(t - step, 0.0, 1.0)
+        sp = np.hypot(*at(t[:, None] ** _K, d1s).T)
+        better = sp < reached
+        reached[better] = sp[better]
+        where[better] = t[better]
+    best = np.full(q.shape[0], np.inf)
+    np.minimum.at(best, seg, reached)
+    arg = np.zeros(q.shape[0])
+    hit = reached <= best[seg]
+    arg[seg[hit]] = where[hit]
+    return best, arg
+
+
+def _check_tangents(c: np.ndarray, lam: float, waypoints: np.ndarray, first: int = 0) -> None:
+    """Refuse the first segment on which min |p'(theta)| < MIN_TANGENT_RATIO * lambda (heading
+    undefined): PathError naming its target waypoint (index ``first`` + i + 1)."""
+    for b in range(0, c.shape[0], _CHECK_BLOCK):
+        D = _derivative_tensors(c[b:b + _CHECK_BLOCK])
+        best, arg = _min_tangent(D[:, 1], D[:, 2], D[:, 3])
+        bad = np.flatnonzero(best < MIN_TANGENT_RATIO * lam)
+        if bad.size:
+            j = int(bad[0])
+            i = b + j
+            p1 = waypoints[i + 1]
+            raise PathError(
+                f"waypoint {first + i + 1} ({p1[0]:g}, {p1[1]:g}): the tangent p' of segment "
+                f"{first + i} vanishes near theta = {arg[j]:.3f} (|p'| = {best[j]:.2g}), so "
+                f"the heading is undefined there; an exact reversal, or lambda = {lam:g} too "
+                "large for this spacing", first + i + 1)
+
+
+def check_waypoints(waypoints, lam: float, from_segment: int = 0) -> np.ndarray:
+    """The (n, 8, 2) coefficients of the stepwise path through ``waypoints`` if it can be
+    built (each waypoint finite and distinct from the one before, the tangent nowhere
+    vanishing), else the PathError :meth:`StepwisePath.add_waypoint` would raise, with the
+    waypoint's ``index``. Vectorised (10,000 waypoints in a fraction of a second), so that a
+    scenario or a waypoint list is refused whole before anything is built. ``from_segment``:
+    the tangents of the segments before it are known to be good (a path that grew)."""
+    wp = np.asarray(waypoints, dtype=float)
+    c = segment_coefficients(wp, lam)
+    k = max(0, int(from_segment))
+    _check_tangents(c[k:], float(lam), wp[k:], first=k)
+    return c
+
+
+def sample_positions(coefficients: np.ndarray, thetas) -> tuple[np.ndarray, np.ndarray]:
+    """Points p and headings atan2(y', x') (wrapped) of every segment at ``thetas``, from the
+    coefficients alone (no tables; for display): (n, m, 2) [m] and (n, m) [rad]."""
+    V = np.asarray(thetas, dtype=float)[:, None] ** _K
+    c = np.asarray(coefficients, dtype=float)
+    p = np.matmul(V, c)
+    d1 = np.matmul(V, _derivative_tensors(c, 2)[:, 1])
+    return p, np.arctan2(d1[..., 1], d1[..., 0])
+
+
+#: Segments the guidance adds to its path per control step at most (about 2 ms each).
+SEGMENTS_PER_STEP = 2
+
+
+class PathFeed:
+    """The stepwise path handed to the guidance a few segments at a time (thesis sec. 6.1.2:
+    a segment is needed only when the path variable comes near it).
+
+    A :class:`StepwisePath` of ``waypoints`` (already checked, e.g. by
+    :func:`check_waypoints`) that :meth:`extend` grows by at most ``budget`` segments per call
+    while less than ``ahead_m`` of path is left in front of s; more waypoints are appended with
+    :meth:`append`. Building a segment's tables costs about 2 ms, so a list of 1000 waypoints
+    never blocks the control cycle. With ``ahead_m`` the speed assignment's horizon (beyond it
+    the end of the path does not change u_d to rounding) the references are those of the whole
+    path.
+    """
+
+    def __init__(self, waypoints, lam: float) -> None:
+        wp = np.asarray(waypoints, dtype=float)
+        self.path = StepwisePath(wp[0], lam)
+        self._todo: list[np.ndarray] = list(wp[1:])
+        self.refused: PathError | None = None   # a waypoint the path could not take
+
+    @property
+    def pending(self) -> int:
+        """Waypoints not yet in the path."""
+        return len(self._todo)
+
+    def append(self, waypoints) -> None:
+        """More waypoints after the last one given."""
+        self._todo.extend(np.asarray(waypoints, dtype=float))
+
+    def extend(self, s: float, ahead_m: float, budget: int) -> int:
+        """Add segments while fewer than ``ahead_m`` [m] of path are left after the path
+        variable ``s`` (at least one segment), at most ``budget``; returns how many. A waypoint
+        the path cannot take ends the path before it: it and those after it are dropped and
+        the error is kept in ``refused`` (PathError here only if not even one segment could be
+        built)."""
+        path, added = self.path, 0
+        while self._todo and added < budget and (
+                path.n_segments == 0 or path.total_length - path.length_at(s) < ahead_m):
+            try:
+                path.add_waypoint(self._todo[0])
+            except PathError as exc:
+                self.refused = exc
+                self._todo.clear()
+                if path.n_segments == 0:
+                    raise
+                break
+            del self._todo[0]
+            added += 1
+        return added
+
+    def complete(self) -> StepwisePath:
+        """Every waypoint in the path (for what needs the whole path, e.g. metrics)."""
+        while self._todo:
+            self.extend(self.path.n_segments, math.inf, len(self._todo))
+        return self.path
+
+
 class StepwisePath:
     """A C3 path built one segment at a time from waypoints (thesis sec. 6.1.2).
 
@@ -250,29 +471,12 @@ class StepwisePath:
             T0 = self._T0 if self._T0 is not None else T1
         else:
             T0 = self._last_T1
-        # Boundary values (6.3), solved relative to p0 so the high coefficients keep their digits.
-        # Sec. 6.1.2 writes the end tangent as "p_{d,i}(1) = lambda T_{1,i}" (twice); it is the
-        # derivative p^theta_{d,i}(1) = lambda T_{1,i}, as the C1 conditions under (6.2) say, and
-        # (6.2)'s y'' line has 6 b_3 theta^2 for 6 b_3 theta. test_path.py checks all eight
-        # conditions and the C0..C3 joins.
-        b = np.zeros((DEGREE + 1, 2))
-        b[1] = self._lam * T0
-        b[4] = chord
-        b[5] = self._lam * T1
-        c = _A_INV @ b
-        c[0] = p0
+        c, cq = _solve(p0[None], p1[None], T0[None], T1[None], self._lam)
+        c, cq = c[0], cq[0]
         D = _derivative_tensor(c)
-        # The same segment seen backwards, q(sigma) = p(1 - sigma): q(0) = p_t, q'(0) = -lambda
-        # T_1, q(1) = p_0, q'(1) = -lambda T_0, q'' = q''' = 0 at both ends; p^(r)(theta) =
-        # (-1)^r q^(r)(1 - theta).
-        bq = np.zeros((DEGREE + 1, 2))
-        bq[1] = -self._lam * T1
-        bq[4] = -chord
-        bq[5] = -self._lam * T0
-        cq = _A_INV @ bq
-        cq[0] = p1
+        # p^(r)(theta) = (-1)^r q^(r)(1 - theta) for q(sigma) = p(1 - sigma) (see _solve)
         D_end = _derivative_tensor(cq) * np.array([1.0, -1.0, 1.0, -1.0])[:, None, None]
-        self._check_tangent(D, i, p1)
+        self._check_tangent(c, i, p0, p1)
         psi_start = self._psi_end if i > 0 else math.atan2(T0[1], T0[0])
         edges, psi_c, cum_in, seg_len, psi_end, taylor = self._tables(c, D, psi_start)
 
@@ -297,34 +501,9 @@ class StepwisePath:
         self._n = i + 1
         return i
 
-    def _check_tangent(self, D: np.ndarray, i: int, p1: np.ndarray) -> None:
+    def _check_tangent(self, c: np.ndarray, i: int, p0: np.ndarray, p1: np.ndarray) -> None:
         """Refuse a segment on which min |p'(theta)| < MIN_TANGENT_RATIO * lambda."""
-        th = np.linspace(0.0, 1.0, 513)
-        q = (_tangent(D, th) ** 2).sum(axis=1)
-        # Local minima of |p'|^2 on the grid, then Newton on g = p'.p'' = (|p'|^2)'/2 to reach
-        # the true minimum (an exact reversal has a double zero of |p'|^2 that a grid misses).
-        interior = np.flatnonzero((q[1:-1] <= q[:-2]) & (q[1:-1] <= q[2:])) + 1
-        cand = np.concatenate([[0, th.size - 1], interior])
-        t = th[cand]
-        best = float(np.sqrt(q[cand].min()))
-        arg = float(t[np.argmin(q[cand])])
-        for _ in range(8):
-            V = t[:, None] ** _K
-            d1, d2, d3 = V @ D[1], V @ D[2], V @ D[3]
-            g = np.einsum("md,md->m", d1, d2)
-            dg = np.einsum("md,md->m", d2, d2) + np.einsum("md,md->m", d1, d3)
-            step = np.divide(g, dg, out=np.zeros_like(g), where=dg > 0.0)
-            t = np.clip(t - step, 0.0, 1.0)
-            speed = np.hypot(*_tangent(D, t).T)
-            k = int(np.argmin(speed))
-            if speed[k] < best:
-                best, arg = float(speed[k]), float(t[k])
-        if best < MIN_TANGENT_RATIO * self._lam:
-            raise PathError(
-                f"waypoint {i + 1} ({p1[0]:g}, {p1[1]:g}): the tangent p' of segment {i} vanishes "
-                f"near theta = {arg:.3f} (|p'| = {best:.2g}), so the heading is undefined there; "
-                f"an exact reversal, or lambda = {self._lam:g} too large for this spacing"
-            )
+        _check_tangents(c[None], self._lam, np.array([p0, p1]), first=i)
 
     @staticmethod
     def _tables(c: np.ndarray, D: np.ndarray, psi_start: float):

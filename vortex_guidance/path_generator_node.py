@@ -9,10 +9,13 @@ from vortex_msgs_py.convert import PathSegments, path_msg, segments_msg, waypoin
 from vortex_msgs_py.node import VortexNode, run_node
 from vortex_msgs_py.parameters import Param
 
-from .path import PathError, StepwisePath
+from .path import PathError, check_waypoints, sample_positions
 
 #: Two waypoint lists are the same path if they agree to this [m].
 SAME_WAYPOINT_TOL_M = 1e-9
+#: At most this many points in the displayed /guidance/path (fewer samples per segment for a
+#: long waypoint list: building the message costs about 60 us a point).
+MAX_DISPLAY_POINTS = 5000
 
 PATH_GENERATOR_PARAMS = (
     Param("lambda", 0.35, "tangent length at the waypoints, lambda of sec. 6.1.2 [m]",
@@ -29,13 +32,16 @@ class PathGeneratorNode(VortexNode):
     thesis's stepwise generation: earlier segments never change); any other list replaces the
     path (a new ``generation``). A list the path cannot take (non-finite, duplicate
     waypoint, a reversal the heading is undefined for) is rejected whole and the path kept.
+    Only the coefficients are computed here (vectorised: 10,000 waypoints in well under a
+    second); the guidance builds the tables it needs a few segments at a time.
     """
 
     PARAMS = PATH_GENERATOR_PARAMS
 
     def __init__(self, **kwargs) -> None:
         super().__init__("path_generator", self.PARAMS, **kwargs)
-        self.path: StepwisePath | None = None
+        self.waypoints: np.ndarray | None = None
+        self.coefficients = np.zeros((0, 8, 2))
         self.depth = 0.0
         self.generation = 0
         self.pub_segments = self.publisher(C.SEGMENTS)
@@ -47,41 +53,42 @@ class PathGeneratorNode(VortexNode):
         if decoded is None:
             return
         wp, depth = decoded
-        old = self.path
-        grows = (old is not None and depth == self.depth and len(wp) >= old.n_segments + 1
-                 and np.allclose(wp[:old.n_segments + 1], old.waypoints, rtol=0.0,
-                                 atol=SAME_WAYPOINT_TOL_M))
-        if grows and len(wp) == old.n_segments + 1:
+        old = self.waypoints
+        grows = (old is not None and depth == self.depth and len(wp) >= len(old)
+                 and np.allclose(wp[:len(old)], old, rtol=0.0, atol=SAME_WAYPOINT_TOL_M))
+        if grows and len(wp) == len(old):
             return                                   # the same list again: nothing to do
+        if grows:
+            wp = np.vstack([old, wp[len(old):]])     # the earlier segments stay as they are
         try:
-            # Built aside, then swapped in, so that a bad waypoint leaves the old path as it
-            # was. When the list grows, the first segments come out bit-identical: each segment
-            # depends only on the waypoints up to it.
-            path = StepwisePath(wp[0], self.p["lambda"])
-            for p in wp[1:]:
-                path.add_waypoint(p)
+            # The whole list is checked (vectorised) before anything changes, so that a bad
+            # waypoint leaves the old path as it was; when the list grows only the new segments
+            # need their tangents checked, and the earlier ones come out bit-identical (each
+            # segment depends only on the waypoints up to it).
+            coefficients = check_waypoints(wp, self.p["lambda"],
+                                           from_segment=len(old) - 1 if grows else 0)
         except PathError as exc:
             self.reject("waypoints", str(exc))
             return
         if not grows:
             self.generation += 1
-        self.path, self.depth = path, depth
+        self.waypoints, self.coefficients, self.depth = wp, coefficients, depth
         self.publish_path()
 
     def publish_path(self) -> None:
-        path = self.path
-        now = self.now_ns()
+        n = len(self.coefficients)
         self.publish(self.pub_segments, segments_msg(PathSegments(
-            self.generation, path.lam, self.depth, path.waypoints, path.coefficients)))
-        th = np.linspace(0.0, 1.0, self.p["samples_per_segment"])
-        pts, psi = [], []
-        for i in range(path.n_segments):
-            smp = path.sample(i, th if i == 0 else th[1:])
-            pts.append(smp["p"])
-            psi.append(smp["psi"])
-        self.publish(self.pub_path, path_msg(now, np.vstack(pts), self.depth, np.concatenate(psi)))
-        self.get_logger().info(f"path generation {self.generation}: {path.n_segments} segments, "
-                               f"{path.total_length:.2f} m, depth {self.depth:g} m")
+            self.generation, self.p["lambda"], self.depth, self.waypoints, self.coefficients)))
+        per = max(2, min(self.p["samples_per_segment"], MAX_DISPLAY_POINTS // n + 1))
+        th = np.linspace(0.0, 1.0, per)
+        p, psi = sample_positions(self.coefficients, th)
+        # segments join at the waypoints: the first point of each but the first is a repeat
+        pts = np.vstack([p[0], p[1:, 1:].reshape(-1, 2)])
+        heading = np.concatenate([psi[0], psi[1:, 1:].ravel()])
+        self.publish(self.pub_path, path_msg(self.now_ns(), pts, self.depth, heading))
+        length = float(np.hypot(*np.diff(pts, axis=0).T).sum())
+        self.get_logger().info(f"path generation {self.generation}: {n} segments, about "
+                               f"{length:.2f} m, depth {self.depth:g} m")
 
 
 def main(args=None) -> int:

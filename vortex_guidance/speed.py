@@ -71,6 +71,13 @@ class SpeedParams:
         """k = a_bar / u_bar^2 [1/m], the ramp gain per metre of arc length."""
         return self.a_max / (self.u_max * self.u_max)
 
+    @property
+    def horizon_m(self) -> float:
+        """Arc length [m] beyond which the end of the path and the waypoint dips do not change
+        u_d to rounding (k x >= 20: tanh(k x) = 1 and sech^2(k x) < 2e-17): how far ahead the
+        path must be built for the references to be those of the whole path."""
+        return _DIP_CUTOFF / self.k
+
 
 class SpeedAssignment:
     """u_d(s) and v_s = sigma u_d / |p_d^s| on a :class:`StepwisePath` (thesis sec. 6.3).

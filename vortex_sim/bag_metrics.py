@@ -36,7 +36,9 @@ class RunSeries:
     t (N,) [s]; eta (N, 6); nu (N, 6); ref (N, 17) /guidance/reference values; z_d (N,) depth
     reference-model output [m]; forces (M, m) thruster commands in publication order [N];
     forces_t (M,) their log times [s]; modes [(t [s], mode)]; path : the C3 path of the last
-    /guidance/segments; counts per topic.
+    /guidance/segments, built as far as the path variable got (a run of 3 s on a list of
+    10,000 waypoints needs two segments, not 20 s of building); waypoints (n+1, 2) : all of
+    them; counts per topic.
     """
 
     t: np.ndarray
@@ -49,11 +51,16 @@ class RunSeries:
     path: StepwisePath
     counts: dict[str, int] = field(default_factory=dict)
     forces_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    waypoints: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.waypoints is None:
+            self.waypoints = self.path.waypoints
 
     @property
     def t_finish(self) -> float | None:
         """When the path variable reached the end of the path [s] (None if it did not)."""
-        done = np.nonzero(self.ref[:, _S] >= self.path.n_segments - 1e-9)[0]
+        done = np.nonzero(self.ref[:, _S] >= len(self.waypoints) - 1 - 1e-9)[0]
         return float(self.t[done[0]]) if done.size else None
 
 
@@ -105,11 +112,14 @@ def read_run(path: str | os.PathLike[str]) -> RunSeries:
     eta = np.array([odom[k][0] for k in stamps])
     nu = np.array([odom[k][1] for k in stamps])
     zd = np.array([state[k][_ZD_MODEL] if k in state else np.nan for k in stamps])
-    return RunSeries(t=np.array(stamps) / 1e9, eta=eta, nu=nu,
-                     ref=np.array([ref[k] for k in stamps]), z_d=zd,
+    refs = np.array([ref[k] for k in stamps])
+    # the segments up to the one the path variable reached (and the next, for the plots)
+    reached = min(len(segments.waypoints) - 1, int(np.ceil(refs[:, _S].max())) + 1)
+    return RunSeries(t=np.array(stamps) / 1e9, eta=eta, nu=nu, ref=refs, z_d=zd,
                      forces=np.array(forces).reshape(-1, n_thr), modes=modes,
-                     path=build_path(segments.waypoints, segments.lam), counts=counts,
-                     forces_t=np.array(forces_t))
+                     path=build_path(segments.waypoints[:reached + 1], segments.lam),
+                     counts=counts, forces_t=np.array(forces_t),
+                     waypoints=segments.waypoints)
 
 
 def bag_metrics(run: RunSeries, vehicle: VehicleParams | None = None) -> dict[str, float]:
@@ -120,7 +130,7 @@ def bag_metrics(run: RunSeries, vehicle: VehicleParams | None = None) -> dict[st
     f = run.forces if run.forces.size else np.zeros((1, th.count))
     z_d = np.where(np.isfinite(run.z_d), run.z_d, run.ref[:, reference_index("z_d")])
     return path_metrics(run.t, run.eta, along, cross, heading, z_d, run.t_finish, run.path,
-                        run.path.waypoints[-1], forces=f, f_min=th.f_min, f_max=th.f_max)
+                        run.waypoints[-1], forces=f, f_min=th.f_min, f_max=th.f_max)
 
 
 def path_errors(run: RunSeries) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -148,5 +158,5 @@ def bag_figure(run: RunSeries, metrics: dict[str, float], name: str, description
         u_d=run.ref[:, reference_index("u_d")], z_d=z_d, along=along, cross=cross,
         heading_error=heading, f=f, path=run.path, metrics=metrics,
         scenario=SimpleNamespace(name=name, description=description,
-                                 waypoints=run.path.waypoints))
+                                 waypoints=run.waypoints))
     return closed_loop_figure(shim, title=f"{name}: {description}" if description else name)

@@ -18,7 +18,7 @@ from vortex_control.depth import DepthController, DepthParams, level_hold
 from vortex_control.lead import LeadCompensator
 from vortex_control.vehicle import ThrusterParams, VehicleParams, load_vehicle
 from vortex_guidance.guidance import ManeuveringGuidance
-from vortex_guidance.path import StepwisePath, wrap_to_pi
+from vortex_guidance.path import SEGMENTS_PER_STEP, PathFeed, StepwisePath, wrap_to_pi
 from vortex_guidance.speed import SpeedAssignment
 
 from .model import PlantParams, VehicleModel
@@ -119,7 +119,10 @@ def run_closed_loop(scenario: Scenario, vehicle: VehicleParams | None = None, *,
                                      bias_slow=scenario.bias_slow, bias_period=scenario.bias_period,
                                      thruster_lag=thruster_lag, saturate=saturate)
     model = VehicleModel(plant, eta0=scenario.eta0)
-    path = build_path(scenario.waypoints, tn.lam)
+    # the path built a few segments per step ahead of s, as the guidance node builds it
+    feed = PathFeed(scenario.waypoints, tn.lam)
+    path = feed.path
+    horizon = tn.speed.horizon_m
     speed = SpeedAssignment(tn.speed, path)
     guidance = ManeuveringGuidance(path, speed, tn.mu)
     M3, D3 = vehicle.M3, vehicle.D3
@@ -146,6 +149,7 @@ def run_closed_loop(scenario: Scenario, vehicle: VehicleParams | None = None, *,
         x = model.x
         _, _, z, phi, theta, _, u, v, w, p, q, _ = x[:12].tolist()
         eta3, nu3 = x[ETA3], x[NU3]
+        feed.extend(guidance.s, horizon, SEGMENTS_PER_STEP)
         g = guidance.reference(eta3, sigma=1)
         out = controller.compute(eta3, nu3, g.ref)
         # NED vertical speed, third row of R(Theta) nu (4.4)
@@ -178,6 +182,7 @@ def run_closed_loop(scenario: Scenario, vehicle: VehicleParams | None = None, *,
             progress(t, scenario.duration)
             next_report += 10.0
     n = k + 1
+    feed.complete()                  # the metrics look at the whole path
     data = {key: v[:n].copy() for key, v in rec.items()}
     data.update({key: v[:n].copy() for key, v in rec1.items()})
     data.update(t=dt * np.arange(n), eta=X[:n, :6].copy(), nu=X[:n, 6:12].copy(), f=X[:n, 12:].copy())

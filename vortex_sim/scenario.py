@@ -19,6 +19,7 @@ from vortex_control.backstepping import BacksteppingGains
 from vortex_control.depth import LevelParams
 from vortex_common.config import (ConfigError, as_float, as_matrix, config_path, load_yaml,
                                    ros_parameters)
+from vortex_guidance.path import PathError, check_waypoints
 from vortex_guidance.speed import SpeedParams
 
 #: Nodes of config/tuning.yaml and the parameters each may set.
@@ -247,6 +248,13 @@ def scenario_from_dict(data: Mapping[str, Any], source: str,
     except ConfigError as exc:
         msg = str(exc)
         raise ConfigError(msg if msg.startswith(source) else f"{source}: {msg}") from None
+    # What the path generator would refuse at run time (a reversal the heading is undefined
+    # for, lambda too large for the spacing) is refused here, before anything starts.
+    try:
+        check_waypoints(wp, tuning.lam)
+    except PathError as exc:
+        where = f"waypoints[{exc.index}]" if exc.index is not None else "waypoints"
+        raise ConfigError(f"{source}: {where}: {exc}") from None
     name = str(data.get("name", os.path.splitext(os.path.basename(source))[0]))
     return Scenario(name=name, description=str(data.get("description", "")), waypoints=wp,
                     depth=depth, eta0=eta0, alpha=alpha, bias=bias, bias_slow=bias_slow,
