@@ -544,3 +544,28 @@ def test_controller_with_newest_pairing_answers_a_reference_whose_odometry_was_l
     feed.send(C.REFERENCE, V.reference_msg(NS + 2 * dt, ref))
     assert ros.spin_until(lambda: ctl.rejected["reference"] == 1)
     assert len(feed.got[C.WRENCH.name]) == 2
+
+
+def test_a_long_waypoint_list_does_not_hold_up_the_references(ros, guidance_graph):
+    """1000 waypoints (item 5: before, the guidance rebuilt and compared the whole path, 1.6 s
+    without references): each reference after it costs at most SEGMENTS_PER_STEP segments of
+    building, the path grows ahead of s as the odometry comes."""
+    import time
+    from vortex_guidance.path import SEGMENTS_PER_STEP
+    gen, gd, feed = guidance_graph
+    rng = np.random.default_rng(0)
+    wp = np.cumsum(np.abs(rng.normal(1.0, 0.3, (1000, 2))), axis=0)
+    feed.send(C.WAYPOINTS, V.path_msg(0, wp, 1.0))
+    assert ros.spin_until(lambda: gd.generation == 2, 20.0)
+    assert gd.feed.path.n_segments == 0 and gd.feed.pending == 999
+    worst = 0.0
+    for k in range(20):
+        n = len(feed.got[C.REFERENCE.name])
+        t0 = time.perf_counter()
+        feed.odometry(10 * NS + k * 20_000_000, (wp[0, 0], wp[0, 1], 1.0, 0.0, 0.0, 0.8))
+        assert ros.spin_until(lambda: len(feed.got[C.REFERENCE.name]) == n + 1)
+        worst = max(worst, time.perf_counter() - t0)
+        assert gd.feed.path.n_segments <= (k + 1) * SEGMENTS_PER_STEP
+    assert gd.feed.path.n_segments >= 8                    # the horizon ahead of s is built
+    print(f"slowest reference after a 1000-waypoint list: {worst * 1e3:.1f} ms "
+          "(send, deliver, answer)")

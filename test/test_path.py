@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from vortex_guidance.path import PathError, StepwisePath, wrap_to_pi
+from vortex_guidance.path import (PathError, PathFeed, StepwisePath, check_waypoints,
+                                  sample_positions, segment_coefficients, wrap_to_pi)
 
 
 def random_waypoints(seed: int, n: int = 8, turn_max_deg: float = 150.0):
@@ -394,3 +395,89 @@ def test_fast_arc_length_equals_gauss_legendre(seed):
         h = th - path._edges[i][j]
         ref = path._seg_len0[i] + path._cum_in[i][j] + float(_partial_lengths(np.array([h]), path._taylor[i][j])[0])
         assert path.length_at_segment(i, th) == pytest.approx(ref, rel=1e-13, abs=1e-12)
+
+
+# ----------------------------------------------------------------------------- whole lists at once
+@pytest.mark.parametrize("seed", range(4))
+def test_whole_list_coefficients_are_those_built_one_waypoint_at_a_time(seed):
+    """segment_coefficients (what the path generator publishes and the guidance checks) is
+    StepwisePath.add_waypoint's solve for every segment at once, bit for bit."""
+    pts, lam = random_waypoints(seed, n=30)
+    path = build(pts, lam)
+    np.testing.assert_array_equal(segment_coefficients(pts, lam), path.coefficients)
+    np.testing.assert_array_equal(check_waypoints(pts, lam), path.coefficients)
+
+
+@pytest.mark.parametrize("bad_at, bad", [(3, "reversal"), (5, "coincident"), (2, "overshoot")])
+def test_a_list_is_refused_where_add_waypoint_refuses_it(bad_at, bad):
+    """check_waypoints (the path generator's and the scenario's check) refuses a list at the
+    waypoint where building it one waypoint at a time does (the oracle), with its index."""
+    pts, _ = random_waypoints(7, n=8, turn_max_deg=60.0)
+    lam = 0.5
+    pts = pts.copy()
+    if bad == "reversal":
+        pts[bad_at] = pts[bad_at - 2]                        # straight back
+    elif bad == "coincident":
+        pts[bad_at] = pts[bad_at - 1]
+    else:            # a short straight segment: its tangent vanishes for lambda > 35/19 d
+        d = pts[bad_at - 1] - pts[bad_at - 2]
+        pts[bad_at] = pts[bad_at - 1] + 0.1 * d
+        pts[bad_at + 1:] += pts[bad_at] - pts[bad_at - 1]          # (keep the rest apart)
+        lam = 35.0 / 19.0 * 1.01 * 0.1 * np.hypot(*d)
+    with pytest.raises(PathError) as whole:
+        check_waypoints(pts, lam)
+    path = StepwisePath(pts[0], lam)
+    with pytest.raises(PathError) as one:
+        for k, q in enumerate(pts[1:], start=1):
+            path.add_waypoint(q)
+    assert whole.value.index == k and path.n_segments == k - 1
+    assert whole.value.index <= bad_at
+
+
+def test_sample_positions_are_the_path_points_and_headings():
+    pts, lam = random_waypoints(3, n=6)
+    path = build(pts, lam)
+    th = np.linspace(0.0, 1.0, 11)
+    p, psi = sample_positions(path.coefficients, th)
+    for i in range(path.n_segments):
+        smp = path.sample(i, th)
+        assert_allclose(p[i], smp["p"], rtol=0, atol=1e-9)
+        assert_allclose(wrap_to_pi(psi[i] - smp["psi"]), 0.0, atol=1e-9)
+
+
+def test_the_feed_gives_the_references_of_the_whole_path():
+    """The guidance's path built a few segments per step ahead of s (PathFeed) gives, step for
+    step, the references the whole path gives (the oracle), bit for bit; and a 1000-waypoint
+    list costs the first step two segments, not a thousand."""
+    from vortex_guidance.guidance import ManeuveringGuidance
+    from vortex_guidance.path import SEGMENTS_PER_STEP
+    from vortex_guidance.speed import SpeedAssignment, SpeedParams
+    pts, lam = random_waypoints(11, n=40, turn_max_deg=40.0)
+    sp = SpeedParams(u_max=1.0, a_max=0.4)            # horizon 50 m, some 8 segments
+    whole = build(pts, lam)
+    g_whole = ManeuveringGuidance(whole, SpeedAssignment(sp, whole), 0.02)
+    feed = PathFeed(pts, lam)
+    g_feed = ManeuveringGuidance(feed.path, SpeedAssignment(sp, feed.path), 0.02)
+    eta = np.array([pts[0, 0], pts[0, 1], 0.0])
+    for k in range(3000):
+        feed.extend(g_feed.s, sp.horizon_m, 20)
+        a, b = g_whole.reference(eta), g_feed.reference(eta)
+        assert (a.s, a.ref.v_s, a.ref.s_dot, a.u_d) == (b.s, b.ref.v_s, b.ref.s_dot, b.u_d), k
+        np.testing.assert_array_equal(a.ref.eta_d, b.ref.eta_d)
+        np.testing.assert_array_equal(a.ref.eta_d_s2, b.ref.eta_d_s2)
+        g_whole.advance(a, 0.05)
+        g_feed.advance(b, 0.05)
+        eta = a.ref.eta_d + 0.01                       # a vehicle near the path
+    assert 0 < feed.path.n_segments < whole.n_segments and g_feed.s > 5.0
+    far = np.cumsum(np.full((1000, 2), 1.5), axis=0)
+    big = PathFeed(far, 0.35)
+    assert big.extend(0.0, sp.horizon_m, SEGMENTS_PER_STEP) == SEGMENTS_PER_STEP
+    assert big.path.n_segments == SEGMENTS_PER_STEP and big.pending == 999 - SEGMENTS_PER_STEP
+
+
+def test_the_feed_ends_the_path_before_a_waypoint_it_cannot_take():
+    pts = np.array([[0.0, 0.0], [4.0, 0.0], [8.0, 0.0], [4.0, 0.0], [4.0, 4.0]])
+    feed = PathFeed(pts, 0.35)
+    feed.extend(0.0, 1e9, 10)
+    assert feed.path.n_segments == 2 and feed.pending == 0
+    assert feed.refused is not None and feed.refused.index == 3

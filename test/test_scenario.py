@@ -72,6 +72,11 @@ BASE = {"waypoints": [[0, 0], [5, 0]], "depth_m": 1.0}
     ({"tuning": {"controller": {"K1": [1.0, 1.0]}}}, r"controller.K1: expected shape \(3,\)"),
     ({"tuning": {"controller": {"kappa": "x"}}}, "kappa: expected a number"),
     ({"tuning": {"simulator": {"substeps": 0}}}, "substeps"),
+    # what path generation would refuse at run time (issue 9, item 5): at start, by index
+    ({"waypoints": [[0, 0], [5, 0], [10, 0], [5, 0], [5, 5]]},
+     r"waypoints\[3\]: waypoint 3 \(5, 0\): the tangent .* vanishes"),
+    ({"waypoints": [[0, 0], [5, 0], [5.1, 0]], "tuning": {"path_generator": {"lambda": 0.5}}},
+     r"waypoints\[2\]: .*lambda = 0.5 too large for this spacing"),
 ])
 def test_bad_scenarios_refused_by_field(change, message):
     data = dict(BASE, **change)

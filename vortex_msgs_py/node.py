@@ -364,6 +364,9 @@ def run_node(factory: Callable[..., VortexNode], name: str,
     code = 0
     try:
         node = factory(params_files=files)
+        # rclpy's first log line in a process inspects its caller's source (15 ms here, ten
+        # times that on a loaded machine): pay it now, not in the control chain
+        node.get_logger().info("ready")
         # What exists now lives as long as the process: out of the collector's sight, so that
         # its collections (every ~700 allocations, and the hot path allocates) stay short.
         gc.collect()
