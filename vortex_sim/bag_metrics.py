@@ -16,8 +16,8 @@ from vortex_control.vehicle import VehicleParams, load_vehicle
 from vortex_guidance.path import StepwisePath, wrap_to_pi
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.cdr import odometry_from_cdr, reference_from_cdr
-from vortex_msgs_py.convert import (CONTROL_STATE_NAMES, forces_from_msg, mode_from_msg,
-                                    reference_index, segments_from_msg)
+from vortex_msgs_py.convert import (CONTROL_STATE_NAMES, MessageError, forces_from_msg,
+                                    mode_from_msg, reference_index, segments_from_msg)
 
 from .closed_loop import build_path, path_frame_errors, path_metrics
 
@@ -77,31 +77,53 @@ def read_run(path: str | os.PathLike[str]) -> RunSeries:
             for _schema, channel, msg in make_reader(fh).iter_messages(log_time_order=True):
                 topic = channel.topic
                 counts[topic] = counts.get(topic, 0) + 1
-                if topic == C.ODOMETRY.name:
-                    o = odometry_from_cdr(msg.data)
-                    odom[o.t_ns] = (o.eta, o.nu)
-                elif topic == C.REFERENCE.name:
-                    t_ns, v = reference_from_cdr(msg.data)
-                    ref[t_ns] = v
-                elif topic == C.CONTROL_STATE.name:
-                    m = deserialize_message(msg.data, C.CONTROL_STATE.msg_type)
-                    state[m.header.stamp.sec * 10**9 + m.header.stamp.nanosec] = np.array(m.position)
-                elif topic == C.FORCES.name:
-                    m = deserialize_message(msg.data, C.FORCES.msg_type)
-                    forces.append(forces_from_msg(m, len(m.data)))
-                    forces_t.append(msg.log_time / 1e9)
-                    n_thr = len(m.data)
-                elif topic == C.CONTROL_MODE.name:
-                    modes.append((msg.log_time / 1e9,
-                                  mode_from_msg(deserialize_message(msg.data, C.CONTROL_MODE.msg_type))))
-                elif topic == C.SEGMENTS.name:
-                    segments = segments_from_msg(deserialize_message(msg.data, C.SEGMENTS.msg_type))
+                try:
+                    decoded = _take(topic, msg, odom, ref, state, forces, forces_t, modes)
+                except MessageError:
+                    # what the nodes rejected (a recorded fault, another publisher's bad input)
+                    # is left out of the series, as the nodes left it out of the run
+                    counts["rejected"] = counts.get("rejected", 0) + 1
+                    continue
+                if decoded is not None:
+                    if topic == C.FORCES.name:
+                        n_thr = decoded
+                    else:
+                        segments = decoded
     except OSError as exc:
         raise BagDataError(f"{path}: cannot read ({exc.strerror})") from None
     except Exception as exc:  # noqa: BLE001 - the mcap reader raises assorted types
         if isinstance(exc, ValueError):
             raise BagDataError(f"{path}: {exc}") from None
         raise BagDataError(f"{path}: not a readable MCAP file ({type(exc).__name__}: {exc})") from None
+    return _series(path, odom, ref, state, forces, forces_t, modes, segments, counts, n_thr)
+
+
+def _take(topic, msg, odom, ref, state, forces, forces_t, modes):
+    """File one recorded message into the series; the segments (or the thruster count of a
+    forces message) when it is one, else None. MessageError for a message the nodes refuse."""
+    if topic == C.ODOMETRY.name:
+        o = odometry_from_cdr(msg.data)
+        odom[o.t_ns] = (o.eta, o.nu)
+    elif topic == C.REFERENCE.name:
+        t_ns, v = reference_from_cdr(msg.data)
+        ref[t_ns] = v
+    elif topic == C.CONTROL_STATE.name:
+        m = deserialize_message(msg.data, C.CONTROL_STATE.msg_type)
+        state[m.header.stamp.sec * 10**9 + m.header.stamp.nanosec] = np.array(m.position)
+    elif topic == C.FORCES.name:
+        m = deserialize_message(msg.data, C.FORCES.msg_type)
+        forces.append(forces_from_msg(m, len(m.data)))
+        forces_t.append(msg.log_time / 1e9)
+        return len(m.data)
+    elif topic == C.CONTROL_MODE.name:
+        modes.append((msg.log_time / 1e9,
+                      mode_from_msg(deserialize_message(msg.data, C.CONTROL_MODE.msg_type))))
+    elif topic == C.SEGMENTS.name:
+        return segments_from_msg(deserialize_message(msg.data, C.SEGMENTS.msg_type))
+    return None
+
+
+def _series(path, odom, ref, state, forces, forces_t, modes, segments, counts, n_thr):
     for name, data in ((C.ODOMETRY.name, odom), (C.REFERENCE.name, ref),
                        (C.SEGMENTS.name, segments)):
         if not data:

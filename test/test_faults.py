@@ -1,0 +1,379 @@
+"""The graph's processes under faults (issue 9): bad values and stamps injected on the topics of
+a running graph, a stopped node, a long waypoint list, a killed or hung-up launcher, a taken
+domain, two runs at once under load, hostile files. Each node must survive, thrust must be zero
+while it has to be and back within a control period after, and nothing may be lost or left
+behind. What the nodes do with each kind of bad input is in the README, "Faults and bad input".
+"""
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
+from rosbags.highlevel import AnyReader
+
+from rosutil import domain_for, leaked_shm, processes_in_domain, shm_files
+from vortex_msgs_py import contract as C
+from vortex_msgs_py import convert as V
+from vortex_msgs_py.bag import read_raw
+from vortex_msgs_py.cdr import forces_from_cdr, reference_from_cdr, wrench_from_cdr
+
+REPO = Path(__file__).resolve().parents[1]
+SHORT = REPO / "test" / "scenarios" / "short.yaml"
+BIN = Path(sys.executable).parent
+NS = 1_000_000_000
+STEP_NS = 20_000_000
+
+
+def sil_env(domain: int | None, tmp: Path, **extra: str) -> dict[str, str]:
+    env = dict(os.environ, ROS_LOG_DIR=str(tmp / "ros_log"),
+               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", **extra)
+    if domain is None:
+        env.pop("ROS_DOMAIN_ID", None)
+    else:
+        env["ROS_DOMAIN_ID"] = str(domain)
+    return env
+
+
+def start_sil(args, env, **kw) -> subprocess.Popen:
+    return subprocess.Popen([str(BIN / "vortex-sil"), *map(str, args)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env, **kw)
+
+
+def pids(domain: int, script: str) -> list[int]:
+    return [p for p, c in processes_in_domain(domain) if f"bin/{script} " in c + " "
+            or c.split(" ")[0].endswith(script)]
+
+
+def run_dir_of(err: str) -> Path:
+    return Path(re.search(r"run directory \(params, logs, stats\): (\S+)", err).group(1))
+
+
+def stats_of(run_dir: Path) -> dict[str, dict]:
+    return {f.stem: json.loads(f.read_text()) for f in (run_dir / "stats").glob("*.json")}
+
+
+class Injector:
+    """A node in the run's domain, on its sim time, that publishes on the contract topics."""
+
+    def __init__(self, domain: int) -> None:
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain,
+                   signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node("injector", context=self.context,
+                                      parameter_overrides=[Parameter("use_sim_time", value=True)])
+        self.pub = {t.name: self.node.create_publisher(t.msg_type, t.name, t.qos)
+                    for t in (C.ODOMETRY, C.WRENCH, C.FORCES, C.WAYPOINTS)}
+        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def now_ns(self) -> int:
+        return self.node.get_clock().now().nanoseconds
+
+    def spin_until(self, cond, timeout: float) -> bool:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end and not cond():
+            self.executor.spin_once(timeout_sec=0.02)
+        return cond()
+
+    def wait_for_sim_time(self, t_ns: int, timeout: float = 60.0) -> None:
+        assert self.spin_until(lambda: self.now_ns() >= t_ns, timeout), "no /clock"
+
+    def send(self, topic: C.Topic, msg) -> None:
+        self.pub[topic.name].publish(msg)
+
+    def close(self) -> None:
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+        self.context.try_shutdown()
+
+
+def sim_time_at(stats: dict, mono_ns: int) -> float:
+    """The sim time [s] the simulator had published by CLOCK_MONOTONIC ``mono_ns``."""
+    pairs = np.array(stats["simulator"]["odometry_times"])
+    k = np.searchsorted(pairs[:, 1], mono_ns, side="right") - 1
+    return pairs[max(k, 0), 0] / NS
+
+
+# ----------------------------------------------------------------------------- the robot's path
+@pytest.fixture(scope="module")
+def faulted_run(tmp_path_factory):
+    """One real-time run of path A, every node its own process with the robot's pairing, and in
+    it, one after the other: absurd values on odometry, wrench and forces, an odometry from
+    1000 s in the future, the controller stopped for 2 s, and a 1000-waypoint list."""
+    tmp = tmp_path_factory.mktemp("faults")
+    domain = domain_for("test_faults::faulted_run")
+    bag = tmp / "faults.mcap"
+    shm_before = shm_files()
+    p = start_sil(["--scenario", "path_a", "--real-time", "--duration", "14", "--record", bag,
+                   "--keep-run-dir"], sil_env(domain, tmp))
+    inj = Injector(domain)
+    marks = {}
+    try:
+        inj.wait_for_sim_time(2 * NS)
+        # (a tenth of a second apart: the robot's queues keep the newest message only)
+        now = inj.now_ns() + 1                  # not a stamp of the simulator's own
+        inj.send(C.ODOMETRY, V.odometry_msg(now, (1e300, 0.0, 1.0, 0.0, 0.0, 0.0), (0.0,) * 6))
+        inj.spin_until(lambda: False, 0.1)
+        now = inj.now_ns() + 1
+        inj.send(C.ODOMETRY, V.odometry_msg(now + 1000 * NS, (0.0, 0.0, 1.0, 0.0, 0.0, 0.0),
+                                            (0.0,) * 6))
+        inj.spin_until(lambda: False, 0.1)
+        inj.send(C.WRENCH, V.wrench_msg(inj.now_ns() + 1, [1e200, 0.0, 0.0, 0.0, 0.0, 0.0]))
+        inj.spin_until(lambda: False, 0.1)
+        inj.send(C.FORCES, V.forces_msg([1e308] * 8))
+        marks["absurd_ns"] = now
+        inj.wait_for_sim_time(4 * NS)
+        ctl = pids(domain, "vortex-controller")
+        assert len(ctl) == 1, processes_in_domain(domain)
+        marks["stop_mono"] = time.perf_counter_ns()
+        os.kill(ctl[0], signal.SIGSTOP)
+        time.sleep(2.0)
+        marks["cont_mono"] = time.perf_counter_ns()
+        os.kill(ctl[0], signal.SIGCONT)
+        inj.wait_for_sim_time(8 * NS)
+        rng = np.random.default_rng(0)
+        start = np.array([3.0, 0.5])
+        wp = start + np.cumsum(np.abs(rng.normal(0.5, 0.15, (1000, 2))), axis=0)
+        inj.send(C.WAYPOINTS, V.path_msg(0, np.vstack([start, wp]), 1.0))
+        marks["waypoints_ns"] = inj.now_ns()
+        out, err = p.communicate(timeout=120)
+    finally:
+        inj.close()
+        if p.poll() is None:
+            p.kill()
+    return {"proc": p, "out": out, "err": err, "bag": bag, "domain": domain, "marks": marks,
+            "stats": stats_of(run_dir_of(err)), "shm_left": leaked_shm(shm_before)}
+
+
+def test_every_node_survives_the_faults_and_nothing_is_lost_or_left(faulted_run):
+    r = faulted_run
+    assert r["proc"].returncode == 0, r["err"]
+    assert " 0 lost" in r["out"], r["out"]
+    assert processes_in_domain(r["domain"]) == []
+    assert not r["shm_left"], r["shm_left"]
+    st = r["stats"]
+    # the pose 1e300 m away and the odometry from the future: refused by both of its readers
+    assert st["guidance"]["rejected"].get("odometry", 0) >= 2, st["guidance"]["rejected"]
+    assert st["controller"]["rejected"].get("odometry", 0) >= 2, st["controller"]["rejected"]
+    # the wrench of 1e200 N and the forces of 1e308 N: saturated (the physics), not refused
+    assert not st["thrust_allocator"]["rejected"] and not st["simulator"]["rejected"]
+    with AnyReader([r["bag"]]) as reader:                 # the bag is whole and decodes
+        n = sum(1 for _ in reader.messages())
+    assert n > 3000
+
+
+def test_a_stopped_controller_means_zero_thrust_and_fresh_answers_when_it_resumes(faulted_run):
+    """2 s of SIGSTOP (item 3): the watchdog holds zero thrust; after SIGCONT the controller
+    answers the newest odometry at once, no queued old one (before: 2.3-3 s more of zero
+    thrust while a backlog went by)."""
+    r = faulted_run
+    st, m = r["stats"], r["marks"]
+    period = STEP_NS / NS
+    t_stop, t_cont = sim_time_at(st, m["stop_mono"]), sim_time_at(st, m["cont_mono"])
+    forces = [(t / NS, forces_from_cdr(d, 8)) for _, _, t, d in read_raw(r["bag"], [C.FORCES.name])]
+    timeout = 0.3 + 0.1                                    # watchdog_timeout_s + its check
+    held = [f for t, f in forces if t_stop + timeout + period < t < t_cont - period]
+    assert held and not any(np.any(f) for f in held), "thrust while the controller was stopped"
+    # every wrench answered after the resume is for an odometry sent after it (give or take a
+    # step): nothing stale from the queue
+    sent = dict(map(tuple, st["simulator"]["odometry_times"]))
+    after = [(stamp, mono) for stamp, mono in st["thrust_allocator"]["command_times"]
+             if mono > m["cont_mono"]]
+    assert after
+    stale = [stamp for stamp, _ in after if stamp in sent and sent[stamp] < m["cont_mono"] - STEP_NS]
+    assert not stale, f"{len(stale)} answers to odometry from before the resume"
+    first_stamp, first_mono = after[0]
+    recovery_ms = (first_mono - m["cont_mono"]) / 1e6
+    print(f"thrust back {recovery_ms:.1f} ms after SIGCONT (control period {period * 1e3:.0f} ms), "
+          f"answering odometry t = {first_stamp / NS:.2f} s")
+    zero_after = [t for t, f in forces if t > t_cont + 5 * period and not np.any(f)]
+    assert not zero_after or zero_after[0] > t_cont + 1.0, zero_after[:3]
+
+
+def test_a_long_waypoint_list_does_not_stop_the_references(faulted_run):
+    """1000 waypoints published mid-run (item 5): before, no reference for 2.6-3.8 s and zero
+    thrust for 2.8-4.1 s on this machine."""
+    r = faulted_run
+    t_wp = r["marks"]["waypoints_ns"] / NS
+    stamps = np.array(sorted(reference_from_cdr(d)[0] for _, _, _, d in
+                             read_raw(r["bag"], [C.REFERENCE.name]))) / NS
+    later = stamps[stamps >= t_wp - 0.5]
+    gap = float(np.diff(later).max())
+    print(f"largest gap between references around the 1000-waypoint list: {gap * 1e3:.0f} ms")
+    assert gap < 0.5, gap
+    forces = [(t / NS, forces_from_cdr(d, 8)) for _, _, t, d in read_raw(r["bag"], [C.FORCES.name])]
+    assert all(np.any(f) for t, f in forces if t > t_wp + 0.1), "zero thrust after the new list"
+    assert r["stats"]["path_generator"]["published"][C.SEGMENTS.name] == 2
+
+
+# ----------------------------------------------------------------------------- the lockstep SIL
+def test_a_stalled_lockstep_names_the_node_that_did_not_answer(request, tmp_path):
+    """A stopped controller stalls the lockstep (item 10): vortex-sil names the controller,
+    not the simulator. (Its stall timeout shortened through a config directory of the test's
+    own.)"""
+    cfg = tmp_path / "config"
+    shutil.copytree(REPO / "config", cfg)
+    nodes = cfg / "nodes.yaml"
+    nodes.write_text(nodes.read_text().replace("stall_timeout_s: 10.0", "stall_timeout_s: 2.0"))
+    domain = domain_for(request.node.nodeid)
+    p = start_sil(["--scenario", SHORT], sil_env(domain, tmp_path, VORTEX_CONFIG_DIR=str(cfg)))
+    try:
+        end = time.monotonic() + 60
+        while time.monotonic() < end and not pids(domain, "vortex-simulator"):
+            time.sleep(0.1)
+        time.sleep(4.0)
+        victim = pids(domain, "vortex-controller")
+        assert victim
+        os.kill(victim[0], signal.SIGSTOP)
+        _, err = p.communicate(timeout=90)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 1, err
+    line = next(ln for ln in err.splitlines() if "error:" in ln)
+    assert "lockstep stalled" in line and "the controller did not answer" in line, line
+    assert "stopped" in line
+    assert processes_in_domain(domain) == []
+
+
+def test_the_nodes_die_with_a_killed_launcher_and_the_bag_is_finalised(request, tmp_path):
+    """kill -9 of vortex-sil (item 7): the nodes get SIGTERM from the kernel (parent-death
+    signal) and stop; the recorder finalises the bag, left under the run's own name."""
+    domain = domain_for(request.node.nodeid)
+    before = shm_files()
+    bag = tmp_path / "k.mcap"
+    p = start_sil(["--scenario", "path_a", "--record", bag], sil_env(domain, tmp_path))
+    try:
+        end = time.monotonic() + 60
+        while time.monotonic() < end and not pids(domain, "vortex-simulator"):
+            time.sleep(0.1)
+        time.sleep(3.0)
+        assert len(processes_in_domain(domain)) >= 7
+        p.kill()
+        p.wait()
+        t0 = time.monotonic()
+        while processes_in_domain(domain) and time.monotonic() - t0 < 20:
+            time.sleep(0.1)
+        gone = time.monotonic() - t0
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert processes_in_domain(domain) == [], processes_in_domain(domain)
+    print(f"every node gone {gone:.2f} s after kill -9 of vortex-sil")
+    left = list(tmp_path.glob("k.*.part.mcap"))
+    assert len(left) == 1 and not bag.exists()
+    with AnyReader(left) as reader:                      # finalised: an ordinary reader takes it
+        assert sum(1 for _ in reader.messages()) > 100
+    assert not leaked_shm(before)
+
+
+def test_sighup_stops_the_run_like_ctrl_c(request, tmp_path):
+    """A closed terminal (item 7): SIGHUP stops every node and finalises the bag, exit 130."""
+    domain = domain_for(request.node.nodeid)
+    bag = tmp_path / "h.mcap"
+    p = start_sil(["--scenario", "path_a", "--record", bag], sil_env(domain, tmp_path))
+    try:
+        end = time.monotonic() + 60
+        while time.monotonic() < end and not pids(domain, "vortex-simulator"):
+            time.sleep(0.1)
+        time.sleep(3.0)
+        p.send_signal(signal.SIGHUP)
+        out, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 130, err
+    assert processes_in_domain(domain) == [] and " 0 lost" in out, out
+    with AnyReader([bag]) as reader:
+        assert sum(1 for _ in reader.messages()) > 100
+
+
+def test_two_runs_at_once_under_load_both_succeed_and_a_taken_domain_is_refused(request,
+                                                                                  tmp_path):
+    """Two runs at once recording to the same file, one composed (item 9: under the load of
+    the other it lost messages and printed wrong metrics) and one with every node its own
+    process (item 8: scripts/demo twice); both lose nothing and agree with the in-process loop.
+    A third run on the domain one of them holds is refused (item 8)."""
+    from vortex_sim.bag_metrics import bag_metrics, read_run
+    from vortex_sim.closed_loop import run_closed_loop
+    from vortex_sim.scenario import load_scenario
+    bag = tmp_path / "same.mcap"
+    runs = [start_sil(["--scenario", SHORT, "--record", bag, "--json", tmp_path / f"{i}.json"]
+                      + (["--composed"] if i == 0 else []), sil_env(None, tmp_path))
+            for i in range(2)]
+    taken = domain_for(request.node.nodeid)
+    holder = start_sil(["--scenario", SHORT], sil_env(taken, tmp_path))
+    time.sleep(1.5)
+    refused = subprocess.run([str(BIN / "vortex-sil"), "--scenario", SHORT], capture_output=True,
+                             text=True, timeout=60, env=sil_env(taken, tmp_path))
+    outs = [r.communicate(timeout=180) for r in runs]
+    holder.communicate(timeout=180)
+    assert refused.returncode == 2
+    assert refused.stderr.strip().count("\n") == 0
+    assert f"ROS_DOMAIN_ID={taken} is in use by another vortex-sil run" in refused.stderr
+    ref = run_closed_loop(load_scenario(SHORT)).metrics
+    for r, (out, err) in zip(runs, outs):
+        assert r.returncode == 0, err
+        assert " 0 lost" in out, out
+    for i in range(2):
+        m = json.loads((tmp_path / f"{i}.json").read_text())
+        np.testing.assert_allclose(m["cross_track_max_m"], ref["cross_track_max_m"], rtol=1e-6)
+    assert bag.is_file() and not list(tmp_path.glob("same.*.part.mcap"))
+    np.testing.assert_allclose(bag_metrics(read_run(bag))["cross_track_max_m"],
+                               ref["cross_track_max_m"], rtol=1e-6)
+
+
+def test_ten_thousand_waypoints_run_and_a_reversal_is_refused_at_start(request, tmp_path):
+    """Item 5: a 10,000-waypoint scenario runs in lockstep (before: "lockstep stalled" after
+    32 s); a 180 degree reversal is refused before anything starts, naming the waypoint
+    (before: a stall after 15 s)."""
+    import yaml
+    rng = np.random.default_rng(1)
+    wp = np.vstack([[0.0, 0.0], np.cumsum(np.abs(rng.normal(1.0, 0.3, (10_000, 2))), axis=0)])
+    big = tmp_path / "big.yaml"
+    big.write_text(yaml.safe_dump({"name": "big", "waypoints": wp.round(3).tolist(),
+                                   "depth_m": 1.0, "duration_s": 2.0}))
+    domain = domain_for(request.node.nodeid)
+    t0 = time.monotonic()
+    r = subprocess.run([str(BIN / "vortex-sil"), "--scenario", big], capture_output=True,
+                       text=True, timeout=180, env=sil_env(domain, tmp_path))
+    print(f"10,000 waypoints: the run and its summary took {time.monotonic() - t0:.1f} s")
+    assert r.returncode == 0, r.stderr
+    assert "100 steps" in r.stdout and " 0 lost" in r.stdout, r.stdout
+    rev = tmp_path / "reversal.yaml"
+    rev.write_text(SHORT.read_text().replace("- [8.0, 0.0]", "- [8.0, 0.0]\n  - [4.0, 1.0]"))
+    r = subprocess.run([str(BIN / "vortex-sil"), "--scenario", rev], capture_output=True,
+                       text=True, timeout=60, env=sil_env(domain, tmp_path))
+    assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
+    assert "waypoints[3]" in r.stderr and "vanishes" in r.stderr, r.stderr
+
+
+@pytest.mark.parametrize("content, words", [
+    (None, "aliases"),                                   # a billion laughs
+    ("".join(" " * i + f"k{i}:\n" for i in range(3000)), "nested deeper"),
+    (bytes(range(256)) * 8, "not a UTF-8 text file"),
+])
+def test_a_hostile_scenario_file_is_one_line_exit_2(request, tmp_path, content, words):
+    """Item 12: before, a hang, a 3,000-line traceback, an error without the file's name."""
+    from test_config import billion_laughs
+    f = tmp_path / "scenario.yaml"
+    content = billion_laughs() if content is None else content
+    (f.write_bytes if isinstance(content, bytes) else f.write_text)(content)
+    t0 = time.monotonic()
+    r = subprocess.run([str(BIN / "vortex-sil"), "--scenario", f], capture_output=True,
+                       text=True, timeout=60, env=sil_env(domain_for(request.node.nodeid), tmp_path))
+    print(f"{words}: refused in {time.monotonic() - t0:.2f} s (process start included)")
+    assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
+    assert str(f) in r.stderr and words in r.stderr
