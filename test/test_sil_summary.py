@@ -1,0 +1,73 @@
+"""vortex_sim.sil_summary: what makes a run incomplete and who is blamed for a stall, from the
+per-node counters of a run (hand-written counters here: the oracle is the count itself)."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from vortex_sim.sil import SilResult
+from vortex_sim.sil_summary import blame_stall, run_problems
+
+NODES = ["recorder", "waypoint_source", "path_generator", "guidance", "controller",
+         "thrust_allocator", "simulator"]
+NS = 1_000_000_000
+
+
+def whole_stats(steps: int = 100) -> dict[str, dict]:
+    chain = {"guidance": "/guidance/reference", "controller": "/control/wrench",
+             "thrust_allocator": "/thrusters/forces"}
+    st = {n: {"published": {}, "answered": 0, "last_answered_ns": None} for n in NODES}
+    for n, topic in chain.items():
+        st[n].update(published={topic: steps}, answered=steps,
+                     last_answered_ns=(steps - 1) * 20_000_000)
+    st["simulator"].update(published={"/odometry": steps}, steps=steps,
+                           last_sent_ns=(steps - 1) * 20_000_000)
+    st["thrust_allocator"]["watchdog_trips"] = 0
+    st["recorder"]["recorded"] = {"/odometry": steps, "/guidance/reference": steps,
+                                  "/control/wrench": steps, "/thrusters/forces": steps}
+    return st
+
+
+def result(stats) -> SilResult:
+    return SilResult(exit_code=0, failed=None, reason="", stats=stats, bag=Path("x.mcap"),
+                     wall_s=1.0, run_dir=Path("."))
+
+
+def test_a_whole_run_has_no_problems():
+    assert run_problems(result(whole_stats()), lockstep=True, expected=NODES) == []
+
+
+def test_messages_missing_from_the_bag_are_named_with_their_counts():
+    st = whole_stats()
+    st["recorder"]["recorded"]["/control/wrench"] = 61
+    (p,) = run_problems(result(st), lockstep=True, expected=NODES)
+    assert "/control/wrench 61 of 100" in p
+
+
+def test_unanswered_steps_watchdog_zeros_and_missing_counters_are_named():
+    st = whole_stats()
+    st["controller"]["answered"] = 97
+    st["thrust_allocator"]["watchdog_trips"] = 2
+    del st["path_generator"]
+    problems = run_problems(result(st), lockstep=True, expected=NODES)
+    assert any("no counters from path_generator" in p for p in problems)
+    assert any("the controller answered 97 of 100 steps" in p for p in problems)
+    assert any("watchdog commanded zero thrust 2 times" in p for p in problems)
+    # in real time the chain may skip steps (newest pairing), the watchdog may trip
+    assert run_problems(result(st), lockstep=False, expected=NODES) == [problems[0]]
+
+
+def test_a_stall_blames_the_first_node_of_the_chain_that_did_not_answer():
+    st = whole_stats()
+    sim = dict(st["simulator"], last_sent_ns=100 * 20_000_000)        # step 100 unanswered
+    st["guidance"]["last_answered_ns"] = 100 * 20_000_000             # guidance answered it
+    node, why = blame_stall(st, sim, set(), NODES)
+    assert node == "controller" and "t = 2.00 s" in why and "t = 1.98 s" in why
+    node, why = blame_stall(st, sim, {"controller"}, NODES)
+    assert node == "controller" and "stopped" in why
+    del st["controller"]
+    assert blame_stall(st, sim, set(), NODES)[0] == "controller"
+    st = whole_stats()
+    for n in ("guidance", "controller", "thrust_allocator"):
+        st[n]["last_answered_ns"] = 100 * 20_000_000
+    node, why = blame_stall(st, sim, set(), NODES)
+    assert node == "simulator" and "did not reach the simulator" in why
