@@ -56,6 +56,33 @@ def pids(domain: int, script: str) -> list[int]:
             or c.split(" ")[0].endswith(script)]
 
 
+def wait_for_recording(domain: int, bag: Path, timeout: float = 90.0) -> None:
+    """Until the run's bag (recorded under a name of its own) holds a few chunks: the graph is
+    up and stepping, whatever the load on the machine."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        part = list(bag.parent.glob(f"{bag.stem}.*.part.mcap"))
+        if part and part[0].stat().st_size > 150_000:
+            return
+        time.sleep(0.1)
+    raise AssertionError(f"the run did not record: {processes_in_domain(domain)}")
+
+
+def wait_until_locked(domain: int, pid: int, timeout: float = 60.0) -> bool:
+    """Until process ``pid`` holds vortex-sil's lock of ``domain`` (it writes its PID into the
+    lock file once it has the lock)."""
+    from vortex_sim.sil import _lock_path
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        try:
+            if _lock_path(domain).read_text().split() == [str(pid)]:
+                return True
+        except OSError:
+            pass
+        time.sleep(0.05)
+    return False
+
+
 def run_dir_of(err: str) -> Path:
     return Path(re.search(r"run directory \(params, logs, stats\): (\S+)", err).group(1))
 
@@ -256,10 +283,7 @@ def test_the_nodes_die_with_a_killed_launcher_and_the_bag_is_finalised(request, 
     bag = tmp_path / "k.mcap"
     p = start_sil(["--scenario", "path_a", "--record", bag], sil_env(domain, tmp_path))
     try:
-        end = time.monotonic() + 60
-        while time.monotonic() < end and not pids(domain, "vortex-simulator"):
-            time.sleep(0.1)
-        time.sleep(3.0)
+        wait_for_recording(domain, bag)
         assert len(processes_in_domain(domain)) >= 7
         p.kill()
         p.wait()
@@ -285,10 +309,7 @@ def test_sighup_stops_the_run_like_ctrl_c(request, tmp_path):
     bag = tmp_path / "h.mcap"
     p = start_sil(["--scenario", "path_a", "--record", bag], sil_env(domain, tmp_path))
     try:
-        end = time.monotonic() + 60
-        while time.monotonic() < end and not pids(domain, "vortex-simulator"):
-            time.sleep(0.1)
-        time.sleep(3.0)
+        wait_for_recording(domain, bag)
         p.send_signal(signal.SIGHUP)
         out, err = p.communicate(timeout=60)
     finally:
@@ -315,7 +336,7 @@ def test_two_runs_at_once_under_load_both_succeed_and_a_taken_domain_is_refused(
             for i in range(2)]
     taken = domain_for(request.node.nodeid)
     holder = start_sil(["--scenario", SHORT], sil_env(taken, tmp_path))
-    time.sleep(1.5)
+    assert wait_until_locked(taken, holder.pid), "the holder never took its domain"
     refused = subprocess.run([str(BIN / "vortex-sil"), "--scenario", SHORT], capture_output=True,
                              text=True, timeout=60, env=sil_env(taken, tmp_path))
     outs = [r.communicate(timeout=180) for r in runs]

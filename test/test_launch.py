@@ -12,7 +12,7 @@ import pytest
 from conftest import REPO
 
 from vortex_msgs_py import launchgen
-from vortex_msgs_py.contract import expected_subscribers, parse_expected
+from vortex_msgs_py.contract import RECORDER_LAG_S, expected_subscribers, parse_expected
 from vortex_msgs_py.graph import NODES, NODES_BY_NAME, PACKAGE
 from vortex_msgs_py.parameters import Param
 from vortex_sim.scenario import load_scenario
@@ -228,8 +228,15 @@ def test_launch_description(kind, describe):
             assert arg_value(overrides["scenario_file"], classes, "scenario_file", str)
         if spec.name == "recorder":
             assert arg_value(overrides["output"], classes, "bag", str)
+        chain = spec.name in ("guidance", "controller", "thrust_allocator")
+        if kind == "sil" and chain:          # the lockstep handshake; nodes.yaml: the robot's
+            assert overrides["pairing"] == "exact"
+        if kind == "sil" and spec.name == "simulator":   # it waits for a recorder behind it
+            assert overrides["recorder_lag_s"] == RECORDER_LAG_S > 0.0
         assert set(overrides) == {"use_sim_time", *{"recorder": ["output"],
                                                     "waypoint_source": ["scenario_file"],
                                                     "simulator": ["scenario_file",
-                                                                  "wait_for_subscribers"]}
-                                  .get(spec.name, [])}
+                                                                  "wait_for_subscribers",
+                                                                  "recorder_lag_s"]}
+                                  .get(spec.name, []), *(["pairing"] if kind == "sil" and chain
+                                                         else [])}

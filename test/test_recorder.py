@@ -296,7 +296,7 @@ def test_recorder_parameters_are_checked(ctx, tmp_path):
     assert topic_counts(tmp_path / "x.mcap") == {"/odometry": 0, "/clock": 0}
     node = make(output=str(tmp_path / "all.mcap"))
     try:
-        assert [t.name for t in node.topics] == [t.name for t in C.TOPICS]
+        assert [t.name for t in node.topics] == [t.name for t in C.RECORDED_TOPICS]
     finally:
         node.destroy_node()
 

@@ -117,6 +117,10 @@ class RecorderNode(VortexNode):
             raise ParameterError(f"output: cannot write '{out}': {exc.strerror or exc}") from None
         self.sim_time = bool(self.get_parameter("use_sim_time").value)
         self._time_ns = 0           # latest sim time carried by a message received here
+        # The progress reported: the newest stamp written, never lower (a /clock can arrive
+        # after a stamped message of a later step; the log time then follows it back, the
+        # progress must not, or a simulator waiting for it would wait for ever)
+        self._progress_ns = 0
         self._progress_sent: int | None = None
         self.pub_progress = self.publisher(C.RECORDER_PROGRESS)
         if self.sim_time:
@@ -148,18 +152,21 @@ class RecorderNode(VortexNode):
         else:
             stamp = self._time_ns
         self.writer.write(name, data, stamp)
-        if self.sim_time and (self._progress_sent is None
-                              or self._time_ns - self._progress_sent >= PROGRESS_PERIOD_NS):
-            self._send_progress()
+        if self.sim_time:
+            self._progress_ns = max(self._progress_ns, stamp)
+            if (self._progress_sent is None
+                    or self._progress_ns - self._progress_sent >= PROGRESS_PERIOD_NS):
+                self._send_progress()
 
     def _progress_tick(self) -> None:
-        if self.writer.total and self._time_ns != self._progress_sent and not self.writer.closed:
+        if self.writer.total and self._progress_ns != self._progress_sent \
+                and not self.writer.closed:
             self._send_progress()
 
     def _send_progress(self) -> None:
         """/recorder/progress: the sim time of the newest message written."""
-        self._progress_sent = self._time_ns
-        self.publish(self.pub_progress, clock_msg(self._time_ns))
+        self._progress_sent = self._progress_ns
+        self.publish(self.pub_progress, clock_msg(self._progress_ns))
 
     # --------------------------------------------------------------- shutdown
     def on_shutdown(self, executor) -> None:
