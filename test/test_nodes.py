@@ -478,7 +478,8 @@ def test_controller_and_allocator_refuse_future_stamps(ros):
     feed.odometry(later)
     feed.send(C.REFERENCE, V.reference_msg(later, ref))
     feed.send(C.WRENCH, V.wrench_msg(later, [1.0, 0, 0, 0, 0, 0]))
-    assert ros.spin_until(lambda: ctl.rejected["odometry"] == 1 and alloc.rejected["wrench"] >= 1)
+    assert ros.spin_until(lambda: ctl.rejected["odometry"] == 1 and alloc.rejected["wrench"] >= 1
+                          and ctl.rejected["reference"] == 1)
     feed.odometry(NS)
     feed.send(C.REFERENCE, V.reference_msg(NS, ref))
     assert ros.spin_until(lambda: len(feed.got[C.WRENCH.name]) >= 1)

@@ -134,6 +134,8 @@ class ControllerNode(VortexNode):
         if not self.exact:
             self._answer_newest(t_ns, values)
             return
+        if not self.fresh("reference", t_ns, self.timeout_ns):
+            return                        # (a stamp from the future would pair and lock out)
         if t_ns == self._newest():        # a resent step: the same answer again
             self.publish(self.pub_wrench, self.last_wrench)
             return
