@@ -25,6 +25,8 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
+from vortex_common.config import load_yaml
+
 from .bus import LocalBus
 from .contract import QOS_LATEST, Topic, reader_qos
 from .parameters import (Param, ParameterError, check_params_file_syntax, check_params_files,
@@ -346,7 +348,6 @@ def run_node(factory: Callable[..., VortexNode], name: str,
     """
     ros_defaults()
     argv = list(sys.argv if args is None else args)
-    from vortex_common.config import load_yaml
     try:
         files = [(f, load_yaml(f)) for f in params_files(argv)]
         for f, data in files:

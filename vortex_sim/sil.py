@@ -43,8 +43,6 @@ from .sil_summary import PROG, blame_stall, format_summary, run_problems
 EXIT_NODE_FAILED = 1
 EXIT_INCOMPLETE = 4
 EXIT_INTERRUPTED = 130
-#: The simulator's exit code for a stalled lockstep (vortex_sim.simulator_node.EXIT_STALLED).
-EXIT_STALLED = 3
 #: Wall time a node gets to exit after SIGINT before it is killed [s].
 STOP_TIMEOUT_S = 10.0
 #: Nodes off the control chain run at a lower CPU priority (nice), so that on two cores the
