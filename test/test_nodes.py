@@ -570,3 +570,45 @@ def test_a_long_waypoint_list_does_not_hold_up_the_references(ros, guidance_grap
     assert gd.feed.path.n_segments >= 8                    # the horizon ahead of s is built
     print(f"slowest reference after a 1000-waypoint list: {worst * 1e3:.1f} ms "
           "(send, deliver, answer)")
+
+
+def test_a_node_that_hangs_while_stopping_ends_at_the_next_signal(request, tmp_path):
+    """A stop that hangs (seen once, not reproduced) cannot keep a node alive: the next stop
+    signal, 2 s or more after the first, ends it at once and says where each thread was.
+    Signals in quick succession are one request to stop."""
+    import signal as sg
+    import time
+    from rosutil import domain_for
+    script = tmp_path / "hung.py"
+    script.write_text(
+        "import sys, time\n"
+        "from vortex_msgs_py.node import VortexNode, run_node\n"
+        "class Hung(VortexNode):\n"
+        "    PARAMS = ()\n"
+        "    def __init__(self, **kw):\n"
+        "        super().__init__('hung', (), **kw)\n"
+        "    def on_shutdown(self, executor):\n"
+        "        print('stopping', file=sys.stderr, flush=True)\n"
+        "        time.sleep(600)\n"
+        "sys.exit(run_node(Hung, 'hung'))\n")
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_for(request.node.nodeid)),
+               ROS_LOG_DIR=str(tmp_path / "log"))
+    p = subprocess.Popen([sys.executable, str(script)], stderr=subprocess.PIPE, text=True,
+                         env=env)
+    try:
+        line = p.stderr.readline()
+        while "ready" not in line:
+            line = p.stderr.readline()
+            assert line, "the node never came up"
+        p.send_signal(sg.SIGINT)
+        assert "stopping" in p.stderr.readline()
+        p.send_signal(sg.SIGTERM)            # at once: the same request, nothing happens
+        time.sleep(2.2)
+        assert p.poll() is None
+        p.send_signal(sg.SIGTERM)
+        err = p.communicate(timeout=20)[1]
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 128 + sg.SIGTERM
+    assert "second SIGTERM while stopping" in err and "in on_shutdown" in err, err

@@ -51,6 +51,8 @@ PARENT_PID_VAR = "VORTEX_PARENT_PID"
 #: At shutdown, wait this long at most for the subscribers to acknowledge everything published
 #: (a message a loaded reader missed is resent on the writer's next heartbeat) [s].
 ACK_TIMEOUT_S = 1.0
+#: A stop signal this long after the first while the node is still stopping ends it at once [s].
+ESCAPE_AFTER_S = 2.0
 
 #: How the chain nodes (guidance, controller, thrust allocator) take their inputs.
 PAIRING_EXACT, PAIRING_NEWEST = "exact", "newest"
@@ -260,14 +262,27 @@ def make_executor(context=None):
 
 class StopFlag:
     """SIGINT/SIGTERM/SIGHUP set a flag instead of raising (rclpy's own handlers are off:
-    ENVIRONMENT.md measured clean exits 12/12 that way)."""
+    ENVIRONMENT.md measured clean exits 12/12 that way). Another one at least
+    :data:`ESCAPE_AFTER_S` after the first, while that one is being handled, ends the process at
+    once (exit 128 + signal) after printing where every thread was: a stop that hangs (seen
+    once, not reproduced) cannot keep a node alive past the next signal, which is what launch
+    and vortex-sil send. (Signals in quick succession are one request to stop.)"""
 
     def __init__(self) -> None:
         self.set = False
         self.signal = 0
+        self._first = 0.0
         self._old = {s: signal.signal(s, self._handle) for s in STOP_SIGNALS}
 
     def _handle(self, signum, _frame) -> None:
+        if self.set and time.monotonic() - self._first >= ESCAPE_AFTER_S:
+            import faulthandler
+            print(f"second {signal.Signals(signum).name} while stopping: exiting now; "
+                  "where each thread was:", file=sys.stderr, flush=True)
+            faulthandler.dump_traceback(all_threads=True)
+            os._exit(128 + signum)
+        if not self.set:
+            self._first = time.monotonic()
         self.set = True
         self.signal = signum
 

@@ -332,7 +332,8 @@ def _stop_all(procs: dict[str, subprocess.Popen]) -> list[str]:
     """SIGINT to every running node at once but the recorder (the simulator has stopped, so
     nothing new is published; each waits until its subscribers have acknowledged what it
     sent), then, once they are gone, to the recorder (it drains what is in flight and finalises
-    the bag); SIGKILL for a node that does not exit within STOP_TIMEOUT_S."""
+    the bag). A node that does not exit within STOP_TIMEOUT_S gets SIGTERM (a second signal:
+    it logs where its threads were and exits), then SIGKILL; it is returned as killed."""
     killed = []
     live = [n for n in procs if procs[n].poll() is None]
     for group in ([n for n in live if n != "recorder"], [n for n in live if n == "recorder"]):
@@ -348,12 +349,17 @@ def _stop_all(procs: dict[str, subprocess.Popen]) -> list[str]:
             try:
                 procs[n].wait(timeout=max(0.0, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
-                try:
-                    os.killpg(procs[n].pid, signal.SIGKILL)
-                except ProcessLookupError:
-                    pass
-                procs[n].wait()
                 killed.append(n)
+                try:
+                    # a second signal: the node prints where it hung into its log and exits
+                    os.kill(procs[n].pid, signal.SIGTERM)
+                    procs[n].wait(timeout=2.0)
+                except (ProcessLookupError, subprocess.TimeoutExpired):
+                    try:
+                        os.killpg(procs[n].pid, signal.SIGKILL)
+                    except ProcessLookupError:
+                        pass
+                    procs[n].wait()
     died_by_signal = any(p.returncode is not None and p.returncode < 0 for p in procs.values())
     if killed or died_by_signal:
         clean_shm()          # a process that did not exit cleanly leaves its /dev/shm files
