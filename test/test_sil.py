@@ -146,15 +146,16 @@ def without_resent_first_step(f):
     return np.vstack([f[:1], f[k:]])
 
 
-def wait_for_stepping(domain, timeout=60.0):
-    """Wait until the simulator process of the domain exists and has run for a while."""
+def wait_for_stepping(domain, bag, timeout=90.0):
+    """Wait until the run records (its bag, under the run's own name until it is over, holds
+    a few chunks): the graph is up and stepping, however loaded the machine is."""
     end = time.monotonic() + timeout
     while time.monotonic() < end:
-        if any("vortex-simulator" in c for _, c in processes_in_domain(domain)):
-            time.sleep(4.0)          # start-up and discovery, then some steps
+        part = list(bag.parent.glob(f"{bag.stem}.*.part.mcap"))
+        if part and part[0].stat().st_size > 150_000:
             return
         time.sleep(0.1)
-    raise AssertionError("the simulator never started")
+    raise AssertionError(f"the run never recorded: {processes_in_domain(domain)}")
 
 
 def run_and_disturb(domain, tmp_path, bag, disturb):
@@ -164,7 +165,7 @@ def run_and_disturb(domain, tmp_path, bag, disturb):
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                          env=sil_env(domain, tmp_path))
     try:
-        wait_for_stepping(domain)
+        wait_for_stepping(domain, bag)
         disturb(p)
         _, err = p.communicate(timeout=60)
     finally:
