@@ -9,13 +9,42 @@ recorder:
     output: vortex_run.mcap         # the bag to write (overwritten)
     topics: [/clock, /odometry, /guidance/waypoints, /guidance/path, /guidance/segments,
              /guidance/reference, /guidance/reference_pose, /guidance/status,
-             /supervisor/control_mode, /control/wrench, /control/state, /thrusters/forces]
+             /supervisor/control_mode, /supervisor/mode_request,
+             /supervisor/risk_state, /supervisor/mission_state, /supervisor/dp_setpoint,
+             /supervisor/speed, /supervisor/segment_table, /control/wrench, /control/state, /thrusters/forces,
+             /perception/gate, /perception/path_marker, /perception/buoy, /perception/bin,
+             /perception/torpedo_board, /perception/octagon, /perception/obstacles,
+             /perception/pinger, /perception/pinger_frequency, /world/obstacles, /world/markers]
     chunk_size_kib: 32              # MCAP chunk [KiB]; a SIGKILL loses the chunk in progress
     flush_period_s: 1.0             # also close a chunk this old [s wall]
 
 waypoint_source:
   ros__parameters:
     scenario_file: path_a           # waypoints and depth_m of this scenario
+
+mission_manager:
+  ros__parameters:
+    mission_file: robosub_2019      # config/missions/robosub_2019.yaml
+    objective_file: ~/.ros/vortex_mission_objective.json   # written on every change
+    resume_window_s: 120.0          # a store younger than this is resumed from [s wall]
+    start_delay_s: 10.0             # the mission starts by itself [s]; < 0: start service only
+    tick_period_s: 0.1              # [s]
+    front_range_m: 5.0              # the front camera's view, for the lost-target check [m]
+    front_half_angle_deg: 20.0      # [deg]
+    camera_rate_hz: 10.0            # a target is lost after lost_timeout_s of frames without it
+    odometry_timeout_s: 1.0         # [s]
+
+risk_manager:
+  ros__parameters:
+    distance_m: 2.0                 # an obstacle closer than this ... (sec. 5.2.2) [m]
+    half_angle_deg: 20.0            # ... within this of the surge axis is a risk [deg]
+    clear_s: 3.0                    # the zone clear this long, [s]
+    keep_clear_m: 3.0               # ... and the obstacles seen this far, before going on [m]
+    memory_s: 15.0                  # [s]
+    odometry_timeout_s: 1.0         # [s]
+
+control_mode_manager:
+  ros__parameters: {}
 
 path_generator:
   ros__parameters:
@@ -24,6 +53,7 @@ path_generator:
 guidance:
   ros__parameters:
     odometry_timeout_s: 0.5         # odometry further than this from the node clock is rejected [s]
+    control_period_s: 0.02          # the odometry period (step of the DP reference model) [s]
     pairing: newest                 # newest fresh input (robot); vortex-sil sets exact (lockstep)
 
 controller:
@@ -38,6 +68,24 @@ thrust_allocator:
     watchdog_timeout_s: 0.3         # zero thrust after this long without a valid wrench [s]
     watchdog_period_s: 0.1          # zeros repeated this often while it holds [s]
     pairing: newest                 # the newest wrench (depth-1 queue); exact: every one
+
+perception:
+  ros__parameters:
+    scenario_file: ""               # vortex-sil: the scenario (its world and obstacles)
+    world_file: robosub_2019        # config/worlds/<name>.yaml or a path (vortex-sil: the scenario's)
+    camera_rate_hz: 10.0            # camera frames per second of sim time
+    front_range_m: 5.0              # front camera zone (sec. 5.2.1): 3-D range [m] ...
+    front_half_angle_deg: 20.0      # ... and +- this about the surge axis [deg]
+    bottom_radius_m: 5.0            # bottom camera zone: radius below the vehicle [m]
+    pinger_frequency_hz: 0.0        # until /perception/pinger_frequency: 0 = the world's first pinger
+    odometry_gap_s: 0.05            # a larger jump of the odometry stamps is logged as a gap [s]
+    seed: 0                         # realism (all off here; a scenario's perception: block sets them)
+    position_noise_m: 0.0           # [m]
+    yaw_noise_deg: 0.0              # [deg]
+    bearing_noise_deg: 0.0          # [deg]
+    miss_probability: 0.0
+    false_positive_probability: 0.0
+    dropouts_s: ""                  # "start:end, ..." [s]
 
 simulator:
   ros__parameters:
@@ -54,4 +102,4 @@ simulator:
     first_step_settle_s: 0.2        # [s wall]
     stall_timeout_s: 10.0           # [s wall]
     progress: false                 # progress lines on stdout every 5 s
-    recorder_lag_s: 0.0             # lockstep: hold steps while a recorder is this far behind; 0: none
+    recorder_lag_s: 0.0             # lockstep: wait for a recorder this far behind [s]; 0: none

@@ -171,3 +171,67 @@ def test_lag_compensation_helps_heading(runs):
     off = runs("robustness", alpha=0.5, controller={"lag_compensation_s": 0.0})
     assert on.metrics["heading_error_max_deg"] < 0.75 * off.metrics["heading_error_max_deg"]
     assert math.isfinite(off.metrics["duration_s"])
+
+
+def test_no_saturation_removes_the_bounds(runs, vehicle_module):
+    # --no-saturation: neither the allocator nor the plant bounds the forces any more
+    th = vehicle_module.thrusters
+    sat = runs("path_b")
+    free = runs("path_b", saturate=False)
+    assert sat.saturated.any() and np.abs(sat.f_cmd).max() <= th.f_max.max() + 1e-12
+    assert np.abs(free.f_cmd).max() > 3.0 * th.f_max.max()
+    assert (free.f > th.f_max + 1.0).any() and (free.f < th.f_min - 1.0).any()  # the plant made them
+    np.testing.assert_allclose(free.tau_achieved, free.tau, atol=1e-9)          # tau = T T^+ tau
+    assert not free.saturated.any() and free.metrics["saturated_fraction"] == 0.0
+    assert free.metrics["cross_track_max_m"] < 0.5 * sat.metrics["cross_track_max_m"]
+
+
+def test_scenario_thruster_time_constant(vehicle_module):
+    # the scenario's time constant reaches the plant: 0 is the same run as no lag, bit for bit
+    sc = dataclasses.replace(load_scenario("path_a"), duration=8.0)
+    no_lag = run_closed_loop(sc, vehicle_module, thruster_lag=False)
+    zero = run_closed_loop(dataclasses.replace(sc, thruster_time_constant=0.0), vehicle_module)
+    np.testing.assert_array_equal(zero.eta, no_lag.eta)
+    slow = run_closed_loop(dataclasses.replace(sc, thruster_time_constant=1.0), vehicle_module)
+    # with a 1 s lag the actual force trails the command as a first-order lag does: f' = (u - f)/T
+    df = np.diff(slow.f, axis=0) / sc.tuning.dt
+    np.testing.assert_allclose(df, (slow.f_cmd[:-1] - slow.f[:-1]) / 1.0, atol=0.05 * np.abs(df).max())
+    assert not np.array_equal(slow.eta, run_closed_loop(sc, vehicle_module).eta)
+
+
+def test_full_stop_at_the_waypoints_holds_zero_speed_for_the_dwell(runs, vehicle_module):
+    # sec. 7.1.2 "stopping ... at path segment transitions": transition_speed_fraction 0 with a
+    # dwell of 3 s on path B (u_d,max 0.5, u_dot_d,max 0.1, mu 0.03 as in the thesis)
+    dwell, dt = 3.0, 0.02
+    r = runs("path_b_stop")
+    assert (r.scenario.tuning.speed.transition_speed_fraction, r.scenario.tuning.speed.dwell_s) == (0.0, dwell)
+    check_common(r, vehicle_module)
+    wp = r.scenario.waypoints
+    for k in range(1, len(wp) - 1):
+        held = np.flatnonzero((r.s == k) & (r.u_d == 0.0))
+        assert np.all(np.diff(held) == 1)                         # one contiguous hold ...
+        assert len(held) * dt == pytest.approx(dwell + dt, abs=dt)  # ... for the dwell time
+        np.testing.assert_allclose(r.eta_d[held, :2], np.tile(wp[k], (len(held), 1)), atol=1e-9)
+        end = held[-1]                                            # the vehicle came to rest there
+        assert np.hypot(*r.nu[end, :2]) < 0.005
+        assert np.linalg.norm(r.eta[end, :2] - wp[k]) < 0.01
+        assert 0.0 < r.u_d[end + 1] <= 0.1 * dt and r.u_d[end + 30] > 0.01  # then sets off from rest
+    fast = runs("path_b")
+    assert r.metrics["heading_error_max_deg"] < 0.1 * fast.metrics["heading_error_max_deg"]
+    assert r.metrics["duration_s"] > fast.metrics["duration_s"] + 3 * dwell
+
+
+def test_no_extra_turns_on_a_random_walk(vehicle_module):
+    # 20 random waypoints at the first tuning: the heading reference turns faster than the
+    # thrusters can follow at the sharp ones. The vehicle may fall behind, but it must not make a
+    # full turn the path does not make (the lead filter acting on unattainable wrenches did:
+    # one extra turn on this walk). Oracle: the unwrapped headings of vehicle and reference.
+    rng = np.random.default_rng(1)
+    wp = np.vstack([[0.0, 0.0], np.cumsum(rng.uniform(-5.0, 5.0, (19, 2)), axis=0)])
+    sc = dataclasses.replace(load_scenario("path_a"), waypoints=wp, duration=400.0,
+                             eta0=np.array([0.0, 0.0, 1.0, 0.0, 0.0, math.atan2(*(wp[1] - wp[0])[::-1])]))
+    for lag in (0.4, 0.0):
+        r = run_closed_loop(sc.replace_tuning(controller={"lag_compensation_s": lag}), vehicle_module)
+        assert r.t_finish is not None
+        turns = (np.unwrap(r.eta[:, 5]) - r.eta_d[:, 2]) / (2 * math.pi)
+        assert abs(turns[-1] - turns[0]) < 0.1, lag

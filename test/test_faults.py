@@ -27,7 +27,7 @@ from rosutil import domain_for, leaked_shm, processes_in_domain, shm_files
 from vortex_msgs_py import contract as C
 from vortex_msgs_py import convert as V
 from vortex_msgs_py.bag import read_raw
-from vortex_msgs_py.cdr import forces_from_cdr, reference_from_cdr, wrench_from_cdr
+from vortex_msgs_py.cdr import forces_from_cdr, reference_from_cdr
 
 REPO = Path(__file__).resolve().parents[1]
 SHORT = REPO / "test" / "scenarios" / "short.yaml"

@@ -115,7 +115,7 @@ def guidance_graph(ros):
     feed.clock(10 * NS)
     feed.send(C.WAYPOINTS, V.path_msg(0, WAYPOINTS, 1.0))
     feed.send(C.CONTROL_MODE, V.mode_msg(C.MODE_MANEUVER))
-    assert ros.spin_until(lambda: gd.guidance is not None and gd.mode == C.MODE_MANEUVER)
+    assert ros.spin_until(lambda: gd.guidance.path is not None and gd.mode == C.MODE_MANEUVER)
     assert clock_reaches(ros, gd, 10 * NS)
     return gen, gd, feed
 
@@ -159,22 +159,35 @@ def test_guidance_rejects_old_odometry_and_answers_a_resent_one_again(ros, guida
     assert len(feed.got[C.REFERENCE.name]) == 2
 
 
-def test_guidance_holds_the_path_variable_in_dp(ros, guidance_graph):
+def test_guidance_in_dp_stops_smoothly_then_holds_the_path_variable(ros, guidance_graph):
+    """DP while the vehicle moves stops it as RISK_DP does (no jump in the speed reference),
+    then holds: the path variable stands still and the velocity reference is zero."""
     _, gd, feed = guidance_graph
+    dt = 20_000_000
     for k in range(10):
-        feed.odometry(10 * NS + k * 20_000_000)
+        feed.odometry(10 * NS + k * dt)
     assert ros.spin_until(lambda: len(feed.got[C.REFERENCE.name]) == 10)
     s_moving = V.reference_from_msg(feed.got[C.REFERENCE.name][-1])[1][V.reference_index("s")]
     assert s_moving > 0.0
     feed.send(C.CONTROL_MODE, V.mode_msg(C.MODE_DP))
     assert ros.spin_until(lambda: gd.mode == C.MODE_DP)
-    for k in range(10, 20):
-        feed.odometry(10 * NS + k * 20_000_000)
-    assert ros.spin_until(lambda: len(feed.got[C.REFERENCE.name]) == 20)
-    s = [V.reference_from_msg(m)[1][V.reference_index("s")] for m in feed.got[C.REFERENCE.name][11:]]
+    n = 10 + int(5.0 / 0.02)                       # the stop ramp lasts 1.5 u/a_max at most
+    for k in range(10, n):
+        feed.odometry(10 * NS + k * dt)
+        if k % 20 == 0:       # (odometry further ahead of the node clock than 0.5 s is refused)
+            feed.clock(10 * NS + k * dt)
+            assert ros.spin_until(lambda: len(feed.got[C.REFERENCE.name]) == k + 1), (
+                len(feed.got[C.REFERENCE.name]), k, dict(gd.rejected))
+    assert ros.spin_until(lambda: len(feed.got[C.REFERENCE.name]) == n)
+    refs = [V.reference_from_msg(m)[1] for m in feed.got[C.REFERENCE.name]]
+    u_d = np.array([r[V.reference_index("u_d")] for r in refs])
+    assert np.max(np.abs(np.diff(u_d))) <= 0.2 * 0.02 * 1.05       # within a_max: no jump
+    s = np.array([r[V.reference_index("s")] for r in refs[-20:]])
     np.testing.assert_array_equal(s, s[0])
-    v_s = V.reference_from_msg(feed.got[C.REFERENCE.name][-1])[1][V.reference_index("v_s")]
-    assert v_s == 0.0
+    last = refs[-1]
+    vel = [last[V.reference_index(k)] * last[V.reference_index("v_s")]
+           for k in ("x_d_s", "y_d_s", "psi_d_s")]
+    assert vel == [0.0, 0.0, 0.0]
 
 
 # ----------------------------------------------------------------------------- controller
@@ -318,10 +331,14 @@ def test_the_contract_says_who_publishes_and_subscribes(ros, tmp_path):
                  else probe.get_subscriptions_info_by_topic)(t.name)
         return {i.node_name for i in infos}
 
-    assert ros.spin_until(lambda: all(endpoints(t, "pub") for t in C.TOPICS), 10.0)
+    # A topic's publisher and its stand-ins (the waypoint source for the supervisor) all
+    # publish it when every node is built together.
+    ours = {spec.name for spec in NODES}
+    assert ros.spin_until(lambda: all(endpoints(t, "pub") for t in C.TOPICS
+                                      if t.publisher in ours), 10.0)
     ros.spin_for(0.5)
     for t in C.TOPICS:
-        assert endpoints(t, "pub") == {t.publisher}, t.name
+        assert endpoints(t, "pub") == set(t.publishers) & ours, t.name
         subs = endpoints(t, "sub")
         if t is C.CLOCK:                 # every node with use_sim_time takes /clock
             assert {"thrust_allocator", "recorder"} <= subs, subs
@@ -558,7 +575,8 @@ def test_a_long_waypoint_list_does_not_hold_up_the_references(ros, guidance_grap
     wp = np.cumsum(np.abs(rng.normal(1.0, 0.3, (1000, 2))), axis=0)
     feed.send(C.WAYPOINTS, V.path_msg(0, wp, 1.0))
     assert ros.spin_until(lambda: gd.generation == 2, 20.0)
-    assert gd.feed.path.n_segments == 0 and gd.feed.pending == 999
+    assert gd.feed.path.n_segments <= SEGMENTS_PER_STEP
+    assert gd.feed.pending == 999 - gd.feed.path.n_segments
     worst = 0.0
     for k in range(20):
         n = len(feed.got[C.REFERENCE.name])
@@ -566,7 +584,7 @@ def test_a_long_waypoint_list_does_not_hold_up_the_references(ros, guidance_grap
         feed.odometry(10 * NS + k * 20_000_000, (wp[0, 0], wp[0, 1], 1.0, 0.0, 0.0, 0.8))
         assert ros.spin_until(lambda: len(feed.got[C.REFERENCE.name]) == n + 1)
         worst = max(worst, time.perf_counter() - t0)
-        assert gd.feed.path.n_segments <= (k + 1) * SEGMENTS_PER_STEP
+        assert gd.feed.path.n_segments <= (k + 2) * SEGMENTS_PER_STEP
     assert gd.feed.path.n_segments >= 8                    # the horizon ahead of s is built
     print(f"slowest reference after a 1000-waypoint list: {worst * 1e3:.1f} ms "
           "(send, deliver, answer)")

@@ -427,7 +427,7 @@ def test_a_list_is_refused_where_add_waypoint_refuses_it(bad_at, bad):
     with pytest.raises(PathError) as whole:
         check_waypoints(pts, lam)
     path = StepwisePath(pts[0], lam)
-    with pytest.raises(PathError) as one:
+    with pytest.raises(PathError):
         for k, q in enumerate(pts[1:], start=1):
             path.add_waypoint(q)
     assert whole.value.index == k and path.n_segments == k - 1

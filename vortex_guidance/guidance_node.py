@@ -1,5 +1,5 @@
-"""rclpy node of the maneuvering guidance: odometry + path + control mode -> the references (6.9),
-a thin shell around :mod:`vortex_guidance.guidance` and :mod:`.speed`."""
+"""rclpy node of the maneuvering guidance: odometry + path + control mode (+ DP setpoint and
+commanded speed) -> the references (6.9), a thin shell around :mod:`vortex_guidance.modes`."""
 from __future__ import annotations
 
 import numpy as np
@@ -7,13 +7,13 @@ import numpy as np
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.cdr import odometry_from_cdr, reference_encoder, reference_pose_encoder
 from vortex_msgs_py.convert import (MessageError, OdometryState, mode_from_msg, path_status_msg,
-                                    segments_from_msg)
+                                    segments_from_msg, setpoint_from_msg, speed_from_msg)
 from vortex_msgs_py.node import PAIRING, PAIRING_EXACT, VortexNode, run_node
 from vortex_msgs_py.parameters import Param
 
-from .guidance import ManeuveringGuidance
-from .path import SEGMENTS_PER_STEP, PathError, PathFeed, segment_coefficients
-from .speed import SpeedAssignment, SpeedParams
+from .modes import DpParams, ModeGuidance
+from .path import PathError, PathFeed, extends, segment_coefficients
+from .speed import SpeedParams
 
 GUIDANCE_PARAMS = (
     Param("u_max", 0.5, "u_d,max, cruise speed along the path (sec. 6.3) [m/s]", low=0.01, high=3.0),
@@ -22,28 +22,40 @@ GUIDANCE_PARAMS = (
     Param("mu", 0.02, "gain of the unit-tangent gradient update law (6.5); 0 = tracking",
           low=0.0, high=10.0),
     Param("ramp_offset_m", 0.05, "start shift of the tanh speed ramp [m]", low=0.0, high=10.0),
-    Param("transition_speed_fraction", 1.0, "speed at interior waypoints / u_max (1 = no slowdown)",
-          low=0.0, high=1.0),
+    Param("transition_speed_fraction", 1.0, "speed at interior waypoints / u_max (1 = no "
+          "slowdown, 0 = full stop)", low=0.0, high=1.0),
+    Param("dwell_s", 0.0, "time held at rest at each interior waypoint with a full stop "
+          "(transition_speed_fraction 0) [s]", low=0.0, high=3600.0),
+    Param("dp_omega", 0.6, "natural frequency of the DP setpoint reference model [rad/s]",
+          low=0.01, high=10.0),
+    Param("dp_speed_max", 0.25, "fastest horizontal speed of the DP reference [m/s]",
+          low=0.01, high=3.0),
+    Param("dp_yaw_rate_max", 0.35, "fastest turn of the DP reference [rad/s]", low=0.01,
+          high=3.0),
+    Param("risk_deceleration", 0.8, "deceleration of the smooth stop in RISK_DP [m/s^2]",
+          low=0.01, high=5.0),
     Param("odometry_timeout_s", 0.5, "odometry further than this from the node clock is "
           "rejected (older: stale; ahead: from the future) [s]", low=0.001, high=60.0),
+    Param("control_period_s", 0.02, "the odometry period: the step of the DP reference model [s]",
+          low=1e-3, high=1.0),
     PAIRING,
 )
 
-#: Control modes in which the path variable moves (sigma = 1 of sec. 6.3); the others hold it.
-MOVING_MODES = (C.MODE_MANEUVER,)
-
 
 class GuidanceNode(VortexNode):
-    """/odometry + /guidance/segments + /supervisor/control_mode -> /guidance/reference (+ pose).
+    """/odometry + /guidance/segments + /supervisor/control_mode (+ /supervisor/dp_setpoint,
+    /supervisor/speed) -> /guidance/reference (+ pose, status).
 
     One reference per odometry message, stamped with the odometry's stamp, so the controller
     pairs them exactly; with ``pairing: exact`` (lockstep SIL) the newest odometry received again
     is answered again with the same reference (older ones are rejected); with ``newest`` (the
     robot) the odometry queue keeps only the newest message. The path variable is integrated
     between odometry stamps (6.4): s_{k+1} = s_k + s_dot_k (t_{k+1} - t_k), as the in-process
-    loop does with its fixed step (over at most odometry_timeout_s after a gap).
-    Odometry that arrives before there is a path and a control mode waits (the latest one) and
-    is answered as soon as both are there.
+    loop does with its fixed step (over at most odometry_timeout_s after a gap). The path is
+    built a few segments per reference ahead of s (:class:`~vortex_guidance.path.PathFeed`).
+    The control mode decides what the reference is (:mod:`vortex_guidance.modes`). Odometry
+    that arrives before there is a control mode, or in MANEUVER before the first path, waits
+    (the latest one) and is answered as soon as it can be (DP holds the first pose).
     """
 
     PARAMS = GUIDANCE_PARAMS
@@ -54,15 +66,17 @@ class GuidanceNode(VortexNode):
         try:
             self.speed_params = SpeedParams(u_max=p["u_max"], a_max=p["a_max"],
                                             ramp_offset_m=p["ramp_offset_m"],
-                                            transition_speed_fraction=p["transition_speed_fraction"])
+                                            transition_speed_fraction=p["transition_speed_fraction"],
+                                            dwell_s=p["dwell_s"])
         except ValueError as exc:
             raise ValueError(f"bad guidance parameters: {exc}") from None
-        self.guidance: ManeuveringGuidance | None = None
+        self.guidance = ModeGuidance(self.speed_params, p["mu"],
+                                     DpParams(omega=p["dp_omega"], speed_max=p["dp_speed_max"],
+                                              yaw_rate_max=p["dp_yaw_rate_max"],
+                                              risk_deceleration=p["risk_deceleration"]),
+                                     dt=p["control_period_s"])
         self.feed: PathFeed | None = None     # the path, built a few segments per answer
-        self.given = np.zeros((0, 2))         # the waypoints of the segments message
-        self.horizon = self.speed_params.horizon_m
         self.generation = -1
-        self.depth = 0.0
         self.mode: str | None = None
         self.pending: OdometryState | None = None
         self.last = None                     # (t_ns, GuidanceOutput) of the last reference
@@ -77,6 +91,8 @@ class GuidanceNode(VortexNode):
         self.status: str | None = None
         self.subscribe(C.SEGMENTS, self.on_segments)
         self.subscribe(C.CONTROL_MODE, self.on_mode)
+        self.subscribe(C.DP_SETPOINT, self.on_setpoint)
+        self.subscribe(C.SPEED, self.on_speed)
         self.subscribe(C.ODOMETRY, self.on_odometry, raw=True, latest=not self.exact)
 
     def on_clock_jump_back(self, now_ns: int) -> None:
@@ -86,9 +102,9 @@ class GuidanceNode(VortexNode):
     # ----------------------------------------------------------------- inputs
     def on_segments(self, msg) -> None:
         """A path (or the same path grown): checked against its waypoints and lambda (a
-        vectorised solve, a millisecond for 1000 segments), then built a few segments per
-        answer ahead of s (:class:`~vortex_guidance.path.PathFeed`), so that no waypoint list
-        holds up the references (1000 waypoints took 1.6 s to rebuild and compare)."""
+        vectorised solve, a millisecond for 1000 segments) instead of rebuilt and compared
+        (1000 waypoints held the references up for 1.6 s), then built a few segments per
+        reference ahead of s."""
         try:
             seg = segments_from_msg(msg)
             coefficients = segment_coefficients(seg.waypoints, seg.lam)
@@ -101,27 +117,33 @@ class GuidanceNode(VortexNode):
         if not np.allclose(coefficients, seg.coefficients, rtol=0.0, atol=1e-9 * scale):
             self.reject("segments", "coefficients do not match the waypoints and lambda")
             return
-        n = len(self.given)
-        grows = (self.feed is not None and seg.generation == self.generation
-                 and seg.lam == self.feed.path.lam and len(seg.waypoints) >= n
-                 and np.array_equal(seg.waypoints[:n], self.given))
-        if grows:
-            self.feed.append(seg.waypoints[n:])      # the path grew: keep the path variable
+        feed = self.feed
+        if (feed is not None and seg.generation == self.generation
+                and seg.lam == feed.path.lam and extends(feed, seg.waypoints)):
+            feed.append(seg.waypoints[len(feed.waypoints):])   # the path grew: keep s
         else:
             self.feed = PathFeed(seg.waypoints, seg.lam)
-            path = self.feed.path
-            self.guidance = ManeuveringGuidance(path, SpeedAssignment(self.speed_params, path),
-                                                self.p["mu"], s0=0.0)
-            self.last = None
-        self.given = seg.waypoints
-        self.generation, self.depth = seg.generation, seg.depth
+            self.guidance.set_path(self.feed, seg.depth)
+        self.generation = seg.generation
         self._answer_pending()
 
     def on_mode(self, msg) -> None:
         mode = self.decode("control mode", mode_from_msg, msg)
         if mode is not None:
             self.mode = mode
+            self.guidance.set_mode(mode)
             self._answer_pending()
+
+    def on_setpoint(self, msg) -> None:
+        sp = self.decode("DP setpoint", setpoint_from_msg, msg)
+        if sp is not None:
+            x, y, psi, z = sp
+            self.guidance.set_setpoint(x, y, psi, z)
+
+    def on_speed(self, msg) -> None:
+        u = self.decode("speed", speed_from_msg, msg)
+        if u is not None:
+            self.guidance.set_speed(u)
 
     def on_odometry(self, msg) -> None:
         odo = self.decode("odometry", odometry_from_cdr, msg)
@@ -146,7 +168,7 @@ class GuidanceNode(VortexNode):
     def _answer_pending(self) -> None:
         odo = self.pending
         g = self.guidance
-        if odo is None or g is None or self.mode is None:
+        if odo is None or self.mode is None or not g.ready:
             return
         self.pending = None
         if self.last is not None:
@@ -154,25 +176,25 @@ class GuidanceNode(VortexNode):
             # (6.4), forward Euler; after a gap in the odometry (a stall) at most over the
             # timeout, so that the reference does not leap ahead of the vehicle
             g.advance(out_prev, min(odo.t_ns - t_prev, self.timeout_ns) / 1e9)
-        x, y, _, _, _, psi = odo.eta.tolist()
+        x, y, z, _, _, psi = odo.eta.tolist()
         try:
-            self.feed.extend(g.s, self.horizon, SEGMENTS_PER_STEP)
-            if self.feed.refused is not None:       # (checked by the path generator already)
-                self.reject("segments", f"{self.feed.refused}; the path ends before it")
-                self.feed.refused = None
-            out = g.reference(np.array([x, y, psi]), sigma=1 if self.mode in MOVING_MODES else 0)
+            out = g.reference(np.array([x, y, psi]), z)
         except ValueError as exc:
             self.reject("odometry", str(exc))
             return
+        if self.feed is not None and self.feed.refused is not None:
+            # (the path generator checked the list: only a foreign publisher's path gets here)
+            self.reject("segments", f"{self.feed.refused}; the path ends before it")
+            self.feed.refused = None
         self.last = (odo.t_ns, out)
         r = out.ref
         values = (*r.eta_d.tolist(), *r.eta_d_s.tolist(), *r.eta_d_s2.tolist(), r.v_s, r.v_s_s,
-                  r.v_s_t, r.s_dot, self.depth, out.s, out.u_d, out.omega)
+                  r.v_s_t, r.s_dot, out.z_d, out.s, out.u_d, out.omega)
         self.last_ref = self.encode_ref(odo.t_ns, values)
         self.publish(self.pub_ref, self.last_ref)
         self.answer(odo.t_ns)
         xd, yd, psid = r.eta_d.tolist()
-        self.publish(self.pub_pose, self.encode_pose(odo.t_ns, xd, yd, self.depth, psid))
+        self.publish(self.pub_pose, self.encode_pose(odo.t_ns, xd, yd, out.z_d, psid))
         status = C.PATH_FINISHED if out.finished else C.PATH_FOLLOWING
         if status != self.status:
             self.status = status

@@ -329,7 +329,15 @@ class PathFeed:
         wp = np.asarray(waypoints, dtype=float)
         self.path = StepwisePath(wp[0], lam)
         self._todo: list[np.ndarray] = list(wp[1:])
+        self._given = [wp]
         self.refused: PathError | None = None   # a waypoint the path could not take
+
+    @property
+    def waypoints(self) -> np.ndarray:
+        """(k, 2) every waypoint handed to the feed so far, built or not."""
+        if len(self._given) > 1:
+            self._given = [np.vstack(self._given)]
+        return self._given[0]
 
     @property
     def pending(self) -> int:
@@ -338,7 +346,9 @@ class PathFeed:
 
     def append(self, waypoints) -> None:
         """More waypoints after the last one given."""
-        self._todo.extend(np.asarray(waypoints, dtype=float))
+        wp = np.asarray(waypoints, dtype=float).reshape(-1, 2)
+        self._todo.extend(wp)
+        self._given.append(wp)
 
     def extend(self, s: float, ahead_m: float, budget: int) -> int:
         """Add segments while fewer than ``ahead_m`` [m] of path are left after the path
@@ -743,3 +753,31 @@ class StepwisePath:
     def waypoint_lengths(self) -> np.ndarray:
         """(n+1,) arc length [m] at each waypoint, starting with 0."""
         return np.array(self._seg_len0)
+
+
+#: Two waypoint lists are the same path if they agree to this [m].
+SAME_WAYPOINT_TOL_M = 1e-9
+
+
+def build_path(waypoints: np.ndarray, lam: float) -> StepwisePath:
+    """The stepwise C3 path through ``waypoints`` (k, 2), one segment appended per waypoint.
+
+    When a list grows, its first segments come out bit-identical to those of the shorter list:
+    each segment depends only on the waypoints up to it.
+    """
+    path = StepwisePath(waypoints[0], lam)
+    for wp in waypoints[1:]:
+        path.add_waypoint(wp)
+    return path
+
+
+def extends(given, waypoints: np.ndarray) -> bool:
+    """Whether the list ``waypoints`` (k, 2) begins with the waypoints ``given`` (a
+    :class:`StepwisePath`, a :class:`PathFeed`: every waypoint handed to it, an array, or None):
+    it is the same path, or the same path grown stepwise (sec. 6.1.2)."""
+    if given is None:
+        return False
+    known = np.asarray(given.waypoints if hasattr(given, "waypoints") else given, dtype=float)
+    if len(waypoints) < len(known):
+        return False
+    return bool(np.allclose(waypoints[:len(known)], known, rtol=0.0, atol=SAME_WAYPOINT_TOL_M))

@@ -9,10 +9,8 @@ from vortex_msgs_py.convert import PathSegments, path_msg, segments_msg, waypoin
 from vortex_msgs_py.node import VortexNode, run_node
 from vortex_msgs_py.parameters import Param
 
-from .path import PathError, check_waypoints, sample_positions
+from .path import PathError, check_waypoints, extends, sample_positions
 
-#: Two waypoint lists are the same path if they agree to this [m].
-SAME_WAYPOINT_TOL_M = 1e-9
 #: At most this many points in the displayed /guidance/path (fewer samples per segment for a
 #: long waypoint list: building the message costs about 60 us a point).
 MAX_DISPLAY_POINTS = 5000
@@ -54,8 +52,7 @@ class PathGeneratorNode(VortexNode):
             return
         wp, depth = decoded
         old = self.waypoints
-        grows = (old is not None and depth == self.depth and len(wp) >= len(old)
-                 and np.allclose(wp[:len(old)], old, rtol=0.0, atol=SAME_WAYPOINT_TOL_M))
+        grows = depth == self.depth and extends(old, wp)
         if grows and len(wp) == len(old):
             return                                   # the same list again: nothing to do
         if grows:

@@ -20,8 +20,10 @@ FRAME_BODY = "base_link"
 #: recorder) may fall this many messages behind before anything is lost; at 50 Hz and 30x real
 #: time that is more than half a second of wall time.
 STREAM_DEPTH = 1000
-#: How far (sim time) a recorder may fall behind a lockstep simulator before it holds its next
-#: step [s]: 5 s is 250 messages of a 50 Hz stream, a quarter of a queue.
+#: How far (sim time) a recorder may fall behind a lockstep simulator before the simulator
+#: waits for it (until it is within half of it) [s]: 5 s is 250 messages of a 50 Hz stream, a
+#: quarter of a queue, leaving room for the repairs (100 ms heartbeats, config/fastdds.xml) of
+#: what a loaded reader missed (at 15 s a run under load lost 132 messages).
 RECORDER_LAG_S = 5.0
 
 #: Streams (odometry, references, commands): reliable, volatile, deep queue.
@@ -33,6 +35,14 @@ QOS_STREAM = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STREAM_DEPTH,
 QOS_STATE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: State whose every change matters (modes, the mission's state): as QOS_STATE, but the writer
+#: keeps its last 100 changes, so that a reader (the recorder) that falls behind a burst of
+#: changes still gets each one (with depth 1 a change not yet acknowledged is replaced by the next,
+#: measured: two of 43 mission states missing from a composed run's bag). A late joiner gets
+#: them all, in order, and ends on the latest.
+QOS_STATE_LOG = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                           reliability=ReliabilityPolicy.RELIABLE,
+                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: A reader of a state topic that must not miss a change (the recorder): transient local too,
 #: deeper so that several quick changes all arrive.
 QOS_STATE_READER = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
@@ -64,7 +74,9 @@ class Topic:
 
     name : absolute topic name; type_name : ``pkg/msg/Name``; qos : the publisher's QoS (and
     the subscribers' unless noted); rate, frame, units, content : documentation (the README table
-    is generated from these); publisher, subscribers : node names (see :data:`NODES`).
+    is generated from these); publisher, subscribers : node names (see :data:`NODES`);
+    stand_ins : nodes that publish the topic instead of ``publisher`` in graphs without it (the
+    waypoint source stands in for the supervisor when a scenario gives a fixed route).
     """
 
     name: str
@@ -76,6 +88,12 @@ class Topic:
     content: str
     publisher: str
     subscribers: tuple[str, ...]
+    stand_ins: tuple[str, ...] = ()
+
+    @property
+    def publishers(self) -> tuple[str, ...]:
+        """Every node that may publish the topic: the publisher and its stand-ins."""
+        return (self.publisher, *self.stand_ins)
 
     @property
     def msg_type(self) -> type:
@@ -93,14 +111,18 @@ CLOCK = Topic("/clock", "rosgraph_msgs/msg/Clock", QOS_STREAM,
               "10 Hz of sim time (simulator clock_period_s)", "-", "s",
               "simulation time; every node with use_sim_time takes it", "simulator",
               ("guidance", "controller", "thrust_allocator", "path_generator", "waypoint_source",
+               "mission_manager", "risk_manager", "control_mode_manager", "perception",
                "recorder"))
 ODOMETRY = Topic("/odometry", "nav_msgs/msg/Odometry", QOS_STREAM, "50 Hz", "odom / base_link",
                  "m, rad; m/s, rad/s",
                  "pose eta in odom (NED, quaternion of R_z R_y R_x (4.4)); twist nu in base_link "
-                 "(body u v w p q r)", "simulator", ("guidance", "controller", "recorder"))
-WAYPOINTS = Topic("/guidance/waypoints", "nav_msgs/msg/Path", QOS_STATE, "on change (latched)",
-                  "odom", "m", "the active waypoint list; pose.position.z is the commanded depth",
-                  "waypoint_source", ("path_generator", "recorder"))
+                 "(body u v w p q r)", "simulator", ("guidance", "controller", "mission_manager",
+                                                     "risk_manager", "perception", "recorder"))
+WAYPOINTS = Topic("/guidance/waypoints", "nav_msgs/msg/Path", QOS_STATE_LOG, "on change (latched)",
+                  "odom", "m", "the active waypoint list; pose.position.z is the commanded depth; "
+                  "a list that extends the last one grows the path (stepwise), any other starts "
+                  "a new one", "mission_manager", ("path_generator", "recorder"),
+                  stand_ins=("waypoint_source",))
 PATH = Topic("/guidance/path", "nav_msgs/msg/Path", QOS_STATE, "when the path grows (latched)",
              "odom", "m, rad", "the generated C3 path, densely sampled, heading psi_d as "
              "orientation (for display)", "path_generator", ("recorder",))
@@ -108,7 +130,7 @@ SEGMENTS = Topic("/guidance/segments", "std_msgs/msg/Float64MultiArray", QOS_STA
                  "when the path grows (latched)", "odom", "m",
                  "the C3 path (6.1)-(6.3): [generation, lambda, z_d], the waypoints, and each "
                  "segment's 8x2 coefficients, row-major (layout dims give the sizes)",
-                 "path_generator", ("guidance", "recorder"))
+                 "path_generator", ("guidance", "mission_manager", "recorder"))
 REFERENCE = Topic("/guidance/reference", "sensor_msgs/msg/JointState", QOS_STREAM,
                   "50 Hz (one per odometry)", "odom", "see names",
                   "controller input (6.9): eta_d, eta_d^s, eta_d^s2, v_s, v_s^s, v_s^t, s_dot, "
@@ -121,9 +143,36 @@ PATH_STATUS = Topic("/guidance/status", "std_msgs/msg/String", QOS_STATE, "on ch
 REFERENCE_POSE = Topic("/guidance/reference_pose", "geometry_msgs/msg/PoseStamped", QOS_STREAM,
                        "50 Hz", "odom", "m, rad", "eta_d = (x_d, y_d, z_d, psi_d) for display",
                        "guidance", ("recorder",))
-CONTROL_MODE = Topic("/supervisor/control_mode", "std_msgs/msg/String", QOS_STATE,
-                     "on change (latched)", "-", "-", "MANEUVER, DP or RISK_DP",
-                     "waypoint_source", ("guidance", "recorder"))
+CONTROL_MODE = Topic("/supervisor/control_mode", "std_msgs/msg/String", QOS_STATE_LOG,
+                     "on change (latched)", "-", "-", "MANEUVER, DP or RISK_DP (Fig. 5.4)",
+                     "control_mode_manager", ("guidance", "recorder"),
+                     stand_ins=("waypoint_source",))
+MODE_REQUEST = Topic("/supervisor/mode_request", "std_msgs/msg/String", QOS_STATE_LOG,
+                     "on change (latched)", "-", "-", "the control mode the mission asks for: "
+                     "MANEUVER or DP (a risk overrides it)", "mission_manager",
+                     ("control_mode_manager", "recorder"))
+RISK_STATE = Topic("/supervisor/risk_state", "std_msgs/msg/String", QOS_STATE_LOG,
+                   "on change (latched)", "-", "-", "NormalOperation or RiskHandling (Fig. 5.3): "
+                   "an obstacle closer than 2 m within +-20 deg of the surge axis",
+                   "risk_manager", ("mission_manager", "control_mode_manager", "recorder"))
+MISSION_STATE = Topic("/supervisor/mission_state", "std_msgs/msg/String", QOS_STATE_LOG,
+                      "on change (latched)", "-", "-", "the mission manager's active state path: "
+                      "Idle, Task/CommandState (e.g. EnterGate/FollowPath), Aborting/Hold, "
+                      "Aborting/Surface, MissionComplete or 'MissionFailed: <reason>'",
+                      "mission_manager", ("simulator", "recorder"))
+DP_SETPOINT = Topic("/supervisor/dp_setpoint", "geometry_msgs/msg/PoseStamped", QOS_STATE_LOG,
+                    "on change (latched)", "odom", "m, rad", "DP setpoint: position, depth "
+                    "(position.z, positive down) and heading (yaw); in DP the guidance moves its "
+                    "hold reference there through a reference model", "mission_manager",
+                    ("guidance", "recorder"))
+SPEED = Topic("/supervisor/speed", "std_msgs/msg/Float64", QOS_STATE_LOG, "on change (latched)",
+              "-", "m/s", "commanded cruise speed (at most the guidance's u_max): the speed "
+              "assignment is scaled to it smoothly", "mission_manager", ("guidance", "recorder"))
+SEGMENT_TABLE = Topic("/supervisor/segment_table", "std_msgs/msg/Float64MultiArray", QOS_STATE_LOG,
+                      "when a segment is added or reached (latched)", "odom", "m, m/s, s",
+                      "the path planner's past segments, one row each: start_x, start_y, "
+                      "target_x, target_y, lambda, speed, t_added, t_reached (NaN until reached)",
+                      "mission_manager", ("recorder",))
 WRENCH = Topic("/control/wrench", "geometry_msgs/msg/WrenchStamped", QOS_STREAM,
                "50 Hz (one per odometry)", "base_link", "N, N m",
                "commanded body wrench tau (after lag compensation); stamp = the odometry",
@@ -138,17 +187,78 @@ FORCES = Topic("/thrusters/forces", "std_msgs/msg/Float64MultiArray", QOS_STREAM
                "8 thruster forces, column order of the thruster matrix T",
                "thrust_allocator", ("simulator", "recorder"))
 
+
+# Simulated perception (vortex_sim/perception_node.py). In SIL the emulator publishes what the
+# vehicle's perception publishes on the robot; the supervisor cannot tell them apart.
+_CAMERA_RATE = ("10 Hz of sim time (perception camera_rate_hz): at each odometry whose stamp is "
+                "a multiple of the camera period")
+_CAMERA_NOTE = ("; empty when the cameras looked and saw nothing; stamp = the odometry it was "
+                "seen from")
+
+
+def _class_topic(cls: str, what: str) -> Topic:
+    return Topic(f"/perception/{cls}", "geometry_msgs/msg/PoseArray", QOS_STREAM, _CAMERA_RATE,
+                 "odom", "m; yaw quaternion", what + _CAMERA_NOTE, "perception",
+                 ("mission_manager", "recorder"))
+
+
+PERCEPTION_GATE = _class_topic("gate", "one pose per gate post seen (the two orange legs and "
+                               "the divider; the middle one is the divider), at mid-height of "
+                               "the legs; yaw: the gate's normal pointing away from the vehicle")
+PERCEPTION_PATH_MARKER = _class_topic("path_marker", "one pose per path marker seen: the bend "
+                                      "between its sections; yaw: the second section's direction "
+                                      "(where to go next)")
+PERCEPTION_BUOY = _class_topic("buoy", "one pose per buoy seen: its centre; yaw: the normal of "
+                               "the face the vehicle sees, pointing away from the vehicle (the "
+                               "three-sided buoy turns, so its yaw changes)")
+PERCEPTION_BIN = _class_topic("bin", "one pose per bin seen: the centre of its opening; yaw: the "
+                              "long axis of the bins' frame; the open bin first")
+PERCEPTION_TORPEDO_BOARD = _class_topic("torpedo_board", "the torpedo board's centre; yaw: its "
+                                        "normal pointing away from the vehicle")
+PERCEPTION_OCTAGON = _class_topic("octagon", "the octagon's centre at the surface (z = 0); yaw 0")
+#: The class topics, by the class names of vortex_sim.world.CLASSES.
+PERCEPTION_CLASSES: dict[str, Topic] = {
+    "gate": PERCEPTION_GATE, "path_marker": PERCEPTION_PATH_MARKER, "buoy": PERCEPTION_BUOY,
+    "bin": PERCEPTION_BIN, "torpedo_board": PERCEPTION_TORPEDO_BOARD,
+    "octagon": PERCEPTION_OCTAGON}
+PERCEPTION_OBSTACLES = Topic(
+    "/perception/obstacles", "geometry_msgs/msg/PoseArray", QOS_STREAM, _CAMERA_RATE, "odom",
+    "m; yaw quaternion", "the centre of every dynamic obstacle inside the front camera's zone "
+    "(position incl. depth; yaw of its velocity): the risk manager's input" + _CAMERA_NOTE,
+    "perception", ("mission_manager", "risk_manager", "recorder"))
+PINGER = Topic(
+    "/perception/pinger", "geometry_msgs/msg/Vector3Stamped", QOS_STREAM, _CAMERA_RATE,
+    "base_link", "unit vector", "direction from the vehicle towards the active pinger (elevation "
+    "included); nothing when no pinger has the selected frequency; stamp = the odometry",
+    "perception", ("mission_manager", "recorder"))
+PINGER_FREQUENCY = Topic(
+    "/perception/pinger_frequency", "std_msgs/msg/Float64", QOS_STATE_LOG, "on change (latched)", "-",
+    "Hz", "frequency of the pinger to listen to; before any, the perception node's "
+    "pinger_frequency_hz (default: the world's first pinger)", "mission_manager",
+    ("perception", "recorder"))
+WORLD_OBSTACLES = Topic(
+    "/world/obstacles", "geometry_msgs/msg/PoseArray", QOS_STREAM, _CAMERA_RATE, "odom",
+    "m; yaw quaternion", "ground truth (SIL): the centre of every dynamic obstacle, seen or not; "
+    "yaw of its velocity", "perception", ("recorder",))
+WORLD_MARKERS = Topic(
+    "/world/markers", "visualization_msgs/msg/MarkerArray", QOS_STATE, "once (latched)", "odom",
+    "m", "ground truth (SIL) for display: every object with its shape and colour, the pingers, "
+    "the basin outline at the surface and the bottom, the dock", "perception", ("recorder",))
+
 RECORDER_PROGRESS = Topic("/recorder/progress", "rosgraph_msgs/msg/Clock", QOS_STREAM,
                           "every 0.25 s of sim time, and when it stops (SIL only)", "-", "s",
                           "the sim time of the newest message the recorder has written: a "
-                          "lockstep simulator holds its next step while the recorder is more than "
-                          "recorder_lag_s behind, so that no queue overflows and nothing is lost",
+                          "lockstep simulator waits for a recorder more than recorder_lag_s "
+                          "behind, so that no queue overflows and nothing is lost",
                           "recorder", ("simulator",))
 
 #: The contract, in the order of the README table.
 TOPICS: tuple[Topic, ...] = (CLOCK, ODOMETRY, WAYPOINTS, PATH, SEGMENTS, REFERENCE,
-                             REFERENCE_POSE, PATH_STATUS, CONTROL_MODE, WRENCH, CONTROL_STATE,
-                             FORCES, RECORDER_PROGRESS)
+                             REFERENCE_POSE, PATH_STATUS, CONTROL_MODE, MODE_REQUEST, RISK_STATE,
+                             MISSION_STATE, DP_SETPOINT, SPEED, SEGMENT_TABLE, WRENCH,
+                             CONTROL_STATE, FORCES, *PERCEPTION_CLASSES.values(),
+                             PERCEPTION_OBSTACLES, PINGER, PINGER_FREQUENCY, WORLD_OBSTACLES,
+                             WORLD_MARKERS, RECORDER_PROGRESS)
 TOPICS_BY_NAME: dict[str, Topic] = {t.name: t for t in TOPICS}
 #: What the recorder records by default: every topic but its own.
 RECORDED_TOPICS: tuple[Topic, ...] = tuple(t for t in TOPICS if t.publisher != "recorder")
@@ -157,9 +267,18 @@ RECORDED_TOPICS: tuple[Topic, ...] = tuple(t for t in TOPICS if t.publisher != "
 PATH_FOLLOWING, PATH_FINISHED = "FOLLOWING", "FINISHED"
 PATH_STATES = (PATH_FOLLOWING, PATH_FINISHED)
 
-#: Control modes on /supervisor/control_mode.
+#: Control modes on /supervisor/control_mode, and those the mission may request.
 MODE_MANEUVER, MODE_DP, MODE_RISK_DP = "MANEUVER", "DP", "RISK_DP"
 CONTROL_MODES = (MODE_MANEUVER, MODE_DP, MODE_RISK_DP)
+MODE_REQUESTS = (MODE_MANEUVER, MODE_DP)
+
+#: Risk states on /supervisor/risk_state.
+RISK_NORMAL, RISK_HANDLING = "NormalOperation", "RiskHandling"
+RISK_STATES = (RISK_NORMAL, RISK_HANDLING)
+
+#: Services of the mission manager (std_srvs/srv/Trigger).
+SERVICE_START = "/supervisor/start"
+SERVICE_ABORT = "/supervisor/abort"
 
 
 def topic(name: str) -> Topic:

@@ -15,14 +15,15 @@ from typing import Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import PoseStamped, WrenchStamped
+from geometry_msgs.msg import Pose, PoseArray, PoseStamped, Vector3Stamped, WrenchStamped
 from nav_msgs.msg import Odometry, Path
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
+from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, String
+from visualization_msgs.msg import Marker, MarkerArray
 
 from .contract import (CONTROL_MODES, FRAME_BODY, FRAME_WORLD, MAX_POSITION_M, MAX_REFERENCE,
-                       MAX_VELOCITY, PATH_STATES)
+                       MAX_VELOCITY, MODE_REQUESTS, PATH_STATES, RISK_STATES)
 
 NS = 1_000_000_000
 
@@ -361,6 +362,100 @@ def mode_from_msg(m: String) -> str:
     return _one_of(m.data, CONTROL_MODES, "control mode")
 
 
+def mode_request_msg(mode: str) -> String:
+    """std_msgs/String of the mission's mode request (MANEUVER or DP, checked)."""
+    return String(data=_one_of(mode, MODE_REQUESTS, "mode request"))
+
+
+def mode_request_from_msg(m: String) -> str:
+    """The requested mode; MessageError unless it is one of :data:`MODE_REQUESTS`."""
+    return _one_of(m.data, MODE_REQUESTS, "mode request")
+
+
+def risk_state_msg(state: str) -> String:
+    """std_msgs/String of a risk state (checked)."""
+    return String(data=_one_of(state, RISK_STATES, "risk state"))
+
+
+def risk_state_from_msg(m: String) -> str:
+    """The risk state; MessageError unless it is one of :data:`RISK_STATES`."""
+    return _one_of(m.data, RISK_STATES, "risk state")
+
+
+#: Longest mission state string accepted [characters].
+MISSION_STATE_MAX = 500
+
+
+def mission_state_msg(text: str) -> String:
+    """std_msgs/String of the mission state path."""
+    return String(data=str(text)[:MISSION_STATE_MAX])
+
+
+def mission_state_from_msg(m: String) -> str:
+    """The mission state path; MessageError if it is empty or absurdly long."""
+    if not m.data or len(m.data) > MISSION_STATE_MAX:
+        raise MessageError(f"mission state: expected 1..{MISSION_STATE_MAX} characters, "
+                           f"got {len(m.data)}")
+    return m.data
+
+
+def setpoint_msg(t_ns: int, x: float, y: float, psi: float, z: float) -> PoseStamped:
+    """geometry_msgs/PoseStamped in odom of a DP setpoint [m, m, rad] at depth z [m]."""
+    return reference_pose_msg(t_ns, x, y, z, psi)
+
+
+def setpoint_from_msg(m: PoseStamped) -> tuple[float, float, float, float]:
+    """(x, y, psi, z) of a DP setpoint; MessageError for another frame, NaN/inf, a quaternion
+    that is not a unit yaw rotation, or a negative depth."""
+    if m.header.frame_id != FRAME_WORLD:
+        raise MessageError(f"DP setpoint: frame must be {FRAME_WORLD}, got '{m.header.frame_id}'")
+    p, q = m.pose.position, m.pose.orientation
+    vals = (p.x, p.y, p.z, q.x, q.y, q.z, q.w)
+    _finite(vals, "DP setpoint")
+    if abs(q.x) > 1e-6 or abs(q.y) > 1e-6 or abs(q.z * q.z + q.w * q.w - 1.0) > 1e-6:
+        raise MessageError("DP setpoint: orientation must be a unit rotation about z (a heading)")
+    if p.z < 0.0:
+        raise MessageError(f"DP setpoint: depth must be >= 0 (NED, down), got {p.z}")
+    return p.x, p.y, 2.0 * math.atan2(q.z, q.w), p.z
+
+
+#: Fastest commanded speed accepted [m/s].
+SPEED_MAX = 10.0
+
+
+def speed_msg(u: float) -> Float64:
+    return Float64(data=float(u))
+
+
+def speed_from_msg(m: Float64) -> float:
+    """The commanded speed [m/s]; MessageError unless finite and in [0, SPEED_MAX]."""
+    if not (math.isfinite(m.data) and 0.0 <= m.data <= SPEED_MAX):
+        raise MessageError(f"speed: expected a number in [0, {SPEED_MAX:g}] m/s, got {m.data!r}")
+    return float(m.data)
+
+
+def table_msg(rows: Sequence[Sequence[float]], columns: Sequence[str]) -> Float64MultiArray:
+    """A table as std_msgs/Float64MultiArray: dims "rows" and "columns" (the columns' names,
+    comma-separated, as the second dimension's label), row-major."""
+    m = Float64MultiArray()
+    n, k = len(rows), len(columns)
+    m.layout.dim = [MultiArrayDimension(label="rows", size=n, stride=n * k),
+                    MultiArrayDimension(label=",".join(columns), size=k, stride=k)]
+    m.data = [float(v) for r in rows for v in r]
+    return m
+
+
+def table_from_msg(m: Float64MultiArray, columns: Sequence[str]) -> np.ndarray:
+    """(n, k) rows of a :func:`table_msg`; MessageError if the layout is not that table's."""
+    dims = m.layout.dim
+    if len(dims) != 2 or dims[1].label != ",".join(columns) or dims[1].size != len(columns):
+        raise MessageError(f"table: expected columns {', '.join(columns)}")
+    n = dims[0].size
+    if len(m.data) != n * len(columns):
+        raise MessageError(f"table: {len(m.data)} values for {n} rows of {len(columns)}")
+    return np.array(m.data, dtype=float).reshape(n, len(columns))
+
+
 #: Names of the /control/state entries, in order.
 CONTROL_STATE_NAMES = ("z1_x", "z1_y", "z1_psi", "z2_u", "z2_v", "z2_r", "xi_x", "xi_y", "xi_psi",
                        "z_d", "z_d_dot", "z_d_ddot")
@@ -376,3 +471,125 @@ def control_state_msg(t_ns: int, values: Sequence[float]) -> JointState:
     m.name = list(CONTROL_STATE_NAMES)
     m.position = [float(v) for v in values]
     return m
+
+
+# ----------------------------------------------------------------------------- perception
+def pose_array_msg(t_ns: int, poses: np.ndarray) -> PoseArray:
+    """geometry_msgs/PoseArray in odom of ``poses`` (n, 4) [x, y, z, yaw] [m, rad]; the
+    orientation of each is the pure yaw quaternion."""
+    m = PoseArray()
+    m.header.stamp = time_msg(t_ns)
+    m.header.frame_id = FRAME_WORLD
+    out = []
+    for x, y, z, psi in np.asarray(poses, dtype=float).reshape(-1, 4).tolist():
+        p = Pose()
+        p.position.x, p.position.y, p.position.z = x, y, z
+        _, _, qz, qw = quaternion_from_euler(0.0, 0.0, psi)
+        p.orientation.z, p.orientation.w = qz, qw
+        out.append(p)
+    m.poses = out
+    return m
+
+
+def pose_array_from_msg(m: PoseArray) -> tuple[int, np.ndarray]:
+    """(t_ns, poses (n, 4) [x, y, z, yaw]) of a PoseArray in odom; MessageError for another
+    frame, NaN/inf, or an orientation that is not a pure yaw (|q_x|, |q_y| > 1e-6)."""
+    if m.header.frame_id != FRAME_WORLD:
+        raise MessageError(f"poses: frame must be {FRAME_WORLD}, got '{m.header.frame_id}'")
+    rows = []
+    for k, p in enumerate(m.poses):
+        o = p.orientation
+        vals = [p.position.x, p.position.y, p.position.z, o.x, o.y, o.z, o.w]
+        _finite(vals, f"poses[{k}]")
+        if abs(o.x) > 1e-6 or abs(o.y) > 1e-6:
+            raise MessageError(f"poses[{k}]: orientation is not a pure yaw")
+        _, _, psi = euler_from_quaternion(o.x, o.y, o.z, o.w)
+        rows.append((p.position.x, p.position.y, p.position.z, psi))
+    return stamp_ns(m.header.stamp), np.array(rows, dtype=float).reshape(-1, 4)
+
+
+def bearing_msg(t_ns: int, v: Sequence[float]) -> Vector3Stamped:
+    """geometry_msgs/Vector3Stamped in base_link (FRD) of the unit vector ``v`` (3,)."""
+    m = Vector3Stamped()
+    m.header.stamp = time_msg(t_ns)
+    m.header.frame_id = FRAME_BODY
+    m.vector.x, m.vector.y, m.vector.z = (float(a) for a in v)
+    return m
+
+
+def bearing_from_msg(m: Vector3Stamped) -> tuple[int, np.ndarray]:
+    """(t_ns, unit vector (3,) in base_link); MessageError for another frame, NaN/inf or a norm
+    other than 1 (+- 1e-6)."""
+    if m.header.frame_id != FRAME_BODY:
+        raise MessageError(f"pinger bearing: frame must be {FRAME_BODY}, got '{m.header.frame_id}'")
+    v = [m.vector.x, m.vector.y, m.vector.z]
+    _finite(v, "pinger bearing")
+    n = math.sqrt(sum(a * a for a in v))
+    if abs(n - 1.0) > 1e-6:
+        raise MessageError(f"pinger bearing: not a unit vector (norm {n:g})")
+    return stamp_ns(m.header.stamp), np.array(v)
+
+
+def frequency_msg(f_hz: float) -> Float64:
+    """std_msgs/Float64 of a pinger frequency [Hz]."""
+    return Float64(data=float(f_hz))
+
+
+def frequency_from_msg(m: Float64) -> float:
+    """The frequency [Hz]; MessageError unless finite and > 0."""
+    f = float(m.data)
+    if not math.isfinite(f) or f <= 0.0:
+        raise MessageError(f"pinger frequency: must be a finite number > 0, got {f!r}")
+    return f
+
+
+def _axis_quaternion(axis: Sequence[float]) -> tuple[float, float, float, float]:
+    """(x, y, z, w) of the shortest rotation taking the z axis to the unit vector ``axis``."""
+    ax, ay, az = (float(a) for a in axis)
+    w = 1.0 + az
+    if w < 1e-9:                          # axis = -z: half a turn about x
+        return 1.0, 0.0, 0.0, 0.0
+    x, y, z = -ay, ax, 0.0                # z_hat x axis
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    return x / n, y / n, z / n, w / n
+
+
+_MARKER_TYPES = {"box": Marker.CUBE, "cylinder": Marker.CYLINDER, "sphere": Marker.SPHERE,
+                 "line_strip": Marker.LINE_STRIP}
+
+
+def marker_array_msg(items, t_ns: int = 0) -> MarkerArray:
+    """visualization_msgs/MarkerArray in odom of display items (each with ``shape`` "box",
+    "cylinder", "sphere" or "line_strip", ``ns``, ``position`` (3,), ``axis`` (3,) (a cylinder's
+    axis; a box's x axis, horizontal), ``scale`` (3,), ``color`` RGBA and, for a line strip,
+    ``points`` (k, 3)): :class:`vortex_sim.world.DisplayItem`. Ids count up per namespace."""
+    from geometry_msgs.msg import Point
+    from std_msgs.msg import ColorRGBA
+    out = []
+    ids: dict[str, int] = {}
+    for it in items:
+        mk = Marker()
+        mk.header.stamp = time_msg(t_ns)
+        mk.header.frame_id = FRAME_WORLD
+        mk.ns = it.ns
+        mk.id = ids.get(it.ns, 0)
+        ids[it.ns] = mk.id + 1
+        mk.type = _MARKER_TYPES[it.shape]
+        mk.action = Marker.ADD
+        px, py, pz = (float(a) for a in it.position)
+        mk.pose.position.x, mk.pose.position.y, mk.pose.position.z = px, py, pz
+        if it.shape == "cylinder":
+            q = _axis_quaternion(it.axis)
+        elif it.shape == "box":
+            q = quaternion_from_euler(0.0, 0.0, math.atan2(float(it.axis[1]), float(it.axis[0])))
+        else:
+            q = (0.0, 0.0, 0.0, 1.0)
+        o = mk.pose.orientation
+        o.x, o.y, o.z, o.w = q
+        mk.scale.x, mk.scale.y, mk.scale.z = (float(a) for a in it.scale)
+        r, g, b, a = (float(c) for c in it.color)
+        mk.color = ColorRGBA(r=r, g=g, b=b, a=a)
+        if it.shape == "line_strip":
+            mk.points = [Point(x=float(x), y=float(y), z=float(z)) for x, y, z in it.points]
+        out.append(mk)
+    return MarkerArray(markers=out)

@@ -48,9 +48,6 @@ INPUT_ERRORS = (ValueError, ArithmeticError)
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 #: Environment variable naming the launcher's PID; a node whose parent is no longer it stops.
 PARENT_PID_VAR = "VORTEX_PARENT_PID"
-#: At shutdown, wait this long at most for the subscribers to acknowledge everything published
-#: (a message a loaded reader missed is resent on the writer's next heartbeat) [s].
-ACK_TIMEOUT_S = 1.0
 #: A stop signal this long after the first while the node is still stopping ends it at once [s].
 ESCAPE_AFTER_S = 2.0
 
@@ -214,20 +211,20 @@ class VortexNode(Node):
                 return False
         return True
 
-    def wait_for_acks(self, deadline: float) -> bool:
-        """Wait until every reliable subscriber has acknowledged everything this node published
-        (or the ``time.monotonic()`` deadline): a clean stop leaves nothing unsent."""
+    def flush(self, timeout_s: float = 2.0) -> bool:
+        """Wait until every reader has acknowledged what this node published, at most
+        ``timeout_s`` [s wall] in all; True if they all did. A node that is destroyed earlier
+        takes the messages a slower reader (the recorder) has not yet received with it."""
         from rclpy.duration import Duration
-        for pub in list(self._pub_names):
-            left = deadline - time.monotonic()
-            if left <= 0.0:
-                return False
+        deadline = time.monotonic() + timeout_s
+        ok = True
+        for pub in self._pub_names:
+            left = max(0.0, deadline - time.monotonic())
             try:
-                if not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
-                    return False
-            except (RCLError, RuntimeError):       # a publisher already destroyed
-                continue
-        return True
+                ok = pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))) and ok
+            except (RCLError, RuntimeError):      # the context is gone: nothing to wait for
+                return False
+        return ok
 
     # --------------------------------------------------------------- stats
     def stats(self) -> dict[str, Any]:
@@ -329,9 +326,6 @@ def spin_nodes(nodes: Sequence[VortexNode], executor, stop: StopFlag,
     for n in nodes:
         if hasattr(n, "on_shutdown"):
             n.on_shutdown(executor)
-    deadline = time.monotonic() + ACK_TIMEOUT_S
-    for n in nodes:
-        n.wait_for_acks(deadline)
     return next((n.exit_code for n in nodes if n.exit_code), 0)
 
 
@@ -398,6 +392,7 @@ def run_node(factory: Callable[..., VortexNode], name: str,
         code = 1
     finally:
         if node is not None:
+            node.flush()
             node.write_stats()
             node.destroy_node()
         rclpy.try_shutdown()

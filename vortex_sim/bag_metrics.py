@@ -64,84 +64,199 @@ class RunSeries:
         return float(self.t[done[0]]) if done.size else None
 
 
-def read_run(path: str | os.PathLike[str]) -> RunSeries:
-    """Read the contract topics of a run from ``path`` (MCAP)."""
-    odom: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-    ref: dict[int, np.ndarray] = {}
-    state: dict[int, np.ndarray] = {}
-    forces, forces_t, modes, segments = [], [], [], None
-    counts: dict[str, int] = {}
-    n_thr = 8
+#: The supervisor's mission state (std_msgs/String, latched); not in the contract until the
+#: supervisor lands, so known here by name.
+MISSION_STATE_TOPIC = "/supervisor/mission_state"
+
+
+@dataclass
+class BagTopics:
+    """What a bag holds of the contract topics, per topic, whatever is missing.
+
+    odom {stamp ns: (eta (6,), nu (6,))}; ref {stamp ns: (17,) /guidance/reference values};
+    state {stamp ns: /control/state positions}; wrench [(stamp ns, tau (6,))]; forces (M, m)
+    [N] with forces_t (M,) log times [s]; modes, mission, status [(log time s, value)];
+    segments : the last /guidance/segments (None if absent); waypoints (k, 2) of the last
+    /guidance/waypoints (None if absent); counts per topic (all topics of the bag).
+    """
+
+    odom: dict[int, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    ref: dict[int, np.ndarray] = field(default_factory=dict)
+    state: dict[int, np.ndarray] = field(default_factory=dict)
+    wrench: list[tuple[int, np.ndarray]] = field(default_factory=list)
+    forces: list[np.ndarray] = field(default_factory=list)
+    forces_t: list[float] = field(default_factory=list)
+    modes: list[tuple[float, str]] = field(default_factory=list)
+    mission: list[tuple[float, str]] = field(default_factory=list)
+    status: list[tuple[float, str]] = field(default_factory=list)
+    segments: object = None
+    waypoints: np.ndarray | None = None
+    counts: dict[str, int] = field(default_factory=dict)
+
+
+def read_topics(path: str | os.PathLike[str]) -> BagTopics:
+    """Read every contract topic (and the mission state) ``path`` (MCAP) has; missing ones stay
+    empty; a message the nodes would refuse is left out (counted as ``rejected``). A file that
+    is not a readable MCAP bag is a :class:`BagDataError`."""
+    b = BagTopics()
     try:
         with open(path, "rb") as fh:
             for _schema, channel, msg in make_reader(fh).iter_messages(log_time_order=True):
                 topic = channel.topic
-                counts[topic] = counts.get(topic, 0) + 1
+                b.counts[topic] = b.counts.get(topic, 0) + 1
                 try:
-                    decoded = _take(topic, msg, odom, ref, state, forces, forces_t, modes)
+                    _take(b, topic, msg)
                 except MessageError:
-                    # what the nodes rejected (a recorded fault, another publisher's bad input)
+                    # what the nodes refused (a recorded fault, another publisher's bad input)
                     # is left out of the series, as the nodes left it out of the run
-                    counts["rejected"] = counts.get("rejected", 0) + 1
-                    continue
-                if decoded is not None:
-                    if topic == C.FORCES.name:
-                        n_thr = decoded
-                    else:
-                        segments = decoded
+                    b.counts["rejected"] = b.counts.get("rejected", 0) + 1
     except OSError as exc:
         raise BagDataError(f"{path}: cannot read ({exc.strerror})") from None
     except Exception as exc:  # noqa: BLE001 - the mcap reader raises assorted types
         if isinstance(exc, ValueError):
             raise BagDataError(f"{path}: {exc}") from None
         raise BagDataError(f"{path}: not a readable MCAP file ({type(exc).__name__}: {exc})") from None
-    return _series(path, odom, ref, state, forces, forces_t, modes, segments, counts, n_thr)
+    return b
 
 
-def _take(topic, msg, odom, ref, state, forces, forces_t, modes):
-    """File one recorded message into the series; the segments (or the thruster count of a
-    forces message) when it is one, else None. MessageError for a message the nodes refuse."""
+def _take(b: BagTopics, topic: str, msg) -> None:
+    """File one recorded message into ``b``; MessageError for a message the nodes refuse."""
+    from std_msgs.msg import String
+
+    from vortex_msgs_py.cdr import wrench_from_cdr
+    from vortex_msgs_py.convert import path_status_from_msg, waypoints_from_msg
     if topic == C.ODOMETRY.name:
         o = odometry_from_cdr(msg.data)
-        odom[o.t_ns] = (o.eta, o.nu)
+        b.odom[o.t_ns] = (o.eta, o.nu)
     elif topic == C.REFERENCE.name:
         t_ns, v = reference_from_cdr(msg.data)
-        ref[t_ns] = v
+        b.ref[t_ns] = v
     elif topic == C.CONTROL_STATE.name:
         m = deserialize_message(msg.data, C.CONTROL_STATE.msg_type)
-        state[m.header.stamp.sec * 10**9 + m.header.stamp.nanosec] = np.array(m.position)
+        b.state[m.header.stamp.sec * 10**9 + m.header.stamp.nanosec] = np.array(m.position)
+    elif topic == C.WRENCH.name:
+        b.wrench.append(wrench_from_cdr(msg.data))
     elif topic == C.FORCES.name:
         m = deserialize_message(msg.data, C.FORCES.msg_type)
-        forces.append(forces_from_msg(m, len(m.data)))
-        forces_t.append(msg.log_time / 1e9)
-        return len(m.data)
+        b.forces.append(forces_from_msg(m, len(m.data)))
+        b.forces_t.append(msg.log_time / 1e9)
     elif topic == C.CONTROL_MODE.name:
-        modes.append((msg.log_time / 1e9,
-                      mode_from_msg(deserialize_message(msg.data, C.CONTROL_MODE.msg_type))))
+        b.modes.append((msg.log_time / 1e9,
+                        mode_from_msg(deserialize_message(msg.data, C.CONTROL_MODE.msg_type))))
+    elif topic == C.PATH_STATUS.name:
+        b.status.append((msg.log_time / 1e9, path_status_from_msg(
+            deserialize_message(msg.data, C.PATH_STATUS.msg_type))))
+    elif topic == MISSION_STATE_TOPIC:
+        b.mission.append((msg.log_time / 1e9, deserialize_message(msg.data, String).data))
     elif topic == C.SEGMENTS.name:
-        return segments_from_msg(deserialize_message(msg.data, C.SEGMENTS.msg_type))
-    return None
+        b.segments = segments_from_msg(deserialize_message(msg.data, C.SEGMENTS.msg_type))
+    elif topic == C.WAYPOINTS.name:
+        b.waypoints = waypoints_from_msg(
+            deserialize_message(msg.data, C.WAYPOINTS.msg_type))[0]
 
 
-def _series(path, odom, ref, state, forces, forces_t, modes, segments, counts, n_thr):
-    for name, data in ((C.ODOMETRY.name, odom), (C.REFERENCE.name, ref),
-                       (C.SEGMENTS.name, segments)):
+def read_run(path: str | os.PathLike[str], topics: BagTopics | None = None) -> RunSeries:
+    """The run recorded in ``path`` (MCAP) as arrays; needs odometry, reference and segments
+    (a :class:`BagDataError` names what is missing). ``topics``: what :func:`read_topics` read."""
+    b = topics if topics is not None else read_topics(path)
+    for name, data in ((C.ODOMETRY.name, b.odom), (C.REFERENCE.name, b.ref),
+                       (C.SEGMENTS.name, b.segments)):
         if not data:
             raise BagDataError(f"{path}: no {name} messages")
-    stamps = sorted(set(odom) & set(ref))
+    stamps = sorted(set(b.odom) & set(b.ref))
     if not stamps:
         raise BagDataError(f"{path}: no odometry and reference with the same stamp")
-    eta = np.array([odom[k][0] for k in stamps])
-    nu = np.array([odom[k][1] for k in stamps])
-    zd = np.array([state[k][_ZD_MODEL] if k in state else np.nan for k in stamps])
-    refs = np.array([ref[k] for k in stamps])
+    eta = np.array([b.odom[k][0] for k in stamps])
+    nu = np.array([b.odom[k][1] for k in stamps])
+    zd = np.array([b.state[k][_ZD_MODEL] if k in b.state else np.nan for k in stamps])
+    n_thr = len(b.forces[-1]) if b.forces else 8
+    refs = np.array([b.ref[k] for k in stamps])
     # the segments up to the one the path variable reached (and the next, for the plots)
-    reached = min(len(segments.waypoints) - 1, int(np.ceil(refs[:, _S].max())) + 1)
+    wp = b.segments.waypoints
+    reached = min(len(wp) - 1, int(np.ceil(refs[:, _S].max())) + 1)
     return RunSeries(t=np.array(stamps) / 1e9, eta=eta, nu=nu, ref=refs, z_d=zd,
-                     forces=np.array(forces).reshape(-1, n_thr), modes=modes,
-                     path=build_path(segments.waypoints[:reached + 1], segments.lam),
-                     counts=counts, forces_t=np.array(forces_t),
-                     waypoints=segments.waypoints)
+                     forces=np.array(b.forces).reshape(-1, n_thr), modes=b.modes,
+                     path=build_path(wp[:reached + 1], b.segments.lam), counts=b.counts,
+                     forces_t=np.array(b.forces_t), waypoints=wp)
+
+
+def read_odometry(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(t (N,) [s], eta (N, 6), nu (N, 6)) of the /odometry of a bag, one row per stamp (a resent
+    first step once), in stamp order."""
+    odom: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    try:
+        with open(path, "rb") as fh:
+            for _s, _c, msg in make_reader(fh).iter_messages(topics=[C.ODOMETRY.name]):
+                o = odometry_from_cdr(msg.data)
+                odom[o.t_ns] = (o.eta, o.nu)
+    except OSError as exc:
+        raise BagDataError(f"{path}: cannot read ({exc.strerror})") from None
+    except Exception as exc:  # noqa: BLE001 - the mcap reader raises assorted types
+        raise BagDataError(f"{path}: not a readable MCAP file ({type(exc).__name__}: {exc})") from None
+    if not odom:
+        raise BagDataError(f"{path}: no {C.ODOMETRY.name} messages")
+    stamps = sorted(odom)
+    return (np.array(stamps) / 1e9, np.array([odom[k][0] for k in stamps]),
+            np.array([odom[k][1] for k in stamps]))
+
+
+def read_track(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]:
+    """(t (N,) [s], eta (N, 6)) of the /odometry of a bag (see :func:`read_odometry`)."""
+    t, eta, _ = read_odometry(path)
+    return t, eta
+
+
+@dataclass
+class MissionRun:
+    """The supervisor's side of a recorded mission: (log time [s], value) of every message of
+    /supervisor/mission_state, /supervisor/risk_state and /supervisor/control_mode, in order."""
+
+    states: list[tuple[float, str]]
+    risk: list[tuple[float, str]]
+    modes: list[tuple[float, str]]
+
+    @property
+    def outcome(self) -> str:
+        """The last mission state ('' if none was recorded)."""
+        return self.states[-1][1] if self.states else ""
+
+    @property
+    def complete(self) -> bool:
+        return self.outcome == "MissionComplete"
+
+    def first(self, state: str) -> float | None:
+        """When ``state`` was first entered [s] (None: never)."""
+        return next((t for t, s in self.states if s == state), None)
+
+    def risk_windows(self) -> list[tuple[float, float]]:
+        """(start, end) of each RiskHandling [s] (end inf while it lasted to the end)."""
+        out, start = [], None
+        for t, s in self.risk:
+            if s == C.RISK_HANDLING and start is None:
+                start = t
+            elif s == C.RISK_NORMAL and start is not None:
+                out.append((start, t))
+                start = None
+        if start is not None:
+            out.append((start, float("inf")))
+        return out
+
+
+def read_mission(path: str | os.PathLike[str]) -> MissionRun:
+    """The supervisor topics of a bag (every message, in log-time order)."""
+    wanted = {C.MISSION_STATE.name: [], C.RISK_STATE.name: [], C.CONTROL_MODE.name: []}
+    try:
+        with open(path, "rb") as fh:
+            for _s, channel, msg in make_reader(fh).iter_messages(topics=list(wanted),
+                                                                  log_time_order=True):
+                m = deserialize_message(msg.data, C.TOPICS_BY_NAME[channel.topic].msg_type)
+                wanted[channel.topic].append((msg.log_time / 1e9, m.data))
+    except OSError as exc:
+        raise BagDataError(f"{path}: cannot read ({exc.strerror})") from None
+    except Exception as exc:  # noqa: BLE001 - the mcap reader raises assorted types
+        raise BagDataError(f"{path}: not a readable MCAP file ({type(exc).__name__}: {exc})") from None
+    return MissionRun(states=wanted[C.MISSION_STATE.name], risk=wanted[C.RISK_STATE.name],
+                      modes=wanted[C.CONTROL_MODE.name])
 
 
 def bag_metrics(run: RunSeries, vehicle: VehicleParams | None = None) -> dict[str, float]:
@@ -151,8 +266,10 @@ def bag_metrics(run: RunSeries, vehicle: VehicleParams | None = None) -> dict[st
     along, cross, heading = path_errors(run)
     f = run.forces if run.forces.size else np.zeros((1, th.count))
     z_d = np.where(np.isfinite(run.z_d), run.z_d, run.ref[:, reference_index("z_d")])
+    f_t = run.forces_t if run.forces.size else run.t[:1]
     return path_metrics(run.t, run.eta, along, cross, heading, z_d, run.t_finish, run.path,
-                        run.waypoints[-1], forces=f, f_min=th.f_min, f_max=th.f_max)
+                        run.waypoints[-1], forces=f, f_min=th.f_min, f_max=th.f_max,
+                        nu=run.nu, u_d=run.ref[:, reference_index("u_d")], forces_t=f_t)
 
 
 def path_errors(run: RunSeries) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -12,20 +12,19 @@ from typing import Callable
 import numpy as np
 from scipy.spatial import cKDTree
 
+from vortex_common.config import ConfigError
 from vortex_control.allocation import ThrustAllocator
-from vortex_control.backstepping import BacksteppingController, lyapunov_V2
-from vortex_control.depth import DepthController, DepthParams, level_hold
-from vortex_control.lead import LeadCompensator
+from vortex_control.backstepping import lyapunov_V2
+from vortex_control.cycle import ControlCycle
 from vortex_control.vehicle import ThrusterParams, VehicleParams, load_vehicle
-from vortex_guidance.guidance import ManeuveringGuidance
-from vortex_guidance.path import SEGMENTS_PER_STEP, PathFeed, StepwisePath, wrap_to_pi
-from vortex_guidance.speed import SpeedAssignment
+from vortex_guidance.modes import ModeGuidance
+from vortex_guidance.path import PathFeed, StepwisePath, wrap_to_pi
+from vortex_guidance.path import build_path  # noqa: F401 - used from here by bag_metrics, results
 
 from .model import PlantParams, VehicleModel
 from .scenario import Scenario
 
 ETA3 = np.array([0, 1, 5])  # x, y, psi in a 6-DOF pose
-NU3 = ETA3 + 6              # u, v, r in the plant state [eta, nu, f]
 
 
 @dataclass
@@ -61,14 +60,6 @@ class ClosedLoopResult:
     path: StepwisePath
     scenario: Scenario
     metrics: dict[str, float] = field(default_factory=dict)
-
-
-def build_path(waypoints: np.ndarray, lam: float) -> StepwisePath:
-    """The stepwise C3 path through ``waypoints`` (k, 2), one segment appended per waypoint."""
-    path = StepwisePath(waypoints[0], lam)
-    for wp in waypoints[1:]:
-        path.add_waypoint(wp)
-    return path
 
 
 def path_frame_errors(p_d: np.ndarray, tangent: np.ndarray, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -109,30 +100,36 @@ def run_closed_loop(scenario: Scenario, vehicle: VehicleParams | None = None, *,
     """Run ``scenario`` to the end of its path plus ``settle`` seconds, or ``duration`` at most.
 
     The controller uses the vehicle's estimates (M, D); the plant uses them scaled by
-    1 + alpha (7.1) with the scenario's bias, thruster lag and saturation.
+    1 + alpha (7.1) with the scenario's bias, thruster lag (the scenario's time constant, else
+    the vehicle's) and saturation. ``thruster_lag=False`` removes the lag; ``saturate=False``
+    removes the force bounds from the allocation and the plant alike (f = T^+ tau, sec. 3.3).
     ``progress(t, duration)`` is called about once per simulated 10 s.
     """
+    if scenario.waypoints is None:
+        raise ConfigError(f"{scenario.source}: a mission scenario: run it with vortex-sil (or "
+                          "vortex_sim.mission_loop), this loop follows fixed waypoints")
     vehicle = vehicle or load_vehicle()
     tn = scenario.tuning
     dt = tn.dt
     plant = PlantParams.from_vehicle(vehicle, alpha=scenario.alpha, bias=scenario.bias,
                                      bias_slow=scenario.bias_slow, bias_period=scenario.bias_period,
-                                     thruster_lag=thruster_lag, saturate=saturate)
+                                     thruster_lag=thruster_lag, saturate=saturate,
+                                     time_constant=scenario.thruster_time_constant)
     model = VehicleModel(plant, eta0=scenario.eta0)
-    # the path built a few segments per step ahead of s, as the guidance node builds it
+    # built a few segments per step ahead of s, as the guidance node builds it
     feed = PathFeed(scenario.waypoints, tn.lam)
     path = feed.path
-    horizon = tn.speed.horizon_m
-    speed = SpeedAssignment(tn.speed, path)
-    guidance = ManeuveringGuidance(path, speed, tn.mu)
+    guidance = ModeGuidance(tn.speed, tn.mu, tn.dp, dt=dt)
+    guidance.set_path(feed, scenario.depth)
     M3, D3 = vehicle.M3, vehicle.D3
-    controller = BacksteppingController(M3, D3, tn.gains)
-    depth = DepthController(DepthParams(omega_ref=tn.depth.omega_ref, zeta_ref=tn.depth.zeta_ref,
-                                        Kp=tn.depth.Kp, Ki=tn.depth.Ki, Kd=tn.depth.Kd,
-                                        M33=float(vehicle.M[2, 2]), D33=float(vehicle.D[2, 2])),
-                            dt, z0=float(scenario.eta0[2]))
     allocator = ThrustAllocator.from_params(vehicle.thrusters)
-    lead = LeadCompensator(tn.lag_compensation, tn.lag_filter, dt)
+    allocate = allocator.allocate if saturate else allocator.allocate_unbounded
+    # (the lead filter acts on the attainable wrench when the thrusters saturate: lead.py)
+    cycle = ControlCycle.for_vehicle(M3, D3, vehicle.M[2, 2], vehicle.D[2, 2], tn.gains,
+                                     tn.depth.omega_ref, tn.depth.zeta_ref, tn.depth.Kp,
+                                     tn.depth.Ki, tn.depth.Kd, tn.level, tn.lag_compensation,
+                                     tn.lag_filter, dt,
+                                     allocator=allocator if saturate else None)
     m = vehicle.thrusters.count
     n_max = int(math.ceil(scenario.duration / dt)) + 1
     X = np.zeros((n_max, plant.n_states))                 # plant state [eta, nu, f]
@@ -147,17 +144,11 @@ def run_closed_loop(scenario: Scenario, vehicle: VehicleParams | None = None, *,
     for k in range(n_max):
         t = k * dt
         x = model.x
-        _, _, z, phi, theta, _, u, v, w, p, q, _ = x[:12].tolist()
-        eta3, nu3 = x[ETA3], x[NU3]
-        feed.extend(guidance.s, horizon, SEGMENTS_PER_STEP)
-        g = guidance.reference(eta3, sigma=1)
-        out = controller.compute(eta3, nu3, g.ref)
-        # NED vertical speed, third row of R(Theta) nu (4.4)
-        z_dot = -math.sin(theta) * u + math.cos(theta) * (math.sin(phi) * v + math.cos(phi) * w)
-        tau_z, zd = depth.step(scenario.depth, z, z_dot)
-        tau_k, tau_m = level_hold(phi, theta, p, q, tn.level)
-        tau = lead.step(np.array([out.tau[0], out.tau[1], tau_z, tau_k, tau_m, out.tau[2]]))
-        alloc = allocator.allocate(tau)
+        eta3 = x[ETA3]
+        g = guidance.reference(eta3)
+        c = cycle.step(x[:6], x[6:12], g.ref, g.z_d)
+        out, tau, zd = c.control, c.tau, c.zd
+        alloc = allocate(tau)
         X[k] = x
         rec["eta_d"][k] = g.ref.eta_d
         rec["eta_d_s"][k] = g.ref.eta_d_s
@@ -165,7 +156,7 @@ def run_closed_loop(scenario: Scenario, vehicle: VehicleParams | None = None, *,
         rec["f_cmd"][k] = alloc.f
         rec["z1"][k] = out.z1
         rec["z2"][k] = out.z2
-        rec["xi"][k] = controller.xi
+        rec["xi"][k] = cycle.xi
         rec1["s"][k] = g.s
         rec1["u_d"][k] = g.u_d
         rec1["z_d"][k] = zd[0]
@@ -176,7 +167,7 @@ def run_closed_loop(scenario: Scenario, vehicle: VehicleParams | None = None, *,
             break
         for _ in range(tn.substeps):
             model.step(alloc.f, sub_dt)
-        controller.integrate(out, dt)
+        cycle.integrate(c, dt)
         guidance.advance(g, dt)
         if progress is not None and t >= next_report:
             progress(t, scenario.duration)
@@ -198,40 +189,80 @@ def run_closed_loop(scenario: Scenario, vehicle: VehicleParams | None = None, *,
     return result
 
 
+#: Propeller disk area of a T200 (76 mm propeller) [m^2] and the density of water [kg/m^3]: the
+#: ideal (actuator-disk) power of a thrust f is |f|^1.5 / sqrt(2 rho A) (momentum theory). A
+#: real thruster draws several times that; the metric compares runs, it is not a battery budget.
+PROPELLER_AREA_M2 = math.pi * 0.038 ** 2
+WATER_DENSITY = 1000.0
+
+
+def thrust_energy(t: np.ndarray, forces: np.ndarray) -> float:
+    """Ideal (actuator-disk) energy [J] of thruster forces ``forces`` (N, m) [N] held from each
+    time of ``t`` (N,) [s] to the next (the last for the period before it)."""
+    if len(t) < 2:
+        return 0.0
+    dt = np.diff(t)
+    dt = np.append(dt, dt[-1])
+    power = (np.abs(forces) ** 1.5).sum(axis=1) / math.sqrt(2.0 * WATER_DENSITY * PROPELLER_AREA_M2)
+    return float(power @ dt)
+
+
 def summarize(r: ClosedLoopResult, thrusters: ThrusterParams) -> dict[str, float]:
     """Summary metrics of an in-process run (see :func:`path_metrics`)."""
     return path_metrics(r.t, r.eta, r.along, r.cross, r.heading_error, r.z_d, r.t_finish, r.path,
                         r.scenario.waypoints[-1], forces=r.f_cmd, f_min=thrusters.f_min,
-                        f_max=thrusters.f_max)
+                        f_max=thrusters.f_max, nu=r.nu, u_d=r.u_d, forces_t=r.t)
 
 
 def path_metrics(t: np.ndarray, eta: np.ndarray, along: np.ndarray, cross: np.ndarray,
                  heading_error: np.ndarray, z_d: np.ndarray, t_finish: float | None,
                  path: StepwisePath, final_waypoint: np.ndarray, *, forces: np.ndarray,
-                 f_min: np.ndarray, f_max: np.ndarray) -> dict[str, float]:
+                 f_min: np.ndarray, f_max: np.ndarray, nu: np.ndarray, u_d: np.ndarray,
+                 forces_t: np.ndarray) -> dict[str, float]:
     """Summary metrics of a run, in-process or read from a bag; errors are taken over the
     path-following phase (until s reaches the end of the path).
 
-    Inputs are the time series of the run: t (N,) [s], eta (N, 6), along/cross (N,) [m] (4.1e),
-    heading_error (N,) [rad], z_d (N,) depth reference [m], forces (M, m) the thruster commands
-    [N] with their limits f_min, f_max (m,); a command with a thruster at a limit counts as saturated.
-    Returns cross_track_max_m / _rms_m, along_track_max_m, heading_error_max_deg / _rms_deg,
-    distance_to_path_max_m (geometric, to the whole path), duration_s (time to reach the end of
-    the path; NaN if it did not), final_position_error_m (at the end of the run, from the last
-    waypoint), depth_error_max_m (|z - z_d| over the run), saturated_fraction (of the commands),
-    max_thruster_force_N (largest commanded |f|).
+    Inputs are the time series of the run: t (N,) [s], eta (N, 6), nu (N, 6), along/cross (N,)
+    [m] (4.1e), heading_error (N,) [rad], z_d (N,) depth reference [m], u_d (N,) desired speed
+    [m/s], forces (M, m) the thruster commands [N] at times forces_t (M,) [s] with their limits
+    f_min, f_max (m,); a command with a thruster at a limit counts as saturated.
+
+    Returns
+    -------
+    dict with cross_track_max_m / _rms_m (path-frame component), along_track_max_m / _rms_m /
+    _mean_m, distance_to_path_max_m / _rms_m (to the nearest point of the whole path: at a sharp
+    turn the path-frame component understates it), heading_error_max_deg / _rms_deg,
+    speed_error_max_mps / _rms_mps (sqrt(u^2 + v^2) - u_d), yaw_acceleration_rms_deg_s2
+    (oscillation: RMS of dr/dt), thrust_energy_J (ideal thruster energy, see
+    :func:`thrust_energy`) -- all over the path-following phase -- and duration_s (time to
+    reach the end of the path; NaN if it did not), final_position_error_m (at the end of the
+    run, from the last waypoint), depth_error_max_m (|z - z_d| over the run),
+    saturated_fraction (of the commands), max_thruster_force_N (largest commanded |f|).
     """
     saturated = (np.isclose(forces, f_max, rtol=0.0, atol=1e-9)
                  | np.isclose(forces, f_min, rtol=0.0, atol=1e-9)).any(axis=1)
-    follow = t <= (t_finish if t_finish is not None else t[-1])
+    t_end = t_finish if t_finish is not None else t[-1]
+    follow = t <= t_end
     dist = distance_to_path(path, eta[follow, :2])
+    speed_error = np.hypot(nu[follow, 0], nu[follow, 1]) - u_d[follow]
+    tf = t[follow]
+    r_dot = np.gradient(nu[follow, 5], tf) if tf.size > 1 else np.zeros(1)
+    f_follow = forces_t <= t_end
+    rms = lambda x: float(np.sqrt(np.mean(np.square(x))))  # noqa: E731
     return {
         "cross_track_max_m": float(np.abs(cross[follow]).max()),
-        "cross_track_rms_m": float(np.sqrt(np.mean(cross[follow] ** 2))),
+        "cross_track_rms_m": rms(cross[follow]),
         "along_track_max_m": float(np.abs(along[follow]).max()),
-        "heading_error_max_deg": float(np.degrees(np.abs(heading_error[follow]).max())),
-        "heading_error_rms_deg": float(np.degrees(np.sqrt(np.mean(heading_error[follow] ** 2)))),
+        "along_track_rms_m": rms(along[follow]),
+        "along_track_mean_m": float(np.mean(along[follow])),
         "distance_to_path_max_m": float(dist.max()),
+        "distance_to_path_rms_m": rms(dist),
+        "heading_error_max_deg": float(np.degrees(np.abs(heading_error[follow]).max())),
+        "heading_error_rms_deg": float(np.degrees(rms(heading_error[follow]))),
+        "speed_error_max_mps": float(np.abs(speed_error).max()),
+        "speed_error_rms_mps": rms(speed_error),
+        "yaw_acceleration_rms_deg_s2": float(np.degrees(rms(r_dot))),
+        "thrust_energy_J": thrust_energy(forces_t[f_follow], forces[f_follow]),
         "duration_s": float(t_finish) if t_finish is not None else float("nan"),
         "final_position_error_m": float(np.linalg.norm(eta[-1, :2] - final_waypoint)),
         "depth_error_max_m": float(np.abs(eta[:, 2] - z_d).max()),

@@ -32,14 +32,14 @@ import yaml
 from vortex_common.cliutil import ArgumentParser, run_cli
 from vortex_common.config import config_path, load_yaml, ros_parameters
 from vortex_msgs_py import contract as C
-from vortex_msgs_py.graph import NODES, NodeSpec
+from vortex_msgs_py.graph import NODES, ROUTE, SUPERVISOR, NodeSpec
 from vortex_msgs_py.node import PARENT_PID_VAR, StopFlag
 
 from .scenario import Scenario, _tuning_sections, load_scenario
-from .sil_summary import PROG, blame_stall, format_summary, run_problems
+from .sil_summary import PROG, approaches_json, blame_stall, format_summary, run_problems
 
 #: Exit codes: 0 done, 1 a node failed, 2 bad input, 4 the run is incomplete (messages not
-#: recorded, steps not answered), 130 interrupted.
+#: recorded, steps not answered), 5 the mission failed, 130 interrupted.
 EXIT_NODE_FAILED = 1
 EXIT_INCOMPLETE = 4
 EXIT_INTERRUPTED = 130
@@ -49,6 +49,12 @@ STOP_TIMEOUT_S = 10.0
 #: chain sim -> guidance -> controller -> allocator gets the CPU first; the recorder's deep
 #: queues (contract.STREAM_DEPTH) absorb its lag and it catches up when the chain waits.
 BACKGROUND_NICE = {"recorder": 10, "waypoint_source": 5, "path_generator": 5}
+#: Nodes started again when they die during a run (the robot launch file respawns them too).
+RESPAWN = frozenset(SUPERVISOR)
+#: How often each of them is started again at most in one run.
+RESPAWN_LIMIT = 5
+#: Exit code when the mission ended in MissionFailed or did not end within the run.
+EXIT_MISSION_FAILED = 5
 #: ROS domains vortex-sil picks from when ROS_DOMAIN_ID is not set (locked per run).
 DOMAIN_RANGE = range(1, 101)
 #: Domains Fast DDS can use with its default ports (ROS_DOMAIN_ID given by the user).
@@ -75,6 +81,7 @@ class SilResult:
     wall_s: float
     run_dir: Path
     killed: list[str] = field(default_factory=list)
+    respawned: list[str] = field(default_factory=list)
 
 
 # ----------------------------------------------------------------------------- environment
@@ -157,14 +164,19 @@ def ros_environment(domain: int, run_dir: Path) -> dict[str, str]:
 
 
 # ----------------------------------------------------------------------------- parameters
-def graph_nodes(record: bool) -> list[NodeSpec]:
-    """The nodes of a SIL run (the recorder only when recording)."""
-    return [n for n in NODES if record or n.name != "recorder"]
+def graph_nodes(record: bool, world: bool = False, mission: bool = False) -> list[NodeSpec]:
+    """The nodes of a SIL run: the recorder only when recording, the perception emulator only
+    when the scenario has a world, and either the supervisor (a mission) or the waypoint source
+    standing in for it (a fixed route)."""
+    left_out = set(ROUTE if mission else SUPERVISOR)
+    return [n for n in NODES if (record or n.name != "recorder")
+            and (world or n.name != "perception") and n.name not in left_out]
 
 
 def sil_parameters(scenario: Scenario, *, real_time: bool, duration: float | None,
                    bag: Path | None, topics: Sequence[str] | None,
-                   nodes: Sequence[NodeSpec], composed: bool = False) -> dict[str, Any]:
+                   nodes: Sequence[NodeSpec], composed: bool = False,
+                   run_dir: Path | None = None) -> dict[str, Any]:
     """The ROS 2 params-file mapping of a run: config/nodes.yaml (the nodes' run-time
     parameters), the scenario's tuning (config/tuning.yaml with the scenario's overrides), sim
     time everywhere but in the simulator, and the scenario for the simulator and the waypoint
@@ -189,21 +201,47 @@ def sil_parameters(scenario: Scenario, *, real_time: bool, duration: float | Non
     for n in nodes:
         if any(p.name == "pairing" for p in getattr(n.node_class(), "PARAMS", ())):
             out[n.name]["ros__parameters"]["pairing"] = pairing
+    recorded = list(topics) if topics else None
+    if "recorder" in names and not topics and "perception" not in names:
+        # no world: the perception emulator's topics would stay empty; leaving them out keeps
+        # the recorder's discovery as small as the graph
+        recorded = [t for t in out["recorder"]["ros__parameters"].get(
+            "topics", [t.name for t in C.TOPICS]) if C.topic(t).publisher != "perception"]
     sim = out["simulator"]["ros__parameters"]
     sim.update(scenario_file=scenario.source, step_s=scenario.tuning.dt, real_time=real_time,
-               wait_for_subscribers=C.format_expected(C.expected_subscribers(dds_readers, topics)),
+               wait_for_subscribers=C.format_expected(C.expected_subscribers(dds_readers,
+                                                                             recorded)),
                progress=True)
     if duration is not None:
         sim["duration_s"] = float(duration)
-    out["waypoint_source"]["ros__parameters"]["scenario_file"] = scenario.source
+    if "waypoint_source" in names:
+        out["waypoint_source"]["ros__parameters"]["scenario_file"] = scenario.source
+    if "mission_manager" in names:
+        mm = out["mission_manager"]["ros__parameters"]
+        mm.update(mission_file=scenario.mission.source,
+                  start_delay_s=float(scenario.mission_start_delay))
+        if scenario.perception is not None:
+            z = scenario.perception.zones
+            mm.update(front_range_m=float(z.front_range_m),
+                      front_half_angle_deg=float(z.front_half_angle_deg),
+                      camera_rate_hz=float(scenario.perception.camera_rate_hz))
+        if run_dir is not None:
+            mm["objective_file"] = str(run_dir / "objective.json")
+    out["guidance"]["ros__parameters"]["control_period_s"] = scenario.tuning.dt
+    if "perception" in names and scenario.world is not None:
+        per = out["perception"]["ros__parameters"]
+        per["world_file"] = scenario.world.source
+        per["scenario_file"] = scenario.source      # its world, with its own obstacles
+        if scenario.perception is not None:
+            per.update(scenario.perception.as_parameters())
     if "recorder" in names:
         # lockstep waits for a recorder that falls behind (starved of CPU by other work on the
         # machine) rather than overflow the queues towards it
         sim["recorder_lag_s"] = C.RECORDER_LAG_S
         rec = out["recorder"]["ros__parameters"]
         rec["output"] = str(bag)
-        if topics:
-            rec["topics"] = list(topics)
+        if recorded is not None:
+            rec["topics"] = recorded
     return out
 
 
@@ -257,15 +295,21 @@ def _state(pid: int) -> str:
 
 def run_processes(nodes: Sequence[NodeSpec], params_file: Path, env: dict[str, str],
                   run_dir: Path, stop: StopFlag, stopped: set[str] | None = None
-                  ) -> tuple[int, str | None, str, list[str]]:
+                  ) -> tuple[int, str | None, str, list[str], list[str]]:
     """Start every node as a process, wait for the simulator to finish, stop the rest.
 
-    Returns (exit code, failed node, reason, killed nodes); ``stopped`` gets the nodes found
-    stopped (SIGSTOP, state T) when the run ended.
+    A supervisor node that dies is started again (as a launch file's ``respawn``, at most
+    :data:`RESPAWN_LIMIT` times each; the mission manager resumes from its objective store);
+    any other node that dies stops the run.
+
+    Returns (exit code, failed node, reason, killed nodes, respawns as "node (exit code)");
+    ``stopped`` gets the nodes found stopped (SIGSTOP, state T) when the run ended.
     """
     stopped = set() if stopped is None else stopped
     logs = run_dir / "logs"
     procs: dict[str, subprocess.Popen] = {}
+    specs = {spec.name: spec for spec in nodes}
+    respawned: list[str] = []                 # "node (exit code N)", in order
     code, failed, reason = 0, None, ""
     try:
         for spec in nodes:
@@ -277,6 +321,14 @@ def run_processes(nodes: Sequence[NodeSpec], params_file: Path, env: dict[str, s
             sim = procs["simulator"].poll()
             dead = [(n, p.returncode) for n, p in procs.items()
                     if n != "simulator" and p.poll() is not None]
+            for n, rc in list(dead):
+                times = sum(1 for r in respawned if r.split(" ", 1)[0] == n)
+                if n in RESPAWN and sim is None and times < RESPAWN_LIMIT:
+                    print(f"{PROG}: node '{n}' exited with code {rc}: respawning it",
+                          file=sys.stderr, flush=True)
+                    respawned.append(f"{n} (exit code {rc})")
+                    procs[n] = start_node(specs[n], params_file, env, logs, append=True)
+                    dead.remove((n, rc))
             if dead:
                 failed, rc = dead[0]
                 code = EXIT_NODE_FAILED
@@ -297,15 +349,16 @@ def run_processes(nodes: Sequence[NodeSpec], params_file: Path, env: dict[str, s
     finally:
         stopped.update(n for n, p in procs.items() if _state(p.pid) == "T")
         killed = _stop_all(procs)
-    return code, failed, reason, killed
+    return code, failed, reason, killed, respawned
 
 
-def start_node(spec: NodeSpec, params_file: Path, env: dict[str, str], logs: Path) -> subprocess.Popen:
+def start_node(spec: NodeSpec, params_file: Path, env: dict[str, str], logs: Path,
+               append: bool = False) -> subprocess.Popen:
     """Start a node's console script in a session of its own (a Ctrl-C in the terminal reaches
-    vortex-sil only, which stops the nodes in order); output to ``logs/<node>.log``, the
-    simulator's progress lines to this terminal."""
+    vortex-sil only, which stops the nodes in order); output to ``logs/<node>.log`` (appended
+    to when respawned), the simulator's progress lines to this terminal."""
     logs.mkdir(exist_ok=True)
-    with open(logs / f"{spec.name}.log", "wb") as log:
+    with open(logs / f"{spec.name}.log", "ab" if append else "wb") as log:
         cmd = node_command(spec) + ["--ros-args", "--params-file", str(params_file)]
         return subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL,
                                 stdout=None if spec.name == "simulator" else log, stderr=log,
@@ -469,6 +522,8 @@ def run_composed(nodes: Sequence[NodeSpec], params_file: Path, env: dict[str, st
             code = EXIT_NODE_FAILED
         executor.shutdown(timeout_sec=1.0)
     finally:
+        for n in built:                   # the recorder (a process) may still be behind
+            n.flush()
         for n in built:
             stats[n.get_name()] = n.stats()
             n.write_stats()
@@ -484,9 +539,9 @@ def run_sil(scenario: Scenario, *, bag: Path | None = None, real_time: bool = Fa
     """Run ``scenario`` on the graph; record to ``bag`` if given. See the module docstring."""
     run_dir = Path(run_dir or tempfile.mkdtemp(prefix="vortex-sil-"))
     (run_dir / "stats").mkdir(parents=True, exist_ok=True)
-    nodes = graph_nodes(bag is not None)
+    nodes = graph_nodes(bag is not None, scenario.world is not None, scenario.mission is not None)
     params = sil_parameters(scenario, real_time=real_time, duration=duration, bag=bag,
-                            topics=topics, nodes=nodes, composed=composed)
+                            topics=topics, nodes=nodes, composed=composed, run_dir=run_dir)
     check_parameters(params, nodes, scenario.source)
     params_file = run_dir / "params.yaml"
     params_file.write_text(yaml.safe_dump(params, sort_keys=False))
@@ -506,9 +561,10 @@ def run_sil(scenario: Scenario, *, bag: Path | None = None, real_time: bool = Fa
                     [n for n in nodes if n.name != "recorder"], params_file, env, stop, procs)
             finally:
                 killed = _stop_all(procs)
+            respawned = []
         else:
-            code, failed, reason, killed = run_processes(nodes, params_file, env, run_dir, stop,
-                                                         stopped)
+            code, failed, reason, killed, respawned = run_processes(nodes, params_file, env,
+                                                                    run_dir, stop, stopped)
             stats = {}
         for f in sorted((run_dir / "stats").glob("*.json")):
             try:
@@ -524,7 +580,8 @@ def run_sil(scenario: Scenario, *, bag: Path | None = None, real_time: bool = Fa
         culprit, why = blame_stall(stats, sim, stopped, [n.name for n in nodes])
         failed, reason = culprit, f"{sim['stalled']}: {why}"
     result = SilResult(exit_code=code, failed=failed, reason=reason, stats=stats, bag=bag,
-                       wall_s=time.monotonic() - t0, run_dir=run_dir, killed=killed)
+                       wall_s=time.monotonic() - t0, run_dir=run_dir, killed=killed,
+                       respawned=respawned)
     if code == 0:
         problems = run_problems(result, lockstep=not real_time,
                                 expected=[n.name for n in nodes])
@@ -583,32 +640,63 @@ def main_args(argv: Sequence[str] | None) -> int:
         shutil.rmtree(run_dir, ignore_errors=True)
         raise
     metrics = None
+    approaches = None
+    mission = None
     if result.exit_code == 0 and bag.exists():
         from vortex_msgs_py.bag import BagError
-        from .bag_metrics import bag_metrics, read_run
-        if args.topics is None or {C.ODOMETRY.name, C.REFERENCE.name, C.SEGMENTS.name} <= set(args.topics):
-            try:
+        from .bag_metrics import BagDataError, bag_metrics, read_mission, read_odometry, read_run
+        try:
+            if scenario.mission is not None:
+                mission = read_mission(bag)
+                if not mission.complete:
+                    result.exit_code = EXIT_MISSION_FAILED
+                    result.reason = (f"the mission ended in '{mission.outcome}'" if mission.states
+                                     and mission.outcome.startswith("MissionFailed") else
+                                     f"the mission did not end (last state "
+                                     f"'{mission.outcome or 'none'}') within the run")
+            elif args.topics is None or {C.ODOMETRY.name, C.REFERENCE.name, C.SEGMENTS.name} <= set(args.topics):
                 run = read_run(bag)
-            except BagError as exc:
-                result.exit_code = EXIT_INCOMPLETE
-                result.reason = f"the bag is incomplete: {exc}"
-            else:
                 metrics = bag_metrics(run)
                 if args.figure:
                     from .bag_metrics import bag_figure
                     from .plots import save
                     save(bag_figure(run, metrics, scenario.name, scenario.description),
                          args.figure)
+            if scenario.world is not None and (args.topics is None or C.ODOMETRY.name in args.topics):
+                from .shapes import load_hull
+                from .world import hull_clearances
+                t, eta, nu = read_odometry(bag)
+                approaches = hull_clearances(scenario.world, load_hull(), t, eta)
+                if mission is not None and args.figure:
+                    from .mission_plot import mission_figure
+                    from .plots import save
+                    save(mission_figure(scenario.world, t, eta, nu, mission.states, mission.modes,
+                                        mission.risk_windows(), approaches,
+                                        f"{scenario.name}: {scenario.description}"), args.figure)
+        except (BagError, BagDataError) as exc:      # no metrics from a partial bag
+            result.exit_code = EXIT_INCOMPLETE
+            result.reason = f"the bag is incomplete: {exc}"
+            metrics = approaches = mission = None
     if final is not None and bag.exists():
         os.replace(bag, final)
         result.bag = final
-    print(format_summary(scenario, result, metrics, args.composed, args.real_time))
+    print(format_summary(scenario, result, metrics, args.composed, args.real_time, approaches,
+                         mission))
     if result.killed:
         print(f"{PROG}: warning: killed {', '.join(result.killed)} (did not stop within "
               f"{STOP_TIMEOUT_S:g} s)", file=sys.stderr)
-    if metrics and args.json:
+    if (metrics or approaches or mission) and args.json:
+        out: dict[str, Any] = {"scenario": scenario.name, **(metrics or {})}
+        if mission is not None:
+            out["mission"] = mission.outcome
+            out["mission_states"] = [[t, s] for t, s in mission.states]
+            out["risk_windows"] = [list(w) for w in mission.risk_windows()]
+            out["respawned"] = result.respawned
+        if approaches is not None:
+            out["closest_approach"] = approaches_json(approaches)
+            out["collision"] = any(a.collision for a in approaches)
         tmp = Path(f"{args.json}.{os.getpid()}.part")
-        tmp.write_text(json.dumps({"scenario": scenario.name, **metrics}, indent=1))
+        tmp.write_text(json.dumps(out, indent=1))
         os.replace(tmp, args.json)
     if result.exit_code:
         print(f"{PROG}: error: {result.reason}", file=sys.stderr)

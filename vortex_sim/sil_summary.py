@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING, Sequence
 if TYPE_CHECKING:
     from .scenario import Scenario
     from .sil import SilResult
+    from .world import Approach
 
 PROG = "vortex-sil"   #: the launcher's name, in what it prints
 
@@ -103,10 +104,58 @@ def run_problems(result: SilResult, lockstep: bool, expected: Sequence[str]) -> 
             out.append(f"the thrust allocator's watchdog commanded zero thrust {trips} times "
                        "(wrenches went missing)")
     return out
+def approaches_json(approaches: list[Approach]) -> dict[str, dict]:
+    """The closest approaches as JSON: name -> class, distance [m], time [s], touched,
+    collision, reached_at [s] or null."""
+    return {a.name: {"class": a.cls, "distance_m": round(a.distance, 4), "t_s": round(a.t, 3),
+                     "touched": a.touched, "collision": a.collision, "reached_at_s": a.reached_at}
+            for a in approaches}
+
+
+def format_approaches(approaches: list[Approach]) -> list[str]:
+    """Lines of the summary: the hull's closest approach to each object and obstacle."""
+    lines = ["  closest approach of the hull (m, at s):"]
+    row = []
+    for a in approaches:
+        if a.touched:
+            what = f"touched at {a.reached_at:.1f} s"
+        elif a.collision:
+            what = f"COLLISION at {a.reached_at:.1f} s"
+        else:
+            what = f"{a.distance:.2f} at {a.t:.1f}"
+        row.append(f"{a.name} {what}")
+    for k in range(0, len(row), 3):
+        lines.append("    " + ", ".join(row[k:k + 3]))
+    hits = [a.name for a in approaches if a.collision]
+    lines.append(f"  collision: {'yes, with ' + ', '.join(hits) if hits else 'none'}")
+    return lines
+
+
+def format_mission(mission) -> list[str]:
+    """Lines of the summary of a mission run (a :class:`~.bag_metrics.MissionRun`)."""
+    if not mission.states:
+        return ["  mission: no mission state recorded"]
+    t_end = mission.states[-1][0]
+    started = next((t for t, s in mission.states if s != "Idle"), t_end)
+    tasks = []
+    for _, s in mission.states:
+        task = s.split("/", 1)[0]
+        if "/" in s and task != "Aborting" and (not tasks or tasks[-1] != task):
+            tasks.append(task)
+    retries = sum(1 for a, b in zip(mission.states, mission.states[1:])
+                  if a[1].split("/")[0] == b[1].split("/")[0] and b[1].endswith("/SetDepth"))
+    lines = [f"  mission: {mission.outcome} at t = {t_end:.1f} s ({t_end - started:.1f} s after "
+             f"the start); {len(tasks)} tasks entered, {retries} retried"]
+    windows = mission.risk_windows()
+    if windows:
+        spans = ", ".join(f"{a:.1f}-{b:.1f} s" for a, b in windows)
+        lines.append(f"  risk handling (RISK_DP): {len(windows)} time(s), {spans}")
+    return lines
 
 
 def format_summary(scenario: Scenario, result: SilResult, metrics: dict[str, float] | None,
-                   composed: bool, real_time: bool) -> str:
+                   composed: bool, real_time: bool, approaches: list[Approach] | None = None,
+                   mission=None) -> str:
     """The human-readable summary vortex-sil prints."""
     sim = result.stats.get("simulator", {})
     how = "composed (one process)" if composed else f"{len(result.stats) or '?'} processes"
@@ -142,4 +191,10 @@ def format_summary(scenario: Scenario, result: SilResult, metrics: dict[str, flo
             f"  largest thruster command {m['max_thruster_force_N']:.1f} N, saturated "
             f"{100 * m['saturated_fraction']:.1f} % of steps",
         ]
+    if mission is not None:
+        lines += format_mission(mission)
+    if result.respawned:
+        lines.append(f"  respawned: {', '.join(result.respawned)}")
+    if approaches:
+        lines += format_approaches(approaches)
     return "\n".join(lines)

@@ -20,7 +20,7 @@ from vortex_common.latency import LatencyHistogram, StampRing
 from vortex_control.vehicle import load_vehicle
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.cdr import OdometryEncoder, forces_from_cdr
-from vortex_msgs_py.convert import clock_msg
+from vortex_msgs_py.convert import clock_msg, mission_state_from_msg, stamp_ns
 from vortex_msgs_py.node import VortexNode, run_node
 from vortex_msgs_py.parameters import Param, ParameterError
 
@@ -35,8 +35,8 @@ TIMES_KEPT = 65_536
 
 SIMULATOR_PARAMS = (
     Param("vehicle_file", "vehicle.yaml", "vehicle description of the plant"),
-    Param("scenario_file", "", "scenario (start pose, model error alpha, bias, last waypoint, "
-          "duration, settle); empty: start at the origin, nominal plant, run until stopped"),
+    Param("scenario_file", "", "scenario (start pose, model error alpha, bias, thruster time "
+          "constant, last waypoint, duration, settle); empty: start at the origin, nominal plant, run until stopped"),
     Param("step_s", 0.02, "simulation step = odometry period [s]", low=1e-4, high=1.0),
     Param("clock_period_s", 0.1, "publish /clock every this much sim time (rounded to whole "
           "steps) [s]. Every node with use_sim_time takes each /clock, so every step would "
@@ -68,10 +68,10 @@ SIMULATOR_PARAMS = (
           "long [s wall]", low=0.1, high=600.0),
     Param("progress", False, "print progress (sim time, real-time factor) every 5 s on stdout"),
     Param("recorder_lag_s", 0.0, "lockstep: hold the next step while the recorder's "
-          "/recorder/progress is more than this much sim time behind, and at the end wait until "
-          "it has caught up, so that no queue towards a recorder starved of CPU overflows (the "
-          "stream queues hold 1000 messages: 20 s at 50 Hz); 0: no recorder to wait for [s]",
-          low=0.0, high=10.0),
+          "/recorder/progress is more than this much sim time behind (until it is within half "
+          "of it), and at the end wait until it has caught up, so that no queue towards a "
+          "recorder starved of CPU overflows (the stream queues hold 1000 messages: 20 s at "
+          "50 Hz); 0: no recorder to wait for [s]", low=0.0, high=18.0),
 )
 
 
@@ -92,11 +92,14 @@ class SimulatorNode(VortexNode):
         p = self.p
         vehicle = load_vehicle(p["vehicle_file"])
         self.goal: np.ndarray | None = None
+        self.mission = False
         if p["scenario_file"]:
             sc = load_scenario(p["scenario_file"])
-            self.goal = sc.waypoints[-1]
+            self.goal = sc.waypoints[-1] if sc.waypoints is not None else None
+            self.mission = sc.mission is not None
             plant = PlantParams.from_vehicle(vehicle, alpha=sc.alpha, bias=sc.bias,
-                                             bias_slow=sc.bias_slow, bias_period=sc.bias_period)
+                                             bias_slow=sc.bias_slow, bias_period=sc.bias_period,
+                                             time_constant=sc.thruster_time_constant)
             eta0, duration, self.settle = sc.eta0, sc.duration, sc.settle
         else:
             plant = PlantParams.from_vehicle(vehicle)
@@ -131,20 +134,20 @@ class SimulatorNode(VortexNode):
         self.sent_wall: int | None = None      # perf_counter_ns when odometry k was published
         self.latency_us = LatencyHistogram()    # round trip odometry -> forces, steady state
         self.odometry_times = StampRing(TIMES_KEPT)   # (stamp, CLOCK_MONOTONIC ns)
-        # flow control towards the recorder (lockstep): its progress, a step held for it, an
-        # end that waits for it
+        # flow control towards the recorder (lockstep): its progress, and waits for it
         self.lag_ns = int(p["recorder_lag_s"] * NS) if self.lockstep else 0
         self.recorder_ns = 0
-        self.held = False
-        self.ending: str | None = None
         self.last_sent_ns = 0
         self.holds = 0
+        self.held_s = 0.0                        # wall time spent waiting for the recorder
         self.stalled: str | None = None          # why the lockstep stalled waiting for forces
         self.pub_clock = self.publisher(C.CLOCK)
         self.pub_odom = self.publisher(C.ODOMETRY)
-        self.subscribe(C.RECORDER_PROGRESS, self.on_recorder_progress)
+        self.progress_sub = self.subscribe(C.RECORDER_PROGRESS, self.on_recorder_progress)
         self.odom_encoder = OdometryEncoder()
         self.subscribe(C.FORCES, self.on_forces, raw=True, latest=not self.lockstep)
+        self.mission_state = ""
+        self.subscribe(C.MISSION_STATE, self.on_mission_state)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         if p["real_time"]:
             self.create_timer(p["step_s"], self.on_real_time_tick, clock=steady)
@@ -188,37 +191,68 @@ class SimulatorNode(VortexNode):
         if self.k >= self.n_steps:
             self.finish("end of the scenario's duration")
         elif self.t_arrived_ns is not None and self.t_ns >= self.t_arrived_ns + self.settle * NS:
-            self.finish(f"at the last waypoint since t = {self.t_arrived_ns / NS:.2f} s")
+            if self.mission:
+                self.finish(f"the mission ended ({self.mission_state}) at t = "
+                            f"{self.t_arrived_ns / NS:.2f} s")
+            else:
+                self.finish(f"at the last waypoint since t = {self.t_arrived_ns / NS:.2f} s")
+
+    def on_mission_state(self, msg) -> None:
+        """A mission run ends settle_s after the mission does (the state arrives asynchronously to
+        the lockstep, so a mission run's length may vary by a step or two)."""
+        state = self.decode("mission state", mission_state_from_msg, msg)
+        if state is None:
+            return
+        self.mission_state = state
+        if self.t_arrived_ns is None and (state == "MissionComplete"
+                                          or state.startswith("MissionFailed")):
+            self.t_arrived_ns = self.t_ns
 
     def finish(self, why: str) -> None:
         if self.done:
             return
         if self.lag_ns and self.recorder_ns < self.last_sent_ns:
-            self.ending = why          # done once the recorder has what was sent (on_progress)
-            self.wait_since = time.monotonic()
-            return
+            self.wait_for_recorder(self.last_sent_ns)    # it has everything sent, then stop
         self.done = True
         self.get_logger().info(f"{why}: stopped at t = {self.t_ns / NS:.2f} s after "
                                f"{self.k} steps")
 
     def on_recorder_progress(self, msg) -> None:
-        """The recorder has written everything up to ``msg``'s time: release a held step, or
-        the end."""
-        from vortex_msgs_py.convert import stamp_ns
-        self.recorder_ns = stamp_ns(msg.clock)
-        if not self.lag_ns:
-            return
-        if self.ending is not None:
-            if self.recorder_ns >= self.last_sent_ns:
-                why, self.ending = self.ending, None
-                self.finish(why)
-            return
-        if self.held:
-            self.wait_since = time.monotonic()            # it moves: not a stall
-            if self.t_ns - self.recorder_ns <= self.lag_ns:
-                self.held = False
-                self.waiting = True
-                self.publish_state()
+        """The recorder has written everything up to ``msg``'s time."""
+        self.recorder_ns = max(self.recorder_ns, stamp_ns(msg.clock))
+
+    def wait_for_recorder(self, t_ns: int) -> bool:
+        """Lockstep flow control: block, inside this callback, until the recorder has written up
+        to sim time ``t_ns``, taking its /recorder/progress straight from the subscription
+        (not through the executor: nothing else in this process runs meanwhile, so the order in
+        which composed nodes see their messages and timers is that of a run without the wait,
+        and the recorder, a process of its own, gets the CPU). At most stall_timeout_s; False
+        (and the run fails, naming the recorder) if it made no progress for that long."""
+        sub = self.progress_sub
+        if sub is None:                 # (served in-process: never behind)
+            return True
+        self.holds += 1
+        t0 = last = time.monotonic()
+        timeout = self.p["stall_timeout_s"]
+        while self.recorder_ns < t_ns:
+            with sub.handle:
+                taken = sub.handle.take_message(sub.msg_type, sub.raw)
+            now = time.monotonic()
+            if taken is not None:
+                before = self.recorder_ns
+                self.recorder_ns = max(self.recorder_ns, stamp_ns(taken[0].clock))
+                if self.recorder_ns > before:
+                    last = now
+                continue
+            if now - last > timeout:
+                self.held_s += now - t0
+                self.fail(f"lockstep stalled at t = {self.t_ns / NS:.2f} s: the recorder "
+                          f"reported no progress for {timeout:g} s (it has written up to "
+                          f"t = {self.recorder_ns / NS:.2f} s)")
+                return False
+            time.sleep(0.002)
+        self.held_s += time.monotonic() - t0
+        return True
 
     def missing(self) -> list[str]:
         """What the graph still lacks: ``topic (have/want)`` for each short topic."""
@@ -262,16 +296,10 @@ class SimulatorNode(VortexNode):
             self.resends += 1                              # no answer yet: the first message
             self.last_send = now                           # may have been lost in discovery
             self.publish_state()
-        if (self.waiting or self.held or self.ending is not None) and \
-                now - self.wait_since > self.p["stall_timeout_s"]:
-            if self.held or self.ending is not None:
-                self.fail(f"lockstep stalled at t = {self.t_ns / NS:.2f} s: the recorder "
-                          f"reported no progress for {self.p['stall_timeout_s']:g} s (it has "
-                          f"written up to t = {self.recorder_ns / NS:.2f} s)")
-            else:
-                self.stalled = f"lockstep stalled at t = {self.t_ns / NS:.2f} s"
-                self.fail(f"{self.stalled}: no thruster forces within "
-                          f"{self.p['stall_timeout_s']:g} s")
+        if self.waiting and now - self.wait_since > self.p["stall_timeout_s"]:
+            self.stalled = f"lockstep stalled at t = {self.t_ns / NS:.2f} s"
+            self.fail(f"{self.stalled}: no thruster forces within "
+                      f"{self.p['stall_timeout_s']:g} s")
         self.report(now)
 
     def on_real_time_tick(self) -> None:
@@ -313,15 +341,15 @@ class SimulatorNode(VortexNode):
 
     def step_and_publish(self) -> None:
         self.advance()
-        if self.done or self.ending is not None:
+        if self.done:
             self.waiting = False
             return
-        self.wait_since = time.monotonic()
         if self.lag_ns and self.t_ns - self.recorder_ns > self.lag_ns:
-            self.held = True              # the recorder is behind: let it catch up first
-            self.waiting = False          # (forces now answer no step)
-            self.holds += 1
-            return
+            # the recorder is behind: let it catch up to half the lag before the next step
+            if not self.wait_for_recorder(self.t_ns - self.lag_ns // 2):
+                self.waiting = False
+                return
+        self.wait_since = time.monotonic()
         self.publish_state()
 
     def fail(self, why: str) -> None:
@@ -344,8 +372,10 @@ class SimulatorNode(VortexNode):
         out.update(steps=self.k, sim_time_s=self.t_ns / NS, wall_time_s=wall,
                    real_time_factor=(self.t_ns / NS) / wall if wall > 0 else None,
                    unsolicited_forces=self.unsolicited, first_step_resends=self.resends,
-                   recorder_holds=self.holds, held=self.held, stalled=self.stalled,
-                   last_sent_ns=self.last_sent_ns if self.started else None)
+                   recorder_holds=self.holds, recorder_wait_s=self.held_s,
+                   stalled=self.stalled,
+                   last_sent_ns=self.last_sent_ns if self.started else None,
+                   mission_state=self.mission_state)
         if self.latency_us.count:
             out["odometry_times"] = self.odometry_times.pairs()
             out["latency_us"] = self.latency_us.summary()
