@@ -255,12 +255,11 @@ def test_a_stalled_lockstep_names_the_node_that_did_not_answer(request, tmp_path
     nodes = cfg / "nodes.yaml"
     nodes.write_text(nodes.read_text().replace("stall_timeout_s: 10.0", "stall_timeout_s: 2.0"))
     domain = domain_for(request.node.nodeid)
-    p = start_sil(["--scenario", SHORT], sil_env(domain, tmp_path, VORTEX_CONFIG_DIR=str(cfg)))
+    bag = tmp_path / "stall.mcap"
+    p = start_sil(["--scenario", "path_a", "--record", bag],
+                  sil_env(domain, tmp_path, VORTEX_CONFIG_DIR=str(cfg)))
     try:
-        end = time.monotonic() + 60
-        while time.monotonic() < end and not pids(domain, "vortex-simulator"):
-            time.sleep(0.1)
-        time.sleep(4.0)
+        wait_for_recording(domain, bag)
         victim = pids(domain, "vortex-controller")
         assert victim
         os.kill(victim[0], signal.SIGSTOP)
