@@ -11,10 +11,12 @@ recorder:
              /guidance/reference, /guidance/reference_pose, /guidance/status,
              /supervisor/control_mode, /supervisor/mode_request,
              /supervisor/risk_state, /supervisor/mission_state, /supervisor/dp_setpoint,
-             /supervisor/speed, /supervisor/segment_table, /control/wrench, /control/state, /thrusters/forces,
+             /supervisor/speed, /supervisor/segment_table, /control/wrench, /control/state,
+             /thrusters/forces,
              /perception/gate, /perception/path_marker, /perception/buoy, /perception/bin,
              /perception/torpedo_board, /perception/octagon, /perception/obstacles,
-             /perception/pinger, /perception/pinger_frequency, /world/obstacles, /world/markers]
+             /perception/pinger, /perception/pinger_frequency, /world/obstacles, /world/markers,
+             /thrusters/health, /thrusters/pwm, /control/kill_switch]
     chunk_size_kib: 32              # MCAP chunk [KiB]; a SIGKILL loses the chunk in progress
     flush_period_s: 1.0             # also close a chunk this old [s wall]
 
@@ -86,6 +88,14 @@ perception:
     miss_probability: 0.0
     false_positive_probability: 0.0
     dropouts_s: ""                  # "start:end, ..." [s]
+
+thruster_interface:
+  ros__parameters:
+    vehicle_file: vehicle.yaml      # thrusters.interface: ESC direction, trim, dead band, channels
+    supply_voltage_V: 12.0          # the thrusters' supply [V] (thesis sec. 3.3); 10..20
+    watchdog_timeout_s: 0.5         # neutral after this long without valid forces [s]
+    neutral_period_s: 0.1           # neutral pulses repeated this often while neutral [s]
+    start_killed: false             # true: off until /control/kill_switch says false
 
 simulator:
   ros__parameters:

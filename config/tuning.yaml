@@ -1,6 +1,20 @@
 # Default tuning of the guidance and control stack, in ROS 2 params-file format (one section per
 # node; the in-process closed loop reads the same file). Units: SI. Scenario files override
 # single values under `tuning:` with the same node/parameter names.
+# Thrust allocation (sec. 3.3; weights and priorities are our addition: docs/allocation.md), in
+# the wildcard section because two nodes take them: the thrust allocator, and the controller,
+# whose lead filter acts on what the same allocator attains (vortex_control/lead.py). Nodes that
+# do not declare them ignore them. (A scenario's overrides go under `thrust_allocator:`.)
+/**:
+  ros__parameters:
+    # Per-DOF weight of the wrench error [1/N, 1/(N m)]; 0 = one over the DOF's attainable half
+    # range (vortex-allocate --limits), so no unit dominates; all 1.0 = the thesis's 2-norm.
+    dof_weights: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    # c_j of the least-norm objective sum c_j f_j^2 (wear, a weak thruster), one per thruster
+    thruster_weights: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
+    # Strict priority under saturation, highest first; "none" = one weighted problem
+    priority: "heave,roll,pitch > yaw > surge,sway"
+
 path_generator:
   ros__parameters:
     # lambda of sec. 6.1.2: length of the path tangent at the waypoints [m per unit theta]
@@ -43,6 +57,17 @@ controller:
     lag_compensation_s: 0.4         # T_lag, the thruster time constant to cancel [s]; 0 = off
     lag_filter_s: 0.1               # T_f, the lag left [s]; high-frequency gain T_lag/T_f = 4
     control_period_s: 0.02          # [s] (50 Hz)
+
+thrust_allocator:
+  ros__parameters:
+    # (the allocation settings dof_weights, thruster_weights, priority: in "/**" above)
+    # Failure detector (vortex_control/failure_detector.py): a thruster whose estimated
+    # effectiveness stays below the threshold is reported failed on /thrusters/health.
+    failure_detection: true
+    detection_threshold: 0.4        # effectiveness (1 healthy, 0 dead) below which it has failed
+    detection_confirm_s: 0.4        # for this long [s]
+    detection_min_force_N: 2.0      # judged only while commanded at least this much [N]
+    odometry_velocity_noise: [0.005, 0.002]   # std of the odometry's velocity [m/s, rad/s]
 
 simulator:
   ros__parameters:

@@ -16,6 +16,7 @@ from rclpy.parameter import Parameter
 
 from vortex_control.controller_node import ControllerNode
 from vortex_control.thrust_allocator_node import ThrustAllocatorNode
+from vortex_control.thruster_interface_node import ThrusterInterfaceNode
 from vortex_guidance.guidance_node import GuidanceNode
 from vortex_guidance.path_generator_node import PathGeneratorNode
 from vortex_msgs_py import contract as C
@@ -41,7 +42,8 @@ class Feeder(Node):
         self.got: dict[str, list] = {t.name: [] for t in C.TOPICS}
         self.got_at: dict[str, list] = {t.name: [] for t in C.TOPICS}   # sim time [ns] when heard
         self.t_ns = 0
-        for t in (C.SEGMENTS, C.PATH, C.REFERENCE, C.WRENCH, C.FORCES, C.ODOMETRY):
+        for t in (C.SEGMENTS, C.PATH, C.REFERENCE, C.WRENCH, C.FORCES, C.ODOMETRY, C.HEALTH,
+                  C.PWM):
             self.create_subscription(t.msg_type, t.name, self._keeper(t.name), C.reader_qos(t))
 
     def _keeper(self, name):
@@ -264,6 +266,166 @@ def test_allocator_rejects_nan_wrench_and_watchdog_zeroes_thrust(ros):
     assert ros.spin_until(lambda: not alloc.holding)
 
 
+def test_allocator_takes_health_reports_within_one_step(ros, vehicle):
+    """A report on /thrusters/health reconfigures the allocator before the next wrench: the
+    failed thruster gets exactly 0 N, a derated one stays within its scaled bounds, the others
+    give what the core allocator with that health gives; malformed reports are rejected."""
+    from vortex_control.allocation import DEFAULT_PRIORITY, ThrustAllocator
+    alloc = ros.add(ThrustAllocatorNode(context=ros.context, parameter_overrides=SIM_TIME))
+    feed = ros.add(Feeder(ros.context))
+    assert matched(ros, feed, C.WRENCH) and matched(ros, feed, C.HEALTH)
+    assert matched(ros, feed, C.CLOCK, 2)
+    feed.clock(NS)
+    assert clock_reaches(ros, alloc, NS)
+    core = ThrustAllocator.from_params(vehicle.thrusters, dof_weights="range",
+                                       priority=DEFAULT_PRIORITY)
+    tau = [30.0, -10.0, 20.0, 1.0, 0.5, 6.0]
+
+    def allocate(t):
+        n = len(feed.got[C.FORCES.name])
+        feed.send(C.WRENCH, V.wrench_msg(t, tau))
+        assert ros.spin_until(lambda: len(feed.got[C.FORCES.name]) == n + 1)
+        return V.forces_from_msg(feed.got[C.FORCES.name][-1], 8)
+    np.testing.assert_allclose(allocate(NS), core.allocate(np.array(tau)).f, atol=1e-12)
+    health = [1.0, 1.0, 0.0, 1.0, 1.0, 1.0, 1.0, 0.5]
+    feed.send(C.HEALTH, V.health_msg(NS, "operator", health))
+    assert ros.spin_until(lambda: len(alloc.reconfigurations) == 1)
+    f = allocate(NS + 20_000_000)
+    assert f[2] == 0.0 and abs(f[7]) <= 0.5 * 34.8
+    np.testing.assert_allclose(f, core.with_health(health).allocate(np.array(tau)).f, atol=1e-12)
+    # another source cannot clear it; the same source can
+    feed.send(C.HEALTH, V.health_msg(NS, "simulator", [1.0] * 8))
+    ros.spin_for(0.2)
+    assert len(alloc.reconfigurations) == 1 and alloc.fta.health[2] == 0.0
+    bad = V.health_msg(NS, "operator", [1.0] * 8)
+    bad.status.pop()
+    feed.send(C.HEALTH, bad)
+    assert ros.spin_until(lambda: alloc.rejected["thruster health"] == 1)
+    feed.send(C.HEALTH, V.health_msg(NS, "operator", [1.0] * 8))
+    assert ros.spin_until(lambda: len(alloc.reconfigurations) == 2)
+    np.testing.assert_allclose(allocate(NS + 40_000_000), core.allocate(np.array(tau)).f,
+                               atol=1e-12)
+
+
+def test_controller_models_the_allocator_it_feeds(ros, vehicle):
+    """The controller's lead filter acts on what the allocator attains: its model allocator has
+    the allocation settings config/tuning.yaml gives both nodes (the "/**" section) and the
+    health reports of /thrusters/health; malformed reports are rejected."""
+    from vortex_common.config import load_yaml, ros_parameters
+    from vortex_control.allocation import ThrustAllocator
+    from vortex_control.thrust_allocator_node import ALLOCATION_SETTING_PARAMS
+    REPO = Path(__file__).resolve().parents[1]
+    tuning = load_yaml(REPO / "config" / "tuning.yaml")
+    names = {p.name for p in ALLOCATION_SETTING_PARAMS}
+    ctl_params = ros_parameters(tuning, "controller", declared={p.name for p in
+                                                                ControllerNode.PARAMS})
+    alloc_params = ros_parameters(tuning, "thrust_allocator",
+                                  declared={p.name for p in ThrustAllocatorNode.PARAMS})
+    assert names <= set(ctl_params) and {k: ctl_params[k] for k in names} == \
+        {k: alloc_params[k] for k in names}
+    overrides = SIM_TIME + [Parameter(k, value=v) for k, v in ctl_params.items() if k in names]
+    ctl = ros.add(ControllerNode(context=ros.context, parameter_overrides=overrides))
+    alloc = ros.add(ThrustAllocatorNode(context=ros.context, parameter_overrides=overrides))
+    feed = ros.add(Feeder(ros.context))
+    assert matched(ros, feed, C.HEALTH, 2)
+    rng = np.random.default_rng(5)
+    taus = rng.normal(size=(20, 6)) * [150.0, 150.0, 150.0, 20.0, 20.0, 60.0]   # mostly beyond
+
+    def same():
+        return all(np.allclose(ctl.fta.allocate(t).tau, alloc.allocator.allocate(t).tau,
+                               rtol=0, atol=1e-12) for t in taus)
+    assert same()
+    plain = ThrustAllocator.from_params(vehicle.thrusters)        # not what the stack uses
+    assert not all(np.allclose(ctl.fta.allocate(t).tau, plain.allocate(t).tau) for t in taus)
+    health = [1.0, 0.0, 1.0, 1.0, 0.6, 1.0, 1.0, 1.0]
+    feed.send(C.HEALTH, V.health_msg(NS, "simulator", health))
+    assert ros.spin_until(lambda: ctl.fta.health.tolist() == health
+                          and alloc.fta.health.tolist() == health)
+    assert same()
+    bad = V.health_msg(NS, "simulator", [1.0] * 8)
+    bad.status.pop()
+    feed.send(C.HEALTH, bad)
+    assert ros.spin_until(lambda: ctl.rejected["thruster health"] == 1)
+    assert ctl.fta.health.tolist() == health
+
+
+# ----------------------------------------------------------------------------- thruster interface
+def test_thruster_interface_pulses_kill_switch_watchdog_and_shutdown(ros):
+    """Forces -> pulses of the T200 curve at 12 V; neutral at start, on the kill switch (until
+    released), after the watchdog timeout and at shutdown; bad forces rejected."""
+    from std_msgs.msg import Bool
+
+    from vortex_control.thruster_interface import (PwmMap, ThrustCurve, load_interface,
+                                                   load_thrust_table)
+    node = ros.add(ThrusterInterfaceNode(context=ros.context, parameter_overrides=[
+        Parameter("watchdog_timeout_s", value=0.3)]))
+    feed = ros.add(Feeder(ros.context))
+    assert matched(ros, feed, C.FORCES) and matched(ros, feed, C.KILL_SWITCH)
+    got = feed.got[C.PWM.name]
+    assert ros.spin_until(lambda: len(got) >= 1)
+    assert list(got[0].data) == [1500] * 8                           # neutral at start
+    params = load_interface("vehicle.yaml", 8)
+    ref = PwmMap(ThrustCurve(load_thrust_table(), 12.0, params.deadband_us), params)
+    f = [10.0, -5.0, 0.0, 30.0, -25.0, 0.5, 1.0, 40.0]
+
+    def send_and_get():
+        n = len(got)
+        feed.send(C.FORCES, V.forces_msg(f))
+        assert ros.spin_until(lambda: any(list(m.data) != [1500] * 8 for m in got[n:]))
+        return [list(m.data) for m in got[n:] if list(m.data) != [1500] * 8][0]
+    assert send_and_get() == ref.pulses(f)
+    assert node.map.saturated == 1                                    # 40 N > 36.42 N
+    feed.send(C.KILL_SWITCH, Bool(data=True))
+    assert ros.spin_until(lambda: node.killed)
+    n = len(got)
+    for _ in range(5):
+        feed.send(C.FORCES, V.forces_msg(f))
+    ros.spin_for(0.4)
+    assert got[n:] and all(list(m.data) == [1500] * 8 for m in got[n:])   # forces ignored
+    feed.send(C.KILL_SWITCH, Bool(data=False))
+    assert ros.spin_until(lambda: not node.killed)
+    assert send_and_get() == ref.pulses(f)
+    # the forces stop: neutral within the timeout (+ the 20 ms check)
+    n = len(got)
+    ros.spin_for(0.6)
+    assert node.trips == 1 and list(got[-1].data) == [1500] * 8
+    feed.send(C.FORCES, V.forces_msg([0.0] * 7))
+    feed.send(C.FORCES, V.forces_msg([math.nan] * 8))
+    assert ros.spin_until(lambda: node.rejected["thruster forces"] == 2)
+    # shutdown: one more neutral
+    assert send_and_get() == ref.pulses(f)
+    n = len(got)
+    node.on_shutdown(ros.executor)
+    assert ros.spin_until(lambda: len(got) > n and list(got[-1].data) == [1500] * 8)
+
+
+def test_thruster_interface_process_goes_neutral_on_sigint(ros):
+    """The console script, as on the robot: running pulses, then SIGINT: the last pulses it
+    sends are neutral, and it exits 0."""
+    import signal
+    feed = ros.add(Feeder(ros.context))
+    env = dict(os.environ, ROS_DOMAIN_ID=str(ros.domain))
+    p = subprocess.Popen([str(BIN / "vortex-thruster-interface")], env=env,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        got = feed.got[C.PWM.name]
+        assert ros.spin_until(lambda: feed.pub[C.FORCES.name].get_subscription_count() >= 1
+                              and len(got) >= 1, 20.0)
+        for _ in range(20):
+            feed.send(C.FORCES, V.forces_msg([8.0] * 8))
+            ros.spin_for(0.02)
+        assert any(list(m.data) != [1500] * 8 for m in got)
+        p.send_signal(signal.SIGINT)
+        ros.spin_until(lambda: p.poll() is not None, 10.0)
+        ros.spin_for(0.3)
+        out, err = p.communicate(timeout=10)
+        assert p.returncode == 0, err
+        assert list(got[-1].data) == [1500] * 8
+    finally:
+        if p.poll() is None:
+            p.kill()
+
+
 # ----------------------------------------------------------------------------- simulator
 def test_simulator_rejects_bad_forces(ros):
     sim = ros.add(SimulatorNode(context=ros.context, parameter_overrides=[
@@ -294,6 +456,12 @@ def run_script(name, *ros_args, env_domain):
     ("vortex-path-generator", ["-p", "lambda:=-1.0"], ["lambda"]),
     ("vortex-guidance", ["-p", "u_max:=fast"], ["u_max"]),
     ("vortex-thrust-allocator", ["-p", "vehicle_file:=/nonexistent.yaml"], ["no such file"]),
+    ("vortex-thrust-allocator", ["-p", "priority:=yaw > surge"], ["priority", "every DOF"]),
+    ("vortex-thrust-allocator", ["-p", "dof_weights:=[1.0, 1.0]"], ["dof_weights", "6"]),
+    ("vortex-thrust-allocator", ["-p", "thruster_weights:=[1.0, 2.0]"], ["thruster_weights",
+                                                                          "expected 8"]),
+    ("vortex-thrust-allocator", ["-p", "detection_threshold:=1.5"], ["detection_threshold"]),
+    ("vortex-thruster-interface", ["-p", "supply_voltage_V:=24.0"], ["supply_voltage_V"]),
     ("vortex-simulator", ["-p", "scenario_file:=no_such_scenario"], ["no_such_scenario"]),
 ])
 def test_bad_parameters_are_refused_with_a_reason(request, script, args, words):
@@ -331,14 +499,15 @@ def test_the_contract_says_who_publishes_and_subscribes(ros, tmp_path):
                  else probe.get_subscriptions_info_by_topic)(t.name)
         return {i.node_name for i in infos}
 
-    # A topic's publisher and its stand-ins (the waypoint source for the supervisor) all
-    # publish it when every node is built together.
-    ours = {spec.name for spec in NODES}
-    assert ros.spin_until(lambda: all(endpoints(t, "pub") for t in C.TOPICS
-                                      if t.publisher in ours), 10.0)
+    # A topic's publishers and its stand-ins (the waypoint source for the supervisor) all
+    # publish it when every node is built together; a topic whose publisher is not in this
+    # graph (the kill switch: an operator's) has none.
+    names = {spec.name for spec in NODES}
+    ours = [t for t in C.TOPICS if set(t.publishers) & names]
+    assert ros.spin_until(lambda: all(endpoints(t, "pub") for t in ours), 10.0)
     ros.spin_for(0.5)
     for t in C.TOPICS:
-        assert endpoints(t, "pub") == set(t.publishers) & ours, t.name
+        assert endpoints(t, "pub") == set(t.any_publishers) & names, t.name
         subs = endpoints(t, "sub")
         if t is C.CLOCK:                 # every node with use_sim_time takes /clock
             assert {"thrust_allocator", "recorder"} <= subs, subs
@@ -361,7 +530,7 @@ def test_config_files_give_every_parameter_of_every_node():
         table = {p.name: p for p in spec.node_class().PARAMS}
         given = {}
         for data in files:
-            given.update(ros_parameters(data, spec.name))
+            given.update(ros_parameters(data, spec.name, declared=table))
         assert set(given) - {"use_sim_time"} <= set(table), (spec.name, set(given) - set(table))
         assert set(table) - set(given) == wiring.get(spec.name, set()), spec.name
         for name, value in given.items():

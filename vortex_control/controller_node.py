@@ -8,14 +8,16 @@ import numpy as np
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.cdr import (control_state_encoder, odometry_from_cdr, reference_from_cdr,
                                 wrench_encoder)
-from vortex_msgs_py.convert import OdometryState
+from vortex_msgs_py.convert import OdometryState, health_from_msg
 from vortex_msgs_py.node import PAIRING, PAIRING_EXACT, VortexNode, run_node
 from vortex_msgs_py.parameters import Param
 
-from .allocation import ThrustAllocator
+from .allocation import AllocationSettings, ThrustAllocator
 from .backstepping import BacksteppingGains, PathReference
 from .cycle import ControlCycle
 from .depth import LevelParams
+from .thruster_health import FaultTolerantAllocator
+from .thrust_allocator_node import ALLOCATION_SETTING_PARAMS
 from .vehicle import load_vehicle
 
 #: How many unmatched odometry / reference messages the controller keeps while pairing them.
@@ -51,6 +53,9 @@ CONTROLLER_PARAMS = (
     Param("odometry_timeout_s", 0.5, "odometry and references further than this from the node "
           "clock (older, or ahead) are rejected [s]", low=0.001, high=60.0),
     PAIRING,
+    # the thrust allocator's settings (config/tuning.yaml gives both nodes the same): the lead
+    # filter acts on the wrench that allocator attains
+    *ALLOCATION_SETTING_PARAMS,
 )
 
 
@@ -63,6 +68,10 @@ class ControllerNode(VortexNode):
     again. ``pairing: newest`` (the robot): each fresh reference is answered at once with the
     newest fresh odometry (normally the one it answers), so a lost reference or odometry costs
     one step, never a stall. The integral state xi (6.21) is integrated between stamps.
+
+    The lead filter acts on the wrench the thrusters can deliver (:mod:`.lead`): the node keeps
+    a copy of the allocator with the allocator's settings and the health /thrusters/health
+    reports, so after a thruster failure it compensates the lag of what is still attainable.
     """
 
     PARAMS = CONTROLLER_PARAMS
@@ -79,7 +88,7 @@ class ControllerNode(VortexNode):
             vehicle.M3, vehicle.D3, vehicle.M[2, 2], vehicle.D[2, 2], gains,
             p["depth_omega_ref"], p["depth_zeta_ref"], p["depth_Kp"], p["depth_Ki"],
             p["depth_Kd"], level, p["lag_compensation_s"], p["lag_filter_s"],
-            p["control_period_s"], allocator=ThrustAllocator.from_params(vehicle.thrusters))
+            p["control_period_s"], allocator=self.model_allocator(vehicle, p))
         self.timeout_ns = int(p["odometry_timeout_s"] * 1e9)
         self.exact = p["pairing"] == PAIRING_EXACT
         self.odom: dict[int, OdometryState] = {}
@@ -94,6 +103,22 @@ class ControllerNode(VortexNode):
         latest = not self.exact
         self.subscribe(C.ODOMETRY, self.on_odometry, raw=True, latest=latest)
         self.subscribe(C.REFERENCE, self.on_reference, raw=True, latest=latest)
+        self.subscribe(C.HEALTH, self.on_health)
+
+    def model_allocator(self, vehicle, p) -> FaultTolerantAllocator:
+        """The allocator as the thrust allocator node has it (settings; health as reported)."""
+        settings = AllocationSettings.from_values(p["dof_weights"], p["thruster_weights"],
+                                                  p["priority"])
+        self.fta = FaultTolerantAllocator(ThrustAllocator.from_settings(vehicle.thrusters,
+                                                                        settings))
+        self.m = vehicle.thrusters.count
+        return self.fta
+
+    def on_health(self, msg) -> None:
+        rep = self.decode("thruster health", health_from_msg, msg, self.m)
+        if rep is not None:
+            source, _t_ns, factors = rep
+            self.fta.report(source, factors)
 
     def _newest(self) -> int:
         return self.last[0] if self.last is not None else -1

@@ -47,7 +47,8 @@ def launch_nodes(kind: str) -> tuple[NodeSpec, ...]:
         raise ValueError(f"unknown launch file kind '{kind}' (known: {', '.join(KINDS)})")
     # The waypoint source stands in for the supervisor on a fixed route (vortex-sil's route
     # scenarios); the launch files run the supervisor.
-    return tuple(n for n in NODES if (kind == "sil" or n.robot) and n.name not in ROUTE)
+    return tuple(n for n in NODES if ((kind == "sil" and n.sil) or (kind == "robot" and n.robot))
+                 and n.name not in ROUTE)
 
 def launch_path(kind: str, directory: Path = LAUNCH_DIR) -> Path:
     """The file of the launch file of ``kind`` in ``directory``."""

@@ -16,11 +16,14 @@ from vortex_common.config import ConfigError
 from vortex_control.allocation import ThrustAllocator
 from vortex_control.backstepping import lyapunov_V2
 from vortex_control.cycle import ControlCycle
+from vortex_control.failure_detector import FailureDetector
+from vortex_control.thruster_health import FaultTolerantAllocator
 from vortex_control.vehicle import ThrusterParams, VehicleParams, load_vehicle
 from vortex_guidance.modes import ModeGuidance
 from vortex_guidance.path import PathFeed, StepwisePath, wrap_to_pi
 from vortex_guidance.path import build_path  # noqa: F401 - used from here by bag_metrics, results
 
+from .faults import FaultSchedule, sim_time_ns
 from .model import PlantParams, VehicleModel
 from .scenario import Scenario
 
@@ -38,6 +41,9 @@ class ClosedLoopResult:
     saturated (N,) bool; along, cross (N,) path-frame errors [m] (4.1e); heading_error (N,) [rad];
     V2 (N,) Lyapunov function of sec. 6.4 (with xi~ = xi, i.e. assuming b = 0).
     ``t_finish`` is when s reached the end of the path (None if it did not); ``metrics`` the summary.
+    ``health`` (N, m) the health factors the allocator used at each step (thruster faults of
+    the scenario, reported or found by the failure detector); ``detected`` the (t [s], thruster)
+    of each failure the detector found.
     """
 
     t: np.ndarray
@@ -60,6 +66,8 @@ class ClosedLoopResult:
     path: StepwisePath
     scenario: Scenario
     metrics: dict[str, float] = field(default_factory=dict)
+    health: np.ndarray | None = None
+    detected: list[tuple[float, int]] = field(default_factory=list)
 
 
 def path_frame_errors(p_d: np.ndarray, tangent: np.ndarray, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -122,33 +130,48 @@ def run_closed_loop(scenario: Scenario, vehicle: VehicleParams | None = None, *,
     guidance = ModeGuidance(tn.speed, tn.mu, tn.dp, dt=dt)
     guidance.set_path(feed, scenario.depth)
     M3, D3 = vehicle.M3, vehicle.D3
-    allocator = ThrustAllocator.from_params(vehicle.thrusters)
-    allocate = allocator.allocate if saturate else allocator.allocate_unbounded
+    m = vehicle.thrusters.count
+    # the detector models the thrusters as this plant has them (lag, saturation)
+    detector = (FailureDetector(vehicle, tn.detector, time_constant=plant.time_constant,
+                                saturate=saturate) if tn.detector is not None else None)
+    base = ThrustAllocator.from_settings(vehicle.thrusters, tn.allocation)
+    allocator = FaultTolerantAllocator(base, detector)
+    allocate = allocator.allocate if saturate else base.allocate_unbounded
+    faults = FaultSchedule(scenario.thruster_faults, m, scenario.source)
+    detected: list[tuple[float, int]] = []
     # (the lead filter acts on the attainable wrench when the thrusters saturate: lead.py)
     cycle = ControlCycle.for_vehicle(M3, D3, vehicle.M[2, 2], vehicle.D[2, 2], tn.gains,
                                      tn.depth.omega_ref, tn.depth.zeta_ref, tn.depth.Kp,
                                      tn.depth.Ki, tn.depth.Kd, tn.level, tn.lag_compensation,
                                      tn.lag_filter, dt,
                                      allocator=allocator if saturate else None)
-    m = vehicle.thrusters.count
     n_max = int(math.ceil(scenario.duration / dt)) + 1
     X = np.zeros((n_max, plant.n_states))                 # plant state [eta, nu, f]
     rec = {k: np.zeros((n_max, w)) for k, w in (("eta_d", 3), ("eta_d_s", 3), ("tau", 6),
                                                   ("f_cmd", m), ("z1", 3), ("z2", 3), ("xi", 3))}
     rec1 = {k: np.zeros(n_max) for k in ("s", "u_d", "z_d")}
     saturated = np.zeros(n_max, dtype=bool)
+    health = np.ones((n_max, m))                          # the factors the allocator used
     t_finish = None
     sub_dt = dt / tn.substeps
     next_report = 10.0
     k = 0
     for k in range(n_max):
         t = k * dt
+        t_ns = sim_time_ns(k, dt)                          # the stamp the simulator node sends
+        for fault in faults.due(t_ns):
+            faults.apply(fault, model)                     # the plant fails at this step ...
+            if fault.reported:                             # ... and the vehicle says so
+                allocator.report("simulator", faults.reported)
         x = model.x
+        # (the detector gets the time as the allocator node has it: stamp / 1e9)
+        detected += [(t_ns / 1e9, j) for j in allocator.odometry(t_ns / 1e9, x[:6], x[6:12])]
         eta3 = x[ETA3]
         g = guidance.reference(eta3)
         c = cycle.step(x[:6], x[6:12], g.ref, g.z_d)
         out, tau, zd = c.control, c.tau, c.zd
         alloc = allocate(tau)
+        health[k] = allocator.health
         X[k] = x
         rec["eta_d"][k] = g.ref.eta_d
         rec["eta_d_s"][k] = g.ref.eta_d_s
@@ -184,7 +207,8 @@ def run_closed_loop(scenario: Scenario, vehicle: VehicleParams | None = None, *,
     data["V2"] = lyapunov_V2(data.pop("z1"), data.pop("z2"), data.pop("xi"), M3, tn.gains.Ki)
     result = ClosedLoopResult(saturated=saturated[:n].copy(), along=along, cross=cross,
                               heading_error=heading_error, t_finish=t_finish, path=path,
-                              scenario=scenario, **data)
+                              scenario=scenario, health=health[:n].copy(), detected=detected,
+                              **data)
     result.metrics = summarize(result, vehicle.thrusters)
     return result
 

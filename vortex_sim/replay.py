@@ -9,6 +9,13 @@ follow the bag either way. QoS: the contract's for contract topics (transient lo
 latched), reliable volatile depth 100 otherwise. Before the first message the replay waits (at
 most ``--wait`` s) for every topic to have a subscriber, then a moment more for the subscribers
 to finish matching (ENVIRONMENT.md: messages sent right after matching can be lost).
+
+Order across topics: DDS keeps each topic's order but not the order between topics, so a state
+change (a transient-local topic: a new path, a control mode) could reach a subscriber after
+the odometry that followed it in the bag. After each state message the replay pauses
+``STATE_GAP_S`` of wall time (and shifts the rest of the schedule by as much) so that it arrives
+first; a DDS acknowledgement would be the cleaner signal, but Fast DDS asks for those only every
+3 s by default.
 """
 from __future__ import annotations
 
@@ -22,7 +29,7 @@ from typing import Sequence
 
 import rclpy
 from rclpy.duration import Duration
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
@@ -42,6 +49,8 @@ SETTLE_S = 0.5
 MATCH_QUIET_S = 1.0
 #: Wait this long at most for the last messages to be acknowledged [s wall].
 ACK_TIMEOUT_S = 3.0
+#: The pause after a state (transient-local) message, so it arrives before what follows [s wall].
+STATE_GAP_S = 0.02
 #: Longest single sleep while pacing, so that a signal is seen promptly [s].
 MAX_SLEEP_S = 0.05
 
@@ -115,6 +124,8 @@ class ReplayNode(VortexNode):
             row = C.TOPICS_BY_NAME.get(t.name)
             qos = row.qos if row is not None else QOS_OTHER
             self.pubs[t.name] = self.create_publisher(message_class(t.type_name), t.name, qos)
+        self.state_topics = {n for n, p in self.pubs.items()
+                             if p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL}
         self.clock_pub = (self.pubs[C.CLOCK.name] if plan.recorded_clock
                           else self.create_publisher(C.CLOCK.msg_type, C.CLOCK.name, C.CLOCK.qos))
 
@@ -160,6 +171,9 @@ class ReplayNode(VortexNode):
                 self.publish(self.clock_pub, clock_msg(log_ns))
                 last_clock = log_ns
             self.publish(self.pubs[topic], data)
+            if topic in self.state_topics:         # delivered before what follows it
+                time.sleep(STATE_GAP_S)
+                t0 += STATE_GAP_S
             now = time.monotonic()
             if now >= next_progress:
                 next_progress = now + progress_period_s

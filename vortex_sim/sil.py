@@ -35,7 +35,7 @@ from vortex_msgs_py import contract as C
 from vortex_msgs_py.graph import NODES, ROUTE, SUPERVISOR, NodeSpec
 from vortex_msgs_py.node import PARENT_PID_VAR, StopFlag
 
-from .scenario import Scenario, _tuning_sections, load_scenario
+from .scenario import Scenario, load_scenario, node_parameters
 from .sil_summary import PROG, approaches_json, blame_stall, format_summary, run_problems
 
 #: Exit codes: 0 done, 1 a node failed, 2 bad input, 4 the run is incomplete (messages not
@@ -165,12 +165,19 @@ def ros_environment(domain: int, run_dir: Path) -> dict[str, str]:
 
 # ----------------------------------------------------------------------------- parameters
 def graph_nodes(record: bool, world: bool = False, mission: bool = False) -> list[NodeSpec]:
-    """The nodes of a SIL run: the recorder only when recording, the perception emulator only
-    when the scenario has a world, and either the supervisor (a mission) or the waypoint source
-    standing in for it (a fixed route)."""
+    """The nodes of a SIL run: not the vehicle-only ones; the recorder only when recording, the
+    perception emulator only when the scenario has a world, and either the supervisor (a
+    mission) or the waypoint source standing in for it (a fixed route)."""
     left_out = set(ROUTE if mission else SUPERVISOR)
-    return [n for n in NODES if (record or n.name != "recorder")
+    return [n for n in NODES if n.sil and (record or n.name != "recorder")
             and (world or n.name != "perception") and n.name not in left_out]
+
+
+class _NoAliases(yaml.SafeDumper):
+    """A SafeDumper that writes a value seen twice twice, not as an alias."""
+
+    def ignore_aliases(self, data: Any) -> bool:
+        return True
 
 
 def sil_parameters(scenario: Scenario, *, real_time: bool, duration: float | None,
@@ -184,7 +191,7 @@ def sil_parameters(scenario: Scenario, *, real_time: bool, duration: float | Non
     the process's LocalBus), so only they are waited for."""
     names = {n.name for n in nodes}
     dds_readers = names & {"recorder"} if composed else names
-    tuning = _tuning_sections(scenario.tuning)
+    tuning = node_parameters(scenario.tuning)
     base = load_yaml(config_path("nodes.yaml"))
     out: dict[str, Any] = {}
     for n in nodes:
@@ -260,6 +267,16 @@ def check_parameters(params: dict[str, Any], nodes: Sequence[NodeSpec], source: 
                 table[key].check(value)
             except ValueError as exc:
                 raise ValueError(f"{source}: {spec.name}.{exc}") from None
+
+
+def check_faults(scenario: Scenario, vehicle_file: str) -> None:
+    """The scenario's thruster faults against the simulated vehicle's thrusters (a ConfigError
+    naming the entry), before anything starts."""
+    from vortex_control.vehicle import load_vehicle
+
+    from .faults import FaultSchedule
+    FaultSchedule(scenario.thruster_faults, load_vehicle(vehicle_file).thrusters.count,
+                  scenario.source)
 
 
 # ----------------------------------------------------------------------------- processes
@@ -543,8 +560,10 @@ def run_sil(scenario: Scenario, *, bag: Path | None = None, real_time: bool = Fa
     params = sil_parameters(scenario, real_time=real_time, duration=duration, bag=bag,
                             topics=topics, nodes=nodes, composed=composed, run_dir=run_dir)
     check_parameters(params, nodes, scenario.source)
+    check_faults(scenario, params["simulator"]["ros__parameters"]["vehicle_file"])
     params_file = run_dir / "params.yaml"
-    params_file.write_text(yaml.safe_dump(params, sort_keys=False))
+    # (rcl's params-file parser refuses YAML aliases, which a shared object would produce)
+    params_file.write_text(yaml.dump(params, Dumper=_NoAliases, sort_keys=False))
     lock = DomainLock()
     stop = StopFlag()
     t0 = time.monotonic()

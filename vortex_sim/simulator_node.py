@@ -20,10 +20,11 @@ from vortex_common.latency import LatencyHistogram, StampRing
 from vortex_control.vehicle import load_vehicle
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.cdr import OdometryEncoder, forces_from_cdr
-from vortex_msgs_py.convert import clock_msg, mission_state_from_msg, stamp_ns
+from vortex_msgs_py.convert import clock_msg, health_msg, mission_state_from_msg, stamp_ns
 from vortex_msgs_py.node import VortexNode, run_node
 from vortex_msgs_py.parameters import Param, ParameterError
 
+from .faults import FaultSchedule, describe
 from .model import PlantParams, VehicleModel
 from .scenario import load_scenario
 
@@ -93,6 +94,7 @@ class SimulatorNode(VortexNode):
         vehicle = load_vehicle(p["vehicle_file"])
         self.goal: np.ndarray | None = None
         self.mission = False
+        faults = ()
         if p["scenario_file"]:
             sc = load_scenario(p["scenario_file"])
             self.goal = sc.waypoints[-1] if sc.waypoints is not None else None
@@ -101,6 +103,7 @@ class SimulatorNode(VortexNode):
                                              bias_slow=sc.bias_slow, bias_period=sc.bias_period,
                                              time_constant=sc.thruster_time_constant)
             eta0, duration, self.settle = sc.eta0, sc.duration, sc.settle
+            faults = sc.thruster_faults
         else:
             plant = PlantParams.from_vehicle(vehicle)
             eta0, duration, self.settle = np.zeros(6), math.inf, math.inf
@@ -108,6 +111,8 @@ class SimulatorNode(VortexNode):
             duration = p["duration_s"]
         self.model = VehicleModel(plant, eta0=eta0)
         self.m = plant.n_thrusters
+        self.faults = FaultSchedule(faults, self.m, p["scenario_file"])
+        self.fired: list[tuple[float, str]] = []
         self.step_ns = int(round(p["step_s"] * NS))
         self.clock_every = max(1, int(round(p["clock_period_s"] * NS / self.step_ns)))
         self.n_steps = math.inf if math.isinf(duration) else int(math.ceil(duration * NS / self.step_ns))
@@ -144,6 +149,7 @@ class SimulatorNode(VortexNode):
         self.pub_clock = self.publisher(C.CLOCK)
         self.pub_odom = self.publisher(C.ODOMETRY)
         self.progress_sub = self.subscribe(C.RECORDER_PROGRESS, self.on_recorder_progress)
+        self.pub_health = self.publisher(C.HEALTH)
         self.odom_encoder = OdometryEncoder()
         self.subscribe(C.FORCES, self.on_forces, raw=True, latest=not self.lockstep)
         self.mission_state = ""
@@ -159,7 +165,21 @@ class SimulatorNode(VortexNode):
     def t_ns(self) -> int:
         return self.k * self.step_ns
 
+    def fire_faults(self) -> None:
+        """The scenario's thruster faults due at this step: the plant fails from this step on,
+        and a reported one goes out on /thrusters/health before the step's odometry (so the
+        allocator knows it when it allocates the step's wrench, as in the in-process loop)."""
+        due = self.faults.due(self.t_ns)
+        for fault in due:
+            FaultSchedule.apply(fault, self.model)
+            self.fired.append((self.t_ns / NS, describe(fault)))
+            self.get_logger().warning(describe(fault))
+        if any(f.reported for f in due):
+            self.publish(self.pub_health, health_msg(self.t_ns, self.get_name(),
+                                                     self.faults.reported))
+
     def publish_state(self) -> None:
+        self.fire_faults()
         t = self.t_ns
         if self.k % self.clock_every == 0:
             if self.lockstep:
@@ -375,7 +395,7 @@ class SimulatorNode(VortexNode):
                    recorder_holds=self.holds, recorder_wait_s=self.held_s,
                    stalled=self.stalled,
                    last_sent_ns=self.last_sent_ns if self.started else None,
-                   mission_state=self.mission_state)
+                   mission_state=self.mission_state, thruster_faults=self.fired)
         if self.latency_us.count:
             out["odometry_times"] = self.odometry_times.pairs()
             out["latency_us"] = self.latency_us.summary()
