@@ -191,11 +191,14 @@ def test_every_node_survives_the_faults_and_nothing_is_lost_or_left(faulted_run)
     assert processes_in_domain(r["domain"]) == []
     assert not r["shm_left"], r["shm_left"]
     st = r["stats"]
-    # the pose 1e300 m away and the odometry from the future: refused by both of its readers
+    # the pose 1e300 m away and the odometry from the future: refused by each of its readers
+    # (guidance, the controller, the allocator's failure detector)
     assert st["guidance"]["rejected"].get("odometry", 0) >= 2, st["guidance"]["rejected"]
     assert st["controller"]["rejected"].get("odometry", 0) >= 2, st["controller"]["rejected"]
+    allocator_rejected = st["thrust_allocator"]["rejected"]
+    assert allocator_rejected.get("odometry", 0) >= 2, allocator_rejected
     # the wrench of 1e200 N and the forces of 1e308 N: saturated (the physics), not refused
-    assert not st["thrust_allocator"]["rejected"] and not st["simulator"]["rejected"]
+    assert set(allocator_rejected) == {"odometry"} and not st["simulator"]["rejected"]
     with AnyReader([r["bag"]]) as reader:                 # the bag is whole and decodes
         n = sum(1 for _ in reader.messages())
     assert n > 3000

@@ -134,8 +134,8 @@ class ThrustAllocatorNode(VortexNode):
         if self.fta.detector is None:
             return
         odo = self.decode("odometry", odometry_from_cdr, msg)
-        if odo is None:
-            return
+        if odo is None or not self.fresh("odometry", odo.t_ns, self.timeout_ns):
+            return      # (a stamp from the future would hold the detector's clock ahead)
         new = self.fta.odometry(odo.t_ns / NS, odo.eta, odo.nu)
         if not new:
             return
