@@ -54,19 +54,22 @@ path_generator:
 
 guidance:
   ros__parameters:
-    odometry_timeout_s: 0.5         # older odometry (node clock) is rejected as stale [s]
+    odometry_timeout_s: 0.5         # odometry further than this from the node clock is rejected [s]
     control_period_s: 0.02          # the odometry period (step of the DP reference model) [s]
+    pairing: newest                 # newest fresh input (robot); vortex-sil sets exact (lockstep)
 
 controller:
   ros__parameters:
     vehicle_file: vehicle.yaml      # M, D (the controller's model)
     odometry_timeout_s: 0.5         # [s]
+    pairing: newest                 # each reference with the newest odometry; exact: by stamp
 
 thrust_allocator:
   ros__parameters:
     vehicle_file: vehicle.yaml      # thruster matrix T and limits
     watchdog_timeout_s: 0.3         # zero thrust after this long without a valid wrench [s]
     watchdog_period_s: 0.1          # zeros repeated this often while it holds [s]
+    pairing: newest                 # the newest wrench (depth-1 queue); exact: every one
 
 perception:
   ros__parameters:
@@ -109,3 +112,4 @@ simulator:
     first_step_settle_s: 0.2        # [s wall]
     stall_timeout_s: 10.0           # [s wall]
     progress: false                 # progress lines on stdout every 5 s
+    recorder_lag_s: 0.0             # lockstep: wait for a recorder this far behind [s]; 0: none

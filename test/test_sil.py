@@ -72,7 +72,7 @@ def test_run_exits_cleanly_and_loses_nothing(run):
 def test_bag_has_every_contract_topic_with_its_type_and_decodes(run):
     with AnyReader([run.bag]) as reader:          # rosbags: definitions from the bag only
         types = {c.topic: c.msgtype for c in reader.connections}
-        for t in C.TOPICS:
+        for t in C.RECORDED_TOPICS:
             if t.publisher == "perception":      # no world, no perception emulator
                 assert t.name not in types
                 continue
@@ -149,15 +149,16 @@ def without_resent_first_step(f):
     return np.vstack([f[:1], f[k:]])
 
 
-def wait_for_stepping(domain, timeout=60.0):
-    """Wait until the simulator process of the domain exists and has run for a while."""
+def wait_for_stepping(domain, bag, timeout=90.0):
+    """Wait until the run records (its bag, under the run's own name until it is over, holds
+    a few chunks): the graph is up and stepping, however loaded the machine is."""
     end = time.monotonic() + timeout
     while time.monotonic() < end:
-        if any("vortex-simulator" in c for _, c in processes_in_domain(domain)):
-            time.sleep(4.0)          # start-up and discovery, then some steps
+        part = list(bag.parent.glob(f"{bag.stem}.*.part.mcap"))
+        if part and part[0].stat().st_size > 150_000:
             return
         time.sleep(0.1)
-    raise AssertionError("the simulator never started")
+    raise AssertionError(f"the run never recorded: {processes_in_domain(domain)}")
 
 
 def run_and_disturb(domain, tmp_path, bag, disturb):
@@ -167,7 +168,7 @@ def run_and_disturb(domain, tmp_path, bag, disturb):
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                          env=sil_env(domain, tmp_path))
     try:
-        wait_for_stepping(domain)
+        wait_for_stepping(domain, bag)
         disturb(p)
         _, err = p.communicate(timeout=60)
     finally:
@@ -258,8 +259,13 @@ def test_replayed_odometry_drives_the_guidance_offline(request, tmp_path, run, r
     if run.proc.returncode:
         pytest.skip("the SIL run failed (reported by another test)")
     recorded = read_run(run.bag)
+    # exact pairing: every replayed odometry is answered (the robot's newest keeps only the
+    # newest of a burst, and the path variable would be integrated over other steps); a wide
+    # freshness window: this process may fall behind the replayed /clock on a loaded machine
     ros.add(GuidanceNode(context=ros.context,
-                         parameter_overrides=[Parameter("use_sim_time", value=True)]))
+                         parameter_overrides=[Parameter("use_sim_time", value=True),
+                                              Parameter("pairing", value="exact"),
+                                              Parameter("odometry_timeout_s", value=10.0)]))
     got = {}
 
     def keep(msg):

@@ -86,7 +86,7 @@ def test_the_run_records_every_perception_topic_and_leaves_nothing(survey):
     assert not survey.shm_left
     with AnyReader([survey.bag]) as reader:        # rosbags, definitions from the bag only
         types = {c.topic: c.msgtype for c in reader.connections}
-        for t in C.TOPICS:
+        for t in C.RECORDED_TOPICS:
             assert types.get(t.name) == t.type_name, t.name
         conns = [c for c in reader.connections if c.topic in {t.name for t in PERCEPTION_TOPICS}]
         n = sum(1 for conn, _t, raw in reader.messages(connections=conns)

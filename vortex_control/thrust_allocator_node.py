@@ -8,10 +8,11 @@ import time
 
 from rclpy.clock import Clock, ClockType
 
+from vortex_common.latency import StampRing
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.cdr import forces_encoder, odometry_from_cdr, wrench_from_cdr
 from vortex_msgs_py.convert import health_from_msg, health_msg
-from vortex_msgs_py.node import VortexNode, run_node
+from vortex_msgs_py.node import PAIRING, PAIRING_EXACT, VortexNode, run_node
 from vortex_msgs_py.parameters import Param
 
 from .allocation import AllocationSettings, ThrustAllocator
@@ -19,8 +20,9 @@ from .failure_detector import DetectorParams, FailureDetector
 from .thruster_health import FaultTolerantAllocator
 from .vehicle import load_vehicle
 
-#: Publication times the allocator keeps for the latency measurement (vortex-sil, bench).
-TIMES_KEPT = 200_000
+#: Publication times the allocator keeps for the latency measurement (vortex-sil, bench): the
+#: latest this many (22 minutes at 50 Hz, 1 MB), however long the node runs.
+TIMES_KEPT = 65_536
 NS = 1_000_000_000
 #: The allocation settings; the controller declares them too (its lead filter's model).
 ALLOCATION_SETTING_PARAMS = (
@@ -50,6 +52,7 @@ ALLOCATOR_PARAMS = (
           "(node clock) [s]", low=0.01, high=10.0),
     Param("watchdog_period_s", 0.1, "while the watchdog holds, zeros are republished this often "
           "[s]", low=0.01, high=10.0),
+    PAIRING,
 )
 
 
@@ -68,7 +71,8 @@ class ThrustAllocatorNode(VortexNode):
     within the timeout of sim time however fast the simulation runs) and on a 20 ms steady
     timer on the robot. When no valid wrench arrived for ``watchdog_timeout_s`` it publishes
     zero forces, then again every ``watchdog_period_s`` until wrenches come back. Wrenches with
-    NaN/inf, another frame or a stale stamp are rejected and do not feed the watchdog.
+    NaN/inf, another frame or a stamp further than the timeout from the node clock are
+    rejected and do not feed the watchdog; a node clock that jumps back restarts its count.
     """
 
     PARAMS = ALLOCATOR_PARAMS
@@ -97,13 +101,14 @@ class ThrustAllocatorNode(VortexNode):
         self.trips = 0
         self.reconfigurations: list[tuple[int, list[float]]] = []   # (node clock ns, health)
         self.detections: list[tuple[int, int]] = []                 # (odometry stamp ns, j)
-        self.command_times: list[tuple[int, int]] = []   # (wrench stamp, CLOCK_MONOTONIC ns)
+        self.command_times = StampRing(TIMES_KEPT)   # (wrench stamp, CLOCK_MONOTONIC ns)
         self.pub = self.publisher(C.FORCES)
         self.pub_health = self.publisher(C.HEALTH)
         self.encode_forces = forces_encoder(self.m).encode
-        self.subscribe(C.WRENCH, self.on_wrench, raw=True)
+        latest = self.p["pairing"] != PAIRING_EXACT
+        self.subscribe(C.WRENCH, self.on_wrench, raw=True, latest=latest)
         self.subscribe(C.HEALTH, self.on_health)
-        self.subscribe(C.ODOMETRY, self.on_odometry, raw=True)
+        self.subscribe(C.ODOMETRY, self.on_odometry, raw=True, latest=latest)
         self.subscribe(C.CLOCK, lambda _msg: self.check_watchdog())
         self.create_timer(0.02, self.check_watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
@@ -129,8 +134,8 @@ class ThrustAllocatorNode(VortexNode):
         if self.fta.detector is None:
             return
         odo = self.decode("odometry", odometry_from_cdr, msg)
-        if odo is None:
-            return
+        if odo is None or not self.fresh("odometry", odo.t_ns, self.timeout_ns):
+            return      # (a stamp from the future would hold the detector's clock ahead)
         new = self.fta.odometry(odo.t_ns / NS, odo.eta, odo.nu)
         if not new:
             return
@@ -155,8 +160,13 @@ class ThrustAllocatorNode(VortexNode):
             self.get_logger().info("wrenches are back: watchdog released")
             self.holding = False
         self.publish(self.pub, self.encode_forces(0, self.fta.allocate(tau).f.tolist()))
-        if len(self.command_times) < TIMES_KEPT:
-            self.command_times.append((t_ns, time.perf_counter_ns()))
+        self.command_times.add(t_ns, time.perf_counter_ns())
+        self.answer(t_ns)
+
+    def on_clock_jump_back(self, now_ns: int) -> None:
+        if self.last_wrench_ns is not None:
+            self.last_wrench_ns = now_ns      # the watchdog counts from the new time
+        self.last_zero_ns = 0
 
     def check_watchdog(self) -> None:
         if self.last_wrench_ns is None:
@@ -179,7 +189,7 @@ class ThrustAllocatorNode(VortexNode):
     def stats(self) -> dict:
         out = super().stats()
         out["watchdog_trips"] = self.trips
-        out["command_times"] = self.command_times      # for the latency across the chain
+        out["command_times"] = self.command_times.pairs()   # for the latency across the chain
         out["health_changes"] = self.reconfigurations
         out["detections"] = self.detections
         return out

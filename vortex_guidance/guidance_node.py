@@ -8,11 +8,11 @@ from vortex_msgs_py import contract as C
 from vortex_msgs_py.cdr import odometry_from_cdr, reference_encoder, reference_pose_encoder
 from vortex_msgs_py.convert import (MessageError, OdometryState, mode_from_msg, path_status_msg,
                                     segments_from_msg, setpoint_from_msg, speed_from_msg)
-from vortex_msgs_py.node import VortexNode, run_node
+from vortex_msgs_py.node import PAIRING, PAIRING_EXACT, VortexNode, run_node
 from vortex_msgs_py.parameters import Param
 
 from .modes import DpParams, ModeGuidance
-from .path import PathError, StepwisePath
+from .path import PathError, PathFeed, extends, segment_coefficients
 from .speed import SpeedParams
 
 GUIDANCE_PARAMS = (
@@ -34,10 +34,11 @@ GUIDANCE_PARAMS = (
           high=3.0),
     Param("risk_deceleration", 0.8, "deceleration of the smooth stop in RISK_DP [m/s^2]",
           low=0.01, high=5.0),
-    Param("odometry_timeout_s", 0.5, "odometry older than this (node clock) is rejected as stale [s]",
-          low=0.001, high=60.0),
+    Param("odometry_timeout_s", 0.5, "odometry further than this from the node clock is "
+          "rejected (older: stale; ahead: from the future) [s]", low=0.001, high=60.0),
     Param("control_period_s", 0.02, "the odometry period: the step of the DP reference model [s]",
           low=1e-3, high=1.0),
+    PAIRING,
 )
 
 
@@ -46,9 +47,12 @@ class GuidanceNode(VortexNode):
     /supervisor/speed) -> /guidance/reference (+ pose, status).
 
     One reference per odometry message, stamped with the odometry's stamp, so the controller
-    pairs them exactly; the newest odometry received again is answered again with the same
-    reference (older ones are rejected). The path variable is integrated between odometry stamps (6.4):
-    s_{k+1} = s_k + s_dot_k (t_{k+1} - t_k), as the in-process loop does with its fixed step.
+    pairs them exactly; with ``pairing: exact`` (lockstep SIL) the newest odometry received again
+    is answered again with the same reference (older ones are rejected); with ``newest`` (the
+    robot) the odometry queue keeps only the newest message. The path variable is integrated
+    between odometry stamps (6.4): s_{k+1} = s_k + s_dot_k (t_{k+1} - t_k), as the in-process
+    loop does with its fixed step (over at most odometry_timeout_s after a gap). The path is
+    built a few segments per reference ahead of s (:class:`~vortex_guidance.path.PathFeed`).
     The control mode decides what the reference is (:mod:`vortex_guidance.modes`). Odometry
     that arrives before there is a control mode, or in MANEUVER before the first path, waits
     (the latest one) and is answered as soon as it can be (DP holds the first pose).
@@ -71,12 +75,14 @@ class GuidanceNode(VortexNode):
                                               yaw_rate_max=p["dp_yaw_rate_max"],
                                               risk_deceleration=p["risk_deceleration"]),
                                      dt=p["control_period_s"])
+        self.feed: PathFeed | None = None     # the path, built a few segments per answer
         self.generation = -1
         self.mode: str | None = None
         self.pending: OdometryState | None = None
         self.last = None                     # (t_ns, GuidanceOutput) of the last reference
         self.last_ref = b""                  # ... and its message
         self.timeout_ns = int(p["odometry_timeout_s"] * 1e9)
+        self.exact = p["pairing"] == PAIRING_EXACT
         self.pub_ref = self.publisher(C.REFERENCE)
         self.encode_ref = reference_encoder().encode
         self.encode_pose = reference_pose_encoder()
@@ -87,28 +93,37 @@ class GuidanceNode(VortexNode):
         self.subscribe(C.CONTROL_MODE, self.on_mode)
         self.subscribe(C.DP_SETPOINT, self.on_setpoint)
         self.subscribe(C.SPEED, self.on_speed)
-        self.subscribe(C.ODOMETRY, self.on_odometry, raw=True)
+        self.subscribe(C.ODOMETRY, self.on_odometry, raw=True, latest=not self.exact)
+
+    def on_clock_jump_back(self, now_ns: int) -> None:
+        self.last = None              # the path variable stays where it is; it is not a time
+        self.pending = None
 
     # ----------------------------------------------------------------- inputs
     def on_segments(self, msg) -> None:
+        """A path (or the same path grown): checked against its waypoints and lambda (a
+        vectorised solve, a millisecond for 1000 segments) instead of rebuilt and compared
+        (1000 waypoints held the references up for 1.6 s), then built a few segments per
+        reference ahead of s."""
         try:
             seg = segments_from_msg(msg)
-            path = StepwisePath(seg.waypoints[0], seg.lam)
-            for p in seg.waypoints[1:]:
-                path.add_waypoint(p)
+            coefficients = segment_coefficients(seg.waypoints, seg.lam)
         except (MessageError, PathError) as exc:
             self.reject("segments", str(exc))
             return
-        # The path is rebuilt from its waypoints with the same core (bit-identical); the
-        # coefficients on the wire must agree, else the generator and we disagree on the path.
+        # The coefficients on the wire must be those of the waypoints and lambda (the same
+        # core, bit for bit), else the generator and we disagree on the path.
         scale = 1.0 + float(np.abs(seg.coefficients).max())
-        if not np.allclose(path.coefficients, seg.coefficients, rtol=0.0, atol=1e-9 * scale):
+        if not np.allclose(coefficients, seg.coefficients, rtol=0.0, atol=1e-9 * scale):
             self.reject("segments", "coefficients do not match the waypoints and lambda")
             return
-        g = self.guidance
-        grew = (g.path is not None and seg.generation == self.generation
-                and path.n_segments >= g.path.n_segments)   # the path grew: keep s
-        g.set_path(path, seg.depth, keep_s=grew)
+        feed = self.feed
+        if (feed is not None and seg.generation == self.generation
+                and seg.lam == feed.path.lam and extends(feed, seg.waypoints)):
+            feed.append(seg.waypoints[len(feed.waypoints):])   # the path grew: keep s
+        else:
+            self.feed = PathFeed(seg.waypoints, seg.lam)
+            self.guidance.set_path(self.feed, seg.depth)
         self.generation = seg.generation
         self._answer_pending()
 
@@ -134,7 +149,8 @@ class GuidanceNode(VortexNode):
         odo = self.decode("odometry", odometry_from_cdr, msg)
         if odo is None or not self.fresh("odometry", odo.t_ns, self.timeout_ns):
             return
-        if self.last is not None and odo.t_ns == self.last[0] and self.pending is None:
+        if (self.exact and self.last is not None and odo.t_ns == self.last[0]
+                and self.pending is None):
             # The same odometry again (the simulator resends its first step until the chain
             # answers): answer again with the same reference, nothing integrated.
             self.publish(self.pub_ref, self.last_ref)
@@ -157,19 +173,26 @@ class GuidanceNode(VortexNode):
         self.pending = None
         if self.last is not None:
             t_prev, out_prev = self.last
-            g.advance(out_prev, (odo.t_ns - t_prev) / 1e9)       # (6.4), forward Euler
+            # (6.4), forward Euler; after a gap in the odometry (a stall) at most over the
+            # timeout, so that the reference does not leap ahead of the vehicle
+            g.advance(out_prev, min(odo.t_ns - t_prev, self.timeout_ns) / 1e9)
         x, y, z, _, _, psi = odo.eta.tolist()
         try:
             out = g.reference(np.array([x, y, psi]), z)
         except ValueError as exc:
             self.reject("odometry", str(exc))
             return
+        if self.feed is not None and self.feed.refused is not None:
+            # (the path generator checked the list: only a foreign publisher's path gets here)
+            self.reject("segments", f"{self.feed.refused}; the path ends before it")
+            self.feed.refused = None
         self.last = (odo.t_ns, out)
         r = out.ref
         values = (*r.eta_d.tolist(), *r.eta_d_s.tolist(), *r.eta_d_s2.tolist(), r.v_s, r.v_s_s,
                   r.v_s_t, r.s_dot, out.z_d, out.s, out.u_d, out.omega)
         self.last_ref = self.encode_ref(odo.t_ns, values)
         self.publish(self.pub_ref, self.last_ref)
+        self.answer(odo.t_ns)
         xd, yd, psid = r.eta_d.tolist()
         self.publish(self.pub_pose, self.encode_pose(odo.t_ns, xd, yd, out.z_d, psid))
         status = C.PATH_FINISHED if out.finished else C.PATH_FOLLOWING

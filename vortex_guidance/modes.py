@@ -33,7 +33,7 @@ import numpy as np
 from vortex_control.backstepping import PathReference, wrap_angle
 
 from .guidance import GuidanceError, GuidanceOutput, ManeuveringGuidance
-from .path import StepwisePath
+from .path import SEGMENTS_PER_STEP, PathFeed, StepwisePath
 from .speed import SpeedAssignment, SpeedParams
 
 #: The control modes (the strings of /supervisor/control_mode).
@@ -266,6 +266,7 @@ class ModeGuidance:
         self._stopping = False                     # DP came while moving: stopping first
         self._last: ModeOutput | None = None
         self._path_id = 0
+        self._feed: PathFeed | None = None          # the path, built as s comes near
 
     # ------------------------------------------------------------------ inputs
     @property
@@ -276,9 +277,16 @@ class ModeGuidance:
     def s(self) -> float:
         return self._g.s if self._g is not None else 0.0
 
-    def set_path(self, path: StepwisePath, depth: float, keep_s: bool = False) -> None:
+    def set_path(self, path: StepwisePath | PathFeed, depth: float, keep_s: bool = False) -> None:
         """A new path (``keep_s`` False: a new generation, s = 0) or the current one grown
-        (``keep_s`` True: the same path variable)."""
+        (``keep_s`` True: the same path variable). A :class:`~.path.PathFeed` is built
+        :data:`~.path.SEGMENTS_PER_STEP` segments per reference ahead of s (a long waypoint list
+        never holds up the control cycle); grow it with its ``append``."""
+        self._feed = path if isinstance(path, PathFeed) else None
+        if self._feed is not None:
+            path = self._feed.path
+            self._feed.extend(self.s if keep_s else 0.0, self.speed_params.horizon_m,
+                              SEGMENTS_PER_STEP)
         speed = SpeedAssignment(self.speed_params, path)
         if keep_s and self._g is not None:
             self._g = self._g.with_path(path, speed)     # s, the start ramp, a dwell go on
@@ -375,6 +383,8 @@ class ModeGuidance:
         ``z`` [m] is the vehicle's depth, the depth held before any path or setpoint. Raises
         GuidanceError in MANEUVER before the first path (nothing to follow or hold yet).
         """
+        if self._feed is not None and self._g is not None:
+            self._feed.extend(self._g.s, self.speed_params.horizon_m, SEGMENTS_PER_STEP)
         if self._hold is not None:
             if self.mode == MANEUVER and self._following():
                 self._hold = None                      # a new path: follow it from s = 0

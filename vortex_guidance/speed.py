@@ -92,6 +92,14 @@ class SpeedParams:
         return self.a_max / (self.u_max * self.u_max)
 
     @property
+    def horizon_m(self) -> float:
+        """Arc length [m] beyond which the end of the path and the waypoint dips do not change
+        u_d to rounding (k x >= 20: tanh(k x) = 1 and sech^2(k x) < 2e-17; the braking curve
+        before a stop acts within 20 x_f, millimetres): how far ahead the path must be built
+        for the references to be those of the whole path."""
+        return _DIP_CUTOFF / self.k
+
+    @property
     def full_stops(self) -> bool:
         """True when the vehicle stops at every interior waypoint (rho = 0)."""
         return self.transition_speed_fraction == 0.0

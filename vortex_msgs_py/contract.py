@@ -20,6 +20,11 @@ FRAME_BODY = "base_link"
 #: recorder) may fall this many messages behind before anything is lost; at 50 Hz and 30x real
 #: time that is more than half a second of wall time.
 STREAM_DEPTH = 1000
+#: How far (sim time) a recorder may fall behind a lockstep simulator before the simulator
+#: waits for it (until it is within half of it) [s]: 5 s is 250 messages of a 50 Hz stream, a
+#: quarter of a queue, leaving room for the repairs (100 ms heartbeats, config/fastdds.xml) of
+#: what a loaded reader missed (at 15 s a run under load lost 132 messages).
+RECORDER_LAG_S = 5.0
 
 #: Streams (odometry, references, commands): reliable, volatile, deep queue.
 QOS_STREAM = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STREAM_DEPTH,
@@ -43,6 +48,24 @@ QOS_STATE_LOG = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
 QOS_STATE_READER = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                               reliability=ReliabilityPolicy.RELIABLE,
                               durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: A control-chain input on the robot (``pairing: newest``): only the newest sample is kept
+#: and nothing is repaired (best effort hears reliable publishers too). A node that stalled
+#: finds one fresh message, not a backlog, and a lost sample never holds back the ones after
+#: it (a reliable reader delivers in order and waited for the writer's next heartbeat, up to
+#: 3 s, before handing over anything newer: measured 2.3 s of zero thrust after a 2 s stall).
+QOS_LATEST = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                        reliability=ReliabilityPolicy.BEST_EFFORT,
+                        durability=DurabilityPolicy.VOLATILE)
+
+#: What a message may carry: a finite value beyond these is refused like NaN (a pose of 1e300 m
+#: is no measurement, and the maths after it overflows). Wrenches and thruster forces have no
+#: bound here: any finite value is saturated, which is the physics (allocation, thrusters).
+#: Positions in odom, waypoints, depths [m]:
+MAX_POSITION_M = 1e5
+#: Body velocities [m/s] and angular rates [rad/s] of the odometry:
+MAX_VELOCITY = 100.0
+#: Any entry of the guidance reference or of the C3 path's coefficients:
+MAX_REFERENCE = 1e9
 
 
 @dataclass(frozen=True)
@@ -247,14 +270,23 @@ WORLD_MARKERS = Topic(
     "m", "ground truth (SIL) for display: every object with its shape and colour, the pingers, "
     "the basin outline at the surface and the bottom, the dock", "perception", ("recorder",))
 
+RECORDER_PROGRESS = Topic("/recorder/progress", "rosgraph_msgs/msg/Clock", QOS_STREAM,
+                          "every 0.25 s of sim time, and when it stops (SIL only)", "-", "s",
+                          "the sim time of the newest message the recorder has written: a "
+                          "lockstep simulator waits for a recorder more than recorder_lag_s "
+                          "behind, so that no queue overflows and nothing is lost",
+                          "recorder", ("simulator",))
+
 #: The contract, in the order of the README table.
 TOPICS: tuple[Topic, ...] = (CLOCK, ODOMETRY, WAYPOINTS, PATH, SEGMENTS, REFERENCE,
                              REFERENCE_POSE, PATH_STATUS, CONTROL_MODE, MODE_REQUEST, RISK_STATE,
                              MISSION_STATE, DP_SETPOINT, SPEED, SEGMENT_TABLE, WRENCH,
                              CONTROL_STATE, FORCES, HEALTH, PWM, KILL_SWITCH,
                              *PERCEPTION_CLASSES.values(), PERCEPTION_OBSTACLES, PINGER,
-                             PINGER_FREQUENCY, WORLD_OBSTACLES, WORLD_MARKERS)
+                             PINGER_FREQUENCY, WORLD_OBSTACLES, WORLD_MARKERS, RECORDER_PROGRESS)
 TOPICS_BY_NAME: dict[str, Topic] = {t.name: t for t in TOPICS}
+#: What the recorder records by default: every topic but its own.
+RECORDED_TOPICS: tuple[Topic, ...] = tuple(t for t in TOPICS if t.publisher != "recorder")
 
 #: Path states on /guidance/status.
 PATH_FOLLOWING, PATH_FINISHED = "FOLLOWING", "FINISHED"

@@ -16,8 +16,8 @@ from vortex_control.vehicle import VehicleParams, load_vehicle
 from vortex_guidance.path import StepwisePath, wrap_to_pi
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.cdr import odometry_from_cdr, reference_from_cdr
-from vortex_msgs_py.convert import (CONTROL_STATE_NAMES, forces_from_msg, mode_from_msg,
-                                    reference_index, segments_from_msg)
+from vortex_msgs_py.convert import (CONTROL_STATE_NAMES, MessageError, forces_from_msg,
+                                    mode_from_msg, reference_index, segments_from_msg)
 
 from .closed_loop import build_path, path_frame_errors, path_metrics
 
@@ -36,7 +36,9 @@ class RunSeries:
     t (N,) [s]; eta (N, 6); nu (N, 6); ref (N, 17) /guidance/reference values; z_d (N,) depth
     reference-model output [m]; forces (M, m) thruster commands in publication order [N];
     forces_t (M,) their log times [s]; modes [(t [s], mode)]; path : the C3 path of the last
-    /guidance/segments; counts per topic.
+    /guidance/segments, built as far as the path variable got (a run of 3 s on a list of
+    10,000 waypoints needs two segments, not 20 s of building); waypoints (n+1, 2) : all of
+    them; counts per topic.
     """
 
     t: np.ndarray
@@ -49,11 +51,16 @@ class RunSeries:
     path: StepwisePath
     counts: dict[str, int] = field(default_factory=dict)
     forces_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    waypoints: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.waypoints is None:
+            self.waypoints = self.path.waypoints
 
     @property
     def t_finish(self) -> float | None:
         """When the path variable reached the end of the path [s] (None if it did not)."""
-        done = np.nonzero(self.ref[:, _S] >= self.path.n_segments - 1e-9)[0]
+        done = np.nonzero(self.ref[:, _S] >= len(self.waypoints) - 1 - 1e-9)[0]
         return float(self.t[done[0]]) if done.size else None
 
 
@@ -89,45 +96,20 @@ class BagTopics:
 
 def read_topics(path: str | os.PathLike[str]) -> BagTopics:
     """Read every contract topic (and the mission state) ``path`` (MCAP) has; missing ones stay
-    empty. A file that is not a readable MCAP bag is a :class:`BagDataError`."""
-    from std_msgs.msg import String
-
-    from vortex_msgs_py.cdr import wrench_from_cdr
-    from vortex_msgs_py.convert import path_status_from_msg, waypoints_from_msg
+    empty; a message the nodes would refuse is left out (counted as ``rejected``). A file that
+    is not a readable MCAP bag is a :class:`BagDataError`."""
     b = BagTopics()
     try:
         with open(path, "rb") as fh:
             for _schema, channel, msg in make_reader(fh).iter_messages(log_time_order=True):
                 topic = channel.topic
                 b.counts[topic] = b.counts.get(topic, 0) + 1
-                if topic == C.ODOMETRY.name:
-                    o = odometry_from_cdr(msg.data)
-                    b.odom[o.t_ns] = (o.eta, o.nu)
-                elif topic == C.REFERENCE.name:
-                    t_ns, v = reference_from_cdr(msg.data)
-                    b.ref[t_ns] = v
-                elif topic == C.CONTROL_STATE.name:
-                    m = deserialize_message(msg.data, C.CONTROL_STATE.msg_type)
-                    b.state[m.header.stamp.sec * 10**9 + m.header.stamp.nanosec] = np.array(m.position)
-                elif topic == C.WRENCH.name:
-                    b.wrench.append(wrench_from_cdr(msg.data))
-                elif topic == C.FORCES.name:
-                    m = deserialize_message(msg.data, C.FORCES.msg_type)
-                    b.forces.append(forces_from_msg(m, len(m.data)))
-                    b.forces_t.append(msg.log_time / 1e9)
-                elif topic == C.CONTROL_MODE.name:
-                    b.modes.append((msg.log_time / 1e9,
-                                    mode_from_msg(deserialize_message(msg.data, C.CONTROL_MODE.msg_type))))
-                elif topic == C.PATH_STATUS.name:
-                    b.status.append((msg.log_time / 1e9, path_status_from_msg(
-                        deserialize_message(msg.data, C.PATH_STATUS.msg_type))))
-                elif topic == MISSION_STATE_TOPIC:
-                    b.mission.append((msg.log_time / 1e9, deserialize_message(msg.data, String).data))
-                elif topic == C.SEGMENTS.name:
-                    b.segments = segments_from_msg(deserialize_message(msg.data, C.SEGMENTS.msg_type))
-                elif topic == C.WAYPOINTS.name:
-                    b.waypoints = waypoints_from_msg(
-                        deserialize_message(msg.data, C.WAYPOINTS.msg_type))[0]
+                try:
+                    _take(b, topic, msg)
+                except MessageError:
+                    # what the nodes refused (a recorded fault, another publisher's bad input)
+                    # is left out of the series, as the nodes left it out of the run
+                    b.counts["rejected"] = b.counts.get("rejected", 0) + 1
     except OSError as exc:
         raise BagDataError(f"{path}: cannot read ({exc.strerror})") from None
     except Exception as exc:  # noqa: BLE001 - the mcap reader raises assorted types
@@ -135,6 +117,42 @@ def read_topics(path: str | os.PathLike[str]) -> BagTopics:
             raise BagDataError(f"{path}: {exc}") from None
         raise BagDataError(f"{path}: not a readable MCAP file ({type(exc).__name__}: {exc})") from None
     return b
+
+
+def _take(b: BagTopics, topic: str, msg) -> None:
+    """File one recorded message into ``b``; MessageError for a message the nodes refuse."""
+    from std_msgs.msg import String
+
+    from vortex_msgs_py.cdr import wrench_from_cdr
+    from vortex_msgs_py.convert import path_status_from_msg, waypoints_from_msg
+    if topic == C.ODOMETRY.name:
+        o = odometry_from_cdr(msg.data)
+        b.odom[o.t_ns] = (o.eta, o.nu)
+    elif topic == C.REFERENCE.name:
+        t_ns, v = reference_from_cdr(msg.data)
+        b.ref[t_ns] = v
+    elif topic == C.CONTROL_STATE.name:
+        m = deserialize_message(msg.data, C.CONTROL_STATE.msg_type)
+        b.state[m.header.stamp.sec * 10**9 + m.header.stamp.nanosec] = np.array(m.position)
+    elif topic == C.WRENCH.name:
+        b.wrench.append(wrench_from_cdr(msg.data))
+    elif topic == C.FORCES.name:
+        m = deserialize_message(msg.data, C.FORCES.msg_type)
+        b.forces.append(forces_from_msg(m, len(m.data)))
+        b.forces_t.append(msg.log_time / 1e9)
+    elif topic == C.CONTROL_MODE.name:
+        b.modes.append((msg.log_time / 1e9,
+                        mode_from_msg(deserialize_message(msg.data, C.CONTROL_MODE.msg_type))))
+    elif topic == C.PATH_STATUS.name:
+        b.status.append((msg.log_time / 1e9, path_status_from_msg(
+            deserialize_message(msg.data, C.PATH_STATUS.msg_type))))
+    elif topic == MISSION_STATE_TOPIC:
+        b.mission.append((msg.log_time / 1e9, deserialize_message(msg.data, String).data))
+    elif topic == C.SEGMENTS.name:
+        b.segments = segments_from_msg(deserialize_message(msg.data, C.SEGMENTS.msg_type))
+    elif topic == C.WAYPOINTS.name:
+        b.waypoints = waypoints_from_msg(
+            deserialize_message(msg.data, C.WAYPOINTS.msg_type))[0]
 
 
 def read_run(path: str | os.PathLike[str], topics: BagTopics | None = None) -> RunSeries:
@@ -152,11 +170,14 @@ def read_run(path: str | os.PathLike[str], topics: BagTopics | None = None) -> R
     nu = np.array([b.odom[k][1] for k in stamps])
     zd = np.array([b.state[k][_ZD_MODEL] if k in b.state else np.nan for k in stamps])
     n_thr = len(b.forces[-1]) if b.forces else 8
-    return RunSeries(t=np.array(stamps) / 1e9, eta=eta, nu=nu,
-                     ref=np.array([b.ref[k] for k in stamps]), z_d=zd,
+    refs = np.array([b.ref[k] for k in stamps])
+    # the segments up to the one the path variable reached (and the next, for the plots)
+    wp = b.segments.waypoints
+    reached = min(len(wp) - 1, int(np.ceil(refs[:, _S].max())) + 1)
+    return RunSeries(t=np.array(stamps) / 1e9, eta=eta, nu=nu, ref=refs, z_d=zd,
                      forces=np.array(b.forces).reshape(-1, n_thr), modes=b.modes,
-                     path=build_path(b.segments.waypoints, b.segments.lam), counts=b.counts,
-                     forces_t=np.array(b.forces_t))
+                     path=build_path(wp[:reached + 1], b.segments.lam), counts=b.counts,
+                     forces_t=np.array(b.forces_t), waypoints=wp)
 
 
 def read_odometry(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -247,7 +268,7 @@ def bag_metrics(run: RunSeries, vehicle: VehicleParams | None = None) -> dict[st
     z_d = np.where(np.isfinite(run.z_d), run.z_d, run.ref[:, reference_index("z_d")])
     f_t = run.forces_t if run.forces.size else run.t[:1]
     return path_metrics(run.t, run.eta, along, cross, heading, z_d, run.t_finish, run.path,
-                        run.path.waypoints[-1], forces=f, f_min=th.f_min, f_max=th.f_max,
+                        run.waypoints[-1], forces=f, f_min=th.f_min, f_max=th.f_max,
                         nu=run.nu, u_d=run.ref[:, reference_index("u_d")], forces_t=f_t)
 
 
@@ -276,5 +297,5 @@ def bag_figure(run: RunSeries, metrics: dict[str, float], name: str, description
         u_d=run.ref[:, reference_index("u_d")], z_d=z_d, along=along, cross=cross,
         heading_error=heading, f=f, path=run.path, metrics=metrics,
         scenario=SimpleNamespace(name=name, description=description,
-                                 waypoints=run.path.waypoints))
+                                 waypoints=run.waypoints))
     return closed_loop_figure(shim, title=f"{name}: {description}" if description else name)

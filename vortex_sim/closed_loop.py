@@ -20,7 +20,8 @@ from vortex_control.failure_detector import FailureDetector
 from vortex_control.thruster_health import FaultTolerantAllocator
 from vortex_control.vehicle import ThrusterParams, VehicleParams, load_vehicle
 from vortex_guidance.modes import ModeGuidance
-from vortex_guidance.path import StepwisePath, build_path, wrap_to_pi
+from vortex_guidance.path import PathFeed, StepwisePath, wrap_to_pi
+from vortex_guidance.path import build_path  # noqa: F401 - used from here by bag_metrics, results
 
 from .faults import FaultSchedule, sim_time_ns
 from .model import PlantParams, VehicleModel
@@ -123,9 +124,11 @@ def run_closed_loop(scenario: Scenario, vehicle: VehicleParams | None = None, *,
                                      thruster_lag=thruster_lag, saturate=saturate,
                                      time_constant=scenario.thruster_time_constant)
     model = VehicleModel(plant, eta0=scenario.eta0)
-    path = build_path(scenario.waypoints, tn.lam)
+    # built a few segments per step ahead of s, as the guidance node builds it
+    feed = PathFeed(scenario.waypoints, tn.lam)
+    path = feed.path
     guidance = ModeGuidance(tn.speed, tn.mu, tn.dp, dt=dt)
-    guidance.set_path(path, scenario.depth)
+    guidance.set_path(feed, scenario.depth)
     M3, D3 = vehicle.M3, vehicle.D3
     m = vehicle.thrusters.count
     # the detector models the thrusters as this plant has them (lag, saturation)
@@ -193,6 +196,7 @@ def run_closed_loop(scenario: Scenario, vehicle: VehicleParams | None = None, *,
             progress(t, scenario.duration)
             next_report += 10.0
     n = k + 1
+    feed.complete()                  # the metrics look at the whole path
     data = {key: v[:n].copy() for key, v in rec.items()}
     data.update({key: v[:n].copy() for key, v in rec1.items()})
     data.update(t=dt * np.arange(n), eta=X[:n, :6].copy(), nu=X[:n, 6:12].copy(), f=X[:n, 12:].copy())

@@ -22,7 +22,7 @@ from vortex_control.allocation import ThrustAllocator
 from vortex_control.cycle import ControlCycle
 from vortex_control.vehicle import VehicleParams, load_vehicle
 from vortex_guidance.modes import ModeGuidance
-from vortex_guidance.path import build_path, extends
+from vortex_guidance.path import PathFeed, extends
 from vortex_supervisor.control_mode import ControlModeManager
 from vortex_supervisor.mission import MissionManager, Perceived, Zones
 from vortex_supervisor.risk import RiskManager, RiskParams
@@ -142,9 +142,13 @@ def run_mission_loop(scenario: Scenario, vehicle: VehicleParams | None = None, *
             if cmd.waypoints is not None and (cmd.generation, len(cmd.waypoints)) != (gen_seen,
                                                                                         n_seen):
                 gen_seen, n_seen = cmd.generation, len(cmd.waypoints)
-                grows = cmd.depth == depth and extends(path, cmd.waypoints)
-                path, depth = build_path(cmd.waypoints, tn.lam), cmd.depth
-                guidance.set_path(path, depth, keep_s=grows)
+                # as the guidance node takes the path generator's segments: a grown list
+                # appended to the path, built a few segments per step ahead of s
+                if cmd.depth == depth and extends(path, cmd.waypoints):
+                    path.append(cmd.waypoints[len(path.waypoints):])
+                else:
+                    path, depth = PathFeed(cmd.waypoints, tn.lam), cmd.depth
+                    guidance.set_path(path, depth)
             mode = cm.update(request=cmd.mode, risk=handling)
             if not modes or modes[-1][1] != mode:
                 modes.append((t, mode))

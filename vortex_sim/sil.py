@@ -3,11 +3,15 @@
 Default: every node of :data:`vortex_msgs_py.graph.NODES` in its own process (as deployed), the
 simulator in lockstep sim time (deterministic, as fast as the hops allow). ``--composed`` runs
 the same node classes in this process on one executor; ``--real-time`` paces the simulator to
-the wall clock. The run stops at the end of the scenario, on Ctrl-C, or when a node dies (exit
-code 1, naming it); the bag is finalised in every case but SIGKILL.
+the wall clock. The run stops at the end of the scenario, on Ctrl-C or SIGHUP, or when a node
+dies (exit code 1, naming it); the bag is finalised in every case but a SIGKILL of the
+recorder. A run whose bag lacks messages the graph published, or whose lockstep steps were not
+all answered, exits with 4 and says what is missing, without metrics. The nodes die with
+vortex-sil (parent-death signal, and a parent watch in the node runtime).
 """
 from __future__ import annotations
 
+import ctypes
 import errno
 import fcntl
 import json
@@ -29,13 +33,15 @@ from vortex_common.cliutil import ArgumentParser, run_cli
 from vortex_common.config import config_path, load_yaml, ros_parameters
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.graph import NODES, ROUTE, SUPERVISOR, NodeSpec
-from vortex_msgs_py.node import StopFlag
+from vortex_msgs_py.node import PARENT_PID_VAR, StopFlag
 
 from .scenario import Scenario, load_scenario, node_parameters
-from .sil_summary import PROG, approaches_json, format_summary
+from .sil_summary import PROG, approaches_json, blame_stall, format_summary, run_problems
 
-#: Exit codes: 0 done, 1 a node failed, 2 bad input, 5 the mission failed, 130 interrupted.
+#: Exit codes: 0 done, 1 a node failed, 2 bad input, 4 the run is incomplete (messages not
+#: recorded, steps not answered), 5 the mission failed, 130 interrupted.
 EXIT_NODE_FAILED = 1
+EXIT_INCOMPLETE = 4
 EXIT_INTERRUPTED = 130
 #: Wall time a node gets to exit after SIGINT before it is killed [s].
 STOP_TIMEOUT_S = 10.0
@@ -51,6 +57,15 @@ RESPAWN_LIMIT = 5
 EXIT_MISSION_FAILED = 5
 #: ROS domains vortex-sil picks from when ROS_DOMAIN_ID is not set (locked per run).
 DOMAIN_RANGE = range(1, 101)
+#: Domains Fast DDS can use with its default ports (ROS_DOMAIN_ID given by the user).
+DOMAIN_LIMIT = 232
+
+#: prctl(2) of the C library, looked up before any fork (the child only calls it).
+PR_SET_PDEATHSIG = 1
+try:
+    _prctl = ctypes.CDLL(None, use_errno=True).prctl if sys.platform.startswith("linux") else None
+except (OSError, AttributeError):       # pragma: no cover - not Linux
+    _prctl = None
 
 
 @dataclass
@@ -70,31 +85,61 @@ class SilResult:
 
 
 # ----------------------------------------------------------------------------- environment
+class DomainError(ValueError):
+    """The ROS domain of a run is taken or unusable; the message says which and what to do."""
+
+
+def _lock_path(domain: int) -> Path:
+    return Path(tempfile.gettempdir()) / f"vortex-sil-domain-{domain}.lock"
+
+
 class DomainLock:
-    """A ROS_DOMAIN_ID no other vortex-sil on this machine uses while this one runs
-    (an flock on /tmp/vortex-sil-domain-<id>.lock); the user's ROS_DOMAIN_ID wins if set."""
+    """A ROS_DOMAIN_ID no other vortex-sil on this machine uses while this one runs: an flock on
+    /tmp/vortex-sil-domain-<id>.lock (holding the owner's PID), taken whatever chose the domain.
+    Without ROS_DOMAIN_ID the first free one of 1..100 is taken; a ROS_DOMAIN_ID that another
+    run holds is refused (DomainError), as two runs on one domain hear each other."""
 
     def __init__(self) -> None:
         self.fd: int | None = None
-        env = os.environ.get("ROS_DOMAIN_ID")
+        env = os.environ.get("ROS_DOMAIN_ID", "").strip()
         if env:
-            self.domain = int(env)
+            if not env.isdigit() or int(env) > DOMAIN_LIMIT:
+                raise DomainError(f"ROS_DOMAIN_ID: '{env}' is not a domain id (0..{DOMAIN_LIMIT})")
+            d = int(env)
+            if not self._try(d):
+                raise DomainError(f"ROS_DOMAIN_ID={d} is in use by another vortex-sil run "
+                                  f"({self._holder(d)}); two runs on one domain hear each "
+                                  "other. Unset ROS_DOMAIN_ID to let vortex-sil choose a free "
+                                  "one, or choose another")
             return
         start = os.getpid() % len(DOMAIN_RANGE)
         for i in range(len(DOMAIN_RANGE)):
-            d = DOMAIN_RANGE[(start + i) % len(DOMAIN_RANGE)]
-            fd = os.open(f"{tempfile.gettempdir()}/vortex-sil-domain-{d}.lock",
-                         os.O_CREAT | os.O_RDWR, 0o666)
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError as exc:
-                os.close(fd)
-                if exc.errno in (errno.EAGAIN, errno.EACCES):
-                    continue
-                raise
-            self.fd, self.domain = fd, d
-            return
-        raise RuntimeError("no free ROS domain id (all locked by other vortex-sil runs)")
+            if self._try(DOMAIN_RANGE[(start + i) % len(DOMAIN_RANGE)]):
+                return
+        raise DomainError(f"no free ROS domain id: {DOMAIN_RANGE.start}..{DOMAIN_RANGE.stop - 1} "
+                          "are all locked by other vortex-sil runs")
+
+    def _try(self, d: int) -> bool:
+        fd = os.open(_lock_path(d), os.O_CREAT | os.O_RDWR, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            os.close(fd)
+            if exc.errno in (errno.EAGAIN, errno.EACCES):
+                return False
+            raise
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode())
+        self.fd, self.domain = fd, d
+        return True
+
+    @staticmethod
+    def _holder(d: int) -> str:
+        try:
+            pid = _lock_path(d).read_text().split()[0]
+            return f"pid {pid}, lock {_lock_path(d)}"
+        except (OSError, IndexError):
+            return f"lock {_lock_path(d)}"
 
     def release(self) -> None:
         if self.fd is not None:
@@ -114,6 +159,7 @@ def ros_environment(domain: int, run_dir: Path) -> dict[str, str]:
     env.setdefault("ROS_LOG_DIR", str(run_dir / "ros_log"))
     env["VORTEX_STATS_DIR"] = str(run_dir / "stats")
     env["PYTHONUNBUFFERED"] = "1"
+    env[PARENT_PID_VAR] = str(os.getpid())       # the nodes stop when this process is gone
     return env
 
 
@@ -156,6 +202,12 @@ def sil_parameters(scenario: Scenario, *, real_time: bool, duration: float | Non
         params.update(ros_parameters(base, n.name, "nodes.yaml"))
         params.update(tuning.get(n.name, {}))
         out[n.name] = {"ros__parameters": params}
+    # The lockstep handshake (every message, matched by stamp) is the SIL's; in real time the
+    # chain runs as on the robot.
+    pairing = "newest" if real_time else "exact"
+    for n in nodes:
+        if any(p.name == "pairing" for p in getattr(n.node_class(), "PARAMS", ())):
+            out[n.name]["ros__parameters"]["pairing"] = pairing
     recorded = list(topics) if topics else None
     if "recorder" in names and not topics and "perception" not in names:
         # no world: the perception emulator's topics would stay empty; leaving them out keeps
@@ -190,6 +242,9 @@ def sil_parameters(scenario: Scenario, *, real_time: bool, duration: float | Non
         if scenario.perception is not None:
             per.update(scenario.perception.as_parameters())
     if "recorder" in names:
+        # lockstep waits for a recorder that falls behind (starved of CPU by other work on the
+        # machine) rather than overflow the queues towards it
+        sim["recorder_lag_s"] = C.RECORDER_LAG_S
         rec = out["recorder"]["ros__parameters"]
         rec["output"] = str(bag)
         if recorded is not None:
@@ -247,8 +302,16 @@ def _tail(path: Path, lines: int = 8) -> str:
         return ""
 
 
+def _state(pid: int) -> str:
+    """The state letter of a process (R, S, T stopped, Z, ...), '' if it is gone."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return ""
+
+
 def run_processes(nodes: Sequence[NodeSpec], params_file: Path, env: dict[str, str],
-                  run_dir: Path, stop: StopFlag
+                  run_dir: Path, stop: StopFlag, stopped: set[str] | None = None
                   ) -> tuple[int, str | None, str, list[str], list[str]]:
     """Start every node as a process, wait for the simulator to finish, stop the rest.
 
@@ -256,8 +319,10 @@ def run_processes(nodes: Sequence[NodeSpec], params_file: Path, env: dict[str, s
     :data:`RESPAWN_LIMIT` times each; the mission manager resumes from its objective store);
     any other node that dies stops the run.
 
-    Returns (exit code, failed node, reason, killed nodes, respawns as "node (exit code)").
+    Returns (exit code, failed node, reason, killed nodes, respawns as "node (exit code)");
+    ``stopped`` gets the nodes found stopped (SIGSTOP, state T) when the run ended.
     """
+    stopped = set() if stopped is None else stopped
     logs = run_dir / "logs"
     procs: dict[str, subprocess.Popen] = {}
     specs = {spec.name: spec for spec in nodes}
@@ -299,6 +364,7 @@ def run_processes(nodes: Sequence[NodeSpec], params_file: Path, env: dict[str, s
                 break
             time.sleep(0.05)
     finally:
+        stopped.update(n for n, p in procs.items() if _state(p.pid) == "T")
         killed = _stop_all(procs)
     return code, failed, reason, killed, respawned
 
@@ -311,35 +377,59 @@ def start_node(spec: NodeSpec, params_file: Path, env: dict[str, str], logs: Pat
     logs.mkdir(exist_ok=True)
     with open(logs / f"{spec.name}.log", "ab" if append else "wb") as log:
         cmd = node_command(spec) + ["--ros-args", "--params-file", str(params_file)]
-        nice = BACKGROUND_NICE.get(spec.name, 0)
         return subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL,
                                 stdout=None if spec.name == "simulator" else log, stderr=log,
                                 start_new_session=True,
-                                preexec_fn=(lambda: os.nice(nice)) if nice else None)
+                                preexec_fn=_child_setup(os.getpid(),
+                                                        BACKGROUND_NICE.get(spec.name, 0)))
+
+
+def _child_setup(parent: int, nice: int):
+    """What a node's process does between fork and exec: SIGTERM when vortex-sil dies (even by
+    SIGKILL: the kernel's parent-death signal; the node stops cleanly and the recorder finalises
+    the bag), exit at once if it already did, then its CPU priority."""
+    def setup() -> None:
+        if _prctl is not None:
+            _prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+        if os.getppid() != parent:
+            os._exit(1)
+        if nice:
+            os.nice(nice)
+    return setup
 
 
 def _stop_all(procs: dict[str, subprocess.Popen]) -> list[str]:
-    """SIGINT to every running node at once (the simulator has stopped, so nothing new is
-    published; the recorder drains what is in flight and finalises the bag); SIGKILL for a node
-    that does not exit within STOP_TIMEOUT_S."""
+    """SIGINT to every running node at once but the recorder (the simulator has stopped, so
+    nothing new is published; each waits until its subscribers have acknowledged what it
+    sent), then, once they are gone, to the recorder (it drains what is in flight and finalises
+    the bag). A node that does not exit within STOP_TIMEOUT_S gets SIGTERM (a second signal:
+    it logs where its threads were and exits), then SIGKILL; it is returned as killed."""
     killed = []
     live = [n for n in procs if procs[n].poll() is None]
-    for n in live:
-        try:
-            os.kill(procs[n].pid, signal.SIGINT)
-        except ProcessLookupError:
-            pass
-    deadline = time.monotonic() + STOP_TIMEOUT_S
-    for n in live:
-        try:
-            procs[n].wait(timeout=max(0.0, deadline - time.monotonic()))
-        except subprocess.TimeoutExpired:
+    for group in ([n for n in live if n != "recorder"], [n for n in live if n == "recorder"]):
+        for n in group:
             try:
-                os.killpg(procs[n].pid, signal.SIGKILL)
+                if _state(procs[n].pid) == "T":
+                    os.kill(procs[n].pid, signal.SIGCONT)    # stopped: let it see the SIGINT
+                os.kill(procs[n].pid, signal.SIGINT)
             except ProcessLookupError:
                 pass
-            procs[n].wait()
-            killed.append(n)
+        deadline = time.monotonic() + STOP_TIMEOUT_S
+        for n in group:
+            try:
+                procs[n].wait(timeout=max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                killed.append(n)
+                try:
+                    # a second signal: the node prints where it hung into its log and exits
+                    os.kill(procs[n].pid, signal.SIGTERM)
+                    procs[n].wait(timeout=2.0)
+                except (ProcessLookupError, subprocess.TimeoutExpired):
+                    try:
+                        os.killpg(procs[n].pid, signal.SIGKILL)
+                    except ProcessLookupError:
+                        pass
+                    procs[n].wait()
     died_by_signal = any(p.returncode is not None and p.returncode < 0 for p in procs.values())
     if killed or died_by_signal:
         clean_shm()          # a process that did not exit cleanly leaves its /dev/shm files
@@ -477,6 +567,7 @@ def run_sil(scenario: Scenario, *, bag: Path | None = None, real_time: bool = Fa
     lock = DomainLock()
     stop = StopFlag()
     t0 = time.monotonic()
+    stopped: set[str] = set()
     try:
         env = ros_environment(lock.domain, run_dir)
         if composed:
@@ -492,16 +583,31 @@ def run_sil(scenario: Scenario, *, bag: Path | None = None, real_time: bool = Fa
             respawned = []
         else:
             code, failed, reason, killed, respawned = run_processes(nodes, params_file, env,
-                                                                    run_dir, stop)
+                                                                    run_dir, stop, stopped)
             stats = {}
         for f in sorted((run_dir / "stats").glob("*.json")):
-            stats.setdefault(f.stem, json.loads(f.read_text()))
+            try:
+                stats.setdefault(f.stem, json.loads(f.read_text()))
+            except ValueError:              # a node killed while writing it
+                pass
     finally:
         stop.restore()
         lock.release()
-    return SilResult(exit_code=code, failed=failed, reason=reason, stats=stats, bag=bag,
-                     wall_s=time.monotonic() - t0, run_dir=run_dir, killed=killed,
-                     respawned=respawned)
+    sim = stats.get("simulator", {})
+    if code and failed == "simulator" and sim.get("stalled"):
+        # the simulator only sees that no forces came: find who did not answer
+        culprit, why = blame_stall(stats, sim, stopped, [n.name for n in nodes])
+        failed, reason = culprit, f"{sim['stalled']}: {why}"
+    result = SilResult(exit_code=code, failed=failed, reason=reason, stats=stats, bag=bag,
+                       wall_s=time.monotonic() - t0, run_dir=run_dir, killed=killed,
+                       respawned=respawned)
+    if code == 0:
+        problems = run_problems(result, lockstep=not real_time,
+                                expected=[n.name for n in nodes])
+        if problems:
+            result.exit_code = EXIT_INCOMPLETE
+            result.reason = "the run is incomplete: " + "; ".join(problems)
+    return result
 
 
 def main_args(argv: Sequence[str] | None) -> int:
@@ -538,11 +644,14 @@ def main_args(argv: Sequence[str] | None) -> int:
     scenario = load_scenario(args.scenario)
     keep_bag = args.record is not None
     run_dir = Path(tempfile.mkdtemp(prefix="vortex-sil-"))
-    bag = Path(args.record).resolve() if keep_bag else run_dir / "run.mcap"
-    if keep_bag:
-        bag.parent.mkdir(parents=True, exist_ok=True)
-        if bag.exists():
-            bag.unlink()
+    final = Path(args.record).resolve() if keep_bag else None
+    if final is not None:
+        final.parent.mkdir(parents=True, exist_ok=True)
+        # recorded under a name of this run's own, renamed into place once finalised: two runs
+        # recording to the same file at once each read their own bag (the last one stays)
+        bag = final.with_name(f"{final.stem}.{os.getpid()}.part.mcap")
+    else:
+        bag = run_dir / "run.mcap"
     try:
         result = run_sil(scenario, bag=bag, real_time=args.real_time, composed=args.composed,
                          duration=args.duration, topics=args.topics, run_dir=run_dir)
@@ -553,33 +662,43 @@ def main_args(argv: Sequence[str] | None) -> int:
     approaches = None
     mission = None
     if result.exit_code == 0 and bag.exists():
-        from .bag_metrics import bag_metrics, read_mission, read_odometry, read_run
-        if scenario.mission is not None:
-            mission = read_mission(bag)
-            if not mission.complete:
-                result.exit_code = EXIT_MISSION_FAILED
-                result.reason = (f"the mission ended in '{mission.outcome}'" if mission.states
-                                 and mission.outcome.startswith("MissionFailed") else
-                                 f"the mission did not end (last state "
-                                 f"'{mission.outcome or 'none'}') within the run")
-        elif args.topics is None or {C.ODOMETRY.name, C.REFERENCE.name, C.SEGMENTS.name} <= set(args.topics):
-            run = read_run(bag)
-            metrics = bag_metrics(run)
-            if args.figure:
-                from .bag_metrics import bag_figure
-                from .plots import save
-                save(bag_figure(run, metrics, scenario.name, scenario.description), args.figure)
-        if scenario.world is not None and (args.topics is None or C.ODOMETRY.name in args.topics):
-            from .shapes import load_hull
-            from .world import hull_clearances
-            t, eta, nu = read_odometry(bag)
-            approaches = hull_clearances(scenario.world, load_hull(), t, eta)
-            if mission is not None and args.figure:
-                from .mission_plot import mission_figure
-                from .plots import save
-                save(mission_figure(scenario.world, t, eta, nu, mission.states, mission.modes,
-                                    mission.risk_windows(), approaches,
-                                    f"{scenario.name}: {scenario.description}"), args.figure)
+        from vortex_msgs_py.bag import BagError
+        from .bag_metrics import BagDataError, bag_metrics, read_mission, read_odometry, read_run
+        try:
+            if scenario.mission is not None:
+                mission = read_mission(bag)
+                if not mission.complete:
+                    result.exit_code = EXIT_MISSION_FAILED
+                    result.reason = (f"the mission ended in '{mission.outcome}'" if mission.states
+                                     and mission.outcome.startswith("MissionFailed") else
+                                     f"the mission did not end (last state "
+                                     f"'{mission.outcome or 'none'}') within the run")
+            elif args.topics is None or {C.ODOMETRY.name, C.REFERENCE.name, C.SEGMENTS.name} <= set(args.topics):
+                run = read_run(bag)
+                metrics = bag_metrics(run)
+                if args.figure:
+                    from .bag_metrics import bag_figure
+                    from .plots import save
+                    save(bag_figure(run, metrics, scenario.name, scenario.description),
+                         args.figure)
+            if scenario.world is not None and (args.topics is None or C.ODOMETRY.name in args.topics):
+                from .shapes import load_hull
+                from .world import hull_clearances
+                t, eta, nu = read_odometry(bag)
+                approaches = hull_clearances(scenario.world, load_hull(), t, eta)
+                if mission is not None and args.figure:
+                    from .mission_plot import mission_figure
+                    from .plots import save
+                    save(mission_figure(scenario.world, t, eta, nu, mission.states, mission.modes,
+                                        mission.risk_windows(), approaches,
+                                        f"{scenario.name}: {scenario.description}"), args.figure)
+        except (BagError, BagDataError) as exc:      # no metrics from a partial bag
+            result.exit_code = EXIT_INCOMPLETE
+            result.reason = f"the bag is incomplete: {exc}"
+            metrics = approaches = mission = None
+    if final is not None and bag.exists():
+        os.replace(bag, final)
+        result.bag = final
     print(format_summary(scenario, result, metrics, args.composed, args.real_time, approaches,
                          mission))
     if result.killed:
@@ -595,7 +714,9 @@ def main_args(argv: Sequence[str] | None) -> int:
         if approaches is not None:
             out["closest_approach"] = approaches_json(approaches)
             out["collision"] = any(a.collision for a in approaches)
-        Path(args.json).write_text(json.dumps(out, indent=1))
+        tmp = Path(f"{args.json}.{os.getpid()}.part")
+        tmp.write_text(json.dumps(out, indent=1))
+        os.replace(tmp, args.json)
     if result.exit_code:
         print(f"{PROG}: error: {result.reason}", file=sys.stderr)
     if args.keep_run_dir or result.exit_code:

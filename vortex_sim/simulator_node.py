@@ -16,10 +16,11 @@ import time
 import numpy as np
 from rclpy.clock import Clock, ClockType
 
+from vortex_common.latency import LatencyHistogram, StampRing
 from vortex_control.vehicle import load_vehicle
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.cdr import OdometryEncoder, forces_from_cdr
-from vortex_msgs_py.convert import clock_msg, health_msg, mission_state_from_msg
+from vortex_msgs_py.convert import clock_msg, health_msg, mission_state_from_msg, stamp_ns
 from vortex_msgs_py.node import VortexNode, run_node
 from vortex_msgs_py.parameters import Param, ParameterError
 
@@ -30,6 +31,8 @@ from .scenario import load_scenario
 NS = 1_000_000_000
 #: Exit code when the lockstep stalls (a node of the chain stopped answering).
 EXIT_STALLED = 3
+#: Publication times of the odometry kept for the chain latency (the latest this many steps).
+TIMES_KEPT = 65_536
 
 SIMULATOR_PARAMS = (
     Param("vehicle_file", "vehicle.yaml", "vehicle description of the plant"),
@@ -65,6 +68,11 @@ SIMULATOR_PARAMS = (
     Param("stall_timeout_s", 10.0, "lockstep: give up if no forces answer a step within this "
           "long [s wall]", low=0.1, high=600.0),
     Param("progress", False, "print progress (sim time, real-time factor) every 5 s on stdout"),
+    Param("recorder_lag_s", 0.0, "lockstep: hold the next step while the recorder's "
+          "/recorder/progress is more than this much sim time behind (until it is within half "
+          "of it), and at the end wait until it has caught up, so that no queue towards a "
+          "recorder starved of CPU overflows (the stream queues hold 1000 messages: 20 s at "
+          "50 Hz); 0: no recorder to wait for [s]", low=0.0, high=18.0),
 )
 
 
@@ -129,13 +137,21 @@ class SimulatorNode(VortexNode):
         self.wait_since = self.wall0
         self.last_progress = self.wall0
         self.sent_wall: int | None = None      # perf_counter_ns when odometry k was published
-        self.latency_ns: list[int] = []
-        self.odometry_times: list[tuple[int, int]] = []   # (stamp, CLOCK_MONOTONIC ns)
+        self.latency_us = LatencyHistogram()    # round trip odometry -> forces, steady state
+        self.odometry_times = StampRing(TIMES_KEPT)   # (stamp, CLOCK_MONOTONIC ns)
+        # flow control towards the recorder (lockstep): its progress, and waits for it
+        self.lag_ns = int(p["recorder_lag_s"] * NS) if self.lockstep else 0
+        self.recorder_ns = 0
+        self.last_sent_ns = 0
+        self.holds = 0
+        self.held_s = 0.0                        # wall time spent waiting for the recorder
+        self.stalled: str | None = None          # why the lockstep stalled waiting for forces
         self.pub_clock = self.publisher(C.CLOCK)
         self.pub_odom = self.publisher(C.ODOMETRY)
+        self.progress_sub = self.subscribe(C.RECORDER_PROGRESS, self.on_recorder_progress)
         self.pub_health = self.publisher(C.HEALTH)
         self.odom_encoder = OdometryEncoder()
-        self.subscribe(C.FORCES, self.on_forces, raw=True)
+        self.subscribe(C.FORCES, self.on_forces, raw=True, latest=not self.lockstep)
         self.mission_state = ""
         self.subscribe(C.MISSION_STATE, self.on_mission_state)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -173,9 +189,9 @@ class SimulatorNode(VortexNode):
                 # its six readers do not wake up together with the control chain.
                 self.clock_due = t
         x = self.model.x
+        self.last_sent_ns = t
         self.sent_wall = time.perf_counter_ns()
-        if len(self.odometry_times) < 200_000:
-            self.odometry_times.append((t, self.sent_wall))
+        self.odometry_times.add(t, self.sent_wall)
         self.publish(self.pub_odom, self.odom_encoder.encode(t, x[:6], x[6:12]))
 
     def publish_due_clock(self) -> None:
@@ -213,10 +229,50 @@ class SimulatorNode(VortexNode):
             self.t_arrived_ns = self.t_ns
 
     def finish(self, why: str) -> None:
-        if not self.done:
-            self.done = True
-            self.get_logger().info(f"{why}: stopped at t = {self.t_ns / NS:.2f} s after "
-                                   f"{self.k} steps")
+        if self.done:
+            return
+        if self.lag_ns and self.recorder_ns < self.last_sent_ns:
+            self.wait_for_recorder(self.last_sent_ns)    # it has everything sent, then stop
+        self.done = True
+        self.get_logger().info(f"{why}: stopped at t = {self.t_ns / NS:.2f} s after "
+                               f"{self.k} steps")
+
+    def on_recorder_progress(self, msg) -> None:
+        """The recorder has written everything up to ``msg``'s time."""
+        self.recorder_ns = max(self.recorder_ns, stamp_ns(msg.clock))
+
+    def wait_for_recorder(self, t_ns: int) -> bool:
+        """Lockstep flow control: block, inside this callback, until the recorder has written up
+        to sim time ``t_ns``, taking its /recorder/progress straight from the subscription
+        (not through the executor: nothing else in this process runs meanwhile, so the order in
+        which composed nodes see their messages and timers is that of a run without the wait,
+        and the recorder, a process of its own, gets the CPU). At most stall_timeout_s; False
+        (and the run fails, naming the recorder) if it made no progress for that long."""
+        sub = self.progress_sub
+        if sub is None:                 # (served in-process: never behind)
+            return True
+        self.holds += 1
+        t0 = last = time.monotonic()
+        timeout = self.p["stall_timeout_s"]
+        while self.recorder_ns < t_ns:
+            with sub.handle:
+                taken = sub.handle.take_message(sub.msg_type, sub.raw)
+            now = time.monotonic()
+            if taken is not None:
+                before = self.recorder_ns
+                self.recorder_ns = max(self.recorder_ns, stamp_ns(taken[0].clock))
+                if self.recorder_ns > before:
+                    last = now
+                continue
+            if now - last > timeout:
+                self.held_s += now - t0
+                self.fail(f"lockstep stalled at t = {self.t_ns / NS:.2f} s: the recorder "
+                          f"reported no progress for {timeout:g} s (it has written up to "
+                          f"t = {self.recorder_ns / NS:.2f} s)")
+                return False
+            time.sleep(0.002)
+        self.held_s += time.monotonic() - t0
+        return True
 
     def missing(self) -> list[str]:
         """What the graph still lacks: ``topic (have/want)`` for each short topic."""
@@ -261,8 +317,9 @@ class SimulatorNode(VortexNode):
             self.last_send = now                           # may have been lost in discovery
             self.publish_state()
         if self.waiting and now - self.wait_since > self.p["stall_timeout_s"]:
-            self.fail(f"lockstep stalled at t = {self.t_ns / NS:.2f} s: no thruster forces "
-                      f"within {self.p['stall_timeout_s']:g} s")
+            self.stalled = f"lockstep stalled at t = {self.t_ns / NS:.2f} s"
+            self.fail(f"{self.stalled}: no thruster forces within "
+                      f"{self.p['stall_timeout_s']:g} s")
         self.report(now)
 
     def on_real_time_tick(self) -> None:
@@ -285,7 +342,7 @@ class SimulatorNode(VortexNode):
             return
         if self.sent_wall is not None:
             if self.t_ns >= NS:               # steady state: not the start-up of the graph
-                self.latency_ns.append(time.perf_counter_ns() - self.sent_wall)
+                self.latency_us.add((time.perf_counter_ns() - self.sent_wall) / 1e3)
             self.sent_wall = None
         self.f = f
         self.publish_due_clock()
@@ -307,6 +364,11 @@ class SimulatorNode(VortexNode):
         if self.done:
             self.waiting = False
             return
+        if self.lag_ns and self.t_ns - self.recorder_ns > self.lag_ns:
+            # the recorder is behind: let it catch up to half the lag before the next step
+            if not self.wait_for_recorder(self.t_ns - self.lag_ns // 2):
+                self.waiting = False
+                return
         self.wait_since = time.monotonic()
         self.publish_state()
 
@@ -330,12 +392,13 @@ class SimulatorNode(VortexNode):
         out.update(steps=self.k, sim_time_s=self.t_ns / NS, wall_time_s=wall,
                    real_time_factor=(self.t_ns / NS) / wall if wall > 0 else None,
                    unsolicited_forces=self.unsolicited, first_step_resends=self.resends,
+                   recorder_holds=self.holds, recorder_wait_s=self.held_s,
+                   stalled=self.stalled,
+                   last_sent_ns=self.last_sent_ns if self.started else None,
                    mission_state=self.mission_state, thruster_faults=self.fired)
-        if self.latency_ns:
-            lat = np.array(self.latency_ns) / 1e3
-            out["odometry_times"] = self.odometry_times
-            out["latency_us"] = {"n": int(lat.size), "median": float(np.median(lat)),
-                                 "p99": float(np.percentile(lat, 99)), "max": float(lat.max())}
+        if self.latency_us.count:
+            out["odometry_times"] = self.odometry_times.pairs()
+            out["latency_us"] = self.latency_us.summary()
         return out
 
 
