@@ -125,3 +125,15 @@ def test_sil_refuses_in_process_only_options(study, tmp_path, capsys):
     study.write_text(yaml.safe_dump(doc))
     assert main([str(study), "--sil", "--quiet", "--out", str(tmp_path / "o")]) == 2
     assert "no_saturation: only in the in-process loop" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("path", sorted((REPO / "config" / "studies").glob("*.yaml")),
+                         ids=lambda p: p.name)
+def test_every_shipped_study_loads(path):
+    # vortex-results runs these; a file the loader refuses (an alias once slipped in) would
+    # only be found when the results are regenerated
+    _name, _title, specs = load_study(path)
+    assert specs and all(s.scenario.get("waypoints") or s.scenario.get("mission")
+                         for s in specs)
+    runs = [(s.experiment, s.label) for s in specs]
+    assert len(set(runs)) == len(runs)

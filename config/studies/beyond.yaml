@@ -43,7 +43,7 @@ experiments:
     section: "Monte Carlo, thesis controller"
     scenario: robustness
     defaults: {duration_s: 600.0, tuning: {guidance: {mu: 0.02}}}
-    monte_carlo: &mc
+    monte_carlo:
       runs: 40
       seed: 2019
       waypoints: {count: 8, step_m: [3.0, 6.0], turn_deg: [-60.0, 60.0]}
@@ -55,4 +55,11 @@ experiments:
     section: "Monte Carlo, lead filter and integral action"
     scenario: robustness
     defaults: {duration_s: 600.0, tuning: {guidance: {mu: 0.02}, controller: {lag_compensation_s: 0.4, Ki: [2.0, 2.0, 0.5]}}}
-    monte_carlo: *mc
+    monte_carlo:   # (the same draws as mc_thesis: config files hold no YAML aliases)
+      runs: 40
+      seed: 2019
+      waypoints: {count: 8, step_m: [3.0, 6.0], turn_deg: [-60.0, 60.0]}
+      model_error_alpha: [-0.5, 0.5]
+      bias: [[-2.0, 2.0], [-2.0, 2.0], 0.0, 0.0, 0.0, [-0.2, 0.2]]
+      thruster_time_constant_s: [0.2, 0.6]
+      success: {cross_track_max_m: 0.25, heading_error_max_deg: 10.0}
