@@ -45,8 +45,9 @@ def mission_figure(world: World, t: np.ndarray, eta: np.ndarray, nu: np.ndarray,
         name = _task(s)
         if name not in tasks and name not in ("Idle",):
             tasks.append(name)
-    cmap = colormaps["tab20"]
-    colour = {name: cmap(k % 20) for k, name in enumerate(tasks)}
+    # tab20 without its two reds: red marks risk handling and touches
+    palette = [colormaps["tab20"](i) for i in range(20) if i not in (6, 7)]
+    colour = {name: palette[k % len(palette)] for k, name in enumerate(tasks)}
     # -- the course, the track coloured by task
     a = fig.add_subplot(grid[:, 0])
     _draw_world(a, world, labels=True)

@@ -117,7 +117,9 @@ def document(c: Rows, b: Rows, figs: Mapping[str, str]) -> str:  # noqa: C901 - 
         "6-DOF plant (4.9) with the 0.4 s first-order thruster lag of ch. 7 and the T200 force "
         "bounds (the thesis saturates body forces \"beyond the calculated max thrust by good "
         "margin\"; we saturate the eight thrusters, which is stricter); RK4 at the 50 Hz control "
-        "rate. Speeds start and end at rest (no step), a full stop holds zero speed for its "
+        "rate; the allocation of sec. 3.3 (bounded least squares on the plain 2-norm of the "
+        "wrench error, no priority levels; the stack's weighted, prioritised default is compared "
+        "under \"Beyond the thesis\"). Speeds start and end at rest (no step), a full stop holds zero speed for its "
         "dwell. Errors are over the path-following phase; cross-track and along-track are the "
         "path-frame components (4.1e) of p - p_d(s), the distance to the path is to the nearest "
         "point of the whole path (at sharp turns the path-frame component understates it), "
@@ -281,7 +283,34 @@ def document(c: Rows, b: Rows, figs: Mapping[str, str]) -> str:  # noqa: C901 - 
     lead = Rows(b.exp("lead") + b.exp("lead_7_2"))
     Ld = lambda lab, key: lead.m("lead", lab, key)  # noqa: E731
     L7 = lambda a, t, key: lead.m("lead_7_2", f"model_error_alpha={a:g} lag_compensation_s={t:g}", key)  # noqa: E731
+    al = Rows(b.exp("allocation"))
+    A = lambda lab, key: al.m("allocation", lab, key)  # noqa: E731
+    ct, hd = "cross_track_max_m", "heading_error_max_deg"
     L += ["## Beyond the thesis", "",
+          "### Allocation: range weights and priority levels, beside sec. 3.3's", "",
+          markdown_table(b.exp("allocation"), experiment=False), "",
+          "The stack's allocator (`/**` in config/tuning.yaml) weights each DOF's wrench error by "
+          "one over its attainable range and, under saturation, meets heave, roll and pitch "
+          "first, then yaw, then surge and sway; sec. 3.3's is the plain 2-norm with no levels "
+          "(all the runs above use it). On the chapter-7 paths the saturation comes from yaw and "
+          "sway at the waypoints, not from heave or attitude. There the range weights, which "
+          "count a newton-metre of yaw error for more than a newton of sway (the yaw range is "
+          "the smaller), give sway's share to yaw, and the levels (sway below yaw) add a little "
+          "to that: the cross-track error grows and the heading gains nothing. "
+          f"Thesis controller, path A: cross-track max {A('path A, sec. 3.3', ct):.3f} m with "
+          f"sec. 3.3's allocation, {A('path A, range weights', ct):.3f} m with range weights, "
+          f"{A('path A, range weights + priority', ct):.3f} m with the levels too (heading max "
+          f"{A('path A, sec. 3.3', hd):.1f} / {A('path A, range weights', hd):.1f} / "
+          f"{A('path A, range weights + priority', hd):.1f} deg); path B "
+          f"{A('path B, sec. 3.3', ct):.3f} / {A('path B, range weights', ct):.3f} / "
+          f"{A('path B, range weights + priority', ct):.3f} m (heading "
+          f"{A('path B, sec. 3.3', hd):.1f} / {A('path B, range weights', hd):.1f} / "
+          f"{A('path B, range weights + priority', hd):.1f} deg). With the lead filter as well (the "
+          f"stack as shipped) path B's cross-track peak is {A('path B, as shipped (+ lead)', ct):.3f} m. "
+          "The levels are for wishes the chapter-7 paths do not make, a surge wish that would "
+          "take the yaw or the heave (`vortex-allocate`, the allocation tests); at the first "
+          "tuning's corners, where every DOF asks for more than the thrusters have, sec. 3.3's "
+          "plain norm keeps the vehicle nearer its path.", "",
           "### Thruster-lag compensation (our lead filter), beside the thesis's controller", "",
           markdown_table(b.exp("lead") + b.exp("lead_7_2")), "",
           f"The lead `(1 + 0.4 s)/(1 + 0.1 s)` on the wrench (`controller.lag_compensation_s`) "

@@ -3,8 +3,36 @@
 name: beyond
 description: Our improvements beside the thesis's configuration; Monte-Carlo robustness
 defaults:
-  tuning: {controller: {lag_compensation_s: 0.0}}
+  tuning:
+    controller: {lag_compensation_s: 0.0}
+    thrust_allocator: {dof_weights: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0], priority: none}
 experiments:
+  # the allocation: sec. 3.3's plain 2-norm, each DOF weighted by its attainable range, and the
+  # stack's default (range weights and priority levels), thesis controller; then the stack as
+  # shipped (its allocation and the lead filter)
+  - name: allocation
+    section: "allocation weights and priorities"
+    scenario: path_a
+    runs:
+      - {label: "path A, sec. 3.3"}
+      - label: "path A, range weights"
+        tuning: {thrust_allocator: {dof_weights: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]}}
+      - label: "path A, range weights + priority"
+        tuning: {thrust_allocator: {dof_weights: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0], priority: "heave,roll,pitch > yaw > surge,sway"}}
+      - label: "path A, as shipped (+ lead)"
+        tuning: {thrust_allocator: {dof_weights: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0], priority: "heave,roll,pitch > yaw > surge,sway"},
+                 controller: {lag_compensation_s: 0.4}}
+      - {label: "path B, sec. 3.3", waypoints: [[0.0, 0.0], [6.0, 0.0], [6.0, 6.0], [12.0, 6.0], [12.0, 0.0]]}
+      - label: "path B, range weights"
+        waypoints: [[0.0, 0.0], [6.0, 0.0], [6.0, 6.0], [12.0, 6.0], [12.0, 0.0]]
+        tuning: {thrust_allocator: {dof_weights: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]}}
+      - label: "path B, range weights + priority"
+        waypoints: [[0.0, 0.0], [6.0, 0.0], [6.0, 6.0], [12.0, 6.0], [12.0, 0.0]]
+        tuning: {thrust_allocator: {dof_weights: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0], priority: "heave,roll,pitch > yaw > surge,sway"}}
+      - label: "path B, as shipped (+ lead)"
+        waypoints: [[0.0, 0.0], [6.0, 0.0], [6.0, 6.0], [12.0, 6.0], [12.0, 0.0]]
+        tuning: {thrust_allocator: {dof_weights: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0], priority: "heave,roll,pitch > yaw > surge,sway"},
+                 controller: {lag_compensation_s: 0.4}}
   # thruster-lag compensation (our lead filter, lag_compensation_s 0.4) on and off
   - name: lead
     section: "lead filter (1 + 0.4 s)/(1 + 0.1 s) on the wrench"

@@ -1,10 +1,15 @@
 # Every experiment of the thesis's sec. 7.1-7.2, in the thesis's configuration: its controller
 # (no thruster-lag compensation: lag_compensation_s 0), the 0.4 s thruster lag and the T200
-# saturation of ch. 7. Run: vortex-study chapter7 (docs/results.md: python -m vortex_sim.results).
+# saturation of ch. 7, and the allocation of sec. 3.3 (bounded least squares on the plain 2-norm
+# of the wrench error: dof_weights all 1, no priority levels; the stack's default weights each DOF
+# by its range and prioritises heave, roll, pitch > yaw > surge, sway: beyond.yaml compares them).
+# Run: vortex-study chapter7 (docs/results.md: python -m vortex_sim.results).
 name: chapter7
 description: Thesis ch. 7 (sec. 7.1 parameter study, sec. 7.2 robustness), thesis configuration
 defaults:
-  tuning: {controller: {lag_compensation_s: 0.0}}
+  tuning:
+    controller: {lag_compensation_s: 0.0}
+    thrust_allocator: {dof_weights: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0], priority: none}
 experiments:
   # ---- sec. 7.1.1, path A: first tuning u_d,max 0.5, u_dot_d,max 0.2, lambda 0.35, mu 0
   - name: a_mu
