@@ -4,7 +4,16 @@
 #   vortex-guidance --ros-args --params-file config/nodes.yaml --params-file config/tuning.yaml
 # vortex-sil and the launch files pass both, then a run's own overrides. Every parameter is
 # described, with its range, in `ros2 param describe` and in the node's source (PARAMS).
-recorder:
+# Sections are `/**/<node>`: they apply to the node under any namespace (a plain `guidance:`
+# would be `/guidance`, the root namespace only, and be silently ignored under /manta).
+/**:
+  ros__parameters:
+    # The frames messages carry and inputs must carry (a wrong one is rejected and counted), for
+    # every node that reads or writes framed messages: NED world, FRD body.
+    world_frame: odom
+    body_frame: base_link
+
+/**/recorder:
   ros__parameters:
     output: vortex_run.mcap         # the bag to write (overwritten)
     topics: [/clock, /odometry, /guidance/waypoints, /guidance/path, /guidance/segments,
@@ -16,15 +25,17 @@ recorder:
              /perception/gate, /perception/path_marker, /perception/buoy, /perception/bin,
              /perception/torpedo_board, /perception/octagon, /perception/obstacles,
              /perception/pinger, /perception/pinger_frequency, /world/obstacles, /world/markers,
-             /thrusters/health, /thrusters/pwm, /control/kill_switch]
+             /thrusters/health, /thrusters/pwm, /control/kill_switch, /control/operation_mode]
+    # (names as in the root namespace, the contract's; recorded under the recorder's own:
+    # /manta/odometry under /manta)
     chunk_size_kib: 32              # MCAP chunk [KiB]; a SIGKILL loses the chunk in progress
     flush_period_s: 1.0             # also close a chunk this old [s wall]
 
-waypoint_source:
+/**/waypoint_source:
   ros__parameters:
     scenario_file: path_a           # waypoints and depth_m of this scenario
 
-mission_manager:
+/**/mission_manager:
   ros__parameters:
     mission_file: robosub_2019      # config/missions/robosub_2019.yaml
     objective_file: ~/.ros/vortex_mission_objective.json   # written on every change
@@ -36,7 +47,7 @@ mission_manager:
     camera_rate_hz: 10.0            # a target is lost after lost_timeout_s of frames without it
     odometry_timeout_s: 1.0         # [s]
 
-risk_manager:
+/**/risk_manager:
   ros__parameters:
     distance_m: 2.0                 # an obstacle closer than this ... (sec. 5.2.2) [m]
     half_angle_deg: 20.0            # ... within this of the surge axis is a risk [deg]
@@ -45,33 +56,33 @@ risk_manager:
     memory_s: 15.0                  # [s]
     odometry_timeout_s: 1.0         # [s]
 
-control_mode_manager:
+/**/control_mode_manager:
   ros__parameters: {}
 
-path_generator:
+/**/path_generator:
   ros__parameters:
     samples_per_segment: 50         # points per segment of the displayed /guidance/path
 
-guidance:
+/**/guidance:
   ros__parameters:
     odometry_timeout_s: 0.5         # odometry further than this from the node clock is rejected [s]
     control_period_s: 0.02          # the odometry period (step of the DP reference model) [s]
     pairing: newest                 # newest fresh input (robot); vortex-sil sets exact (lockstep)
 
-controller:
+/**/controller:
   ros__parameters:
     vehicle_file: vehicle.yaml      # M, D (the controller's model)
     odometry_timeout_s: 0.5         # [s]
     pairing: newest                 # each reference with the newest odometry; exact: by stamp
 
-thrust_allocator:
+/**/thrust_allocator:
   ros__parameters:
     vehicle_file: vehicle.yaml      # thruster matrix T and limits
     watchdog_timeout_s: 0.3         # zero thrust after this long without a valid wrench [s]
     watchdog_period_s: 0.1          # zeros repeated this often while it holds [s]
     pairing: newest                 # the newest wrench (depth-1 queue); exact: every one
 
-perception:
+/**/perception:
   ros__parameters:
     scenario_file: ""               # vortex-sil: the scenario (its world and obstacles)
     world_file: robosub_2019        # config/worlds/<name>.yaml or a path (vortex-sil: the scenario's)
@@ -89,7 +100,7 @@ perception:
     false_positive_probability: 0.0
     dropouts_s: ""                  # "start:end, ..." [s]
 
-thruster_interface:
+/**/thruster_interface:
   ros__parameters:
     vehicle_file: vehicle.yaml      # thrusters.interface: ESC direction, trim, dead band, channels
     supply_voltage_V: 12.0          # the thrusters' supply [V] (thesis sec. 3.3); 10..20
@@ -97,7 +108,7 @@ thruster_interface:
     neutral_period_s: 0.1           # neutral pulses repeated this often while neutral [s]
     start_killed: false             # true: off until /control/kill_switch says false
 
-simulator:
+/**/simulator:
   ros__parameters:
     vehicle_file: vehicle.yaml
     scenario_file: ""               # start pose, alpha, bias, goal, duration; "" = origin, nominal

@@ -1,6 +1,7 @@
 # Default tuning of the guidance and control stack, in ROS 2 params-file format (one section per
 # node; the in-process closed loop reads the same file). Units: SI. Scenario files override
 # single values under `tuning:` with the same node/parameter names.
+# Sections are `/**` (every node) and `/**/<node>` (that node under any namespace).
 # Thrust allocation (sec. 3.3; weights and priorities are our addition: docs/allocation.md), in
 # the wildcard section because two nodes take them: the thrust allocator, and the controller,
 # whose lead filter acts on what the same allocator attains (vortex_control/lead.py). Nodes that
@@ -15,12 +16,12 @@
     # Strict priority under saturation, highest first; "none" = one weighted problem
     priority: "heave,roll,pitch > yaw > surge,sway"
 
-path_generator:
+/**/path_generator:
   ros__parameters:
     # lambda of sec. 6.1.2: length of the path tangent at the waypoints [m per unit theta]
     lambda: 0.35
 
-guidance:
+/**/guidance:
   ros__parameters:
     u_max: 0.5                      # u_d,max [m/s] (sec. 6.3)
     a_max: 0.2                      # u_dot_d,max [m/s^2]
@@ -34,7 +35,7 @@ guidance:
     dp_yaw_rate_max: 0.35           # [rad/s] (20 deg/s)
     risk_deceleration: 0.8          # RISK_DP stops with this deceleration [m/s^2] (a_max: 0.2)
 
-controller:
+/**/controller:
   ros__parameters:
     # Backstepping maneuvering controller, surge/sway/yaw (6.16, 6.22)
     K1: [0.5, 0.5, 1.0]             # [1/s]
@@ -58,7 +59,7 @@ controller:
     lag_filter_s: 0.1               # T_f, the lag left [s]; high-frequency gain T_lag/T_f = 4
     control_period_s: 0.02          # [s] (50 Hz)
 
-thrust_allocator:
+/**/thrust_allocator:
   ros__parameters:
     # (the allocation settings dof_weights, thruster_weights, priority: in "/**" above)
     # Failure detector (vortex_control/failure_detector.py): a thruster whose estimated
@@ -69,6 +70,6 @@ thrust_allocator:
     detection_min_force_N: 2.0      # judged only while commanded at least this much [N]
     odometry_velocity_noise: [0.005, 0.002]   # std of the odometry's velocity [m/s, rad/s]
 
-simulator:
+/**/simulator:
   ros__parameters:
     substeps: 1                     # RK4 steps of the plant per control period

@@ -5,19 +5,21 @@
 """ROS 2 launch file: the autonomy stack on the vehicle (every node but the simulator).
 
     ros2 launch vortex_autonomy vortex_robot.launch.py
-        [params_file:=FILE] [node_params_file:=FILE] [use_sim_time:=true|false] [mission_file:=NAME|FILE] [bag:=FILE.mcap]
+        [namespace:=NS] [params_file:=FILE] [node_params_file:=FILE] [use_sim_time:=true|false]
+        [mission_file:=NAME|FILE] [bag:=FILE.mcap]
 
 Every node reads node_params_file (default: the installed config/nodes.yaml: input checks,
 watchdog, files) and then params_file (default: config/tuning.yaml, the algorithms'
-tuning), one section per node; vortex-sil also applies a scenario's `tuning:` overrides,
-this file does not.
+tuning), one section per node (`/**/<node>`: it applies under any namespace); vortex-sil
+also applies a scenario's `tuning:` overrides, this file does not. With namespace:=/manta
+every node runs in /manta and the topics are /manta/odometry, ... (they are relative).
 """
 import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, SetEnvironmentVariable
-from launch.substitutions import EnvironmentVariable, LaunchConfiguration
+from launch.actions import DeclareLaunchArgument
+from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 
@@ -31,7 +33,12 @@ def generate_launch_description():
     config = os.path.join(get_package_share_directory('vortex_autonomy'), 'config')
     params_file = LaunchConfiguration('params_file')
     node_params_file = LaunchConfiguration('node_params_file')
+    namespace = LaunchConfiguration('namespace')
     return LaunchDescription([
+        DeclareLaunchArgument(
+            'namespace', default_value='',
+            description='ROS namespace of every node (e.g. /manta; empty: the root); '
+                        'the topics are relative to it'),
         DeclareLaunchArgument(
             'params_file', default_value=os.path.join(config, 'tuning.yaml'),
             description='ROS 2 params file of the tuning, one section per node'),
@@ -47,15 +54,12 @@ def generate_launch_description():
         DeclareLaunchArgument(
             'bag', default_value='vortex_run.mcap',
             description='the MCAP file the recorder writes (overwritten)'),
-        # DDS discovery stays on loopback unless the caller set ROS_AUTOMATIC_DISCOVERY_RANGE.
-        SetEnvironmentVariable(
-            'ROS_AUTOMATIC_DISCOVERY_RANGE',
-            EnvironmentVariable('ROS_AUTOMATIC_DISCOVERY_RANGE', default_value='LOCALHOST')),
         # recorder: records the contract topics to MCAP
         Node(
             package='vortex_autonomy',
             executable='vortex-recorder',
             name='recorder',
+            namespace=namespace,
             parameters=[node_params_file, params_file, {
                 'use_sim_time': _arg('use_sim_time', bool),
                 'output': _arg('bag', str),
@@ -68,6 +72,7 @@ def generate_launch_description():
             package='vortex_autonomy',
             executable='vortex-mission-manager',
             name='mission_manager',
+            namespace=namespace,
             parameters=[node_params_file, params_file, {
                 'use_sim_time': _arg('use_sim_time', bool),
                 'mission_file': _arg('mission_file', str),
@@ -81,6 +86,7 @@ def generate_launch_description():
             package='vortex_autonomy',
             executable='vortex-risk-manager',
             name='risk_manager',
+            namespace=namespace,
             parameters=[node_params_file, params_file, {
                 'use_sim_time': _arg('use_sim_time', bool),
             }],
@@ -93,6 +99,7 @@ def generate_launch_description():
             package='vortex_autonomy',
             executable='vortex-control-mode-manager',
             name='control_mode_manager',
+            namespace=namespace,
             parameters=[node_params_file, params_file, {
                 'use_sim_time': _arg('use_sim_time', bool),
             }],
@@ -104,6 +111,7 @@ def generate_launch_description():
             package='vortex_autonomy',
             executable='vortex-path-generator',
             name='path_generator',
+            namespace=namespace,
             parameters=[node_params_file, params_file, {
                 'use_sim_time': _arg('use_sim_time', bool),
             }],
@@ -114,6 +122,7 @@ def generate_launch_description():
             package='vortex_autonomy',
             executable='vortex-guidance',
             name='guidance',
+            namespace=namespace,
             parameters=[node_params_file, params_file, {
                 'use_sim_time': _arg('use_sim_time', bool),
             }],
@@ -124,6 +133,7 @@ def generate_launch_description():
             package='vortex_autonomy',
             executable='vortex-controller',
             name='controller',
+            namespace=namespace,
             parameters=[node_params_file, params_file, {
                 'use_sim_time': _arg('use_sim_time', bool),
             }],
@@ -134,6 +144,7 @@ def generate_launch_description():
             package='vortex_autonomy',
             executable='vortex-thrust-allocator',
             name='thrust_allocator',
+            namespace=namespace,
             parameters=[node_params_file, params_file, {
                 'use_sim_time': _arg('use_sim_time', bool),
             }],
@@ -144,6 +155,7 @@ def generate_launch_description():
             package='vortex_autonomy',
             executable='vortex-thruster-interface',
             name='thruster_interface',
+            namespace=namespace,
             parameters=[node_params_file, params_file, {
                 'use_sim_time': _arg('use_sim_time', bool),
             }],

@@ -5,12 +5,14 @@
 """ROS 2 launch file: the autonomy stack in software-in-the-loop (every node, with the simulator).
 
     ros2 launch vortex_autonomy vortex_sil.launch.py
-        [params_file:=FILE] [node_params_file:=FILE] [use_sim_time:=true|false] [scenario_file:=NAME|FILE] [mission_file:=NAME|FILE] [bag:=FILE.mcap]
+        [namespace:=NS] [params_file:=FILE] [node_params_file:=FILE] [use_sim_time:=true|false]
+        [scenario_file:=NAME|FILE] [mission_file:=NAME|FILE] [bag:=FILE.mcap]
 
 Every node reads node_params_file (default: the installed config/nodes.yaml: input checks,
 watchdog, files) and then params_file (default: config/tuning.yaml, the algorithms'
-tuning), one section per node; vortex-sil also applies a scenario's `tuning:` overrides,
-this file does not.
+tuning), one section per node (`/**/<node>`: it applies under any namespace); vortex-sil
+also applies a scenario's `tuning:` overrides, this file does not. With namespace:=/manta
+every node runs in /manta and the topics are /manta/odometry, ... (they are relative).
 """
 import os
 
@@ -31,7 +33,12 @@ def generate_launch_description():
     config = os.path.join(get_package_share_directory('vortex_autonomy'), 'config')
     params_file = LaunchConfiguration('params_file')
     node_params_file = LaunchConfiguration('node_params_file')
+    namespace = LaunchConfiguration('namespace')
     return LaunchDescription([
+        DeclareLaunchArgument(
+            'namespace', default_value='',
+            description='ROS namespace of every node (e.g. /manta; empty: the root); '
+                        'the topics are relative to it'),
         DeclareLaunchArgument(
             'params_file', default_value=os.path.join(config, 'tuning.yaml'),
             description='ROS 2 params file of the tuning, one section per node'),
@@ -51,7 +58,8 @@ def generate_launch_description():
         DeclareLaunchArgument(
             'bag', default_value='vortex_run.mcap',
             description='the MCAP file the recorder writes (overwritten)'),
-        # DDS discovery stays on loopback unless the caller set ROS_AUTOMATIC_DISCOVERY_RANGE.
+        # DDS discovery stays on loopback unless the caller set ROS_AUTOMATIC_DISCOVERY_RANGE
+        # (SIL runs on one machine; the robot launch file leaves the site's setting alone).
         SetEnvironmentVariable(
             'ROS_AUTOMATIC_DISCOVERY_RANGE',
             EnvironmentVariable('ROS_AUTOMATIC_DISCOVERY_RANGE', default_value='LOCALHOST')),
@@ -65,6 +73,7 @@ def generate_launch_description():
             package='vortex_autonomy',
             executable='vortex-recorder',
             name='recorder',
+            namespace=namespace,
             parameters=[node_params_file, params_file, {
                 'use_sim_time': _arg('use_sim_time', bool),
                 'output': _arg('bag', str),
@@ -77,6 +86,7 @@ def generate_launch_description():
             package='vortex_autonomy',
             executable='vortex-mission-manager',
             name='mission_manager',
+            namespace=namespace,
             parameters=[node_params_file, params_file, {
                 'use_sim_time': _arg('use_sim_time', bool),
                 'mission_file': _arg('mission_file', str),
@@ -90,6 +100,7 @@ def generate_launch_description():
             package='vortex_autonomy',
             executable='vortex-risk-manager',
             name='risk_manager',
+            namespace=namespace,
             parameters=[node_params_file, params_file, {
                 'use_sim_time': _arg('use_sim_time', bool),
             }],
@@ -102,6 +113,7 @@ def generate_launch_description():
             package='vortex_autonomy',
             executable='vortex-control-mode-manager',
             name='control_mode_manager',
+            namespace=namespace,
             parameters=[node_params_file, params_file, {
                 'use_sim_time': _arg('use_sim_time', bool),
             }],
@@ -113,6 +125,7 @@ def generate_launch_description():
             package='vortex_autonomy',
             executable='vortex-path-generator',
             name='path_generator',
+            namespace=namespace,
             parameters=[node_params_file, params_file, {
                 'use_sim_time': _arg('use_sim_time', bool),
             }],
@@ -123,6 +136,7 @@ def generate_launch_description():
             package='vortex_autonomy',
             executable='vortex-guidance',
             name='guidance',
+            namespace=namespace,
             parameters=[node_params_file, params_file, {
                 'use_sim_time': _arg('use_sim_time', bool),
                 'pairing': 'exact',
@@ -134,6 +148,7 @@ def generate_launch_description():
             package='vortex_autonomy',
             executable='vortex-controller',
             name='controller',
+            namespace=namespace,
             parameters=[node_params_file, params_file, {
                 'use_sim_time': _arg('use_sim_time', bool),
                 'pairing': 'exact',
@@ -145,6 +160,7 @@ def generate_launch_description():
             package='vortex_autonomy',
             executable='vortex-thrust-allocator',
             name='thrust_allocator',
+            namespace=namespace,
             parameters=[node_params_file, params_file, {
                 'use_sim_time': _arg('use_sim_time', bool),
                 'pairing': 'exact',
@@ -156,6 +172,7 @@ def generate_launch_description():
             package='vortex_autonomy',
             executable='vortex-perception',
             name='perception',
+            namespace=namespace,
             parameters=[node_params_file, params_file, {
                 'use_sim_time': _arg('use_sim_time', bool),
                 'scenario_file': _arg('scenario_file', str),
@@ -169,10 +186,11 @@ def generate_launch_description():
             package='vortex_autonomy',
             executable='vortex-simulator',
             name='simulator',
+            namespace=namespace,
             parameters=[node_params_file, params_file, {
                 'use_sim_time': False,
                 'scenario_file': _arg('scenario_file', str),
-                'wait_for_subscribers': '/clock:9,/odometry:7,/guidance/waypoints:2,/guidance/path:1,/guidance/segments:3,/guidance/reference:2,/guidance/reference_pose:1,/guidance/status:1,/supervisor/control_mode:2,/supervisor/mode_request:2,/supervisor/risk_state:3,/supervisor/mission_state:2,/supervisor/dp_setpoint:2,/supervisor/speed:2,/supervisor/segment_table:1,/control/wrench:2,/control/state:1,/thrusters/forces:2,/thrusters/health:3,/thrusters/pwm:1,/control/kill_switch:1,/perception/gate:2,/perception/path_marker:2,/perception/buoy:2,/perception/bin:2,/perception/torpedo_board:2,/perception/octagon:2,/perception/obstacles:3,/perception/pinger:2,/perception/pinger_frequency:2,/world/obstacles:1,/world/markers:1,/recorder/progress:1',
+                'wait_for_subscribers': '/clock:9,/odometry:7,/guidance/waypoints:2,/guidance/path:1,/guidance/segments:3,/guidance/reference:2,/guidance/reference_pose:1,/guidance/status:1,/supervisor/control_mode:2,/supervisor/mode_request:2,/supervisor/risk_state:3,/supervisor/mission_state:2,/supervisor/dp_setpoint:2,/supervisor/speed:2,/supervisor/segment_table:1,/control/wrench:2,/control/state:1,/thrusters/forces:2,/thrusters/health:3,/thrusters/pwm:1,/control/kill_switch:4,/control/operation_mode:4,/perception/gate:2,/perception/path_marker:2,/perception/buoy:2,/perception/bin:2,/perception/torpedo_board:2,/perception/octagon:2,/perception/obstacles:3,/perception/pinger:2,/perception/pinger_frequency:2,/world/obstacles:1,/world/markers:1,/recorder/progress:1',
                 'recorder_lag_s': 5.0,
             }],
             output='screen',

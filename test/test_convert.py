@@ -12,6 +12,7 @@ from std_msgs.msg import Float64MultiArray, String
 
 from vortex_msgs_py import cdr as R
 from vortex_msgs_py import convert as V
+from vortex_msgs_py import contract as C
 from vortex_msgs_py.contract import FRAME_BODY, FRAME_WORLD
 from vortex_sim.model import rotation_matrix
 
@@ -275,3 +276,44 @@ def test_malformed_health_reports_are_refused(mutate, match):
 def test_health_msg_checks_its_input(args, match):
     with pytest.raises(V.MessageError, match=match):
         V.health_msg(0, *args)
+
+
+@pytest.mark.parametrize("frames", [C.Frames("map", "manta/base_link"), C.Frames("w", "b"),
+                                    C.Frames("a_longer_world_frame_name", "x")])
+def test_codecs_with_a_site_s_frames_equal_rclpy_and_refuse_the_defaults(frames):
+    """Frames are parameters (world_frame, body_frame): every fast codec, with other frame ids
+    (other lengths, so other CDR alignments), still equals rclpy's own serialisation, decodes
+    what it encodes, and refuses the contract's default frames."""
+    eta, nu = random_state()
+    t = 7 * 10**9 + 3
+    fast = R.OdometryEncoder(frames).encode(t, eta, nu)
+    assert deserialize_message(fast, Odometry) == V.odometry_msg(t, eta, nu, frames=frames)
+    got = R.odometry_from_cdr(serialize_message(V.odometry_msg(t, eta, nu, frames=frames)),
+                              frames=frames)
+    np.testing.assert_allclose(got.eta, eta, atol=1e-12)
+    np.testing.assert_array_equal(R.odometry_from_cdr(fast, frames=frames).nu, nu)
+    ref = rng.normal(size=len(V.REFERENCE_NAMES))
+    fast = R.reference_encoder(frames).encode(t, ref)
+    assert deserialize_message(fast, JointState) == V.reference_msg(t, ref, frames=frames)
+    np.testing.assert_array_equal(R.reference_from_cdr(fast, frames=frames)[1], ref)
+    tau = rng.normal(size=6)
+    fast = R.wrench_encoder(frames).encode(t, tau)
+    assert deserialize_message(fast, WrenchStamped) == V.wrench_msg(t, tau, frames=frames)
+    np.testing.assert_array_equal(R.wrench_from_cdr(fast, frames=frames)[1], tau)
+    pose = R.reference_pose_encoder(frames)(t, 1.0, 2.0, 3.0, 0.5)
+    assert deserialize_message(pose, PoseStamped).header.frame_id == frames.world
+    wp = np.array([[0.0, 0.0], [5.0, 1.0]])
+    V.waypoints_from_msg(V.path_msg(t, wp, 1.0, frames=frames), frames=frames)
+    for wrong in (lambda: R.odometry_from_cdr(serialize_message(V.odometry_msg(t, eta, nu)),
+                                              frames=frames),
+                  lambda: R.reference_from_cdr(R.reference_encoder().encode(t, ref),
+                                               frames=frames),
+                  lambda: R.wrench_from_cdr(R.wrench_encoder().encode(t, tau), frames=frames),
+                  lambda: V.waypoints_from_msg(V.path_msg(t, wp, 1.0), frames=frames),
+                  lambda: V.setpoint_from_msg(V.setpoint_msg(t, 0.0, 0.0, 0.0, 1.0),
+                                              frames=frames),
+                  lambda: V.pose_array_from_msg(V.pose_array_msg(t, np.zeros((1, 4))),
+                                                frames=frames),
+                  lambda: V.bearing_from_msg(V.bearing_msg(t, [1.0, 0.0, 0.0]), frames=frames)):
+        with pytest.raises(V.MessageError, match="frame"):
+            wrong()

@@ -181,7 +181,7 @@ def test_launch_description(kind, describe):
     assert isinstance(ld, classes["LaunchDescription"])
     actions = ld.args[0]
     args = {a.args[0]: a.kwargs for a in actions if isinstance(a, classes["DeclareLaunchArgument"])}
-    want = {"params_file", "node_params_file", "use_sim_time", "mission_file", "bag"}
+    want = {"namespace", "params_file", "node_params_file", "use_sim_time", "mission_file", "bag"}
     assert set(args) == (want | {"scenario_file"} if kind == "sil" else want)
     assert all(a["description"] for a in args.values())
     assert args["params_file"]["default_value"] == os.path.join(SHARE, "config", "tuning.yaml")
@@ -201,14 +201,20 @@ def test_launch_description(kind, describe):
         # the caller's value if set, else the default
         assert isinstance(value, classes["EnvironmentVariable"]) and value.args == (name,)
         defaults[name] = value.kwargs["default_value"]
-    expected = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
-    if kind == "sil":        # the Fast DDS profile vortex-sil uses, installed with the config
+    # SIL stays on loopback and uses the Fast DDS profile vortex-sil uses (installed with the
+    # config); on the vehicle the site's discovery setting applies (the graph spans two
+    # computers): the robot file sets no environment at all
+    expected = {}
+    if kind == "sil":
+        expected["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
         expected["FASTRTPS_DEFAULT_PROFILES_FILE"] = os.path.join(SHARE, "config", "fastdds.xml")
         assert (REPO / "config" / "fastdds.xml").is_file()
     assert defaults == expected
+    assert args["namespace"]["default_value"] == ""          # the root unless given
 
     nodes = [(k, a) for k, a in enumerate(actions) if isinstance(a, classes["Node"])]
-    assert all(k > max(env) for k, _ in nodes), "the environment is set before the nodes start"
+    assert all(k > max(env, default=-1) for k, _ in nodes), \
+        "the environment is set before the nodes start"
     assert [a.kwargs["name"] for _, a in nodes] == [n.name for n in expected_nodes(kind)]
     launched = {a.kwargs["name"] for _, a in nodes}
     for _, node in nodes:
@@ -216,6 +222,7 @@ def test_launch_description(kind, describe):
         spec = NODES_BY_NAME[kw["name"]]
         assert (kw["package"], kw["executable"], kw["output"]) == (PACKAGE, spec.executable,
                                                                     "screen")
+        assert launch_config(kw["namespace"], classes, "namespace")
         node_params_file, params_file, overrides = kw["parameters"]
         assert launch_config(node_params_file, classes, "node_params_file")
         assert launch_config(params_file, classes, "params_file")

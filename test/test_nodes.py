@@ -266,6 +266,55 @@ def test_allocator_rejects_nan_wrench_and_watchdog_zeroes_thrust(ros):
     assert ros.spin_until(lambda: not alloc.holding)
 
 
+def _allocate_steps(ros, feed, alloc, t, tau, steps, step=20_000_000):
+    """``steps`` control periods: clock, one valid wrench, its answer; the time after them."""
+    for _ in range(steps):
+        feed.clock(t)
+        assert clock_reaches(ros, alloc, t)
+        n = len(feed.got[C.FORCES.name])
+        feed.send(C.WRENCH, V.wrench_msg(t, tau))
+        assert ros.spin_until(lambda: len(feed.got[C.FORCES.name]) == n + 1)
+        t += step
+    return t
+
+
+def test_kill_switch_zeroes_thrust_at_once_and_holds_through_valid_wrenches(ros):
+    """Kill switch on: zero forces at once (before the next control period's wrench: in the
+    kill switch's callback), every valid wrench after it answered with zeros, until it is
+    released; operation mode OFF does the same, MANUAL allocates (an operator's wrench) and
+    an unknown mode value is taken as OFF."""
+    from std_msgs.msg import Bool, UInt8
+    alloc = ros.add(ThrustAllocatorNode(context=ros.context, parameter_overrides=EXACT))
+    feed = ros.add(Feeder(ros.context))
+    assert matched(ros, feed, C.WRENCH) and matched(ros, feed, C.KILL_SWITCH)
+    assert matched(ros, feed, C.OPERATION_MODE) and matched(ros, feed, C.CLOCK, 2)
+    tau = [10.0, 0.0, 5.0, 0.0, 0.0, 1.0]
+    forces = lambda: [V.forces_from_msg(m, 8) for m in feed.got[C.FORCES.name]]  # noqa: E731
+    t = _allocate_steps(ros, feed, alloc, NS, tau, 5)
+    assert np.abs(forces()[-1]).max() > 1.0
+    n = len(feed.got[C.FORCES.name])
+    feed.send(C.KILL_SWITCH, Bool(data=True))
+    # zeros with no wrench and no clock in between: within one control period
+    assert ros.spin_until(lambda: len(feed.got[C.FORCES.name]) > n, 2.0)
+    assert not np.any(forces()[n]) and feed.got_at[C.FORCES.name][n] == t - 20_000_000
+    t = _allocate_steps(ros, feed, alloc, t, tau, 10)        # valid wrenches: still zeros
+    assert all(not np.any(f) for f in forces()[n:])
+    assert alloc.rejected.total() == 0 and alloc.kill_events == 1
+    feed.send(C.KILL_SWITCH, Bool(data=False))
+    assert ros.spin_until(lambda: not alloc.operator.killed)
+    t = _allocate_steps(ros, feed, alloc, t, tau, 1)
+    np.testing.assert_allclose(forces()[-1], alloc.allocator.allocate(np.array(tau)).f,
+                               atol=1e-12)                   # released: allocated again
+    for mode, stops in ((C.OPERATION_OFF, True), (C.OPERATION_MANUAL, False), (7, True),
+                        (C.OPERATION_AUTONOMOUS, False)):
+        feed.send(C.OPERATION_MODE, UInt8(data=mode))
+        assert ros.spin_until(lambda: alloc.operator.mode == (mode if mode != 7 else
+                                                              C.OPERATION_OFF))
+        t = _allocate_steps(ros, feed, alloc, t, tau, 2)
+        assert (not np.any(forces()[-1])) is stops, mode
+    assert alloc.rejected["operation mode"] == 1             # the 7
+
+
 def test_allocator_takes_health_reports_within_one_step(ros, vehicle):
     """A report on /thrusters/health reconfigures the allocator before the next wrench: the
     failed thruster gets exactly 0 N, a derated one stays within its scaled bounds, the others
@@ -799,3 +848,50 @@ def test_a_node_that_hangs_while_stopping_ends_at_the_next_signal(request, tmp_p
             p.kill()
     assert p.returncode == 128 + sg.SIGTERM
     assert "second SIGTERM while stopping" in err and "in on_shutdown" in err, err
+
+
+def test_frames_are_parameters_and_a_wrong_frame_is_rejected(ros):
+    """world_frame/body_frame as a site sets them (an estimator in map / manta/base_link): the
+    controller and the allocator take input in those frames only, count the rest as rejected,
+    and write their own output in them."""
+    frames = C.Frames(world="map", body="manta/base_link")
+    site = [Parameter("world_frame", value=frames.world),
+            Parameter("body_frame", value=frames.body), Parameter("pairing", value="newest")]
+    ctl = ros.add(ControllerNode(context=ros.context, parameter_overrides=SIM_TIME + site))
+    alloc = ros.add(ThrustAllocatorNode(context=ros.context, parameter_overrides=SIM_TIME + site))
+    feed = ros.add(Feeder(ros.context))
+    assert matched(ros, feed, C.ODOMETRY, 2) and matched(ros, feed, C.REFERENCE)
+    assert matched(ros, feed, C.WRENCH, 2) and matched(ros, feed, C.CLOCK, 2)
+    assert ctl.frame_ids == frames == alloc.frame_ids
+    ref = np.zeros(len(V.REFERENCE_NAMES))
+    eta, nu = (0.0, 0.0, 1.0, 0.0, 0.0, 0.0), (0.0,) * 6
+    t = NS
+    feed.clock(t)
+    assert clock_reaches(ros, ctl, t) and clock_reaches(ros, alloc, t)
+    # the contract's default frames are wrong here: rejected by both, nothing answered
+    feed.send(C.ODOMETRY, V.odometry_msg(t, eta, nu))
+    feed.send(C.WRENCH, V.wrench_msg(t, [1.0, 0, 0, 0, 0, 0]))
+    assert ros.spin_until(lambda: ctl.rejected["odometry"] == 1 and alloc.rejected["odometry"] == 1
+                          and alloc.rejected["wrench"] == 1)
+    feed.send(C.REFERENCE, V.reference_msg(t, ref))        # its frame is odom: wrong too
+    assert ros.spin_until(lambda: ctl.rejected["reference"] == 1)
+    ros.spin_for(0.1)
+    assert len(feed.got[C.WRENCH.name]) == 1 and feed.got[C.FORCES.name] == []   # its own
+    # in the site's frames: answered, and the output carries them
+    t += 20_000_000
+    feed.clock(t)
+    assert clock_reaches(ros, ctl, t)
+    feed.send(C.ODOMETRY, V.odometry_msg(t, eta, nu, frames=frames))
+    ros.spin_for(0.05)
+    feed.send(C.REFERENCE, V.reference_msg(t, ref, frames=frames))
+    assert ros.spin_until(lambda: len(feed.got[C.WRENCH.name]) == 2 and
+                          len(feed.got[C.FORCES.name]) >= 1)
+    assert feed.got[C.WRENCH.name][1].header.frame_id == frames.body
+    assert ctl.rejected.total() == 2 and alloc.rejected.total() == 2
+
+
+@pytest.mark.parametrize("name", ["world_frame", "body_frame"])
+def test_an_empty_frame_is_refused(ros, name):
+    from vortex_msgs_py.parameters import ParameterError
+    with pytest.raises(ParameterError, match=f"{name}: must not be empty"):
+        ControllerNode(context=ros.context, parameter_overrides=[Parameter(name, value=" ")])

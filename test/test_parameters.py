@@ -70,6 +70,19 @@ def test_good_sections_and_other_nodes_pass():
                            CONTROLLER_PARAMS)
 
 
+def test_a_section_for_several_nodes_may_hold_other_nodes_parameters():
+    """tuning.yaml's `/**` holds the allocation settings of the controller and the allocator:
+    every other node (the guidance) must start with it (before: refused as unknown, so no node
+    but those two started from the robot launch file). Its values are still checked for the
+    nodes that declare them; a section for one node still refuses a stranger."""
+    check({"dof_weights": [0.0] * 6, "anything": 1}, key="/**")
+    check({"anything": 1}, key="/**/*")
+    with pytest.raises(ParameterError, match="kappa"):
+        check({"kappa": "0.9"}, key="/**")
+    with pytest.raises(ParameterError, match="unknown parameter 'anything'"):
+        check({"anything": 1}, key="/**/controller")
+
+
 def test_strict_types_follow_the_default():
     assert Param("n", 3, "").check(4, strict=True) == 4
     with pytest.raises(ParameterError, match="expected a int"):
@@ -126,3 +139,39 @@ def test_an_unreadable_params_file_is_one_line_within_a_second(request, tmp_path
         lines = r.stderr.strip().splitlines()
         assert len(lines) == 1 and str(f) in lines[0], (what, r.stderr)
         print(f"{what}: refused in {took:.2f} s (process start included)")
+
+
+@pytest.mark.parametrize("namespace", ["/", "/manta", "/fleet/manta"])
+def test_the_config_files_apply_to_every_vehicle_node_under_any_namespace(ros, tmp_path,
+                                                                          namespace):
+    """Every node of the robot launch file started with nodes.yaml + tuning.yaml, as the
+    launch file starts it, under a namespace: it starts, and every value the files give it is
+    the one it runs with (the issue: under /manta lambda fell from the file's value to the
+    code's default, silently)."""
+    from vortex_common.config import config_path, load_yaml, ros_parameters
+    from vortex_msgs_py.graph import NODES
+    import yaml
+    site = tmp_path / "site.yaml"          # the issue's site file: lambda 0.8
+    site.write_text(yaml.safe_dump({"/**/path_generator": {"ros__parameters": {"lambda": 0.8}}}))
+    files = [str(config_path("nodes.yaml")), str(config_path("tuning.yaml")), str(site)]
+    parsed = [(f, load_yaml(f)) for f in files]
+    args = ["--ros-args"] + [a for f in files for a in ("--params-file", f)]
+    extra = {"recorder": ["-p", f"output:={tmp_path / 'r.mcap'}"]}
+    for spec in NODES:
+        if not spec.robot:
+            continue
+        cls = spec.node_class()
+        declared = {p.name for p in cls.PARAMS}
+        want = {}
+        for _f, data in parsed:
+            want.update(ros_parameters(data, spec.name, declared=declared, namespace=namespace))
+        node = ros.add(cls(context=ros.context, namespace=namespace,
+                           cli_args=args + extra.get(spec.name, []), params_files=parsed))
+        assert node.get_fully_qualified_name() == f"{namespace.rstrip('/')}/{spec.name}"
+        assert want or not declared, spec.name
+        for k, v in want.items():
+            if spec.name == "recorder" and k == "output":
+                continue                           # given on the command line above
+            assert node.p[k] == v, (spec.name, k, node.p[k], v)
+        if spec.name == "path_generator":      # the issue's example: not the code default
+            assert node.p["lambda"] == want["lambda"] == 0.8

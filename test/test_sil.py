@@ -41,10 +41,13 @@ def sil(args, domain, tmp, timeout=180):
 
 
 class Run:
-    def __init__(self, mode: str, tmp: Path, domain: int) -> None:
+    def __init__(self, mode: str, tmp: Path, domain: int, namespace: str = "/") -> None:
         self.bag = tmp / f"{mode}.mcap"
+        self.namespace = namespace
         self.shm_before = shm_files()
         args = ["--scenario", SHORT, "--record", self.bag] + (["--composed"] if mode == "composed" else [])
+        if namespace != "/":
+            args += ["--namespace", namespace]
         self.proc = sil(args, domain, tmp)
         self.domain = domain
         self.shm_left = leaked_shm(self.shm_before)
@@ -57,8 +60,11 @@ def inprocess():
 
 @pytest.fixture(scope="module", params=["processes", "composed"])
 def run(request, tmp_path_factory):
+    """The short scenario as processes at the root, and composed under the namespace /manta
+    (the same assertions hold: the same trajectory as the in-process loop)."""
     tmp = tmp_path_factory.mktemp(request.param)
-    return Run(request.param, tmp, domain_for(f"test_sil::{request.param}"))
+    return Run(request.param, tmp, domain_for(f"test_sil::{request.param}"),
+               namespace="/manta" if request.param == "composed" else "/")
 
 
 def test_run_exits_cleanly_and_loses_nothing(run):
@@ -73,10 +79,13 @@ def test_bag_has_every_contract_topic_with_its_type_and_decodes(run):
     with AnyReader([run.bag]) as reader:          # rosbags: definitions from the bag only
         types = {c.topic: c.msgtype for c in reader.connections}
         for t in C.RECORDED_TOPICS:
+            name = t.resolve(run.namespace)      # /manta/odometry under /manta; /clock stays
             if t.publisher == "perception":      # no world, no perception emulator
-                assert t.name not in types
+                assert name not in types
                 continue
-            assert types.get(t.name) == t.type_name, (t.name, types.get(t.name))
+            assert types.get(name) == t.type_name, (name, types.get(name))
+        if run.namespace != "/":
+            assert not set(types) & {t.name for t in C.TOPICS if not t.is_global}, types
         n = 0
         for conn, _t, raw in reader.messages():
             reader.deserialize(raw, conn.msgtype)
@@ -126,12 +135,17 @@ def test_forces_within_limits_and_modes(run):
 
 
 def test_runs_are_deterministic(tmp_path):
-    """Two runs of the same scenario record the same odometry, bit for bit."""
+    """Two runs of the same scenario record the same odometry, bit for bit: at the root and
+    under a namespace (/manta/odometry in the bag), the same trajectory."""
     a = Run("processes", tmp_path, domain_for("test_sil::determinism"))
     b_dir = tmp_path / "b"
     b_dir.mkdir()
-    b = Run("processes", b_dir, domain_for("test_sil::determinism"))
+    b = Run("processes", b_dir, domain_for("test_sil::determinism"), namespace="/manta")
     assert a.proc.returncode == 0 and b.proc.returncode == 0, (a.proc.stderr, b.proc.stderr)
+    with AnyReader([b.bag]) as reader:
+        names = {c.topic for c in reader.connections}
+    assert {"/manta/odometry", "/manta/thrusters/forces", "/clock"} <= names, names
+    assert "/odometry" not in names
     ra, rb = read_run(a.bag), read_run(b.bag)
     np.testing.assert_array_equal(ra.t, rb.t)
     np.testing.assert_array_equal(ra.eta, rb.eta)
@@ -224,6 +238,8 @@ def test_real_time_paces_sim_time_and_measures_latency(request, tmp_path):
     (["--topics", "/odometry"], "only with --record"),
     (["--record", "x.mcap", "--topics", "/nope"], "unknown topic"),
     (["--processes", "--composed"], "not allowed"),
+    (["--namespace", "/9lives"], "not a ROS namespace"),
+    (["--namespace", "/a//b"], "not a ROS namespace"),
 ])
 def test_bad_arguments_are_one_line_errors(request, tmp_path, args, words):
     r = sil(args, domain_for(request.node.nodeid), tmp_path, timeout=60)

@@ -107,23 +107,47 @@ def load_yaml(path: str | os.PathLike[str]) -> dict[str, Any]:
     return data
 
 
-def ros_parameters(data: Mapping[str, Any], node: str, source: str = "",
-                   declared: Collection[str] | None = None) -> dict[str, Any]:
-    """The ``ros__parameters`` of ``node`` from a ROS 2 params-file mapping (``/**`` applies to all).
+def section_applies(key: str, fqn: str) -> bool:
+    """Whether a params-file section ``key`` applies to the node ``fqn`` (``/ns/name``), as rcl
+    matches it: a key without a leading ``/`` is absolute (``guidance`` is ``/guidance``, the
+    root namespace only); ``*`` is one token, ``**`` any number (``/**`` every node,
+    ``/**/guidance`` the guidance under any namespace)."""
+    want = [t for t in fqn.split("/") if t]
+    pat = [t for t in str(key).split("/") if t]
 
-    Node-specific values override the ``/**`` wildcard section, as rclpy does. With
-    ``declared`` (the names the node declares) a wildcard value the node does not declare is
-    left out, as rclpy leaves it unused; the node's own section is kept whole.
+    def match(i: int, j: int) -> bool:
+        if i == len(pat):
+            return j == len(want)
+        if pat[i] == "**":
+            return any(match(i + 1, k) for k in range(j, len(want) + 1))
+        if j == len(want):
+            return False
+        return (pat[i] == "*" or pat[i] == want[j]) and match(i + 1, j + 1)
+    return match(0, 0)
+
+
+def ros_parameters(data: Mapping[str, Any], node: str, source: str = "",
+                   declared: Collection[str] | None = None,
+                   namespace: str = "/") -> dict[str, Any]:
+    """The ``ros__parameters`` of ``node`` (in ``namespace``) from a ROS 2 params-file mapping:
+    every section that applies to it (:func:`section_applies`: ``/**``, ``/**/node``, ``node``,
+    ...), later sections over earlier ones, as rclpy applies them (measured: file order, not
+    specificity; our files put ``/**`` first).
+
+    With ``declared`` (the names the node declares) a value of a section for several nodes (a
+    key with a wildcard) that the node does not declare is left out, as rclpy leaves it unused;
+    a section for the node alone is kept whole.
     """
+    fqn = f"{namespace.rstrip('/')}/{node}"
     out: dict[str, Any] = {}
-    for key in ("/**", node, "/" + node):
-        section = data.get(key)
-        if section is None:
+    for key, section in data.items():
+        if not section_applies(key, fqn):
             continue
         if not isinstance(section, dict) or not isinstance(section.get("ros__parameters"), dict):
             raise ConfigError(f"{source}: {key}: expected a 'ros__parameters' mapping")
         values = section["ros__parameters"]
-        if key == "/**" and declared is not None:
+        if "*" in str(key) and str(key).strip("/").split("/")[-1] in ("*", "**") \
+                and declared is not None:
             values = {k: v for k, v in values.items() if k in declared}
         out.update(values)
     return out

@@ -9,7 +9,8 @@ from vortex_msgs_py import contract as C
 from vortex_msgs_py.cdr import (control_state_encoder, odometry_from_cdr, reference_from_cdr,
                                 wrench_encoder)
 from vortex_msgs_py.convert import OdometryState, health_from_msg
-from vortex_msgs_py.node import PAIRING, PAIRING_EXACT, VortexNode, run_node
+from vortex_msgs_py.node import FRAME_PARAMS, PAIRING, PAIRING_EXACT, VortexNode, run_node
+from vortex_msgs_py.operator import OperatorState
 from vortex_msgs_py.parameters import Param
 
 from .allocation import AllocationSettings, ThrustAllocator
@@ -72,9 +73,13 @@ class ControllerNode(VortexNode):
     The lead filter acts on the wrench the thrusters can deliver (:mod:`.lead`): the node keeps
     a copy of the allocator with the allocator's settings and the health /thrusters/health
     reports, so after a thruster failure it compensates the lag of what is still attainable.
+
+    While the kill switch is on or the operation mode is not AUTONOMOUS the controller commands
+    nothing (in MANUAL an operator's tool publishes /control/wrench) and integrates nothing; it
+    starts again from the next pair after that, with no integration over the pause.
     """
 
-    PARAMS = CONTROLLER_PARAMS
+    PARAMS = (*CONTROLLER_PARAMS, *FRAME_PARAMS)
 
     def __init__(self, **kwargs) -> None:
         super().__init__("controller", self.PARAMS, **kwargs)
@@ -98,12 +103,13 @@ class ControllerNode(VortexNode):
         self.last_wrench = b""                            # ... and its wrench message
         self.pub_wrench = self.publisher(C.WRENCH)
         self.pub_state = self.publisher(C.CONTROL_STATE)
-        self.encode_wrench = wrench_encoder().encode
+        self.encode_wrench = wrench_encoder(self.frame_ids).encode
         self.encode_state = control_state_encoder().encode
         latest = not self.exact
         self.subscribe(C.ODOMETRY, self.on_odometry, raw=True, latest=latest)
         self.subscribe(C.REFERENCE, self.on_reference, raw=True, latest=latest)
         self.subscribe(C.HEALTH, self.on_health)
+        self.operator = OperatorState(self)
 
     def model_allocator(self, vehicle, p) -> FaultTolerantAllocator:
         """The allocator as the thrust allocator node has it (settings; health as reported)."""
@@ -130,7 +136,7 @@ class ControllerNode(VortexNode):
         self.last = None
 
     def on_odometry(self, msg) -> None:
-        odo = self.decode("odometry", odometry_from_cdr, msg)
+        odo = self.decode("odometry", odometry_from_cdr, msg, frames=self.frame_ids)
         if odo is None or not self.fresh("odometry", odo.t_ns, self.timeout_ns):
             return
         if not self.exact:
@@ -148,7 +154,7 @@ class ControllerNode(VortexNode):
         self._pair(odo.t_ns)
 
     def on_reference(self, msg) -> None:
-        ref = self.decode("reference", reference_from_cdr, msg)
+        ref = self.decode("reference", reference_from_cdr, msg, frames=self.frame_ids)
         if ref is None:
             return
         t_ns, values = ref
@@ -196,6 +202,9 @@ class ControllerNode(VortexNode):
         """The wrench for ``odo`` and reference values ``v``, stamped ``t_ns`` (default: the
         odometry's; with pairing newest, the reference's)."""
         t_ns = odo.t_ns if t_ns is None else t_ns
+        if not self.operator.autonomous:
+            self.last = None                  # nothing integrated over the pause
+            return
         if self.last is not None:
             t_prev, out_prev = self.last
             self.cycle.integrate(out_prev, max(t_ns - t_prev, 0) / 1e9)   # xi (6.21)

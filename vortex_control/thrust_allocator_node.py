@@ -12,7 +12,8 @@ from vortex_common.latency import StampRing
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.cdr import forces_encoder, odometry_from_cdr, wrench_from_cdr
 from vortex_msgs_py.convert import health_from_msg, health_msg
-from vortex_msgs_py.node import PAIRING, PAIRING_EXACT, VortexNode, run_node
+from vortex_msgs_py.node import FRAME_PARAMS, PAIRING, PAIRING_EXACT, VortexNode, run_node
+from vortex_msgs_py.operator import OperatorState
 from vortex_msgs_py.parameters import Param
 
 from .allocation import AllocationSettings, ThrustAllocator
@@ -73,9 +74,13 @@ class ThrustAllocatorNode(VortexNode):
     zero forces, then again every ``watchdog_period_s`` until wrenches come back. Wrenches with
     NaN/inf, another frame or a stamp further than the timeout from the node clock are
     rejected and do not feed the watchdog; a node clock that jumps back restarts its count.
+
+    Kill switch (or operation mode OFF): zero forces at once, in the kill switch's own
+    callback, before anything else; every wrench after it, valid or not, is answered with zeros
+    (and zeros repeated every ``watchdog_period_s`` without wrenches) until it is released.
     """
 
-    PARAMS = ALLOCATOR_PARAMS
+    PARAMS = (*ALLOCATOR_PARAMS, *FRAME_PARAMS)
 
     def __init__(self, **kwargs) -> None:
         super().__init__("thrust_allocator", self.PARAMS, **kwargs)
@@ -110,6 +115,8 @@ class ThrustAllocatorNode(VortexNode):
         self.subscribe(C.HEALTH, self.on_health)
         self.subscribe(C.ODOMETRY, self.on_odometry, raw=True, latest=latest)
         self.subscribe(C.CLOCK, lambda _msg: self.check_watchdog())
+        self.kill_events = 0
+        self.operator = OperatorState(self, self.on_operator)
         self.create_timer(0.02, self.check_watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     @property
@@ -133,7 +140,7 @@ class ThrustAllocatorNode(VortexNode):
     def on_odometry(self, msg) -> None:
         if self.fta.detector is None:
             return
-        odo = self.decode("odometry", odometry_from_cdr, msg)
+        odo = self.decode("odometry", odometry_from_cdr, msg, frames=self.frame_ids)
         if odo is None:
             return
         new = self.fta.odometry(odo.t_ns / NS, odo.eta, odo.nu)
@@ -150,8 +157,20 @@ class ThrustAllocatorNode(VortexNode):
                                                  self.fta.detector.health(), reasons))
         self.reconfigured("failure detector: " + ", ".join(f"thruster {j}" for j in new))
 
+    def on_operator(self) -> None:
+        """The kill switch or the operation mode changed: stopped -> zero thrust now."""
+        if self.operator.stop_reason:
+            self.kill_events += 1
+            self.publish_zeros()
+
+    def publish_zeros(self) -> None:
+        self.last_zero_ns = self.now_ns()
+        if self.fta.detector is not None:
+            self.fta.detector.command([0.0] * self.m)
+        self.publish(self.pub, self.encode_forces(0, [0.0] * self.m))
+
     def on_wrench(self, msg) -> None:
-        w = self.decode("wrench", wrench_from_cdr, msg)
+        w = self.decode("wrench", wrench_from_cdr, msg, frames=self.frame_ids)
         if w is None or not self.fresh("wrench", w[0], self.timeout_ns):
             return
         t_ns, tau = w
@@ -159,6 +178,10 @@ class ThrustAllocatorNode(VortexNode):
         if self.holding:
             self.get_logger().info("wrenches are back: watchdog released")
             self.holding = False
+        if self.operator.stop_reason:          # killed: zeros, whatever the wrench
+            self.publish_zeros()
+            self.answer(t_ns)
+            return
         self.publish(self.pub, self.encode_forces(0, self.fta.allocate(tau).f.tolist()))
         self.command_times.add(t_ns, time.perf_counter_ns())
         self.answer(t_ns)
@@ -169,9 +192,14 @@ class ThrustAllocatorNode(VortexNode):
         self.last_zero_ns = 0
 
     def check_watchdog(self) -> None:
+        now = self.now_ns()
+        if self.operator.stop_reason and (self.last_wrench_ns is None
+                                          or now - self.last_wrench_ns > self.timeout_ns):
+            if now - self.last_zero_ns >= self.period_ns:    # killed, no wrenches: zeros
+                self.publish_zeros()
+            return
         if self.last_wrench_ns is None:
             return                            # nothing was ever commanded: nothing to stop
-        now = self.now_ns()
         if now - self.last_wrench_ns <= self.timeout_ns:
             return
         if not self.holding:
@@ -181,14 +209,12 @@ class ThrustAllocatorNode(VortexNode):
                                       " commanding zero thrust")
         elif now - self.last_zero_ns < self.period_ns:
             return
-        self.last_zero_ns = now
-        if self.fta.detector is not None:
-            self.fta.detector.command([0.0] * self.m)
-        self.publish(self.pub, self.encode_forces(0, [0.0] * self.m))
+        self.publish_zeros()
 
     def stats(self) -> dict:
         out = super().stats()
         out["watchdog_trips"] = self.trips
+        out["kill_events"] = self.kill_events
         out["command_times"] = self.command_times.pairs()   # for the latency across the chain
         out["health_changes"] = self.reconfigurations
         out["detections"] = self.detections

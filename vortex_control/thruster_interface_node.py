@@ -68,8 +68,13 @@ class ThrusterInterfaceNode(VortexNode):
         self.last_neutral = 0.0
         self.kills = self.trips = 0
         self.pub = self.publisher(C.PWM)
-        self.subscribe(C.FORCES, self.on_forces, raw=True)
+        # best effort: hears the allocator and a best-effort publisher alike (vortex-auv's
+        # thruster_forces are sensor-data QoS)
+        self.subscribe(C.FORCES, self.on_forces, raw=True, sensor=True)
         self.subscribe(C.KILL_SWITCH, self.on_kill_switch)
+        # and from a volatile publisher too (operator.py: ros2 topic pub, vortex-auv's manager)
+        self.subscribe(C.KILL_SWITCH, self.on_kill_switch, qos=C.QOS_STATE_VOLATILE,
+                       entity_id="volatile")
         self.create_timer(0.02, self.check, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
             f"T200 at {curve.voltage:g} V ({curve.source}): {curve.f_min:.2f} .. "

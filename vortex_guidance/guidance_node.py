@@ -8,7 +8,7 @@ from vortex_msgs_py import contract as C
 from vortex_msgs_py.cdr import odometry_from_cdr, reference_encoder, reference_pose_encoder
 from vortex_msgs_py.convert import (MessageError, OdometryState, mode_from_msg, path_status_msg,
                                     segments_from_msg, setpoint_from_msg, speed_from_msg)
-from vortex_msgs_py.node import PAIRING, PAIRING_EXACT, VortexNode, run_node
+from vortex_msgs_py.node import FRAME_PARAMS, PAIRING, PAIRING_EXACT, VortexNode, run_node
 from vortex_msgs_py.parameters import Param
 
 from .modes import DpParams, ModeGuidance
@@ -58,7 +58,7 @@ class GuidanceNode(VortexNode):
     (the latest one) and is answered as soon as it can be (DP holds the first pose).
     """
 
-    PARAMS = GUIDANCE_PARAMS
+    PARAMS = (*GUIDANCE_PARAMS, *FRAME_PARAMS)
 
     def __init__(self, **kwargs) -> None:
         super().__init__("guidance", self.PARAMS, **kwargs)
@@ -84,8 +84,8 @@ class GuidanceNode(VortexNode):
         self.timeout_ns = int(p["odometry_timeout_s"] * 1e9)
         self.exact = p["pairing"] == PAIRING_EXACT
         self.pub_ref = self.publisher(C.REFERENCE)
-        self.encode_ref = reference_encoder().encode
-        self.encode_pose = reference_pose_encoder()
+        self.encode_ref = reference_encoder(self.frame_ids).encode
+        self.encode_pose = reference_pose_encoder(self.frame_ids)
         self.pub_pose = self.publisher(C.REFERENCE_POSE)
         self.pub_status = self.publisher(C.PATH_STATUS)
         self.status: str | None = None
@@ -135,7 +135,7 @@ class GuidanceNode(VortexNode):
             self._answer_pending()
 
     def on_setpoint(self, msg) -> None:
-        sp = self.decode("DP setpoint", setpoint_from_msg, msg)
+        sp = self.decode("DP setpoint", setpoint_from_msg, msg, frames=self.frame_ids)
         if sp is not None:
             x, y, psi, z = sp
             self.guidance.set_setpoint(x, y, psi, z)
@@ -146,7 +146,7 @@ class GuidanceNode(VortexNode):
             self.guidance.set_speed(u)
 
     def on_odometry(self, msg) -> None:
-        odo = self.decode("odometry", odometry_from_cdr, msg)
+        odo = self.decode("odometry", odometry_from_cdr, msg, frames=self.frame_ids)
         if odo is None or not self.fresh("odometry", odo.t_ns, self.timeout_ns):
             return
         if (self.exact and self.last is not None and odo.t_ns == self.last[0]

@@ -6,7 +6,7 @@ import numpy as np
 
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.convert import PathSegments, path_msg, segments_msg, waypoints_from_msg
-from vortex_msgs_py.node import VortexNode, run_node
+from vortex_msgs_py.node import FRAME_PARAMS, VortexNode, run_node
 from vortex_msgs_py.parameters import Param
 
 from .path import PathError, check_waypoints, extends, sample_positions
@@ -34,7 +34,7 @@ class PathGeneratorNode(VortexNode):
     second); the guidance builds the tables it needs a few segments at a time.
     """
 
-    PARAMS = PATH_GENERATOR_PARAMS
+    PARAMS = (*PATH_GENERATOR_PARAMS, *FRAME_PARAMS)
 
     def __init__(self, **kwargs) -> None:
         super().__init__("path_generator", self.PARAMS, **kwargs)
@@ -47,7 +47,7 @@ class PathGeneratorNode(VortexNode):
         self.subscribe(C.WAYPOINTS, self.on_waypoints)
 
     def on_waypoints(self, msg) -> None:
-        decoded = self.decode("waypoints", waypoints_from_msg, msg)
+        decoded = self.decode("waypoints", waypoints_from_msg, msg, frames=self.frame_ids)
         if decoded is None:
             return
         wp, depth = decoded
@@ -82,7 +82,8 @@ class PathGeneratorNode(VortexNode):
         # segments join at the waypoints: the first point of each but the first is a repeat
         pts = np.vstack([p[0], p[1:, 1:].reshape(-1, 2)])
         heading = np.concatenate([psi[0], psi[1:, 1:].ravel()])
-        self.publish(self.pub_path, path_msg(self.now_ns(), pts, self.depth, heading))
+        self.publish(self.pub_path, path_msg(self.now_ns(), pts, self.depth, heading,
+                                             frames=self.frame_ids))
         length = float(np.hypot(*np.diff(pts, axis=0).T).sum())
         self.get_logger().info(f"path generation {self.generation}: {n} segments, about "
                                f"{length:.2f} m, depth {self.depth:g} m")

@@ -21,7 +21,7 @@ import time
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, Iterator, Sequence
+from typing import Any, Iterable, Iterator, Mapping, Sequence
 
 from mcap.reader import make_reader
 from mcap.records import Channel, Chunk, Header, Message, Schema
@@ -244,7 +244,9 @@ class BagWriter:
     channel each, all registered up front so that they are in the first chunk (and survive a
     SIGKILL with it); chunk_size : uncompressed bytes per chunk; flush_period_s : a chunk is
     also closed by the first write that finds it this old [s, wall] (None: only when full; 0:
-    one chunk per message), bounding what a SIGKILL loses at a slow message rate.
+    one chunk per message), bounding what a SIGKILL loses at a slow message rate;
+    channel_names : the name in the file of a topic of ``topics`` (default: the same), e.g. its
+    full name under the recorder's namespace while the writer is called with the contract's.
 
     ``counts`` holds the messages written per topic. Use as a context manager or call
     :meth:`close`; without it the file has no summary (see :func:`recover`).
@@ -252,7 +254,8 @@ class BagWriter:
 
     def __init__(self, path: str | os.PathLike, topics: Sequence[tuple[str, str, Any]],
                  chunk_size: int = DEFAULT_CHUNK_SIZE,
-                 flush_period_s: float | None = None) -> None:
+                 flush_period_s: float | None = None,
+                 channel_names: Mapping[str, str] | None = None) -> None:
         if chunk_size < 1:
             raise BagError(f"chunk size must be positive, got {chunk_size}")
         names = [t[0] for t in topics]
@@ -269,7 +272,7 @@ class BagWriter:
         self._channels: dict[str, int] = {}
         for name, type_name, qos in topics:
             self._channels[name] = self._writer.register_channel(
-                name, "cdr", schema_ids[type_name],
+                (channel_names or {}).get(name, name), "cdr", schema_ids[type_name],
                 metadata={"offered_qos_profiles": qos_yaml(qos)})
         self.counts: Counter[str] = Counter({n: 0 for n in names})
         self._flush_period_s = flush_period_s

@@ -5,6 +5,7 @@ The slow, field-by-field conversions they are checked against live in :mod:`.con
 """
 from __future__ import annotations
 
+import functools
 import struct
 from typing import Sequence
 
@@ -12,7 +13,7 @@ import numpy as np
 from geometry_msgs.msg import PoseStamped
 from rclpy.serialization import deserialize_message, serialize_message
 
-from .contract import FRAME_BODY, FRAME_WORLD, MAX_REFERENCE
+from .contract import DEFAULT_FRAMES, MAX_REFERENCE, Frames
 from .convert import (CONTROL_STATE_NAMES, NS, REFERENCE_NAMES, MessageError, OdometryState,
                       _bounded, _check_odometry, _finite, control_state_msg, euler_from_quaternion, forces_msg,
                       odometry_msg, quaternion_from_euler, reference_msg, reference_pose_msg,
@@ -49,33 +50,32 @@ def _align(off: int, size: int) -> int:
 _ODOM = struct.Struct("<85d")   # pose 3 + quaternion 4 + covariance 36, twist 6 + covariance 36
 
 
-def _odometry_prefix() -> tuple[bytes, int]:
+@functools.lru_cache(maxsize=8)
+def _odometry_prefix(frames: Frames = DEFAULT_FRAMES) -> tuple[bytes, int]:
     """The CDR of the two frame ids from offset 12, padding zeroed (the encoder writes exactly
     this), and the offset of the first float64 after them."""
     out = bytearray()
-    for name in (FRAME_WORLD, FRAME_BODY):
+    for name in (frames.world, frames.body):
         out += b"\0" * ((-len(out)) % 4)
         raw = name.encode() + b"\0"
         out += _U32.pack(len(raw)) + raw
     return bytes(out), _align(12 + len(out), 8)
 
 
-_ODOM_PREFIX, _ODOM_OFF = _odometry_prefix()   # the two frame ids as the contract has them
-
-
-def odometry_from_cdr(buf) -> OdometryState:
+def odometry_from_cdr(buf, *, frames: Frames = DEFAULT_FRAMES) -> OdometryState:
     """:func:`odometry_from_msg` of a serialized nav_msgs/Odometry (bytes)."""
+    prefix, fixed_off = _odometry_prefix(frames)
     try:
         if bytes(buf[:2]) != _CDR_HEADER[:2]:
             raise MessageError("odometry: not little-endian CDR")
         sec, nsec = _STAMP.unpack_from(buf, 4)
-        if buf[12:12 + len(_ODOM_PREFIX)] == _ODOM_PREFIX:     # odom / base_link: fixed layout
-            off = _ODOM_OFF
+        if buf[12:12 + len(prefix)] == prefix:      # the expected frames: fixed layout
+            off = fixed_off
         else:
             frame, off = _cdr_string(buf, 12)
             child, off = _cdr_string(buf, off)
-            if frame != FRAME_WORLD or child != FRAME_BODY:
-                raise MessageError(f"odometry: frames must be {FRAME_WORLD}/{FRAME_BODY}, got "
+            if frame != frames.world or child != frames.body:
+                raise MessageError(f"odometry: frames must be {frames.world}/{frames.body}, got "
                                    f"'{frame}'/'{child}'")
             off = _align(off, 8)
         v = _ODOM.unpack_from(buf, off)
@@ -93,10 +93,12 @@ class OdometryEncoder:
     ``serialize_message(odometry_msg(...))`` but ~20x faster (a template with the numbers
     packed in)."""
 
-    def __init__(self) -> None:
-        tmpl = bytearray(serialize_message(odometry_msg(0, np.zeros(6), np.zeros(6))))
-        tmpl[12:12 + len(_ODOM_PREFIX)] = _ODOM_PREFIX     # zeroed padding: the fast path
-        self._off = _ODOM_OFF
+    def __init__(self, frames: Frames = DEFAULT_FRAMES) -> None:
+        tmpl = bytearray(serialize_message(odometry_msg(0, np.zeros(6), np.zeros(6),
+                                                        frames=frames)))
+        prefix, off = _odometry_prefix(frames)
+        tmpl[12:12 + len(prefix)] = prefix     # zeroed padding: the fast path
+        self._off = off
         self._tmpl = tmpl
         self._pose = struct.Struct("<7d")
         self._twist = struct.Struct("<6d")
@@ -115,8 +117,9 @@ class _ReferenceLayout:
     """Where the names of a /guidance/reference message are, and which of their bytes are not
     padding (CDR padding is left uninitialised by the serializer, so it is not compared)."""
 
-    def __init__(self) -> None:
-        data = serialize_message(reference_msg(0, [0.0] * len(REFERENCE_NAMES)))
+    def __init__(self, frames: Frames = DEFAULT_FRAMES) -> None:
+        self.frame = frames.world
+        data = serialize_message(reference_msg(0, [0.0] * len(REFERENCE_NAMES), frames=frames))
         _, off = _cdr_string(data, 12)
         self.start = _align(off, 4)
         mask = []
@@ -144,19 +147,20 @@ class _ReferenceLayout:
                 and bytes(buf[self.end:self.end + 4]) == self.count)
 
 
-_REF_LAYOUT: _ReferenceLayout | None = None
+_reference_layout = functools.lru_cache(maxsize=8)(_ReferenceLayout)
 
 
-def reference_from_cdr(buf) -> tuple[int, np.ndarray]:
+def reference_from_cdr(buf, *, frames: Frames = DEFAULT_FRAMES) -> tuple[int, np.ndarray]:
     """:func:`reference_from_msg` of a serialized /guidance/reference JointState (bytes)."""
-    global _REF_LAYOUT
-    lay = _REF_LAYOUT = _REF_LAYOUT or _ReferenceLayout()
+    lay = _reference_layout(frames)
     n = len(REFERENCE_NAMES)
     try:
         sec, nsec = _STAMP.unpack_from(buf, 4)
         frame, off = _cdr_string(buf, 12)
-        if frame != FRAME_WORLD or _align(off, 4) != lay.start or not lay.names_match(buf):
-            raise MessageError("reference: names/frame do not match the contract")
+        if frame != frames.world:
+            raise MessageError(f"reference: frame must be {frames.world}, got '{frame}'")
+        if _align(off, 4) != lay.start or not lay.names_match(buf):
+            raise MessageError("reference: names do not match the contract")
         values = struct.unpack_from(f"<{n}d", buf, _align(lay.end + 4, 8))
     except (struct.error, ValueError) as exc:
         if isinstance(exc, MessageError):
@@ -169,7 +173,7 @@ def reference_from_cdr(buf) -> tuple[int, np.ndarray]:
 _WRENCH = struct.Struct("<6d")
 
 
-def wrench_from_cdr(buf) -> tuple[int, np.ndarray]:
+def wrench_from_cdr(buf, *, frames: Frames = DEFAULT_FRAMES) -> tuple[int, np.ndarray]:
     """:func:`wrench_from_msg` of a serialized WrenchStamped (bytes)."""
     try:
         sec, nsec = _STAMP.unpack_from(buf, 4)
@@ -177,8 +181,8 @@ def wrench_from_cdr(buf) -> tuple[int, np.ndarray]:
         tau = _WRENCH.unpack_from(buf, _align(off, 8))
     except struct.error:
         raise MessageError("wrench: truncated message") from None
-    if frame != FRAME_BODY:
-        raise MessageError(f"wrench: frame must be {FRAME_BODY}, got '{frame}'")
+    if frame != frames.body:
+        raise MessageError(f"wrench: frame must be {frames.body}, got '{frame}'")
     _finite(tau, "wrench")
     return sec * NS + nsec, np.array(tau)
 
@@ -258,21 +262,21 @@ class TemplateEncoder:
         return bytes(b)
 
 
-def _pose_fields(t_ns: int, v: Sequence[float]) -> PoseStamped:
-    m = reference_pose_msg(t_ns, v[0], v[1], v[2], 0.0)
+def _pose_fields(t_ns: int, v: Sequence[float], frames: Frames = DEFAULT_FRAMES) -> PoseStamped:
+    m = reference_pose_msg(t_ns, v[0], v[1], v[2], 0.0, frames=frames)
     o = m.pose.orientation
     o.x, o.y, o.z, o.w = v[3], v[4], v[5], v[6]
     return m
 
 
-def reference_encoder() -> TemplateEncoder:
+def reference_encoder(frames: Frames = DEFAULT_FRAMES) -> TemplateEncoder:
     """Fast :func:`reference_msg` (values in :data:`REFERENCE_NAMES` order)."""
-    return TemplateEncoder(reference_msg, len(REFERENCE_NAMES))
+    return TemplateEncoder(lambda t, v: reference_msg(t, v, frames=frames), len(REFERENCE_NAMES))
 
 
-def reference_pose_encoder():
+def reference_pose_encoder(frames: Frames = DEFAULT_FRAMES):
     """Fast :func:`reference_pose_msg`: ``encode(t_ns, x, y, z, psi)``."""
-    enc = TemplateEncoder(_pose_fields, 7)
+    enc = TemplateEncoder(lambda t, v: _pose_fields(t, v, frames), 7)
 
     def encode(t_ns: int, x: float, y: float, z: float, psi: float) -> bytes:
         _, _, qz, qw = quaternion_from_euler(0.0, 0.0, psi)
@@ -280,9 +284,9 @@ def reference_pose_encoder():
     return encode
 
 
-def wrench_encoder() -> TemplateEncoder:
+def wrench_encoder(frames: Frames = DEFAULT_FRAMES) -> TemplateEncoder:
     """Fast :func:`wrench_msg` (tau = [X, Y, Z, K, M, N])."""
-    return TemplateEncoder(wrench_msg, 6)
+    return TemplateEncoder(lambda t, v: wrench_msg(t, v, frames=frames), 6)
 
 
 def control_state_encoder() -> TemplateEncoder:

@@ -1,8 +1,11 @@
 """The topic contract of the graph: names, message types, QoS, frames, rates and who talks.
 
 Every node, the recorder, the replay tool, the launch file and the README's topic table read
-this one table; nothing else spells a topic name. World frame ``odom`` is NED, body frame
-``base_link`` is FRD.
+this one table; nothing else spells a topic name. The names are relative to the node's
+namespace (``odometry``), so the graph runs under any (``-r __ns:=/manta``, a launch file's
+``namespace``, ``vortex-sil --namespace``); only ROS's own ``/clock`` is absolute. World frame
+``odom`` is NED, body frame ``base_link`` is FRD (the defaults of the nodes' ``world_frame`` and
+``body_frame`` parameters).
 """
 from __future__ import annotations
 
@@ -15,6 +18,20 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 FRAME_WORLD = "odom"
 #: Body frame: forward-right-down, at the centre of origin CO of the vehicle.
 FRAME_BODY = "base_link"
+
+
+@dataclass(frozen=True)
+class Frames:
+    """The frame ids messages carry and inputs must carry (node parameters ``world_frame`` and
+    ``body_frame``: a site whose estimator says ``map``/``manta/base_link`` sets them); every
+    codec takes them, defaulting to :data:`DEFAULT_FRAMES`. world : NED frame of poses,
+    waypoints, paths, detections; body : FRD frame of twists, wrenches, bearings."""
+
+    world: str = FRAME_WORLD
+    body: str = FRAME_BODY
+
+
+DEFAULT_FRAMES = Frames()
 
 #: Depth of the writer and reader queues of streamed topics. Reliable KEEP_LAST: a reader (the
 #: recorder) may fall this many messages behind before anything is lost; at 50 Hz and 30x real
@@ -57,6 +74,21 @@ QOS_LATEST = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                         reliability=ReliabilityPolicy.BEST_EFFORT,
                         durability=DurabilityPolicy.VOLATILE)
 
+#: A sensor-like input of a node that runs on the vehicle (perception, an estimator's
+#: odometry): the sensor-data profile, as vortex-auv's ``sensor_data_profile``: best effort,
+#: which hears reliable and best-effort publishers alike (a reliable reader hears only reliable
+#: ones), a short queue. Lockstep SIL makes these reliable through the QoS overrides.
+QOS_SENSOR = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                        reliability=ReliabilityPolicy.BEST_EFFORT,
+                        durability=DurabilityPolicy.VOLATILE)
+#: A second reader of an operator's state topic (kill switch, operation mode): volatile, so it
+#: also hears a volatile publisher (``ros2 topic pub``, vortex-auv's operation mode manager),
+#: which the transient-local reader does not match; the transient-local one gets the latched
+#: value of a latching publisher. A sample heard by both is taken twice (they are states).
+QOS_STATE_VOLATILE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                                reliability=ReliabilityPolicy.RELIABLE,
+                                durability=DurabilityPolicy.VOLATILE)
+
 #: What a message may carry: a finite value beyond these is refused like NaN (a pose of 1e300 m
 #: is no measurement, and the maths after it overflows). Wrenches and thruster forces have no
 #: bound here: any finite value is saturated, which is the physics (allocation, thrusters).
@@ -72,7 +104,11 @@ MAX_REFERENCE = 1e9
 class Topic:
     """One row of the contract.
 
-    name : absolute topic name; type_name : ``pkg/msg/Name``; qos : the publisher's QoS (and
+    ros_name : the name the nodes use, relative to their namespace (``odometry``: under
+    ``-r __ns:=/manta`` it is ``/manta/odometry``), absolute only for the graph-wide topics of
+    ROS itself (``/clock``); :attr:`name` is its name in the root namespace, the contract's key
+    (stats, the bus, the README, bags read back: :func:`key_of`); type_name : ``pkg/msg/Name``;
+    qos : the publisher's QoS (and
     the subscribers' unless noted); rate, frame, units, content : documentation (the README table
     is generated from these); publisher, subscribers : node names (see :data:`NODES`); a topic
     with several publishers at once lists them separated by ", "; stand_ins : nodes that
@@ -80,7 +116,7 @@ class Topic:
     in for the supervisor when a scenario gives a fixed route).
     """
 
-    name: str
+    ros_name: str
     type_name: str
     qos: QoSProfile
     rate: str
@@ -90,6 +126,23 @@ class Topic:
     publisher: str
     subscribers: tuple[str, ...]
     stand_ins: tuple[str, ...] = ()
+
+    @property
+    def name(self) -> str:
+        """The name in the root namespace (``/odometry``): the contract's key for this topic."""
+        return self.ros_name if self.ros_name.startswith("/") else "/" + self.ros_name
+
+    @property
+    def is_global(self) -> bool:
+        """Whether the name is absolute (the same under every namespace: ``/clock``)."""
+        return self.ros_name.startswith("/")
+
+    def resolve(self, namespace: str = "/") -> str:
+        """The topic's full name for a node in ``namespace`` (``/manta`` -> ``/manta/odometry``;
+        no remapping applied)."""
+        if self.is_global:
+            return self.ros_name
+        return f"{namespace.rstrip('/')}/{self.ros_name}"
 
     @property
     def publishers(self) -> tuple[str, ...]:
@@ -119,81 +172,81 @@ CLOCK = Topic("/clock", "rosgraph_msgs/msg/Clock", QOS_STREAM,
               ("guidance", "controller", "thrust_allocator", "path_generator", "waypoint_source",
                "mission_manager", "risk_manager", "control_mode_manager", "perception",
                "recorder"))
-ODOMETRY = Topic("/odometry", "nav_msgs/msg/Odometry", QOS_STREAM, "50 Hz", "odom / base_link",
+ODOMETRY = Topic("odometry", "nav_msgs/msg/Odometry", QOS_STREAM, "50 Hz", "odom / base_link",
                  "m, rad; m/s, rad/s",
                  "pose eta in odom (NED, quaternion of R_z R_y R_x (4.4)); twist nu in base_link "
                  "(body u v w p q r)", "simulator", ("guidance", "controller", "thrust_allocator",
                                                      "mission_manager", "risk_manager",
                                                      "perception", "recorder"))
-WAYPOINTS = Topic("/guidance/waypoints", "nav_msgs/msg/Path", QOS_STATE_LOG, "on change (latched)",
+WAYPOINTS = Topic("guidance/waypoints", "nav_msgs/msg/Path", QOS_STATE_LOG, "on change (latched)",
                   "odom", "m", "the active waypoint list; pose.position.z is the commanded depth; "
                   "a list that extends the last one grows the path (stepwise), any other starts "
                   "a new one", "mission_manager", ("path_generator", "recorder"),
                   stand_ins=("waypoint_source",))
-PATH = Topic("/guidance/path", "nav_msgs/msg/Path", QOS_STATE, "when the path grows (latched)",
+PATH = Topic("guidance/path", "nav_msgs/msg/Path", QOS_STATE, "when the path grows (latched)",
              "odom", "m, rad", "the generated C3 path, densely sampled, heading psi_d as "
              "orientation (for display)", "path_generator", ("recorder",))
-SEGMENTS = Topic("/guidance/segments", "std_msgs/msg/Float64MultiArray", QOS_STATE,
+SEGMENTS = Topic("guidance/segments", "std_msgs/msg/Float64MultiArray", QOS_STATE,
                  "when the path grows (latched)", "odom", "m",
                  "the C3 path (6.1)-(6.3): [generation, lambda, z_d], the waypoints, and each "
                  "segment's 8x2 coefficients, row-major (layout dims give the sizes)",
                  "path_generator", ("guidance", "mission_manager", "recorder"))
-REFERENCE = Topic("/guidance/reference", "sensor_msgs/msg/JointState", QOS_STREAM,
+REFERENCE = Topic("guidance/reference", "sensor_msgs/msg/JointState", QOS_STREAM,
                   "50 Hz (one per odometry)", "odom", "see names",
                   "controller input (6.9): eta_d, eta_d^s, eta_d^s2, v_s, v_s^s, v_s^t, s_dot, "
                   "z_d, s, u_d, omega as named positions; stamp = the odometry it answers",
                   "guidance", ("controller", "recorder"))
-PATH_STATUS = Topic("/guidance/status", "std_msgs/msg/String", QOS_STATE, "on change (latched)",
+PATH_STATUS = Topic("guidance/status", "std_msgs/msg/String", QOS_STATE, "on change (latched)",
                     "-", "-", "FOLLOWING while the path variable moves along the path, FINISHED "
                     "once the reference is at the last waypoint (s = n)", "guidance",
                     ("waypoint_source", "recorder"))
-REFERENCE_POSE = Topic("/guidance/reference_pose", "geometry_msgs/msg/PoseStamped", QOS_STREAM,
+REFERENCE_POSE = Topic("guidance/reference_pose", "geometry_msgs/msg/PoseStamped", QOS_STREAM,
                        "50 Hz", "odom", "m, rad", "eta_d = (x_d, y_d, z_d, psi_d) for display",
                        "guidance", ("recorder",))
-CONTROL_MODE = Topic("/supervisor/control_mode", "std_msgs/msg/String", QOS_STATE_LOG,
+CONTROL_MODE = Topic("supervisor/control_mode", "std_msgs/msg/String", QOS_STATE_LOG,
                      "on change (latched)", "-", "-", "MANEUVER, DP or RISK_DP (Fig. 5.4)",
                      "control_mode_manager", ("guidance", "recorder"),
                      stand_ins=("waypoint_source",))
-MODE_REQUEST = Topic("/supervisor/mode_request", "std_msgs/msg/String", QOS_STATE_LOG,
+MODE_REQUEST = Topic("supervisor/mode_request", "std_msgs/msg/String", QOS_STATE_LOG,
                      "on change (latched)", "-", "-", "the control mode the mission asks for: "
                      "MANEUVER or DP (a risk overrides it)", "mission_manager",
                      ("control_mode_manager", "recorder"))
-RISK_STATE = Topic("/supervisor/risk_state", "std_msgs/msg/String", QOS_STATE_LOG,
+RISK_STATE = Topic("supervisor/risk_state", "std_msgs/msg/String", QOS_STATE_LOG,
                    "on change (latched)", "-", "-", "NormalOperation or RiskHandling (Fig. 5.3): "
                    "an obstacle closer than 2 m within +-20 deg of the surge axis",
                    "risk_manager", ("mission_manager", "control_mode_manager", "recorder"))
-MISSION_STATE = Topic("/supervisor/mission_state", "std_msgs/msg/String", QOS_STATE_LOG,
+MISSION_STATE = Topic("supervisor/mission_state", "std_msgs/msg/String", QOS_STATE_LOG,
                       "on change (latched)", "-", "-", "the mission manager's active state path: "
                       "Idle, Task/CommandState (e.g. EnterGate/FollowPath), Aborting/Hold, "
                       "Aborting/Surface, MissionComplete or 'MissionFailed: <reason>'",
                       "mission_manager", ("simulator", "recorder"))
-DP_SETPOINT = Topic("/supervisor/dp_setpoint", "geometry_msgs/msg/PoseStamped", QOS_STATE_LOG,
+DP_SETPOINT = Topic("supervisor/dp_setpoint", "geometry_msgs/msg/PoseStamped", QOS_STATE_LOG,
                     "on change (latched)", "odom", "m, rad", "DP setpoint: position, depth "
                     "(position.z, positive down) and heading (yaw); in DP the guidance moves its "
                     "hold reference there through a reference model", "mission_manager",
                     ("guidance", "recorder"))
-SPEED = Topic("/supervisor/speed", "std_msgs/msg/Float64", QOS_STATE_LOG, "on change (latched)",
+SPEED = Topic("supervisor/speed", "std_msgs/msg/Float64", QOS_STATE_LOG, "on change (latched)",
               "-", "m/s", "commanded cruise speed (at most the guidance's u_max): the speed "
               "assignment is scaled to it smoothly", "mission_manager", ("guidance", "recorder"))
-SEGMENT_TABLE = Topic("/supervisor/segment_table", "std_msgs/msg/Float64MultiArray", QOS_STATE_LOG,
+SEGMENT_TABLE = Topic("supervisor/segment_table", "std_msgs/msg/Float64MultiArray", QOS_STATE_LOG,
                       "when a segment is added or reached (latched)", "odom", "m, m/s, s",
                       "the path planner's past segments, one row each: start_x, start_y, "
                       "target_x, target_y, lambda, speed, t_added, t_reached (NaN until reached)",
                       "mission_manager", ("recorder",))
-WRENCH = Topic("/control/wrench", "geometry_msgs/msg/WrenchStamped", QOS_STREAM,
+WRENCH = Topic("control/wrench", "geometry_msgs/msg/WrenchStamped", QOS_STREAM,
                "50 Hz (one per odometry)", "base_link", "N, N m",
                "commanded body wrench tau (after lag compensation); stamp = the odometry",
                "controller", ("thrust_allocator", "recorder"))
-CONTROL_STATE = Topic("/control/state", "sensor_msgs/msg/JointState", QOS_STREAM,
+CONTROL_STATE = Topic("control/state", "sensor_msgs/msg/JointState", QOS_STREAM,
                       "50 Hz (one per wrench)", "-", "see names",
                       "controller internals for studies: z1, z2 (6.15, 6.17), xi (6.21), depth "
                       "reference model z_d, z_d_dot, z_d_ddot; stamp = the odometry",
                       "controller", ("recorder",))
-FORCES = Topic("/thrusters/forces", "std_msgs/msg/Float64MultiArray", QOS_STREAM,
+FORCES = Topic("thrusters/forces", "std_msgs/msg/Float64MultiArray", QOS_STREAM,
                "50 Hz (one per wrench; zeros at 10 Hz while the watchdog holds)", "-", "N",
                "8 thruster forces, column order of the thruster matrix T",
                "thrust_allocator", ("simulator", "thruster_interface", "recorder"))
-HEALTH = Topic("/thrusters/health", "diagnostic_msgs/msg/DiagnosticArray", QOS_STATE,
+HEALTH = Topic("thrusters/health", "diagnostic_msgs/msg/DiagnosticArray", QOS_STATE,
                "on change (latched)", "-", "factor 0..1",
                "one source's full report: status j '<source>: thruster j', level OK (factor 1), "
                "WARN (derated: 0 < factor < 1, its force bounds scaled) or ERROR (failed: 0), "
@@ -202,15 +255,27 @@ HEALTH = Topic("/thrusters/health", "diagnostic_msgs/msg/DiagnosticArray", QOS_S
                "source reports and reconfigures at once (the controller too, for its lead "
                "filter's model of what the thrusters attain)",
                "simulator, thrust_allocator", ("thrust_allocator", "controller", "recorder"))
-PWM = Topic("/thrusters/pwm", "std_msgs/msg/UInt16MultiArray", QOS_STREAM,
+PWM = Topic("thrusters/pwm", "std_msgs/msg/UInt16MultiArray", QOS_STREAM,
             "one per forces message; neutral at 10 Hz while killed or the watchdog holds", "-",
             "us", "8 ESC pulse widths in ESC channel order (vehicle.yaml thrusters.interface."
             "esc_channel) from the T200 curve at the supply voltage; 1500 = neutral",
             "thruster_interface", ("recorder",))
-KILL_SWITCH = Topic("/control/kill_switch", "std_msgs/msg/Bool", QOS_STATE,
+KILL_SWITCH = Topic("control/kill_switch", "std_msgs/msg/Bool", QOS_STATE,
                     "on change (latched)", "-", "-",
-                    "true: thrusters off (neutral pulses) until false; the thruster interface "
-                    "obeys it", "operator", ("thruster_interface", "recorder"))
+                    "true: thrusters off now, until false: the allocator commands zero forces "
+                    "at once and holds them through valid wrenches, the controller and the "
+                    "mission pause, the thruster interface sends neutral pulses (Vortex's "
+                    "`killswitch`)", "operator",
+                    ("thrust_allocator", "controller", "mission_manager", "thruster_interface",
+                     "recorder"))
+OPERATION_MODE = Topic("control/operation_mode", "std_msgs/msg/UInt8", QOS_STATE,
+                       "on change (latched)", "-", "-",
+                       "who drives: 1 AUTONOMOUS (the stack; also before any message), 2 MANUAL "
+                       "(an operator's tool publishes /control/wrench: the controller stops "
+                       "commanding, the mission pauses), 0 OFF (as the kill switch); the values "
+                       "of vortex_msgs/OperationMode (AUTONOMOUS 1, MANUAL 2), OFF = 0 ours; "
+                       "anything else is rejected and taken as OFF", "operator",
+                       ("thrust_allocator", "controller", "mission_manager", "recorder"))
 
 
 # Simulated perception (vortex_sim/perception_node.py). In SIL the emulator publishes what the
@@ -222,7 +287,7 @@ _CAMERA_NOTE = ("; empty when the cameras looked and saw nothing; stamp = the od
 
 
 def _class_topic(cls: str, what: str) -> Topic:
-    return Topic(f"/perception/{cls}", "geometry_msgs/msg/PoseArray", QOS_STREAM, _CAMERA_RATE,
+    return Topic(f"perception/{cls}", "geometry_msgs/msg/PoseArray", QOS_STREAM, _CAMERA_RATE,
                  "odom", "m; yaw quaternion", what + _CAMERA_NOTE, "perception",
                  ("mission_manager", "recorder"))
 
@@ -247,30 +312,30 @@ PERCEPTION_CLASSES: dict[str, Topic] = {
     "bin": PERCEPTION_BIN, "torpedo_board": PERCEPTION_TORPEDO_BOARD,
     "octagon": PERCEPTION_OCTAGON}
 PERCEPTION_OBSTACLES = Topic(
-    "/perception/obstacles", "geometry_msgs/msg/PoseArray", QOS_STREAM, _CAMERA_RATE, "odom",
+    "perception/obstacles", "geometry_msgs/msg/PoseArray", QOS_STREAM, _CAMERA_RATE, "odom",
     "m; yaw quaternion", "the centre of every dynamic obstacle inside the front camera's zone "
     "(position incl. depth; yaw of its velocity): the risk manager's input" + _CAMERA_NOTE,
     "perception", ("mission_manager", "risk_manager", "recorder"))
 PINGER = Topic(
-    "/perception/pinger", "geometry_msgs/msg/Vector3Stamped", QOS_STREAM, _CAMERA_RATE,
+    "perception/pinger", "geometry_msgs/msg/Vector3Stamped", QOS_STREAM, _CAMERA_RATE,
     "base_link", "unit vector", "direction from the vehicle towards the active pinger (elevation "
     "included); nothing when no pinger has the selected frequency; stamp = the odometry",
     "perception", ("mission_manager", "recorder"))
 PINGER_FREQUENCY = Topic(
-    "/perception/pinger_frequency", "std_msgs/msg/Float64", QOS_STATE_LOG, "on change (latched)", "-",
+    "perception/pinger_frequency", "std_msgs/msg/Float64", QOS_STATE_LOG, "on change (latched)", "-",
     "Hz", "frequency of the pinger to listen to; before any, the perception node's "
     "pinger_frequency_hz (default: the world's first pinger)", "mission_manager",
     ("perception", "recorder"))
 WORLD_OBSTACLES = Topic(
-    "/world/obstacles", "geometry_msgs/msg/PoseArray", QOS_STREAM, _CAMERA_RATE, "odom",
+    "world/obstacles", "geometry_msgs/msg/PoseArray", QOS_STREAM, _CAMERA_RATE, "odom",
     "m; yaw quaternion", "ground truth (SIL): the centre of every dynamic obstacle, seen or not; "
     "yaw of its velocity", "perception", ("recorder",))
 WORLD_MARKERS = Topic(
-    "/world/markers", "visualization_msgs/msg/MarkerArray", QOS_STATE, "once (latched)", "odom",
+    "world/markers", "visualization_msgs/msg/MarkerArray", QOS_STATE, "once (latched)", "odom",
     "m", "ground truth (SIL) for display: every object with its shape and colour, the pingers, "
     "the basin outline at the surface and the bottom, the dock", "perception", ("recorder",))
 
-RECORDER_PROGRESS = Topic("/recorder/progress", "rosgraph_msgs/msg/Clock", QOS_STREAM,
+RECORDER_PROGRESS = Topic("recorder/progress", "rosgraph_msgs/msg/Clock", QOS_STREAM,
                           "every 0.25 s of sim time, and when it stops (SIL only)", "-", "s",
                           "the sim time of the newest message the recorder has written: a "
                           "lockstep simulator waits for a recorder more than recorder_lag_s "
@@ -281,10 +346,12 @@ RECORDER_PROGRESS = Topic("/recorder/progress", "rosgraph_msgs/msg/Clock", QOS_S
 TOPICS: tuple[Topic, ...] = (CLOCK, ODOMETRY, WAYPOINTS, PATH, SEGMENTS, REFERENCE,
                              REFERENCE_POSE, PATH_STATUS, CONTROL_MODE, MODE_REQUEST, RISK_STATE,
                              MISSION_STATE, DP_SETPOINT, SPEED, SEGMENT_TABLE, WRENCH,
-                             CONTROL_STATE, FORCES, HEALTH, PWM, KILL_SWITCH,
+                             CONTROL_STATE, FORCES, HEALTH, PWM, KILL_SWITCH, OPERATION_MODE,
                              *PERCEPTION_CLASSES.values(), PERCEPTION_OBSTACLES, PINGER,
                              PINGER_FREQUENCY, WORLD_OBSTACLES, WORLD_MARKERS, RECORDER_PROGRESS)
 TOPICS_BY_NAME: dict[str, Topic] = {t.name: t for t in TOPICS}
+_RELATIVE_LONGEST_FIRST = sorted((t for t in TOPICS if not t.is_global),
+                                 key=lambda t: -len(t.ros_name))
 #: What the recorder records by default: every topic but its own.
 RECORDED_TOPICS: tuple[Topic, ...] = tuple(t for t in TOPICS if t.publisher != "recorder")
 
@@ -297,13 +364,54 @@ MODE_MANEUVER, MODE_DP, MODE_RISK_DP = "MANEUVER", "DP", "RISK_DP"
 CONTROL_MODES = (MODE_MANEUVER, MODE_DP, MODE_RISK_DP)
 MODE_REQUESTS = (MODE_MANEUVER, MODE_DP)
 
+#: Operation modes on /control/operation_mode (std_msgs/UInt8): vortex_msgs/OperationMode's
+#: AUTONOMOUS = 1 and MANUAL = 2 (a bridge copies the byte), and OFF = 0, the value of a message
+#: nobody filled in (their REFERENCE = 3 has no meaning here: rejected, taken as OFF).
+OPERATION_OFF, OPERATION_AUTONOMOUS, OPERATION_MANUAL = 0, 1, 2
+OPERATION_MODES = {OPERATION_OFF: "OFF", OPERATION_AUTONOMOUS: "AUTONOMOUS",
+                   OPERATION_MANUAL: "MANUAL"}
+
 #: Risk states on /supervisor/risk_state.
 RISK_NORMAL, RISK_HANDLING = "NormalOperation", "RiskHandling"
 RISK_STATES = (RISK_NORMAL, RISK_HANDLING)
 
-#: Services of the mission manager (std_srvs/srv/Trigger).
-SERVICE_START = "/supervisor/start"
-SERVICE_ABORT = "/supervisor/abort"
+#: Services of the mission manager (std_srvs/srv/Trigger), relative to its namespace as the
+#: topics are.
+SERVICE_START = "supervisor/start"
+SERVICE_ABORT = "supervisor/abort"
+
+
+def key_of(full_name: str) -> str:
+    """The contract key (:attr:`Topic.name`) of a topic's full name under any namespace
+    (``/manta/odometry`` -> ``/odometry``), as a bag recorded under a namespace names it; a name
+    that is no contract topic's is returned as it is."""
+    if full_name in TOPICS_BY_NAME:
+        return full_name
+    for t in _RELATIVE_LONGEST_FIRST:
+        if full_name.endswith("/" + t.ros_name):
+            return t.name
+    return full_name
+
+
+class AnyNamespace(frozenset):
+    """Contract keys that also contain their names under any namespace: pass it as the
+    ``topics`` filter of an MCAP reader to read a bag recorded under a namespace like one
+    recorded at the root (``"/manta/odometry" in AnyNamespace({"/odometry"})``)."""
+
+    def __contains__(self, full_name: object) -> bool:
+        return isinstance(full_name, str) and frozenset.__contains__(self, key_of(full_name))
+
+
+def check_namespace(namespace: str) -> str:
+    """``namespace`` as an absolute ROS namespace (``manta`` -> ``/manta``; ``/`` the root); a
+    ValueError saying why it is not one (ROS: tokens of letters, digits and ``_``, not starting
+    with a digit, separated by single ``/``)."""
+    import re
+    ns = namespace if namespace.startswith("/") else "/" + namespace
+    if ns != "/" and not re.fullmatch(r"(/[A-Za-z_][A-Za-z0-9_]*)+", ns):
+        raise ValueError(f"'{namespace}' is not a ROS namespace (tokens of letters, digits and "
+                         "'_', not starting with a digit, separated by '/', e.g. /manta)")
+    return ns
 
 
 def topic(name: str) -> Topic:

@@ -23,8 +23,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, String
 from visualization_msgs.msg import Marker, MarkerArray
 
-from .contract import (CONTROL_MODES, FRAME_BODY, FRAME_WORLD, MAX_POSITION_M, MAX_REFERENCE,
-                       MAX_VELOCITY, MODE_REQUESTS, PATH_STATES, RISK_STATES)
+from .contract import (CONTROL_MODES, DEFAULT_FRAMES, MAX_POSITION_M, MAX_REFERENCE, MAX_VELOCITY,
+                       MODE_REQUESTS, PATH_STATES, RISK_STATES, Frames)
 
 NS = 1_000_000_000
 
@@ -100,13 +100,14 @@ def _check_odometry(vals: Sequence[float], what: str = "odometry") -> None:
 
 
 # ----------------------------------------------------------------------------- odometry
-def odometry_msg(t_ns: int, eta: Sequence[float], nu: Sequence[float]) -> Odometry:
+def odometry_msg(t_ns: int, eta: Sequence[float], nu: Sequence[float], *,
+                 frames: Frames = DEFAULT_FRAMES) -> Odometry:
     """nav_msgs/Odometry: pose eta (6,) in odom (NED), twist nu (6,) in base_link (FRD)."""
     x, y, z, phi, theta, psi = (float(v) for v in eta)
     m = Odometry()
     m.header.stamp = time_msg(t_ns)
-    m.header.frame_id = FRAME_WORLD
-    m.child_frame_id = FRAME_BODY
+    m.header.frame_id = frames.world
+    m.child_frame_id = frames.body
     p = m.pose.pose.position
     p.x, p.y, p.z = x, y, z
     o = m.pose.pose.orientation
@@ -127,10 +128,10 @@ class OdometryState:
     nu: np.ndarray
 
 
-def odometry_from_msg(m: Odometry) -> OdometryState:
+def odometry_from_msg(m: Odometry, *, frames: Frames = DEFAULT_FRAMES) -> OdometryState:
     """Decode and check an Odometry message (frames, unit quaternion, finite values)."""
-    if m.header.frame_id != FRAME_WORLD or m.child_frame_id != FRAME_BODY:
-        raise MessageError(f"odometry: frames must be {FRAME_WORLD}/{FRAME_BODY}, got "
+    if m.header.frame_id != frames.world or m.child_frame_id != frames.body:
+        raise MessageError(f"odometry: frames must be {frames.world}/{frames.body}, got "
                            f"'{m.header.frame_id}'/'{m.child_frame_id}'")
     p, o = m.pose.pose.position, m.pose.pose.orientation
     t = m.twist.twist
@@ -145,12 +146,12 @@ def odometry_from_msg(m: Odometry) -> OdometryState:
 
 # ----------------------------------------------------------------------------- waypoints, path
 def path_msg(t_ns: int, points: np.ndarray, z: float | np.ndarray = 0.0,
-             psi: np.ndarray | None = None) -> Path:
+             psi: np.ndarray | None = None, *, frames: Frames = DEFAULT_FRAMES) -> Path:
     """nav_msgs/Path in odom of ``points`` (k, 2) [north, east] at depth ``z`` (scalar or (k,)),
     with heading ``psi`` (k,) [rad] as orientation (identity if None)."""
     m = Path()
     m.header.stamp = time_msg(t_ns)
-    m.header.frame_id = FRAME_WORLD
+    m.header.frame_id = frames.world
     zs = np.broadcast_to(np.asarray(z, dtype=float), (len(points),))
     poses = []
     for k, (n, e) in enumerate(np.asarray(points, dtype=float).tolist()):
@@ -167,14 +168,14 @@ def path_msg(t_ns: int, points: np.ndarray, z: float | np.ndarray = 0.0,
     return m
 
 
-def waypoints_from_msg(m: Path) -> tuple[np.ndarray, float]:
+def waypoints_from_msg(m: Path, *, frames: Frames = DEFAULT_FRAMES) -> tuple[np.ndarray, float]:
     """(waypoints (k, 2) [m], depth z_d [m]) of a waypoint Path; the depth is the last pose's z.
 
     Raises MessageError for another frame, fewer than 2 waypoints, NaN/inf, or two consecutive
     waypoints closer than 1e-6 m (a segment between them would have no direction).
     """
-    if m.header.frame_id != FRAME_WORLD:
-        raise MessageError(f"waypoints: frame must be {FRAME_WORLD}, got '{m.header.frame_id}'")
+    if m.header.frame_id != frames.world:
+        raise MessageError(f"waypoints: frame must be {frames.world}, got '{m.header.frame_id}'")
     if len(m.poses) < 2:
         raise MessageError(f"waypoints: need at least 2, got {len(m.poses)}")
     xyz = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in m.poses])
@@ -259,20 +260,25 @@ REFERENCE_NAMES = ("x_d", "y_d", "psi_d", "x_d_s", "y_d_s", "psi_d_s", "x_d_s2",
 _REF_INDEX = {n: k for k, n in enumerate(REFERENCE_NAMES)}
 
 
-def reference_msg(t_ns: int, values: Sequence[float]) -> JointState:
+def reference_msg(t_ns: int, values: Sequence[float], *,
+                  frames: Frames = DEFAULT_FRAMES) -> JointState:
     """sensor_msgs/JointState with ``values`` in the order of :data:`REFERENCE_NAMES` as positions."""
     if len(values) != len(REFERENCE_NAMES):
         raise MessageError(f"reference: expected {len(REFERENCE_NAMES)} values, got {len(values)}")
     m = JointState()
     m.header.stamp = time_msg(t_ns)
-    m.header.frame_id = FRAME_WORLD
+    m.header.frame_id = frames.world
     m.name = list(REFERENCE_NAMES)
     m.position = [float(v) for v in values]
     return m
 
 
-def reference_from_msg(m: JointState) -> tuple[int, np.ndarray]:
-    """(t_ns, values (17,)) of a reference message; names must be :data:`REFERENCE_NAMES`."""
+def reference_from_msg(m: JointState, *,
+                       frames: Frames = DEFAULT_FRAMES) -> tuple[int, np.ndarray]:
+    """(t_ns, values (17,)) of a reference message; names must be :data:`REFERENCE_NAMES`,
+    the frame the world frame."""
+    if m.header.frame_id != frames.world:
+        raise MessageError(f"reference: frame must be {frames.world}, got '{m.header.frame_id}'")
     if tuple(m.name) != REFERENCE_NAMES or len(m.position) != len(REFERENCE_NAMES):
         raise MessageError("reference: names/positions do not match the contract")
     values = np.asarray(m.position, dtype=float)
@@ -285,11 +291,12 @@ def reference_index(name: str) -> int:
     return _REF_INDEX[name]
 
 
-def reference_pose_msg(t_ns: int, x: float, y: float, z: float, psi: float) -> PoseStamped:
+def reference_pose_msg(t_ns: int, x: float, y: float, z: float, psi: float, *,
+                       frames: Frames = DEFAULT_FRAMES) -> PoseStamped:
     """geometry_msgs/PoseStamped of eta_d in odom (NED)."""
     m = PoseStamped()
     m.header.stamp = time_msg(t_ns)
-    m.header.frame_id = FRAME_WORLD
+    m.header.frame_id = frames.world
     m.pose.position.x, m.pose.position.y, m.pose.position.z = float(x), float(y), float(z)
     _, _, qz, qw = quaternion_from_euler(0.0, 0.0, float(psi))
     m.pose.orientation.z, m.pose.orientation.w = qz, qw
@@ -297,22 +304,24 @@ def reference_pose_msg(t_ns: int, x: float, y: float, z: float, psi: float) -> P
 
 
 # ----------------------------------------------------------------------------- wrench, forces, mode
-def wrench_msg(t_ns: int, tau: Sequence[float]) -> WrenchStamped:
+def wrench_msg(t_ns: int, tau: Sequence[float], *,
+               frames: Frames = DEFAULT_FRAMES) -> WrenchStamped:
     """geometry_msgs/WrenchStamped in base_link of tau = [X, Y, Z, K, M, N] [N, N m]."""
     X, Y, Z, K, M, N = (float(v) for v in tau)
     m = WrenchStamped()
     m.header.stamp = time_msg(t_ns)
-    m.header.frame_id = FRAME_BODY
+    m.header.frame_id = frames.body
     f, t = m.wrench.force, m.wrench.torque
     f.x, f.y, f.z = X, Y, Z
     t.x, t.y, t.z = K, M, N
     return m
 
 
-def wrench_from_msg(m: WrenchStamped) -> tuple[int, np.ndarray]:
+def wrench_from_msg(m: WrenchStamped, *,
+                    frames: Frames = DEFAULT_FRAMES) -> tuple[int, np.ndarray]:
     """(t_ns, tau (6,)) of a body wrench; MessageError for another frame or NaN/inf."""
-    if m.header.frame_id != FRAME_BODY:
-        raise MessageError(f"wrench: frame must be {FRAME_BODY}, got '{m.header.frame_id}'")
+    if m.header.frame_id != frames.body:
+        raise MessageError(f"wrench: frame must be {frames.body}, got '{m.header.frame_id}'")
     f, t = m.wrench.force, m.wrench.torque
     tau = [f.x, f.y, f.z, t.x, t.y, t.z]
     _finite(tau, "wrench")
@@ -400,16 +409,18 @@ def mission_state_from_msg(m: String) -> str:
     return m.data
 
 
-def setpoint_msg(t_ns: int, x: float, y: float, psi: float, z: float) -> PoseStamped:
+def setpoint_msg(t_ns: int, x: float, y: float, psi: float, z: float, *,
+                 frames: Frames = DEFAULT_FRAMES) -> PoseStamped:
     """geometry_msgs/PoseStamped in odom of a DP setpoint [m, m, rad] at depth z [m]."""
-    return reference_pose_msg(t_ns, x, y, z, psi)
+    return reference_pose_msg(t_ns, x, y, z, psi, frames=frames)
 
 
-def setpoint_from_msg(m: PoseStamped) -> tuple[float, float, float, float]:
+def setpoint_from_msg(m: PoseStamped, *,
+                      frames: Frames = DEFAULT_FRAMES) -> tuple[float, float, float, float]:
     """(x, y, psi, z) of a DP setpoint; MessageError for another frame, NaN/inf, a quaternion
     that is not a unit yaw rotation, or a negative depth."""
-    if m.header.frame_id != FRAME_WORLD:
-        raise MessageError(f"DP setpoint: frame must be {FRAME_WORLD}, got '{m.header.frame_id}'")
+    if m.header.frame_id != frames.world:
+        raise MessageError(f"DP setpoint: frame must be {frames.world}, got '{m.header.frame_id}'")
     p, q = m.pose.position, m.pose.orientation
     vals = (p.x, p.y, p.z, q.x, q.y, q.z, q.w)
     _finite(vals, "DP setpoint")
@@ -475,12 +486,13 @@ def control_state_msg(t_ns: int, values: Sequence[float]) -> JointState:
 
 
 # ----------------------------------------------------------------------------- perception
-def pose_array_msg(t_ns: int, poses: np.ndarray) -> PoseArray:
+def pose_array_msg(t_ns: int, poses: np.ndarray, *,
+                   frames: Frames = DEFAULT_FRAMES) -> PoseArray:
     """geometry_msgs/PoseArray in odom of ``poses`` (n, 4) [x, y, z, yaw] [m, rad]; the
     orientation of each is the pure yaw quaternion."""
     m = PoseArray()
     m.header.stamp = time_msg(t_ns)
-    m.header.frame_id = FRAME_WORLD
+    m.header.frame_id = frames.world
     out = []
     for x, y, z, psi in np.asarray(poses, dtype=float).reshape(-1, 4).tolist():
         p = Pose()
@@ -492,11 +504,12 @@ def pose_array_msg(t_ns: int, poses: np.ndarray) -> PoseArray:
     return m
 
 
-def pose_array_from_msg(m: PoseArray) -> tuple[int, np.ndarray]:
+def pose_array_from_msg(m: PoseArray, *,
+                        frames: Frames = DEFAULT_FRAMES) -> tuple[int, np.ndarray]:
     """(t_ns, poses (n, 4) [x, y, z, yaw]) of a PoseArray in odom; MessageError for another
     frame, NaN/inf, or an orientation that is not a pure yaw (|q_x|, |q_y| > 1e-6)."""
-    if m.header.frame_id != FRAME_WORLD:
-        raise MessageError(f"poses: frame must be {FRAME_WORLD}, got '{m.header.frame_id}'")
+    if m.header.frame_id != frames.world:
+        raise MessageError(f"poses: frame must be {frames.world}, got '{m.header.frame_id}'")
     rows = []
     for k, p in enumerate(m.poses):
         o = p.orientation
@@ -509,20 +522,23 @@ def pose_array_from_msg(m: PoseArray) -> tuple[int, np.ndarray]:
     return stamp_ns(m.header.stamp), np.array(rows, dtype=float).reshape(-1, 4)
 
 
-def bearing_msg(t_ns: int, v: Sequence[float]) -> Vector3Stamped:
+def bearing_msg(t_ns: int, v: Sequence[float], *,
+                frames: Frames = DEFAULT_FRAMES) -> Vector3Stamped:
     """geometry_msgs/Vector3Stamped in base_link (FRD) of the unit vector ``v`` (3,)."""
     m = Vector3Stamped()
     m.header.stamp = time_msg(t_ns)
-    m.header.frame_id = FRAME_BODY
+    m.header.frame_id = frames.body
     m.vector.x, m.vector.y, m.vector.z = (float(a) for a in v)
     return m
 
 
-def bearing_from_msg(m: Vector3Stamped) -> tuple[int, np.ndarray]:
+def bearing_from_msg(m: Vector3Stamped, *,
+                     frames: Frames = DEFAULT_FRAMES) -> tuple[int, np.ndarray]:
     """(t_ns, unit vector (3,) in base_link); MessageError for another frame, NaN/inf or a norm
     other than 1 (+- 1e-6)."""
-    if m.header.frame_id != FRAME_BODY:
-        raise MessageError(f"pinger bearing: frame must be {FRAME_BODY}, got '{m.header.frame_id}'")
+    if m.header.frame_id != frames.body:
+        raise MessageError(f"pinger bearing: frame must be {frames.body}, "
+                           f"got '{m.header.frame_id}'")
     v = [m.vector.x, m.vector.y, m.vector.z]
     _finite(v, "pinger bearing")
     n = math.sqrt(sum(a * a for a in v))
@@ -559,7 +575,7 @@ _MARKER_TYPES = {"box": Marker.CUBE, "cylinder": Marker.CYLINDER, "sphere": Mark
                  "line_strip": Marker.LINE_STRIP}
 
 
-def marker_array_msg(items, t_ns: int = 0) -> MarkerArray:
+def marker_array_msg(items, t_ns: int = 0, *, frames: Frames = DEFAULT_FRAMES) -> MarkerArray:
     """visualization_msgs/MarkerArray in odom of display items (each with ``shape`` "box",
     "cylinder", "sphere" or "line_strip", ``ns``, ``position`` (3,), ``axis`` (3,) (a cylinder's
     axis; a box's x axis, horizontal), ``scale`` (3,), ``color`` RGBA and, for a line strip,
@@ -571,7 +587,7 @@ def marker_array_msg(items, t_ns: int = 0) -> MarkerArray:
     for it in items:
         mk = Marker()
         mk.header.stamp = time_msg(t_ns)
-        mk.header.frame_id = FRAME_WORLD
+        mk.header.frame_id = frames.world
         mk.ns = it.ns
         mk.id = ids.get(it.ns, 0)
         ids[it.ns] = mk.id + 1

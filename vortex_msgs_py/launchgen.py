@@ -88,6 +88,7 @@ def _node_source(n: NodeSpec, names: set[str]) -> list[str]:
         f"            package={PACKAGE!r},",
         f"            executable={n.executable!r},",
         f"            name={n.name!r},",
+        "            namespace=namespace,",
         *parameters,
         "            output='screen',",
         *extra,
@@ -100,7 +101,8 @@ def launch_source(kind: str) -> str:
     names = {n.name for n in nodes}
     sim = "simulator" in names
     uses = {v for n in nodes for v in LAUNCH_PARAMS.get(n.name, {}).values()}
-    args = ["[params_file:=FILE]", "[node_params_file:=FILE]", "[use_sim_time:=true|false]"]
+    args = ["[namespace:=NS]", "[params_file:=FILE]", "[node_params_file:=FILE]",
+            "[use_sim_time:=true|false]"]
     if "scenario_file" in uses:
         args.append("[scenario_file:=NAME|FILE]")
     if "mission_file" in uses:
@@ -115,20 +117,23 @@ def launch_source(kind: str) -> str:
         f'"""ROS 2 launch file: {KINDS[kind]}.',
         "",
         f"    ros2 launch {PACKAGE} {launch_path(kind).name}",
-        f"        {' '.join(args)}",
+        f"        {' '.join(args[:4])}",
+        *([f"        {' '.join(args[4:])}"] if args[4:] else []),
         "",
         "Every node reads node_params_file (default: the installed config/nodes.yaml: input checks,",
         "watchdog, files) and then params_file (default: config/tuning.yaml, the algorithms'",
-        "tuning), one section per node; vortex-sil also applies a scenario's `tuning:` overrides,",
-        "this file does not.",
+        "tuning), one section per node (`/**/<node>`: it applies under any namespace); vortex-sil",
+        "also applies a scenario's `tuning:` overrides, this file does not. With namespace:=/manta",
+        "every node runs in /manta and the topics are /manta/odometry, ... (they are relative).",
         '"""',
         "import os",
         "",
         "from ament_index_python.packages import get_package_share_directory",
         "from launch import LaunchDescription",
-        "from launch.actions import DeclareLaunchArgument, SetEnvironmentVariable"
-        + (", Shutdown" if sim else ""),
-        "from launch.substitutions import EnvironmentVariable, LaunchConfiguration",
+        "from launch.actions import DeclareLaunchArgument"
+        + (", SetEnvironmentVariable, Shutdown" if sim else ""),
+        "from launch.substitutions import "
+        + ("EnvironmentVariable, LaunchConfiguration" if sim else "LaunchConfiguration"),
         "from launch_ros.actions import Node",
         "from launch_ros.parameter_descriptions import ParameterValue",
         "",
@@ -142,7 +147,12 @@ def launch_source(kind: str) -> str:
         f"    config = os.path.join(get_package_share_directory({PACKAGE!r}), 'config')",
         "    params_file = LaunchConfiguration('params_file')",
         "    node_params_file = LaunchConfiguration('node_params_file')",
+        "    namespace = LaunchConfiguration('namespace')",
         "    return LaunchDescription([",
+        "        DeclareLaunchArgument(",
+        "            'namespace', default_value='',",
+        "            description='ROS namespace of every node (e.g. /manta; empty: the root); '",
+        "                        'the topics are relative to it'),",
         "        DeclareLaunchArgument(",
         "            'params_file', default_value=os.path.join(config, 'tuning.yaml'),",
         "            description='ROS 2 params file of the tuning, one section per node'),",
@@ -176,14 +186,18 @@ def launch_source(kind: str) -> str:
             f"            'bag', default_value={DEFAULT_BAG!r},",
             "            description='the MCAP file the recorder writes (overwritten)'),",
         ]
-    lines += [
-        "        # DDS discovery stays on loopback unless the caller set "
-        f"{DISCOVERY_VAR}.",
-        "        SetEnvironmentVariable(",
-        f"            {DISCOVERY_VAR!r},",
-        f"            EnvironmentVariable({DISCOVERY_VAR!r}, default_value='LOCALHOST')),",
-    ]
     if sim:
+        # SIL stays on one machine; on the vehicle the graph spans two computers (perception
+        # on the other one), so the robot file leaves the site's discovery setting alone.
+        lines += [
+            "        # DDS discovery stays on loopback unless the caller set "
+            f"{DISCOVERY_VAR}",
+            "        # (SIL runs on one machine; the robot launch file leaves the site's "
+            "setting alone).",
+            "        SetEnvironmentVariable(",
+            f"            {DISCOVERY_VAR!r},",
+            f"            EnvironmentVariable({DISCOVERY_VAR!r}, default_value='LOCALHOST')),",
+        ]
         lines += [
             "        # The fast-discovery profile of vortex-sil unless the caller set a profile.",
             "        SetEnvironmentVariable(",

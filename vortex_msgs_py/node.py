@@ -23,12 +23,15 @@ import rclpy
 from rclpy.exceptions import ParameterException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
+from rclpy.qos import QoSPolicyKind, QoSProfile
+from rclpy.qos_overriding_options import QoSOverridingOptions
 from rclpy.signals import SignalHandlerOptions
 
 from vortex_common.config import load_yaml
 
 from .bus import LocalBus
-from .contract import QOS_LATEST, Topic, reader_qos
+from .contract import (FRAME_BODY, FRAME_WORLD, QOS_LATEST, QOS_SENSOR, Frames, Topic,
+                       reader_qos)
 from .parameters import (Param, ParameterError, check_params_file_syntax, check_params_files,
                          params_files)
 
@@ -51,6 +54,19 @@ PARENT_PID_VAR = "VORTEX_PARENT_PID"
 #: A stop signal this long after the first while the node is still stopping ends it at once [s].
 ESCAPE_AFTER_S = 2.0
 
+#: The QoS policies a site may set per topic and node from a params file (rclpy's QoS overrides,
+#: read once when the publisher or subscription is made):
+#: ``qos_overrides.<full topic name>.<publisher|subscription>.<policy>``, e.g.
+#: ``qos_overrides./manta/odometry.subscription.reliability: reliable``.
+QOS_OVERRIDE_POLICIES = (QoSPolicyKind.HISTORY, QoSPolicyKind.DEPTH, QoSPolicyKind.RELIABILITY,
+                         QoSPolicyKind.DURABILITY)
+
+
+def qos_overrides(entity_id: str | None = None) -> QoSOverridingOptions:
+    """The QoS override options of every publisher and subscription of the graph."""
+    return QoSOverridingOptions(QOS_OVERRIDE_POLICIES, entity_id=entity_id)
+
+
 #: How the chain nodes (guidance, controller, thrust allocator) take their inputs.
 PAIRING_EXACT, PAIRING_NEWEST = "exact", "newest"
 PAIRING = Param("pairing", PAIRING_NEWEST,
@@ -59,6 +75,16 @@ PAIRING = Param("pairing", PAIRING_NEWEST,
                 "message costs one step: the robot); exact = every message in order, matched "
                 "by stamp, resent steps answered again (the deterministic lockstep SIL, which "
                 "vortex-sil sets)", choices=(PAIRING_EXACT, PAIRING_NEWEST))
+
+
+#: The frames a node's messages carry and its inputs must carry (a wrong one is rejected and
+#: counted like any bad input): declared by every node that reads or writes framed messages.
+FRAME_PARAMS = (
+    Param("world_frame", FRAME_WORLD, "frame id of poses, waypoints, paths, references and "
+          "detections (north-east-down); an input in another frame is rejected"),
+    Param("body_frame", FRAME_BODY, "frame id of the body (forward-right-down): the odometry's "
+          "child frame, wrenches, bearings; an input in another frame is rejected"),
+)
 
 
 class VortexNode(Node):
@@ -99,11 +125,18 @@ class VortexNode(Node):
             except ParameterException as exc:
                 raise ParameterError(f"{prm.name}: {exc}") from None
             self.p[prm.name] = prm.check(value)
+        for key in ("world_frame", "body_frame"):
+            if key in self.p and not str(self.p[key]).strip():
+                raise ParameterError(f"{key}: must not be empty")
+        #: what the codecs write and check (contract.Frames)
+        self.frame_ids = Frames(self.p.get("world_frame", FRAME_WORLD),
+                             self.p.get("body_frame", FRAME_BODY))
 
     # --------------------------------------------------------------- topics
     def publisher(self, t: Topic):
         """A publisher of contract row ``t`` (its QoS); publish through :meth:`publish`."""
-        pub = self.create_publisher(t.msg_type, t.name, t.qos)
+        pub = self.create_publisher(t.msg_type, t.ros_name, t.qos,
+                                    qos_overriding_options=qos_overrides())
         self._pub_names[pub] = t.name
         return pub
 
@@ -150,16 +183,24 @@ class VortexNode(Node):
             self.last_answered_ns = t_ns
 
     def subscribe(self, t: Topic, callback: Callable[[Any], None], *, raw: bool = False,
-                  every: bool = False, latest: bool = False):
+                  every: bool = False, latest: bool = False, sensor: bool = False,
+                  qos: QoSProfile | None = None, entity_id: str | None = None):
         """Subscribe to ``t``: ``every`` with the reader QoS that sees every message (recorder);
         ``latest`` with :data:`~vortex_msgs_py.contract.QOS_LATEST` (the newest message only:
-        control-chain inputs with ``pairing: newest``); else with the contract's QoS.
+        control-chain inputs with ``pairing: newest``, the newest odometry of a supervisor);
+        ``sensor`` with :data:`~vortex_msgs_py.contract.QOS_SENSOR` (best effort: hears
+        best-effort and reliable publishers); ``qos`` as given; else with the contract's QoS.
+        State topics keep theirs (transient local needs reliable). A params file can override
+        each (:data:`QOS_OVERRIDE_POLICIES`); ``entity_id`` tells two subscriptions to one topic
+        apart there.
 
         A ValueError or ArithmeticError the callback raises is input the node cannot use: it is
         rejected (counted and logged as ``<topic>``) and the node goes on. No value on a topic
         stops a node.
         """
-        qos = reader_qos(t) if every else (QOS_LATEST if latest and not t.is_state else t.qos)
+        if qos is None:
+            qos = reader_qos(t) if every else t.qos if t.is_state else (
+                QOS_LATEST if latest else QOS_SENSOR if sensor else t.qos)
 
         def counted(msg: Any) -> None:
             self.received[t.name] += 1
@@ -170,7 +211,8 @@ class VortexNode(Node):
         if self.bus is not None and self.bus.serves(t):
             self.bus.add(t, counted, raw)
             return None
-        return self.create_subscription(t.msg_type, t.name, counted, qos, raw=raw)
+        return self.create_subscription(t.msg_type, t.ros_name, counted, qos, raw=raw,
+                                        qos_overriding_options=qos_overrides(entity_id))
 
     # --------------------------------------------------------------- bad input
     def reject(self, kind: str, message: str) -> None:
@@ -186,11 +228,12 @@ class VortexNode(Node):
         self._last_reject_log[kind] = now
         self.get_logger().warning(f"rejected {kind}: {message}{extra}")
 
-    def decode(self, kind: str, decoder: Callable[..., Any], msg: Any, *args: Any) -> Any:
-        """``decoder(msg, *args)``, or None after :meth:`reject` if it raises a ValueError
-        (every codec's MessageError is one)."""
+    def decode(self, kind: str, decoder: Callable[..., Any], msg: Any, *args: Any,
+               **kwargs: Any) -> Any:
+        """``decoder(msg, *args, **kwargs)``, or None after :meth:`reject` if it raises a
+        ValueError (every codec's MessageError is one; a wrong frame is one)."""
         try:
-            return decoder(msg, *args)
+            return decoder(msg, *args, **kwargs)
         except ValueError as exc:
             self.reject(kind, str(exc))
             return None

@@ -9,6 +9,8 @@ from typing import Any, Mapping, Sequence
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 
+from vortex_common.config import section_applies
+
 
 class ParameterError(ValueError):
     """A parameter value was refused; the message names the parameter and the reason."""
@@ -120,21 +122,7 @@ def params_files(argv: Sequence[str]) -> list[str]:
     return out
 
 
-def _name_matches(key: str, fqn: str) -> bool:
-    """Whether a params-file section ``key`` applies to the node ``fqn`` (``/ns/name``), with
-    rcl's wildcards: ``*`` one token, ``**`` any number of tokens (``/**`` every node)."""
-    want = [t for t in fqn.split("/") if t]
-    pat = [t for t in str(key).split("/") if t]
-
-    def match(i: int, j: int) -> bool:
-        if i == len(pat):
-            return j == len(want)
-        if pat[i] == "**":
-            return any(match(i + 1, k) for k in range(j, len(want) + 1))
-        if j == len(want):
-            return False
-        return (pat[i] == "*" or pat[i] == want[j]) and match(i + 1, j + 1)
-    return match(0, 0)
+_name_matches = section_applies
 
 
 def _flatten(values: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -178,6 +166,39 @@ def check_params_file_syntax(path: str, data: Mapping[str, Any]) -> None:
                                      f"{RCLPY_PARAMETERS[name].__name__}, got {value!r}")
 
 
+#: The QoS policies a params file may override per topic (node.QOS_OVERRIDE_POLICIES) and their
+#: values: ``qos_overrides.<full topic name>.<publisher|subscription>[_<id>].<policy>``.
+QOS_OVERRIDE_VALUES: dict[str, tuple[str, ...] | None] = {
+    "history": ("keep_last", "keep_all", "system_default"),
+    "depth": None,                                            # an integer >= 0
+    "reliability": ("reliable", "best_effort", "system_default"),
+    "durability": ("volatile", "transient_local", "system_default"),
+}
+QOS_OVERRIDES_PREFIX = "qos_overrides."
+
+
+def check_qos_override(name: str, value: Any) -> None:
+    """A ``qos_overrides.*`` entry of a params file: its form and value (rclpy would raise
+    inside the node's constructor on a bad one, or ignore a misspelled policy). ParameterError
+    with the reason."""
+    topic, _, rest = name[len(QOS_OVERRIDES_PREFIX):].rpartition(".")
+    topic, _, entity = topic.rpartition(".")
+    policy = rest
+    if not topic.startswith("/") or not (entity.startswith("publisher")
+                                         or entity.startswith("subscription")):
+        raise ParameterError(f"{name}: expected qos_overrides.<full topic name, e.g. "
+                             "/manta/odometry>.<publisher|subscription>.<policy>")
+    if policy not in QOS_OVERRIDE_VALUES:
+        raise ParameterError(f"{name}: unknown QoS policy '{policy}' (one of: "
+                             f"{', '.join(QOS_OVERRIDE_VALUES)})")
+    choices = QOS_OVERRIDE_VALUES[policy]
+    if choices is None:
+        if type(value) is not int or value < 0:
+            raise ParameterError(f"{name}: expected an integer >= 0, got {value!r}")
+    elif value not in choices:
+        raise ParameterError(f"{name}: {value!r} is not one of {', '.join(choices)}")
+
+
 def check_params_files(files: Sequence[tuple[str, Mapping[str, Any]]], fqn: str,
                        params: Sequence[Param]) -> None:
     """Check every section of the params files ``files`` ((path, parsed YAML) pairs) that applies
@@ -196,13 +217,23 @@ def check_params_files(files: Sequence[tuple[str, Mapping[str, Any]]], fqn: str,
                 continue
             where = f"{path}: {key}"
             check_params_file_syntax(path, {key: section})
+            # A section for several nodes (`/**`, `/**/*`) holds others' parameters too (the
+            # allocation settings the controller and the allocator share): a name this node
+            # does not declare is theirs, as rclpy leaves it; a section for this node alone
+            # (`/**/guidance`) must hold only its own.
+            shared = str(key).rstrip("/").rsplit("/", 1)[-1] in ("*", "**")
             for name, value in _flatten(section["ros__parameters"]).items():
-                if name in table:
+                if name.startswith(QOS_OVERRIDES_PREFIX):
+                    try:
+                        check_qos_override(name, value)
+                    except ParameterError as exc:
+                        raise ParameterError(f"{where}: {exc}") from None
+                elif name in table:
                     try:
                         table[name].check(value, strict=True)
                     except ParameterError as exc:
                         raise ParameterError(f"{where}: {exc}") from None
-                elif name not in RCLPY_PARAMETERS:
+                elif name not in RCLPY_PARAMETERS and not shared:
                     known = ", ".join(sorted(table)) or "none"
                     raise ParameterError(f"{where}: unknown parameter '{name}' (this node has: "
                                          f"{known})")

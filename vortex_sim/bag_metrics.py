@@ -102,7 +102,7 @@ def read_topics(path: str | os.PathLike[str]) -> BagTopics:
     try:
         with open(path, "rb") as fh:
             for _schema, channel, msg in make_reader(fh).iter_messages(log_time_order=True):
-                topic = channel.topic
+                topic = C.key_of(channel.topic)     # (recorded under any namespace)
                 b.counts[topic] = b.counts.get(topic, 0) + 1
                 try:
                     _take(b, topic, msg)
@@ -186,7 +186,8 @@ def read_odometry(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray,
     odom: dict[int, tuple[np.ndarray, np.ndarray]] = {}
     try:
         with open(path, "rb") as fh:
-            for _s, _c, msg in make_reader(fh).iter_messages(topics=[C.ODOMETRY.name]):
+            for _s, _c, msg in make_reader(fh).iter_messages(
+                    topics=C.AnyNamespace({C.ODOMETRY.name})):
                 o = odometry_from_cdr(msg.data)
                 odom[o.t_ns] = (o.eta, o.nu)
     except OSError as exc:
@@ -247,10 +248,11 @@ def read_mission(path: str | os.PathLike[str]) -> MissionRun:
     wanted = {C.MISSION_STATE.name: [], C.RISK_STATE.name: [], C.CONTROL_MODE.name: []}
     try:
         with open(path, "rb") as fh:
-            for _s, channel, msg in make_reader(fh).iter_messages(topics=list(wanted),
+            for _s, channel, msg in make_reader(fh).iter_messages(topics=C.AnyNamespace(wanted),
                                                                   log_time_order=True):
-                m = deserialize_message(msg.data, C.TOPICS_BY_NAME[channel.topic].msg_type)
-                wanted[channel.topic].append((msg.log_time / 1e9, m.data))
+                key = C.key_of(channel.topic)
+                m = deserialize_message(msg.data, C.TOPICS_BY_NAME[key].msg_type)
+                wanted[key].append((msg.log_time / 1e9, m.data))
     except OSError as exc:
         raise BagDataError(f"{path}: cannot read ({exc.strerror})") from None
     except Exception as exc:  # noqa: BLE001 - the mcap reader raises assorted types

@@ -12,7 +12,7 @@ from vortex_msgs_py import contract as C
 from vortex_msgs_py.cdr import odometry_from_cdr
 from vortex_msgs_py.convert import (bearing_msg, frequency_from_msg, marker_array_msg,
                                     pose_array_msg)
-from vortex_msgs_py.node import VortexNode, run_node
+from vortex_msgs_py.node import FRAME_PARAMS, VortexNode, run_node
 from vortex_msgs_py.parameters import Param, ParameterError
 
 from .perception import CameraZones, Perception, Realism, parse_dropouts
@@ -58,7 +58,7 @@ class PerceptionNode(VortexNode):
     """Publishes the six class topics, /perception/obstacles, /perception/pinger and
     /world/obstacles at each camera frame, /world/markers once (latched)."""
 
-    PARAMS = PERCEPTION_PARAMS
+    PARAMS = (*PERCEPTION_PARAMS, *FRAME_PARAMS)
 
     def __init__(self, **kwargs) -> None:
         super().__init__("perception", self.PARAMS, **kwargs)
@@ -99,7 +99,8 @@ class PerceptionNode(VortexNode):
         self.pub_pinger = self.publisher(C.PINGER)
         self.pub_truth = self.publisher(C.WORLD_OBSTACLES)
         self.pub_markers = self.publisher(C.WORLD_MARKERS)
-        self.publish(self.pub_markers, marker_array_msg(self.world.display_items()))
+        self.publish(self.pub_markers, marker_array_msg(self.world.display_items(),
+                                                        frames=self.frame_ids))
         self.subscribe(C.ODOMETRY, self.on_odometry, raw=True)
         self.subscribe(C.PINGER_FREQUENCY, self.on_frequency)
         self.get_logger().info(
@@ -123,7 +124,7 @@ class PerceptionNode(VortexNode):
             self.get_logger().info(f"listening to the pinger at {f:g} Hz")
 
     def on_odometry(self, msg) -> None:
-        o = self.decode("odometry", odometry_from_cdr, msg)
+        o = self.decode("odometry", odometry_from_cdr, msg, frames=self.frame_ids)
         if o is None:
             return
         t = o.t_ns
@@ -142,12 +143,13 @@ class PerceptionNode(VortexNode):
         self.next_ns = (t // self.period_ns + 1) * self.period_ns
         obs = self.perception.observe(t, o.eta)
         for c in CLASSES:
-            self.publish(self.pub_class[c], pose_array_msg(t, obs.objects[c]))
-        self.publish(self.pub_obstacles, pose_array_msg(t, obs.obstacles))
-        self.publish(self.pub_truth, pose_array_msg(t, self.world.obstacle_states(t / NS)))
+            self.publish(self.pub_class[c], pose_array_msg(t, obs.objects[c], frames=self.frame_ids))
+        self.publish(self.pub_obstacles, pose_array_msg(t, obs.obstacles, frames=self.frame_ids))
+        self.publish(self.pub_truth, pose_array_msg(t, self.world.obstacle_states(t / NS),
+                                                    frames=self.frame_ids))
         bearing = obs.pinger_bearing(self.frequency)
         if bearing is not None:
-            self.publish(self.pub_pinger, bearing_msg(t, bearing))
+            self.publish(self.pub_pinger, bearing_msg(t, bearing, frames=self.frame_ids))
         self.frames += 1
 
     def stats(self) -> dict:

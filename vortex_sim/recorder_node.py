@@ -111,6 +111,9 @@ class RecorderNode(VortexNode):
             self.output.parent.mkdir(parents=True, exist_ok=True)
             self.writer = BagWriter(self.output,
                                     [(t.name, t.type_name, t.qos) for t in self.topics],
+                                    # the channels have the full names (under the namespace)
+                                    channel_names={t.name: self.resolve_topic_name(t.ros_name)
+                                                   for t in self.topics},
                                     chunk_size=self.p["chunk_size_kib"] * 1024,
                                     flush_period_s=period if period > 0.0 else None)
         except OSError as exc:

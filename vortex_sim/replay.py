@@ -95,14 +95,16 @@ def plan_replay(path: str | Path, topics: Sequence[str] | None = None, rate: flo
     if bag.message_count == 0:
         raise BagError(f"{bag.path}: the bag has no messages")
     by_name = {t.name: t for t in bag.topics if t.count > 0}
+    # a contract name also selects the topic recorded under a namespace (/manta/odometry)
+    by_name.update({C.key_of(n): t for n, t in by_name.items() if C.key_of(n) not in by_name})
     if topics is not None:
         unknown = [n for n in topics if n not in by_name]
         if unknown:
             raise BagError(f"--topics: {', '.join(unknown)} not in the bag (it has: "
-                           f"{', '.join(by_name)})")
-        chosen = [by_name[n] for n in dict.fromkeys(topics)]
+                           f"{', '.join(t.name for t in bag.topics if t.count > 0)})")
+        chosen = list({by_name[n].name: by_name[n] for n in topics}.values())
     else:
-        chosen = list(by_name.values())
+        chosen = [t for t in bag.topics if t.count > 0]
     if start_s > bag.duration_s:
         raise BagError(f"--start {start_s:g} s is beyond the end of the bag "
                        f"({bag.duration_s:.3f} s long)")
@@ -121,9 +123,13 @@ class ReplayNode(VortexNode):
         self.plan = plan
         self.pubs = {}
         for t in plan.topics:
-            row = C.TOPICS_BY_NAME.get(t.name)
+            # a contract topic is published under this node's namespace, whichever it was
+            # recorded under (a bag of /manta replays into a graph at the root); others as
+            # recorded
+            row = C.TOPICS_BY_NAME.get(C.key_of(t.name))
             qos = row.qos if row is not None else QOS_OTHER
-            self.pubs[t.name] = self.create_publisher(message_class(t.type_name), t.name, qos)
+            self.pubs[t.name] = self.create_publisher(message_class(t.type_name),
+                                                      row.ros_name if row else t.name, qos)
         self.state_topics = {n for n, p in self.pubs.items()
                              if p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL}
         self.clock_pub = (self.pubs[C.CLOCK.name] if plan.recorded_clock

@@ -43,6 +43,8 @@ from .sil_summary import PROG, approaches_json, blame_stall, format_summary, run
 EXIT_NODE_FAILED = 1
 EXIT_INCOMPLETE = 4
 EXIT_INTERRUPTED = 130
+#: Environment variable of a run's ROS namespace, from run_sil to the nodes it starts ("/": root).
+NAMESPACE_VAR = "VORTEX_NAMESPACE"
 #: Wall time a node gets to exit after SIGINT before it is killed [s].
 STOP_TIMEOUT_S = 10.0
 #: Nodes off the control chain run at a lower CPU priority (nice), so that on two cores the
@@ -183,7 +185,7 @@ class _NoAliases(yaml.SafeDumper):
 def sil_parameters(scenario: Scenario, *, real_time: bool, duration: float | None,
                    bag: Path | None, topics: Sequence[str] | None,
                    nodes: Sequence[NodeSpec], composed: bool = False,
-                   run_dir: Path | None = None) -> dict[str, Any]:
+                   run_dir: Path | None = None, namespace: str = "/") -> dict[str, Any]:
     """The ROS 2 params-file mapping of a run: config/nodes.yaml (the nodes' run-time
     parameters), the scenario's tuning (config/tuning.yaml with the scenario's overrides), sim
     time everywhere but in the simulator, and the scenario for the simulator and the waypoint
@@ -199,7 +201,8 @@ def sil_parameters(scenario: Scenario, *, real_time: bool, duration: float | Non
         # run_composed), not through rclpy's own /clock subscription over DDS.
         sim_time = n.name != "simulator" and not (composed and n.name != "recorder")
         params: dict[str, Any] = {"use_sim_time": sim_time}
-        params.update(ros_parameters(base, n.name, "nodes.yaml"))
+        declared = {p.name for p in getattr(n.node_class(), "PARAMS", ())}
+        params.update(ros_parameters(base, n.name, "nodes.yaml", declared=declared))
         params.update(tuning.get(n.name, {}))
         out[n.name] = {"ros__parameters": params}
     # The lockstep handshake (every message, matched by stamp) is the SIL's; in real time the
@@ -241,6 +244,10 @@ def sil_parameters(scenario: Scenario, *, real_time: bool, duration: float | Non
         per["scenario_file"] = scenario.source      # its world, with its own obstacles
         if scenario.perception is not None:
             per.update(scenario.perception.as_parameters())
+    for n in nodes:
+        overrides = sil_qos_overrides(n, namespace)
+        if overrides:
+            out[n.name]["ros__parameters"]["qos_overrides"] = overrides
     if "recorder" in names:
         # lockstep waits for a recorder that falls behind (starved of CPU by other work on the
         # machine) rather than overflow the queues towards it
@@ -252,6 +259,29 @@ def sil_parameters(scenario: Scenario, *, real_time: bool, duration: float | Non
     return out
 
 
+def sil_qos_overrides(spec: NodeSpec, namespace: str = "/") -> dict[str, Any]:
+    """The QoS overrides that make a vehicle node's sensor-like inputs (best effort on the
+    robot, so that they hear best-effort publishers) reliable and deep in SIL, where a lost
+    perception frame would change the run: ``{full topic name: {"subscription":
+    {"reliability": "reliable", "depth": STREAM_DEPTH}}}`` for every stream the node subscribes
+    to. Not for the control chain (its ``pairing: exact`` already takes every message reliably),
+    the recorder (always reliable) or the simulation's own nodes."""
+    chain = any(p.name == "pairing" for p in getattr(spec.node_class(), "PARAMS", ()))
+    if chain or not spec.robot or spec.name == "recorder":
+        return {}
+    return {t.resolve(namespace): {"subscription": {"reliability": "reliable",
+                                                     "depth": C.STREAM_DEPTH}}
+            for t in C.TOPICS if spec.name in t.subscribers and not t.is_state
+            and t is not C.CLOCK}
+
+
+def params_file_sections(params: dict[str, Any]) -> dict[str, Any]:
+    """:func:`sil_parameters` (by node name) as a params file whose sections apply under any
+    namespace (``/**/guidance``: a plain ``guidance`` key is rcl's ``/guidance``, the root
+    namespace only)."""
+    return {f"/**/{name}": section for name, section in params.items()}
+
+
 def check_parameters(params: dict[str, Any], nodes: Sequence[NodeSpec], source: str) -> None:
     """Check the generated parameters against each node's declared parameters (names, types,
     ranges) before anything starts, so that a scenario's tuning override a node would refuse
@@ -259,7 +289,7 @@ def check_parameters(params: dict[str, Any], nodes: Sequence[NodeSpec], source: 
     for spec in nodes:
         table = {p.name: p for p in getattr(spec.node_class(), "PARAMS", ())}
         for key, value in params[spec.name]["ros__parameters"].items():
-            if key == "use_sim_time":
+            if key in ("use_sim_time", "qos_overrides"):
                 continue
             if key not in table:
                 raise ValueError(f"{source}: {spec.name}: unknown parameter '{key}'")
@@ -376,12 +406,20 @@ def start_node(spec: NodeSpec, params_file: Path, env: dict[str, str], logs: Pat
     to when respawned), the simulator's progress lines to this terminal."""
     logs.mkdir(exist_ok=True)
     with open(logs / f"{spec.name}.log", "ab" if append else "wb") as log:
-        cmd = node_command(spec) + ["--ros-args", "--params-file", str(params_file)]
+        cmd = node_command(spec) + ["--ros-args", "--params-file", str(params_file),
+                                    *namespace_args(env)]
         return subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL,
                                 stdout=None if spec.name == "simulator" else log, stderr=log,
                                 start_new_session=True,
                                 preexec_fn=_child_setup(os.getpid(),
                                                         BACKGROUND_NICE.get(spec.name, 0)))
+
+
+def namespace_args(env: dict[str, str]) -> list[str]:
+    """The ROS arguments that put a node in the run's namespace (``$VORTEX_NAMESPACE``, set by
+    :func:`run_sil`; none at the root)."""
+    ns = env.get(NAMESPACE_VAR, "/")
+    return [] if ns == "/" else ["-r", f"__ns:={ns}"]
 
 
 def _child_setup(parent: int, nice: int):
@@ -517,7 +555,8 @@ def run_composed(nodes: Sequence[NodeSpec], params_file: Path, env: dict[str, st
     try:
         for spec in nodes:
             try:
-                built.append(spec.node_class()(context=context, bus=bus))
+                built.append(spec.node_class()(context=context, bus=bus,
+                                               namespace=env.get(NAMESPACE_VAR, "/")))
             except ValueError as exc:
                 return 2, spec.name, f"node '{spec.name}': {exc}", stats
         executor = make_executor(context=context)
@@ -552,24 +591,30 @@ def run_composed(nodes: Sequence[NodeSpec], params_file: Path, env: dict[str, st
 # ----------------------------------------------------------------------------- the run
 def run_sil(scenario: Scenario, *, bag: Path | None = None, real_time: bool = False,
             composed: bool = False, duration: float | None = None,
-            topics: Sequence[str] | None = None, run_dir: Path | None = None) -> SilResult:
-    """Run ``scenario`` on the graph; record to ``bag`` if given. See the module docstring."""
+            topics: Sequence[str] | None = None, run_dir: Path | None = None,
+            namespace: str = "/") -> SilResult:
+    """Run ``scenario`` on the graph; record to ``bag`` if given; every node in ``namespace``
+    (the topics are relative: ``/manta/odometry``). See the module docstring."""
+    namespace = C.check_namespace(namespace)
     run_dir = Path(run_dir or tempfile.mkdtemp(prefix="vortex-sil-"))
     (run_dir / "stats").mkdir(parents=True, exist_ok=True)
     nodes = graph_nodes(bag is not None, scenario.world is not None, scenario.mission is not None)
     params = sil_parameters(scenario, real_time=real_time, duration=duration, bag=bag,
-                            topics=topics, nodes=nodes, composed=composed, run_dir=run_dir)
+                            topics=topics, nodes=nodes, composed=composed, run_dir=run_dir,
+                            namespace=namespace)
     check_parameters(params, nodes, scenario.source)
     check_faults(scenario, params["simulator"]["ros__parameters"]["vehicle_file"])
     params_file = run_dir / "params.yaml"
     # (rcl's params-file parser refuses YAML aliases, which a shared object would produce)
-    params_file.write_text(yaml.dump(params, Dumper=_NoAliases, sort_keys=False))
+    params_file.write_text(yaml.dump(params_file_sections(params), Dumper=_NoAliases,
+                                     sort_keys=False))
     lock = DomainLock()
     stop = StopFlag()
     t0 = time.monotonic()
     stopped: set[str] = set()
     try:
         env = ros_environment(lock.domain, run_dir)
+        env[NAMESPACE_VAR] = namespace
         if composed:
             # The recorder stays a process of its own, as rosbag2 record would: in the
             # simulation's process it would take a third of the step time.
@@ -622,6 +667,9 @@ def main_args(argv: Sequence[str] | None) -> int:
                       help="every node its own process (default, as deployed)")
     mode.add_argument("--composed", action="store_true", help="every node in this process")
     parser.add_argument("--real-time", action="store_true", help="pace sim time to the wall clock")
+    parser.add_argument("--namespace", metavar="NS", default="/",
+                        help="run every node in this ROS namespace, e.g. /manta (default: the "
+                        "root); the bag then has /manta/odometry, ...")
     parser.add_argument("--duration", type=float, metavar="S",
                         help="stop after S seconds of sim time (default: the scenario's)")
     parser.add_argument("--json", metavar="FILE", help="write the summary metrics here")
@@ -654,7 +702,8 @@ def main_args(argv: Sequence[str] | None) -> int:
         bag = run_dir / "run.mcap"
     try:
         result = run_sil(scenario, bag=bag, real_time=args.real_time, composed=args.composed,
-                         duration=args.duration, topics=args.topics, run_dir=run_dir)
+                         duration=args.duration, topics=args.topics, run_dir=run_dir,
+                         namespace=args.namespace)
     except ValueError:                     # refused before anything started
         shutil.rmtree(run_dir, ignore_errors=True)
         raise

@@ -21,7 +21,7 @@ from vortex_control.vehicle import load_vehicle
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.cdr import OdometryEncoder, forces_from_cdr
 from vortex_msgs_py.convert import clock_msg, health_msg, mission_state_from_msg, stamp_ns
-from vortex_msgs_py.node import VortexNode, run_node
+from vortex_msgs_py.node import FRAME_PARAMS, VortexNode, run_node
 from vortex_msgs_py.parameters import Param, ParameterError
 
 from .faults import FaultSchedule, describe
@@ -86,7 +86,7 @@ class SimulatorNode(VortexNode):
     length of a run vary by a step.)
     """
 
-    PARAMS = SIMULATOR_PARAMS
+    PARAMS = (*SIMULATOR_PARAMS, *FRAME_PARAMS)
 
     def __init__(self, **kwargs) -> None:
         super().__init__("simulator", self.PARAMS, **kwargs)
@@ -150,7 +150,7 @@ class SimulatorNode(VortexNode):
         self.pub_odom = self.publisher(C.ODOMETRY)
         self.progress_sub = self.subscribe(C.RECORDER_PROGRESS, self.on_recorder_progress)
         self.pub_health = self.publisher(C.HEALTH)
-        self.odom_encoder = OdometryEncoder()
+        self.odom_encoder = OdometryEncoder(self.frame_ids)
         self.subscribe(C.FORCES, self.on_forces, raw=True, latest=not self.lockstep)
         self.mission_state = ""
         self.subscribe(C.MISSION_STATE, self.on_mission_state)
@@ -278,10 +278,10 @@ class SimulatorNode(VortexNode):
         """What the graph still lacks: ``topic (have/want)`` for each short topic."""
         out = []
         for t, want in self.wanted.items():
-            have = self.count_subscribers(t)
+            have = self.count_subscribers(self.resolve_topic_name(C.topic(t).ros_name))
             if have < want:
                 out.append(f"{t} ({have}/{want} subscribers)")
-        if self.wanted and self.count_publishers(C.FORCES.name) < 1:
+        if self.wanted and self.count_publishers(self.resolve_topic_name(C.FORCES.ros_name)) < 1:
             out.append(f"{C.FORCES.name} (no publisher)")
         return out
 

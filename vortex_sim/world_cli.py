@@ -80,7 +80,8 @@ def _detections(bag: str) -> list:
     from vortex_msgs_py.convert import pose_array_from_msg
     out = []
     with open(bag, "rb") as fh:
-        for _s, _c, msg in make_reader(fh).iter_messages(topics=[C.PERCEPTION_OBSTACLES.name]):
+        for _s, _c, msg in make_reader(fh).iter_messages(
+                topics=C.AnyNamespace({C.PERCEPTION_OBSTACLES.name})):
             t_ns, rows = pose_array_from_msg(deserialize_message(msg.data,
                                                                 C.PERCEPTION_OBSTACLES.msg_type))
             out.append((t_ns / 1e9, rows))

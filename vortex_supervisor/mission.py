@@ -148,6 +148,7 @@ class MissionManager:
         self._start_requested = False
         self._abort_reason: str | None = None
         self._paused_since: float | None = None
+        self._pause_why = ""
         self._dirty = False
         self._refresh_tracks = False
         self._frames: dict[str, list[np.ndarray]] = {}
@@ -203,9 +204,11 @@ class MissionManager:
 
     # ------------------------------------------------------------------ the step
     def step(self, t: float, eta: np.ndarray, nu: np.ndarray, perceived: Perceived,
-             risk: bool = False) -> Commands:
+             risk: bool = False, halted: str = "") -> Commands:
         """One tick at time ``t`` [s] with the pose ``eta`` (6,), body velocity ``nu`` (6,),
-        what perception reported, and whether the risk manager handles a risk."""
+        what perception reported, whether the risk manager handles a risk, and why the operator
+        halted the stack (the kill switch, a manual or off operation mode; "" when not). A risk
+        or a halt pauses the mission: it commands nothing new and its clocks stand still."""
         eta = np.asarray(eta, dtype=float)
         self._eta, self._nu, self._t = eta, np.asarray(nu, dtype=float), t
         if self._t0 is None:
@@ -224,15 +227,18 @@ class MissionManager:
             self.o.obstacles = np.asarray(perceived.obstacles, dtype=float).reshape(-1, 4).tolist()
         self._pinger = perceived.pinger
         self._frames = perceived.objects            # this step's messages, per class
-        if risk:
+        why = "risk handling" if risk else halted
+        if why:
             if self._paused_since is None:
                 self._paused_since = t
-                self._log("risk handling: mission paused")
+                self._log(f"{why}: mission paused")
+                self._pause_why = why
         elif self._paused_since is not None:
             self.o.paused_s += t - self._paused_since
             self.o.settle_t0 = math.nan
             self._paused_since = None
-            self._log("risk cleared: mission continues")
+            self._log(("risk cleared" if self._pause_why == "risk handling"
+                       else f"{self._pause_why} over") + ": mission continues")
             self._dirty = True
         if self._paused_since is None:
             self._tick()

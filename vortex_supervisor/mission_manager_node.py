@@ -17,7 +17,8 @@ from vortex_msgs_py.convert import (bearing_from_msg, frequency_msg, mission_sta
                                     mode_request_msg, path_msg, pose_array_from_msg,
                                     risk_state_from_msg, segments_from_msg, setpoint_msg,
                                     speed_msg, table_msg)
-from vortex_msgs_py.node import VortexNode, run_node
+from vortex_msgs_py.node import FRAME_PARAMS, VortexNode, run_node
+from vortex_msgs_py.operator import OperatorState
 from vortex_msgs_py.parameters import Param
 
 from .mission import MissionManager, Perceived, Zones
@@ -52,7 +53,7 @@ class MissionManagerNode(VortexNode):
     latched). ``/supervisor/start`` starts a mission that waits; ``/supervisor/abort`` holds
     position, surfaces and ends in MissionFailed."""
 
-    PARAMS = MISSION_MANAGER_PARAMS
+    PARAMS = (*MISSION_MANAGER_PARAMS, *FRAME_PARAMS)
 
     def __init__(self, **kwargs) -> None:
         super().__init__("mission_manager", self.PARAMS, **kwargs)
@@ -83,13 +84,17 @@ class MissionManagerNode(VortexNode):
         self.pub = {t.name: self.publisher(t) for t in (
             C.WAYPOINTS, C.MODE_REQUEST, C.DP_SETPOINT, C.SPEED, C.MISSION_STATE,
             C.SEGMENT_TABLE, C.PINGER_FREQUENCY)}
-        self.subscribe(C.ODOMETRY, self.on_odometry, raw=True)
+        # sensor-like inputs best effort (they hear a best-effort estimator or perception too;
+        # vortex-sil makes them reliable through QoS overrides), the newest odometry only
+        self.subscribe(C.ODOMETRY, self.on_odometry, raw=True, latest=True)
         for cls in CLASSES:
-            self.subscribe(C.PERCEPTION_CLASSES[cls], lambda m, c=cls: self.on_objects(c, m))
-        self.subscribe(C.PERCEPTION_OBSTACLES, self.on_obstacles)
-        self.subscribe(C.PINGER, self.on_pinger)
+            self.subscribe(C.PERCEPTION_CLASSES[cls], lambda m, c=cls: self.on_objects(c, m),
+                           sensor=True)
+        self.subscribe(C.PERCEPTION_OBSTACLES, self.on_obstacles, sensor=True)
+        self.subscribe(C.PINGER, self.on_pinger, sensor=True)
         self.subscribe(C.RISK_STATE, self.on_risk)
         self.subscribe(C.SEGMENTS, self.on_segments)
+        self.operator = OperatorState(self)
         self.create_service(Trigger, C.SERVICE_START, self.on_start)
         self.create_service(Trigger, C.SERVICE_ABORT, self.on_abort)
         self.create_timer(p["tick_period_s"], self.tick)
@@ -104,22 +109,22 @@ class MissionManagerNode(VortexNode):
 
     # ----------------------------------------------------------------- inputs
     def on_odometry(self, msg) -> None:
-        odo = self.decode("odometry", odometry_from_cdr, msg)
+        odo = self.decode("odometry", odometry_from_cdr, msg, frames=self.frame_ids)
         if odo is not None:
             self.odom = odo
 
     def on_objects(self, cls: str, msg) -> None:
-        got = self.decode(f"{cls} poses", pose_array_from_msg, msg)
+        got = self.decode(f"{cls} poses", pose_array_from_msg, msg, frames=self.frame_ids)
         if got is not None:
             self.inbox.setdefault(cls, []).append(got[1])
 
     def on_obstacles(self, msg) -> None:
-        got = self.decode("obstacles", pose_array_from_msg, msg)
+        got = self.decode("obstacles", pose_array_from_msg, msg, frames=self.frame_ids)
         if got is not None:
             self.obstacles = got[1]
 
     def on_pinger(self, msg) -> None:
-        got = self.decode("pinger bearing", bearing_from_msg, msg)
+        got = self.decode("pinger bearing", bearing_from_msg, msg, frames=self.frame_ids)
         if got is not None:
             self.pinger = got[1]
 
@@ -153,7 +158,8 @@ class MissionManagerNode(VortexNode):
             return
         perceived = Perceived(objects=self.inbox, pinger=self.pinger, obstacles=self.obstacles)
         self.inbox = {}
-        cmd = self.core.step(now / 1e9, odo.eta, odo.nu, perceived, risk=self.risk)
+        cmd = self.core.step(now / 1e9, odo.eta, odo.nu, perceived, risk=self.risk,
+                             halted=self.operator.pause_reason)
         self.publish_commands(cmd)
 
     def _changed(self, key: str, value) -> bool:
@@ -175,10 +181,12 @@ class MissionManagerNode(VortexNode):
             self.publish(self.pub[C.SPEED.name], speed_msg(cmd.speed))
         if cmd.setpoint is not None and self._changed("setpoint", cmd.setpoint):
             x, y, psi, z = cmd.setpoint
-            self.publish(self.pub[C.DP_SETPOINT.name], setpoint_msg(t, x, y, psi, z))
+            self.publish(self.pub[C.DP_SETPOINT.name],
+                         setpoint_msg(t, x, y, psi, z, frames=self.frame_ids))
         if cmd.waypoints is not None and self._changed(
                 "waypoints", (cmd.generation, len(cmd.waypoints))):
-            self.publish(self.pub[C.WAYPOINTS.name], path_msg(t, cmd.waypoints, cmd.depth))
+            self.publish(self.pub[C.WAYPOINTS.name],
+                         path_msg(t, cmd.waypoints, cmd.depth, frames=self.frame_ids))
         if self._changed("mode", cmd.mode):
             self.publish(self.pub[C.MODE_REQUEST.name], mode_request_msg(cmd.mode))
         if self._changed("segments", len(cmd.segments)) or self._changed(

@@ -5,7 +5,7 @@ from __future__ import annotations
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.cdr import odometry_from_cdr
 from vortex_msgs_py.convert import pose_array_from_msg, risk_state_msg
-from vortex_msgs_py.node import VortexNode, run_node
+from vortex_msgs_py.node import FRAME_PARAMS, VortexNode, run_node
 from vortex_msgs_py.parameters import Param
 
 from .risk import RiskManager, RiskParams
@@ -30,7 +30,7 @@ class RiskManagerNode(VortexNode):
     """On each /perception/obstacles message (the camera rate): the obstacles against the
     danger zone of the newest pose; publishes the state (latched) when it changes."""
 
-    PARAMS = RISK_MANAGER_PARAMS
+    PARAMS = (*RISK_MANAGER_PARAMS, *FRAME_PARAMS)
 
     def __init__(self, **kwargs) -> None:
         super().__init__("risk_manager", self.PARAMS, **kwargs)
@@ -44,16 +44,18 @@ class RiskManagerNode(VortexNode):
         self.events = 0                          # times the risk was handled
         self.pub = self.publisher(C.RISK_STATE)
         self.publish(self.pub, risk_state_msg(self.core.state))
-        self.subscribe(C.ODOMETRY, self.on_odometry, raw=True)
-        self.subscribe(C.PERCEPTION_OBSTACLES, self.on_obstacles)
+        # best effort (hears a best-effort estimator or perception too; vortex-sil makes them
+        # reliable through QoS overrides)
+        self.subscribe(C.ODOMETRY, self.on_odometry, raw=True, latest=True)
+        self.subscribe(C.PERCEPTION_OBSTACLES, self.on_obstacles, sensor=True)
 
     def on_odometry(self, msg) -> None:
-        odo = self.decode("odometry", odometry_from_cdr, msg)
+        odo = self.decode("odometry", odometry_from_cdr, msg, frames=self.frame_ids)
         if odo is not None:
             self.odom = odo
 
     def on_obstacles(self, msg) -> None:
-        got = self.decode("obstacles", pose_array_from_msg, msg)
+        got = self.decode("obstacles", pose_array_from_msg, msg, frames=self.frame_ids)
         odo = self.odom
         if got is None or odo is None:
             return

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.convert import mode_msg, path_msg, path_status_from_msg
-from vortex_msgs_py.node import VortexNode, run_node
+from vortex_msgs_py.node import FRAME_PARAMS, VortexNode, run_node
 from vortex_msgs_py.parameters import Param
 from vortex_sim.scenario import load_scenario
 
@@ -24,7 +24,7 @@ class WaypointSourceNode(VortexNode):
     a few cm. (A latched state topic, a message or two a run, rather than the 50 Hz reference.)
     """
 
-    PARAMS = WAYPOINT_SOURCE_PARAMS
+    PARAMS = (*WAYPOINT_SOURCE_PARAMS, *FRAME_PARAMS)
 
     def __init__(self, **kwargs) -> None:
         super().__init__("waypoint_source", self.PARAMS, **kwargs)
@@ -35,7 +35,7 @@ class WaypointSourceNode(VortexNode):
         self.pub_wp = self.publisher(C.WAYPOINTS)
         self.pub_mode = self.publisher(C.CONTROL_MODE)
         self.publish(self.pub_wp, path_msg(self.get_clock().now().nanoseconds, self.waypoints,
-                                           self.depth))
+                                           self.depth, frames=self.frame_ids))
         self.publish(self.pub_mode, mode_msg(self.mode))
         self.subscribe(C.PATH_STATUS, self.on_status)
         self.get_logger().info(f"{sc.name}: {len(sc.waypoints)} waypoints at {sc.depth:g} m, "
