@@ -25,7 +25,8 @@
              /perception/gate, /perception/path_marker, /perception/buoy, /perception/bin,
              /perception/torpedo_board, /perception/octagon, /perception/obstacles,
              /perception/pinger, /perception/pinger_frequency, /world/obstacles, /world/markers,
-             /thrusters/health, /thrusters/pwm, /control/kill_switch, /control/operation_mode]
+             /thrusters/health, /thrusters/pwm, /control/kill_switch, /control/operation_mode,
+             /diagnostics]
     # (names as in the root namespace, the contract's; recorded under the recorder's own:
     # /manta/odometry under /manta)
     chunk_size_kib: 32              # MCAP chunk [KiB]; a SIGKILL loses the chunk in progress

@@ -895,3 +895,117 @@ def test_an_empty_frame_is_refused(ros, name):
     from vortex_msgs_py.parameters import ParameterError
     with pytest.raises(ParameterError, match=f"{name}: must not be empty"):
         ControllerNode(context=ros.context, parameter_overrides=[Parameter(name, value=" ")])
+
+
+def test_diagnostics_report_a_stale_input_and_a_watchdog_hold_with_their_levels(ros):
+    """/diagnostics at 1 Hz: the controller, fed odometry that then stops, says WARN naming the
+    stale input; the allocator, whose wrenches stop, says ERROR while its watchdog holds, and
+    OK again once wrenches come back (the levels a person acts on)."""
+    diag: list = []
+    alloc = ros.add(ThrustAllocatorNode(context=ros.context, parameter_overrides=EXACT))
+    ctl = ros.add(ControllerNode(context=ros.context, parameter_overrides=EXACT))
+    feed = ros.add(Feeder(ros.context))
+    feed.create_subscription(C.DIAGNOSTICS.msg_type, C.DIAGNOSTICS.name,
+                             lambda m: diag.extend(V.node_status_from_msg(m)),
+                             C.reader_qos(C.DIAGNOSTICS))
+    assert matched(ros, feed, C.WRENCH) and matched(ros, feed, C.CLOCK, 2)
+    assert matched(ros, feed, C.ODOMETRY, 2)
+
+    def next_status(name, timeout=5.0):
+        n = len(diag)
+        assert ros.spin_until(lambda: any(d[0] == name for d in diag[n:]), timeout), diag[-3:]
+        return [d for d in diag[n:] if d[0] == name][-1]
+
+    tau = [10.0, 0.0, 5.0, 0.0, 0.0, 1.0]
+    t = _allocate_steps(ros, feed, alloc, NS, tau, 3)
+    feed.odometry(t - 20_000_000)
+    name, level, message, values = next_status("/thrust_allocator")
+    assert level == V.DIAG_OK and message == "OK", message
+    assert float(values["callback time p99 [us]"]) > 0.0 and values["watchdog holding"] == "False"
+    # the wrenches stop, the clock goes on: the watchdog holds -> ERROR
+    while not alloc.holding:
+        t += 20_000_000
+        feed.clock(t)
+        assert clock_reaches(ros, alloc, t)
+        ros.spin_for(0.002)
+    _, level, message, values = next_status("/thrust_allocator")
+    assert level == V.DIAG_ERROR and "watchdog holding" in message, message
+    assert values["watchdog holding"] == "True"
+    # the controller heard odometry once, then nothing for more than a second: WARN
+    ros.spin_for(1.1)
+    _, level, message, _ = next_status("/controller")
+    assert level == V.DIAG_WARN and "stale input: no /odometry for" in message, message
+    assert "stale input: no /guidance/reference yet" in message          # never heard
+    # a rejected input is reported with its reason
+    feed.send(C.WRENCH, V.wrench_msg(t, [math.nan] * 6))
+    assert ros.spin_until(lambda: alloc.rejected["wrench"] == 1)
+    _, level, message, _ = next_status("/thrust_allocator")
+    assert "rejected 1 wrench" in message and "NaN" in message, message
+    # wrenches again: the hold ends, ERROR clears
+    _allocate_steps(ros, feed, alloc, t + 20_000_000, tau, 2)
+    assert not alloc.holding
+    _, level, message, _ = next_status("/thrust_allocator")
+    assert level != V.DIAG_ERROR, message
+
+
+def test_a_live_gain_change_changes_the_next_wrench_and_an_invalid_one_is_refused(ros):
+    """``ros2 param set controller K2 ...`` on a running controller: the next wrench is the
+    control law's with the new gains (oracle: the core, control_law with those gains), the one
+    before was the old gains'; an out-of-range gain and a structural parameter are refused with
+    their reasons and change nothing; the path generator's lambda shapes the next path."""
+    from vortex_control.backstepping import BacksteppingGains, PathReference, control_law
+    from vortex_control.vehicle import load_vehicle
+    ctl = ros.add(ControllerNode(context=ros.context, parameter_overrides=EXACT + [
+        Parameter("lag_compensation_s", value=0.0), Parameter("Ki", value=[0.0, 0.0, 0.0])]))
+    gen = ros.add(PathGeneratorNode(context=ros.context))
+    feed = ros.add(Feeder(ros.context))
+    assert matched(ros, feed, C.ODOMETRY) and matched(ros, feed, C.REFERENCE)
+    assert matched(ros, feed, C.WAYPOINTS)
+    veh = load_vehicle()
+    eta = np.array([0.3, -0.2, 1.0, 0.0, 0.0, 0.1])
+    nu = np.array([0.2, 0.05, 0.0, 0.0, 0.0, 0.02])
+    ref = np.zeros(len(V.REFERENCE_NAMES))
+    ref[V.reference_index("x_d_s")] = 1.0
+    ref[V.reference_index("v_s")] = 0.3
+    ref[V.reference_index("z_d")] = 1.0
+    r = PathReference(eta_d=ref[0:3], eta_d_s=ref[3:6], eta_d_s2=ref[6:9], v_s=ref[9],
+                      v_s_s=ref[10], v_s_t=ref[11], s_dot=ref[12])
+
+    def surge_of(K2):            # the oracle: the core's control law with these gains
+        g = BacksteppingGains.from_values(K1=ctl.p["K1"], K2=K2, kappa=ctl.p["kappa"])
+        return control_law(eta[[0, 1, 5]], nu[[0, 1, 5]], np.zeros(3), r, veh.M3, veh.D3,
+                           g).tau[0]
+
+    def step(t):
+        feed.clock(t)
+        assert clock_reaches(ros, ctl, t)
+        n = len(feed.got[C.WRENCH.name])
+        feed.odometry(t, eta, nu)
+        feed.send(C.REFERENCE, V.reference_msg(t, ref))
+        assert ros.spin_until(lambda: len(feed.got[C.WRENCH.name]) == n + 1)
+        return V.wrench_from_msg(feed.got[C.WRENCH.name][-1])[1][0]
+
+    old = list(ctl.p["K2"])
+    x1 = step(NS)
+    np.testing.assert_allclose(x1, surge_of(old), rtol=1e-12)
+    new = [60.0, 20.0, 4.0]
+    res = ctl.set_parameters([Parameter("K2", value=new)])[0]
+    assert res.successful, res.reason
+    x2 = step(NS + 20_000_000)
+    np.testing.assert_allclose(x2, surge_of(new), rtol=1e-12)
+    assert abs(x2 - x1) > 1e-3 and ctl.p["K2"] == new and ctl.retunes == 1
+    # refused, with the reason; nothing changes
+    bad = ctl.set_parameters([Parameter("K1", value=[-1.0, 0.5, 1.0])])[0]
+    assert not bad.successful and "K1" in bad.reason and "below the minimum" in bad.reason
+    structural = ctl.set_parameters([Parameter("vehicle_file", value="other.yaml")])[0]
+    assert not structural.successful and "read-only" in structural.reason
+    assert list(ctl.get_parameter("K1").value) == ctl.p["K1"] != [-1.0, 0.5, 1.0]
+    np.testing.assert_allclose(step(NS + 40_000_000), surge_of(new), rtol=1e-12)
+    # lambda: checked on the current path by the core, used for the next new path
+    feed.send(C.WAYPOINTS, V.path_msg(0, WAYPOINTS, 1.0))
+    assert ros.spin_until(lambda: len(feed.got[C.SEGMENTS.name]) == 1)
+    assert gen.set_parameters([Parameter("lambda", value=0.8)])[0].successful
+    feed.send(C.WAYPOINTS, V.path_msg(0, WAYPOINTS[::-1].copy(), 1.0))
+    assert ros.spin_until(lambda: len(feed.got[C.SEGMENTS.name]) == 2)
+    assert V.segments_from_msg(feed.got[C.SEGMENTS.name][-1]).lam == 0.8
+    assert V.segments_from_msg(feed.got[C.SEGMENTS.name][0]).lam == 0.35

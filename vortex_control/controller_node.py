@@ -3,12 +3,14 @@ odometry + reference -> body wrench, a thin shell around the control cycle of
 :mod:`vortex_control.cycle`."""
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.cdr import (control_state_encoder, odometry_from_cdr, reference_from_cdr,
                                 wrench_encoder)
-from vortex_msgs_py.convert import OdometryState, health_from_msg
+from vortex_msgs_py.convert import DIAG_WARN, OdometryState, health_from_msg
 from vortex_msgs_py.node import FRAME_PARAMS, PAIRING, PAIRING_EXACT, VortexNode, run_node
 from vortex_msgs_py.operator import OperatorState
 from vortex_msgs_py.parameters import Param
@@ -28,24 +30,24 @@ CONTROLLER_PARAMS = (
     Param("vehicle_file", "vehicle.yaml", "vehicle description (M, D, thrusters); a path or a "
           "name in the package's config/"),
     Param("K1", [0.5, 0.5, 1.0], "diag K1 of the virtual control (6.16) [1/s]", low=1e-6,
-          high=1e3, length=3),
+          high=1e3, length=3, tunable=True),
     Param("K2", [20.0, 20.0, 4.0], "diag K2 of the control law (6.22) [N s/m, N s/m, N m s/rad]",
-          low=1e-6, high=1e4, length=3),
-    Param("kappa", 0.5, "Young's-inequality weight of (6.22)", low=1e-6, high=1e3),
+          low=1e-6, high=1e4, length=3, tunable=True),
+    Param("kappa", 0.5, "Young's-inequality weight of (6.22)", low=1e-6, high=1e3, tunable=True),
     Param("Ki", [0.0, 0.0, 0.0], "integral gain on xi = int z2 dt (6.21); 0 = PD", low=0.0,
-          high=1e4, length=3),
+          high=1e4, length=3, tunable=True),
     Param("xi_max", [2.0, 2.0, 0.5], "anti-windup bound on |xi| [m, m, rad]", low=1e-6, high=1e3,
-          length=3),
+          length=3, tunable=True),
     Param("depth_omega_ref", 0.6, "depth reference-model natural frequency [rad/s]", low=1e-3,
           high=100.0),
     Param("depth_zeta_ref", 1.0, "depth reference-model relative damping", low=1e-3, high=10.0),
-    Param("depth_Kp", 60.0, "depth P gain [N/m]", low=0.0, high=1e4),
-    Param("depth_Ki", 6.0, "depth I gain [N/(m s)]", low=0.0, high=1e4),
-    Param("depth_Kd", 50.0, "depth D gain [N s/m]", low=0.0, high=1e4),
-    Param("roll_Kp", 10.0, "roll level-hold P gain [N m/rad]", low=0.0, high=1e4),
-    Param("roll_Kd", 4.0, "roll level-hold D gain [N m s/rad]", low=0.0, high=1e4),
-    Param("pitch_Kp", 10.0, "pitch level-hold P gain [N m/rad]", low=0.0, high=1e4),
-    Param("pitch_Kd", 4.0, "pitch level-hold D gain [N m s/rad]", low=0.0, high=1e4),
+    Param("depth_Kp", 60.0, "depth P gain [N/m]", low=0.0, high=1e4, tunable=True),
+    Param("depth_Ki", 6.0, "depth I gain [N/(m s)]", low=0.0, high=1e4, tunable=True),
+    Param("depth_Kd", 50.0, "depth D gain [N s/m]", low=0.0, high=1e4, tunable=True),
+    Param("roll_Kp", 10.0, "roll level-hold P gain [N m/rad]", low=0.0, high=1e4, tunable=True),
+    Param("roll_Kd", 4.0, "roll level-hold D gain [N m s/rad]", low=0.0, high=1e4, tunable=True),
+    Param("pitch_Kp", 10.0, "pitch level-hold P gain [N m/rad]", low=0.0, high=1e4, tunable=True),
+    Param("pitch_Kd", 4.0, "pitch level-hold D gain [N m s/rad]", low=0.0, high=1e4, tunable=True),
     Param("lag_compensation_s", 0.4, "T_lag of the lead (1 + T_lag s)/(1 + T_f s) on the wrench "
           "[s]; 0 = off", low=0.0, high=5.0),
     Param("lag_filter_s", 0.1, "T_f of the lead filter [s]", low=1e-3, high=5.0),
@@ -119,6 +121,28 @@ class ControllerNode(VortexNode):
                                                                         settings))
         self.m = vehicle.thrusters.count
         return self.fta
+
+    def retune(self, values: dict, changed: dict) -> None:
+        """Live tuning: the backstepping gains (their constructor checks the set), the level
+        hold and the depth PID are swapped in; the states (xi, the depth reference model and its
+        integral, the lead filter) carry on."""
+        gains = BacksteppingGains.from_values(K1=values["K1"], K2=values["K2"],
+                                              kappa=values["kappa"], Ki=values["Ki"],
+                                              xi_max=values["xi_max"])
+        level = LevelParams(Kp_roll=values["roll_Kp"], Kd_roll=values["roll_Kd"],
+                            Kp_pitch=values["pitch_Kp"], Kd_pitch=values["pitch_Kd"])
+        depth = replace(self.cycle.depth_params, Kp=values["depth_Kp"], Ki=values["depth_Ki"],
+                        Kd=values["depth_Kd"])
+        self.cycle.controller.gains = gains
+        self.cycle.level = level
+        self.cycle.depth_params = depth
+        if self.cycle.depth is not None:
+            self.cycle.depth.params = depth
+
+    def diagnostics(self) -> list[tuple[int, str]]:
+        if self.operator.pause_reason:
+            return [(DIAG_WARN, f"not commanding: {self.operator.pause_reason}")]
+        return []
 
     def on_health(self, msg) -> None:
         rep = self.decode("thruster health", health_from_msg, msg, self.m)

@@ -11,7 +11,7 @@ from rclpy.clock import Clock, ClockType
 from vortex_common.latency import StampRing
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.cdr import forces_encoder, odometry_from_cdr, wrench_from_cdr
-from vortex_msgs_py.convert import health_from_msg, health_msg
+from vortex_msgs_py.convert import DIAG_ERROR, DIAG_WARN, health_from_msg, health_msg
 from vortex_msgs_py.node import FRAME_PARAMS, PAIRING, PAIRING_EXACT, VortexNode, run_node
 from vortex_msgs_py.operator import OperatorState
 from vortex_msgs_py.parameters import Param
@@ -117,6 +117,8 @@ class ThrustAllocatorNode(VortexNode):
         self.subscribe(C.CLOCK, lambda _msg: self.check_watchdog())
         self.kill_events = 0
         self.operator = OperatorState(self, self.on_operator)
+        self._allocated = self._saturated = 0          # this diagnostics period
+        self.saturated_steps = 0
         self.create_timer(0.02, self.check_watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     @property
@@ -182,7 +184,12 @@ class ThrustAllocatorNode(VortexNode):
             self.publish_zeros()
             self.answer(t_ns)
             return
-        self.publish(self.pub, self.encode_forces(0, self.fta.allocate(tau).f.tolist()))
+        result = self.fta.allocate(tau)
+        self.publish(self.pub, self.encode_forces(0, result.f.tolist()))
+        self._allocated += 1
+        if result.saturated:
+            self._saturated += 1
+            self.saturated_steps += 1
         self.command_times.add(t_ns, time.perf_counter_ns())
         self.answer(t_ns)
 
@@ -210,6 +217,38 @@ class ThrustAllocatorNode(VortexNode):
         elif now - self.last_zero_ns < self.period_ns:
             return
         self.publish_zeros()
+
+    #: A saturation share of the last period above this is worth a warning: the wrench the
+    #: controller wants is mostly out of reach (a strong current, a derated thruster, gains).
+    SATURATION_WARN = 0.5
+
+    def diagnostics(self) -> list[tuple[int, str]]:
+        out = []
+        if self.operator.stop_reason:
+            out.append((DIAG_WARN, f"thrusters off: {self.operator.stop_reason} (zero forces)"))
+        elif self.holding:
+            age = (self.now_ns() - (self.last_wrench_ns or 0)) / 1e9
+            out.append((DIAG_ERROR, f"watchdog holding: no valid wrench for {age:.1f} s, "
+                                    "commanding zero thrust"))
+        if self._allocated and self._saturated / self._allocated > self.SATURATION_WARN:
+            out.append((DIAG_WARN, f"saturated in {100 * self._saturated / self._allocated:.0f} "
+                                   "% of the allocations of the last period"))
+        failed = [j for j, h in enumerate(self.fta.health) if h == 0.0]
+        if failed:
+            out.append((DIAG_WARN, "allocating without failed thruster(s) "
+                                   + ", ".join(map(str, failed))))
+        return out
+
+    def diagnostic_values(self) -> list[tuple[str, object]]:
+        share = self._saturated / self._allocated if self._allocated else 0.0
+        out = [("saturated share of the period", f"{share:.3f}"),
+               ("allocations in the period", self._allocated),
+               ("watchdog holding", self.holding), ("watchdog trips", self.trips),
+               ("kill switch", self.operator.killed),
+               ("operation mode", C.OPERATION_MODES[self.operator.mode]),
+               ("thruster health", " ".join(f"{h:g}" for h in self.fta.health))]
+        self._allocated = self._saturated = 0
+        return out
 
     def stats(self) -> dict:
         out = super().stats()

@@ -133,6 +133,14 @@ class ThrusterInterfaceNode(VortexNode):
         while time.monotonic() < end:
             executor.spin_once(timeout_sec=0.02)
 
+    def diagnostics(self) -> list[tuple[int, str]]:
+        from vortex_msgs_py.convert import DIAG_ERROR, DIAG_WARN
+        if self.killed:
+            return [(DIAG_WARN, "thrusters off: kill switch (neutral pulses)")]
+        if self.holding and self.received[C.FORCES.name]:
+            return [(DIAG_ERROR, "watchdog holding: no valid forces, neutral pulses")]
+        return []
+
     def stats(self) -> dict:
         out = super().stats()
         out.update(saturated=self.map.saturated, kill_switch_events=self.kills,

@@ -17,7 +17,7 @@ MAX_DISPLAY_POINTS = 5000
 
 PATH_GENERATOR_PARAMS = (
     Param("lambda", 0.35, "tangent length at the waypoints, lambda of sec. 6.1.2 [m]",
-          low=1e-3, high=100.0),
+          low=1e-3, high=100.0, tunable=True),
     Param("samples_per_segment", 50, "points per segment of the displayed /guidance/path",
           low=2, high=10000),
 )
@@ -42,9 +42,17 @@ class PathGeneratorNode(VortexNode):
         self.coefficients = np.zeros((0, 8, 2))
         self.depth = 0.0
         self.generation = 0
+        self.path_lambda = self.p["lambda"]          # the lambda of the current path
         self.pub_segments = self.publisher(C.SEGMENTS)
         self.pub_path = self.publisher(C.PATH)
         self.subscribe(C.WAYPOINTS, self.on_waypoints)
+
+    def retune(self, values: dict, changed: dict) -> None:
+        """Live tuning of lambda: checked on the current waypoints by the core (a lambda their
+        path cannot take is refused); it shapes the next new path (a path that grows keeps the
+        lambda it was built with, so that its segments stay one path)."""
+        if self.waypoints is not None and len(self.waypoints) >= 2:
+            check_waypoints(self.waypoints, values["lambda"])       # PathError: a ValueError
 
     def on_waypoints(self, msg) -> None:
         decoded = self.decode("waypoints", waypoints_from_msg, msg, frames=self.frame_ids)
@@ -62,20 +70,21 @@ class PathGeneratorNode(VortexNode):
             # waypoint leaves the old path as it was; when the list grows only the new segments
             # need their tangents checked, and the earlier ones come out bit-identical (each
             # segment depends only on the waypoints up to it).
-            coefficients = check_waypoints(wp, self.p["lambda"],
-                                           from_segment=len(old) - 1 if grows else 0)
+            lam = self.path_lambda if grows else self.p["lambda"]
+            coefficients = check_waypoints(wp, lam, from_segment=len(old) - 1 if grows else 0)
         except PathError as exc:
             self.reject("waypoints", str(exc))
             return
         if not grows:
             self.generation += 1
+            self.path_lambda = lam
         self.waypoints, self.coefficients, self.depth = wp, coefficients, depth
         self.publish_path()
 
     def publish_path(self) -> None:
         n = len(self.coefficients)
         self.publish(self.pub_segments, segments_msg(PathSegments(
-            self.generation, self.p["lambda"], self.depth, self.waypoints, self.coefficients)))
+            self.generation, self.path_lambda, self.depth, self.waypoints, self.coefficients)))
         per = max(2, min(self.p["samples_per_segment"], MAX_DISPLAY_POINTS // n + 1))
         th = np.linspace(0.0, 1.0, per)
         p, psi = sample_positions(self.coefficients, th)

@@ -3,7 +3,8 @@
 Every node, the recorder, the replay tool, the launch file and the README's topic table read
 this one table; nothing else spells a topic name. The names are relative to the node's
 namespace (``odometry``), so the graph runs under any (``-r __ns:=/manta``, a launch file's
-``namespace``, ``vortex-sil --namespace``); only ROS's own ``/clock`` is absolute. World frame
+``namespace``, ``vortex-sil --namespace``); only ROS's graph-wide ``/clock`` and
+``/diagnostics`` are absolute. World frame
 ``odom`` is NED, body frame ``base_link`` is FRD (the defaults of the nodes' ``world_frame`` and
 ``body_frame`` parameters).
 """
@@ -335,6 +336,25 @@ WORLD_MARKERS = Topic(
     "m", "ground truth (SIL) for display: every object with its shape and colour, the pingers, "
     "the basin outline at the surface and the bottom, the dock", "perception", ("recorder",))
 
+#: Every node's health, as diagnostic_updater publishes it: kept for late joiners (a recorder that
+#: matches after a node's first reports still gets them).
+QOS_DIAGNOSTICS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                             reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: The nodes that report on /diagnostics (every node of the graph but the recorder, which
+#: records them; vortex_msgs_py/graph.py's NODES, checked by a test).
+DIAGNOSING_NODES = ("waypoint_source", "mission_manager", "risk_manager", "control_mode_manager",
+                    "path_generator", "guidance", "controller", "thrust_allocator",
+                    "thruster_interface", "perception", "simulator")
+DIAGNOSTICS = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", QOS_DIAGNOSTICS,
+                    "1 Hz per node (wall time)", "-", "-",
+                    "one status per node, name = its full name (/manta/controller): level OK, "
+                    "WARN or ERROR with the reason (stale input, rejected input, watchdog "
+                    "holding, kill switch, saturation share, ...); values: counters since the "
+                    "start (published, received, rejected per topic), loop time p50/p99/max of "
+                    "the last period [us], and the node's own",
+                    ", ".join(DIAGNOSING_NODES), ("recorder",))
+
 RECORDER_PROGRESS = Topic("recorder/progress", "rosgraph_msgs/msg/Clock", QOS_STREAM,
                           "every 0.25 s of sim time, and when it stops (SIL only)", "-", "s",
                           "the sim time of the newest message the recorder has written: a "
@@ -348,7 +368,8 @@ TOPICS: tuple[Topic, ...] = (CLOCK, ODOMETRY, WAYPOINTS, PATH, SEGMENTS, REFEREN
                              MISSION_STATE, DP_SETPOINT, SPEED, SEGMENT_TABLE, WRENCH,
                              CONTROL_STATE, FORCES, HEALTH, PWM, KILL_SWITCH, OPERATION_MODE,
                              *PERCEPTION_CLASSES.values(), PERCEPTION_OBSTACLES, PINGER,
-                             PINGER_FREQUENCY, WORLD_OBSTACLES, WORLD_MARKERS, RECORDER_PROGRESS)
+                             PINGER_FREQUENCY, WORLD_OBSTACLES, WORLD_MARKERS, DIAGNOSTICS,
+                             RECORDER_PROGRESS)
 TOPICS_BY_NAME: dict[str, Topic] = {t.name: t for t in TOPICS}
 _RELATIVE_LONGEST_FIRST = sorted((t for t in TOPICS if not t.is_global),
                                  key=lambda t: -len(t.ros_name))

@@ -678,3 +678,37 @@ def health_from_msg(m: DiagnosticArray, count: int) -> tuple[str, int, np.ndarra
                                f"match factor {h} (OK = 1, ERROR = 0, WARN between)")
         factors[j] = h
     return str(source), stamp_ns(m.header.stamp), factors
+
+
+# ----------------------------------------------------------------------------- node diagnostics
+#: Levels of a node's status on /diagnostics (diagnostic_msgs/DiagnosticStatus).
+DIAG_OK, DIAG_WARN, DIAG_ERROR = 0, 1, 2
+DIAG_LEVEL_NAMES = {DIAG_OK: "OK", DIAG_WARN: "WARN", DIAG_ERROR: "ERROR"}
+
+
+def node_status_msg(t_ns: int, name: str, level: int, message: str,
+                    values: Sequence[tuple[str, str]]) -> DiagnosticArray:
+    """diagnostic_msgs/DiagnosticArray with one status: a node's health (``name`` its full
+    name, ``level`` one of DIAG_OK/WARN/ERROR, ``message`` the reason, ``values`` key/value
+    pairs)."""
+    if level not in DIAG_LEVEL_NAMES:
+        raise MessageError(f"node status: level {level!r} is not OK, WARN or ERROR")
+    m = DiagnosticArray()
+    m.header.stamp = time_msg(t_ns)
+    st = DiagnosticStatus()
+    st.level = bytes([level])
+    st.name = name
+    st.message = message
+    st.hardware_id = "vortex_autonomy"
+    st.values = [KeyValue(key=str(k), value=str(v)) for k, v in values]
+    m.status = [st]
+    return m
+
+
+def node_status_from_msg(m: DiagnosticArray) -> list[tuple[str, int, str, dict[str, str]]]:
+    """(name, level, message, values) of every status of a /diagnostics message."""
+    out = []
+    for st in m.status:
+        level = st.level[0] if isinstance(st.level, (bytes, bytearray)) else int(st.level)
+        out.append((st.name, level, st.message, {kv.key: kv.value for kv in st.values}))
+    return out

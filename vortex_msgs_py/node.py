@@ -15,11 +15,12 @@ import os
 import signal
 import sys
 import time
-from collections import Counter
+from collections import Counter, deque
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
 import rclpy
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.exceptions import ParameterException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
@@ -30,8 +31,9 @@ from rclpy.signals import SignalHandlerOptions
 from vortex_common.config import load_yaml
 
 from .bus import LocalBus
-from .contract import (FRAME_BODY, FRAME_WORLD, QOS_LATEST, QOS_SENSOR, Frames, Topic,
-                       reader_qos)
+from .contract import (CLOCK, DIAGNOSTICS, FRAME_BODY, FRAME_WORLD, QOS_LATEST, QOS_SENSOR,
+                       Frames, Topic, reader_qos)
+from .convert import DIAG_LEVEL_NAMES, DIAG_OK, DIAG_WARN, node_status_msg
 from .parameters import (Param, ParameterError, check_params_file_syntax, check_params_files,
                          params_files)
 
@@ -39,6 +41,10 @@ RCLError = _rclpy.RCLError
 
 #: Minimum wall time between two log lines about the same kind of rejected input [s].
 REJECT_LOG_PERIOD_S = 1.0
+#: How often every node reports on /diagnostics [s, wall time: also while a sim clock stands].
+DIAGNOSTICS_PERIOD_S = 1.0
+#: A stream input not heard for this long is stale: WARN on /diagnostics [s, wall time].
+STALE_INPUT_S = 1.0
 #: Exit code of a node refused at start-up (bad parameter or configuration), as argparse uses.
 EXIT_CONFIG = 2
 #: A node clock that goes back by more than this is a jump (a simulator or a replayed bag
@@ -90,11 +96,23 @@ FRAME_PARAMS = (
 class VortexNode(Node):
     """Base of the graph's nodes.
 
-    ``params`` are declared read-only (a change at run time is refused by rclpy with the reason
-    "read-only"; restart the node to retune) with their descriptions and ranges; the values are
-    checked by :meth:`Param.check` and available as ``self.p[name]``. Any ``**kwargs`` go to
+    ``params`` are declared with their descriptions and ranges; the values are checked by
+    :meth:`Param.check` and available as ``self.p[name]``. The tunable ones (``Param.tunable``)
+    may be set on the running node: the whole new set is checked (types, ranges) and handed to
+    :meth:`retune`, which validates it through the core and swaps it in; the executor runs one
+    callback at a time, so the change lands between two control steps. A refusal names the
+    reason; the others are read-only (restart the node to change them). Any ``**kwargs`` go to
     :class:`rclpy.node.Node`.
+
+    Health: every :data:`DIAGNOSTICS_PERIOD_S` the node publishes its status on /diagnostics
+    (:meth:`diagnose`): WARN for a stream input not heard for :data:`STALE_INPUT_S` (or never)
+    and for input rejected since the last report (with the last reason), whatever the node's
+    :meth:`diagnostics` hook adds (the allocator: ERROR while its watchdog holds), the counters,
+    and the time its callbacks took (p50/p99/max of the period). ``DIAGNOSTICS = False`` in a
+    class turns it off (the recorder, which records them).
     """
+
+    DIAGNOSTICS = True
 
     def __init__(self, name: str, params: Sequence[Param], bus: LocalBus | None = None,
                  params_files: Sequence[tuple[str, Any]] = (), **kwargs: Any) -> None:
@@ -125,12 +143,28 @@ class VortexNode(Node):
             except ParameterException as exc:
                 raise ParameterError(f"{prm.name}: {exc}") from None
             self.p[prm.name] = prm.check(value)
+        self._rows = {prm.name: prm for prm in params}
+        self.retunes = 0
+        self.add_on_set_parameters_callback(self._on_set_parameters)
         for key in ("world_frame", "body_frame"):
             if key in self.p and not str(self.p[key]).strip():
                 raise ParameterError(f"{key}: must not be empty")
         #: what the codecs write and check (contract.Frames)
         self.frame_ids = Frames(self.p.get("world_frame", FRAME_WORLD),
                              self.p.get("body_frame", FRAME_BODY))
+        # health (/diagnostics): when each stream input was last heard [monotonic s], what was
+        # reported already, the callbacks' durations of this period [ns]
+        self._started = time.perf_counter_ns() / 1e9
+        self._heard: dict[str, float | None] = {}
+        self._reported_rejects: Counter[str] = Counter()
+        self._last_reason: dict[str, str] = {}
+        self._callback_ns: deque[int] = deque(maxlen=8192)
+        self.last_status: tuple[int, str] | None = None
+        if self.DIAGNOSTICS:
+            from rclpy.clock import Clock, ClockType
+            self._pub_diag = self.publisher(DIAGNOSTICS)
+            self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics,
+                              clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     # --------------------------------------------------------------- topics
     def publisher(self, t: Topic):
@@ -202,12 +236,22 @@ class VortexNode(Node):
             qos = reader_qos(t) if every else t.qos if t.is_state else (
                 QOS_LATEST if latest else QOS_SENSOR if sensor else t.qos)
 
+        name = t.name
+        watched = not (every or t.is_state or t is CLOCK)   # stale when not heard
+        if watched:
+            self._heard.setdefault(name, None)
+        heard, durations, clock = self._heard, self._callback_ns, time.perf_counter_ns
+
         def counted(msg: Any) -> None:
-            self.received[t.name] += 1
+            self.received[name] += 1
+            t0 = clock()
+            if watched:
+                heard[name] = t0 / 1e9
             try:
                 callback(msg)
             except INPUT_ERRORS as exc:
-                self.reject(t.name, f"{type(exc).__name__}: {exc}")
+                self.reject(name, f"{type(exc).__name__}: {exc}")
+            durations.append(clock() - t0)
         if self.bus is not None and self.bus.serves(t):
             self.bus.add(t, counted, raw)
             return None
@@ -218,6 +262,7 @@ class VortexNode(Node):
     def reject(self, kind: str, message: str) -> None:
         """Count a rejected input of ``kind`` and log it, at most once per second per kind."""
         self.rejected[kind] += 1
+        self._last_reason[kind] = message
         now = time.monotonic()
         last = self._last_reject_log.get(kind)
         if last is not None and now - last < REJECT_LOG_PERIOD_S:
@@ -268,6 +313,100 @@ class VortexNode(Node):
             except (RCLError, RuntimeError):      # the context is gone: nothing to wait for
                 return False
         return ok
+
+    # --------------------------------------------------------------- live tuning
+    def _on_set_parameters(self, changes) -> SetParametersResult:
+        new: dict[str, Any] = {}
+        for prm in changes:
+            row = self._rows.get(prm.name)
+            if row is None:
+                continue          # rclpy's own (use_sim_time) and the QoS overrides: rclpy's say
+            if not row.tunable:
+                return SetParametersResult(successful=False, reason=(
+                    f"{prm.name}: read-only (structural; restart the node to change it)"))
+            try:
+                new[prm.name] = row.check(prm.value, strict=True)
+            except ParameterError as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+        if not new:
+            return SetParametersResult(successful=True)
+        try:
+            self.retune({**self.p, **new}, new)
+        except ValueError as exc:            # the core refused the set (its message says why)
+            return SetParametersResult(successful=False, reason=f"refused: {exc}")
+        self.p.update(new)
+        self.retunes += 1
+        self.get_logger().info("retuned: " + ", ".join(f"{k} = {v}" for k, v in new.items()))
+        return SetParametersResult(successful=True)
+
+    def retune(self, values: dict[str, Any], changed: dict[str, Any]) -> None:
+        """Swap in the tuning ``values`` (every parameter, ``changed`` the new ones): build the
+        core objects from them (their constructors validate) and replace the old ones; raise a
+        ValueError to refuse. A node with tunable parameters overrides it."""
+        raise ParameterError(f"{', '.join(changed)}: this node cannot be retuned")
+
+    # --------------------------------------------------------------- health
+    def diagnostics(self) -> list[tuple[int, str]]:
+        """The node's own findings for /diagnostics: (level, reason) pairs (DIAG_OK/WARN/ERROR
+        of vortex_msgs_py.convert). Override it; the base has none."""
+        return []
+
+    def diagnostic_values(self) -> list[tuple[str, Any]]:
+        """The node's own key/value pairs for /diagnostics. Override it; the base has none."""
+        return []
+
+    def diagnose(self) -> tuple[int, str, list[tuple[str, Any]]]:
+        """(level, message, values) of the node now: the worst finding's level, every
+        finding's reason (worst first; "OK" when none), and the values. Resets the period's
+        rejection count and callback times."""
+        now = time.perf_counter_ns() / 1e9
+        findings: list[tuple[int, str]] = []
+        for name, last in self._heard.items():
+            age = now - (last if last is not None else self._started)
+            if last is None and age > STALE_INPUT_S:
+                findings.append((DIAG_WARN, f"stale input: no {name} yet ({age:.1f} s)"))
+            elif last is not None and age > STALE_INPUT_S:
+                findings.append((DIAG_WARN, f"stale input: no {name} for {age:.1f} s"))
+        new = {k: n - self._reported_rejects[k] for k, n in self.rejected.items()
+               if n > self._reported_rejects[k]}
+        self._reported_rejects = Counter(self.rejected)
+        for kind, n in sorted(new.items()):
+            findings.append((DIAG_WARN, f"rejected {n} {kind} in the last "
+                             f"{DIAGNOSTICS_PERIOD_S:g} s: {self._last_reason.get(kind, '')}"))
+        findings += self.diagnostics()
+        findings.sort(key=lambda f: -f[0])
+        level = findings[0][0] if findings else DIAG_OK
+        message = "; ".join(m for _, m in findings) if findings else "OK"
+        times = sorted(self._callback_ns)
+        self._callback_ns.clear()
+        values: list[tuple[str, Any]] = [("level", DIAG_LEVEL_NAMES[level])]
+        if times:
+            pick = lambda q: times[min(len(times) - 1, int(q * len(times)))] / 1e3  # noqa: E731
+            values += [("callbacks in the period", len(times)),
+                       ("callback time p50 [us]", f"{pick(0.5):.1f}"),
+                       ("callback time p99 [us]", f"{pick(0.99):.1f}"),
+                       ("callback time max [us]", f"{times[-1] / 1e3:.1f}")]
+        values += [(f"published {k}", v) for k, v in sorted(self.published.items())]
+        values += [(f"received {k}", v) for k, v in sorted(self.received.items())]
+        values += [(f"rejected {k}", v) for k, v in sorted(self.rejected.items())]
+        values += self.diagnostic_values()
+        return level, message, values
+
+    def diagnostics_stamp_ns(self) -> int:
+        """The stamp of this node's /diagnostics: its clock (sim time in SIL, where the
+        recorder orders what it writes by the stamps)."""
+        return self.now_ns()
+
+    def publish_diagnostics(self) -> None:
+        """One status on /diagnostics (:meth:`diagnose`), stamped :meth:`diagnostics_stamp_ns`."""
+        level, message, values = self.diagnose()
+        self.last_status = (level, message)
+        try:
+            self.publish(self._pub_diag, node_status_msg(self.diagnostics_stamp_ns(),
+                                                         self.get_fully_qualified_name(),
+                                                         level, message, values))
+        except (RCLError, RuntimeError):          # the context is going away
+            pass
 
     # --------------------------------------------------------------- stats
     def stats(self) -> dict[str, Any]:

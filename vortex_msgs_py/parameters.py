@@ -23,7 +23,9 @@ class Param:
     default : float, int, bool, str or list of float (its type is the parameter's type);
     low/high : inclusive bounds, for numbers and for every element of a float list;
     length : required length of a list (None: any); choices : the values a string may take
-    (None: any).
+    (None: any); tunable : whether it may be set on a running node (``ros2 param set``: the node
+    validates the new set through its core and applies it between two control steps); the
+    others (structural: files, topics, rates) are read-only.
     """
 
     name: str
@@ -33,9 +35,12 @@ class Param:
     high: float | None = None
     length: int | None = None
     choices: tuple[str, ...] | None = None
+    tunable: bool = False
 
     def descriptor(self) -> ParameterDescriptor:
-        d = ParameterDescriptor(description=self.description, read_only=True)
+        d = ParameterDescriptor(description=self.description + (" (tunable at run time)"
+                                                                if self.tunable else ""),
+                                read_only=not self.tunable)
         rng = ""
         if self.low is not None or self.high is not None:
             lo = -math.inf if self.low is None else self.low

@@ -92,6 +92,10 @@ class RecorderNode(VortexNode):
 
     PARAMS = RECORDER_PARAMS
 
+    #: it records /diagnostics and reports nothing there itself (its own reports would reach
+    #: it after it stopped recording; its counts are in its stats)
+    DIAGNOSTICS = False
+
     def __init__(self, **kwargs) -> None:
         super().__init__("recorder", self.PARAMS, **kwargs)
         out = self.p["output"]

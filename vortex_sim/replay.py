@@ -118,6 +118,8 @@ def plan_replay(path: str | Path, topics: Sequence[str] | None = None, rate: flo
 class ReplayNode(VortexNode):
     """Node ``replay``: one publisher per replayed topic plus /clock; :meth:`run` plays."""
 
+    DIAGNOSTICS = False       # a tool, not a node of the graph
+
     def __init__(self, plan: ReplayPlan, **kwargs) -> None:
         super().__init__("replay", (), **kwargs)
         self.plan = plan

@@ -274,6 +274,11 @@ class SimulatorNode(VortexNode):
         self.held_s += time.monotonic() - t0
         return True
 
+    def diagnostics_stamp_ns(self) -> int:
+        """Sim time: this node is the clock and runs on the wall clock itself; a wall-time stamp
+        in a SIL bag would move the recorder's log time (it follows the stamps) into 2026."""
+        return self.t_ns
+
     def missing(self) -> list[str]:
         """What the graph still lacks: ``topic (have/want)`` for each short topic."""
         out = []

@@ -138,6 +138,15 @@ class MissionManagerNode(VortexNode):
         if seg is not None:
             self.core.lam = seg.lam
 
+    def diagnostics(self) -> list[tuple[int, str]]:
+        from vortex_msgs_py.convert import DIAG_WARN
+        if self.operator.pause_reason:
+            return [(DIAG_WARN, f"mission paused: {self.operator.pause_reason}")]
+        return []
+
+    def diagnostic_values(self) -> list[tuple[str, object]]:
+        return [("mission state", self.core.state_text())]
+
     def on_start(self, _request, response):
         response.success = self.core.start()
         response.message = ("starting" if response.success else
