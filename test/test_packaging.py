@@ -110,3 +110,87 @@ def test_colcon_build_and_built_scripts_run(tmp_path):
                                   ROS_LOG_DIR=str(tmp_path / "log")))
     assert run.returncode == 0, run.stdout + run.stderr
     assert "0 lost" in run.stdout and (tmp_path / "b.mcap").is_file()
+
+
+#: How each imported top-level module is named as a rosdep key (package.xml): ROS packages by
+#: their own name; Python packages by their system key, or by a ``*-pip`` key defined in
+#: rosdep/vortex_autonomy.yaml with the PyPI names of requirements.txt. A new import that is
+#: not in this table fails the test below: add its key here and to package.xml.
+ROSDEP_KEYS = {
+    **{m: m for m in ("rclpy", "rcl_interfaces", "builtin_interfaces", "std_msgs", "std_srvs",
+                      "geometry_msgs", "nav_msgs", "sensor_msgs", "rosgraph_msgs",
+                      "diagnostic_msgs", "visualization_msgs", "ament_index_python", "launch",
+                      "launch_ros", "rosidl_parser")},
+    "numpy": "python3-numpy", "scipy": "python3-scipy", "yaml": "python3-yaml",
+    "matplotlib": "python3-matplotlib", "tqdm": "python3-tqdm", "pytest": "python3-pytest",
+    "transitions": "python3-transitions-pip", "mcap": "python3-mcap-pip",
+    "mcap_ros2": "python3-mcap-ros2-support-pip", "distributed": "python3-dask-distributed-pip",
+    "dask": "python3-dask-distributed-pip", "rosbags": "python3-rosbags-pip",
+}
+#: Dependencies no module imports: what runs the launch files (`ros2 launch`).
+INDIRECT = {"ros2launch"}
+#: This repository's own modules (packages, and the tests' helpers).
+OWN = {"vortex_common", "vortex_control", "vortex_guidance", "vortex_msgs_py", "vortex_sim",
+       "vortex_supervisor", "conftest", "rosutil", "missionutil"}
+
+
+def imported_modules(files) -> dict[str, set[str]]:
+    """Top-level modules the files import (absolute imports; not the standard library, not
+    ours, not the tests importing each other) -> the files that do."""
+    import ast
+    out: dict[str, set[str]] = {}
+    for f in files:
+        for node in ast.walk(ast.parse(f.read_text(), str(f))):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
+                     [node.module] if isinstance(node, ast.ImportFrom) and node.level == 0
+                     and node.module else [])
+            for n in names:
+                top = n.split(".")[0]
+                if top not in sys.stdlib_module_names and top not in OWN \
+                        and not top.startswith("test_"):
+                    out.setdefault(top, set()).add(f.name)
+    return out
+
+
+def package_xml_deps() -> dict[str, set[str]]:
+    root = ET.parse(REPO / "package.xml").getroot()
+    return {kind: {e.text.strip() for e in root.findall(kind)}
+            for kind in ("depend", "exec_depend", "test_depend", "build_depend")}
+
+
+def test_package_xml_names_every_import_of_the_package_the_launch_files_and_the_tests():
+    """`rosdep install --from-paths` on a Jazzy robot must bring everything the code imports
+    (before: sensor_msgs, builtin_interfaces, rcl_interfaces, ament_index_python, launch,
+    launch_ros, the mcap libraries, transitions, rosbags were missing)."""
+    deps = package_xml_deps()
+    run = deps["depend"] | deps["exec_depend"]
+    code = [p for pkg in OWN if (REPO / pkg).is_dir() for p in (REPO / pkg).rglob("*.py")]
+    run_imports = imported_modules(code + list((REPO / "launch").glob("*.py")))
+    test_imports = imported_modules(list((REPO / "test").glob("*.py")))
+    unknown = sorted((set(run_imports) | set(test_imports)) - set(ROSDEP_KEYS))
+    assert not unknown, f"imports without a rosdep key in ROSDEP_KEYS: {unknown}"
+    missing = {m: ROSDEP_KEYS[m] for m in run_imports if ROSDEP_KEYS[m] not in run}
+    assert not missing, f"run dependencies missing from package.xml: {missing}"
+    missing = {m: ROSDEP_KEYS[m] for m in test_imports
+               if ROSDEP_KEYS[m] not in run | deps["test_depend"]}
+    assert not missing, f"test dependencies missing from package.xml: {missing}"
+    used = {ROSDEP_KEYS[m] for m in set(run_imports) | set(test_imports)} | INDIRECT
+    stale = (run | deps["test_depend"]) - used
+    assert not stale, f"package.xml dependencies nothing imports: {sorted(stale)}"
+
+
+def test_the_pip_keys_are_defined_and_pinned():
+    """Every ``*-pip`` key of package.xml is defined in rosdep/vortex_autonomy.yaml for Debian
+    and Ubuntu, and each of its PyPI packages is pinned in requirements.txt."""
+    import yaml
+    defs = yaml.safe_load((REPO / "rosdep" / "vortex_autonomy.yaml").read_text())
+    pinned = {line.split("==")[0].split("[")[0].strip().lower()
+              for line in (REPO / "requirements.txt").read_text().splitlines()
+              if "==" in line and not line.startswith("#")}
+    deps = package_xml_deps()
+    keys = {k for kind in deps.values() for k in kind if k.endswith("-pip")}
+    assert keys and keys <= set(defs), sorted(keys - set(defs))
+    for key in keys:
+        for os_name in ("debian", "ubuntu"):
+            pkgs = defs[key][os_name]["pip"]["packages"]
+            assert pkgs and all(p.lower() in pinned for p in pkgs), (key, os_name, pkgs)
