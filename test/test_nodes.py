@@ -192,6 +192,41 @@ def test_guidance_in_dp_stops_smoothly_then_holds_the_path_variable(ros, guidanc
     assert vel == [0.0, 0.0, 0.0]
 
 
+def test_the_kill_switch_holds_the_guidance_reference_on_the_path_until_released(ros,
+                                                                           guidance_graph):
+    """Killed, the vehicle is not driven: the reference must wait for it, not run on along the
+    path (after the release the controller would chase a reference metres ahead). It ramps
+    down as in RISK_DP and stands still; released, it moves on along the same path."""
+    from std_msgs.msg import Bool
+    _, gd, feed = guidance_graph
+    assert matched(ros, feed, C.KILL_SWITCH)
+    dt = 20_000_000
+    s_of = lambda m: V.reference_from_msg(m)[1][V.reference_index("s")]  # noqa: E731
+
+    def steps(k0, k1):
+        for k in range(k0, k1):
+            feed.odometry(10 * NS + k * dt)
+            if k % 20 == 0:
+                feed.clock(10 * NS + k * dt)
+                assert ros.spin_until(lambda: len(feed.got[C.REFERENCE.name]) == k + 1)
+        assert ros.spin_until(lambda: len(feed.got[C.REFERENCE.name]) == k1)
+        return [s_of(m) for m in feed.got[C.REFERENCE.name][k0:k1]]
+    moving = steps(0, 10)
+    assert moving[-1] > moving[0]
+    feed.send(C.KILL_SWITCH, Bool(data=True))
+    assert ros.spin_until(lambda: gd.operator.killed)
+    held = steps(10, 10 + int(3.0 / 0.02))          # the ramp: u_max / risk_deceleration
+    # stopped: no speed along the path any more (what is left is the update law (6.5) drawing
+    # s towards the motionless vehicle: slowly, and back, never on)
+    assert abs(held[-1] - held[-20]) < 1e-3 and held[-1] <= held[-20] + 1e-12
+    assert max(held) - moving[-1] < 0.5              # it stopped within a short way
+    feed.send(C.KILL_SWITCH, Bool(data=False))
+    assert ros.spin_until(lambda: not gd.operator.killed)
+    n = len(feed.got[C.REFERENCE.name])
+    again = steps(n, n + 100)
+    assert again[-1] > held[-1] and gd.mode == C.MODE_MANEUVER
+
+
 # ----------------------------------------------------------------------------- controller
 def test_controller_rejects_bad_input_and_pairs_by_stamp(ros):
     ctl = ros.add(ControllerNode(context=ros.context, parameter_overrides=EXACT))

@@ -9,6 +9,7 @@ from vortex_msgs_py.cdr import odometry_from_cdr, reference_encoder, reference_p
 from vortex_msgs_py.convert import (MessageError, OdometryState, mode_from_msg, path_status_msg,
                                     segments_from_msg, setpoint_from_msg, speed_from_msg)
 from vortex_msgs_py.node import FRAME_PARAMS, PAIRING, PAIRING_EXACT, VortexNode, run_node
+from vortex_msgs_py.operator import OperatorState
 from vortex_msgs_py.parameters import Param
 
 from .modes import DpParams, ModeGuidance
@@ -94,6 +95,7 @@ class GuidanceNode(VortexNode):
         self.subscribe(C.DP_SETPOINT, self.on_setpoint)
         self.subscribe(C.SPEED, self.on_speed)
         self.subscribe(C.ODOMETRY, self.on_odometry, raw=True, latest=not self.exact)
+        self.operator = OperatorState(self, self.on_operator)
 
     def on_clock_jump_back(self, now_ns: int) -> None:
         self.last = None              # the path variable stays where it is; it is not a time
@@ -131,8 +133,24 @@ class GuidanceNode(VortexNode):
         mode = self.decode("control mode", mode_from_msg, msg)
         if mode is not None:
             self.mode = mode
-            self.guidance.set_mode(mode)
+            if not self.operator.pause_reason:
+                self.guidance.set_mode(mode)
             self._answer_pending()
+
+    def on_operator(self) -> None:
+        """Kill switch, operation mode OFF or MANUAL: the reference stops on the path as in a
+        risk (RISK_DP: the speed assignment ramps down at risk_deceleration), so that it waits
+        for the vehicle instead of running away from it; released: the supervisor's mode again
+        (bumpless, on the same path)."""
+        mode = C.MODE_RISK_DP if self.operator.pause_reason else self.mode
+        if mode is not None:
+            self.guidance.set_mode(mode)
+
+    def diagnostics(self) -> list[tuple[int, str]]:
+        from vortex_msgs_py.convert import DIAG_WARN
+        if self.operator.pause_reason:
+            return [(DIAG_WARN, f"reference held on the path: {self.operator.pause_reason}")]
+        return []
 
     def on_setpoint(self, msg) -> None:
         sp = self.decode("DP setpoint", setpoint_from_msg, msg, frames=self.frame_ids)

@@ -265,10 +265,11 @@ KILL_SWITCH = Topic("control/kill_switch", "std_msgs/msg/Bool", QOS_STATE,
                     "on change (latched)", "-", "-",
                     "true: thrusters off now, until false: the allocator commands zero forces "
                     "at once and holds them through valid wrenches, the controller and the "
-                    "mission pause, the thruster interface sends neutral pulses (Vortex's "
+                    "mission pause, the guidance stops its reference on the path (as in "
+                    "RISK_DP), the thruster interface sends neutral pulses (Vortex's "
                     "`killswitch`)", "operator",
-                    ("thrust_allocator", "controller", "mission_manager", "thruster_interface",
-                     "recorder"))
+                    ("guidance", "thrust_allocator", "controller", "mission_manager",
+                     "thruster_interface", "recorder"))
 OPERATION_MODE = Topic("control/operation_mode", "std_msgs/msg/UInt8", QOS_STATE,
                        "on change (latched)", "-", "-",
                        "who drives: 1 AUTONOMOUS (the stack; also before any message), 2 MANUAL "
@@ -276,7 +277,8 @@ OPERATION_MODE = Topic("control/operation_mode", "std_msgs/msg/UInt8", QOS_STATE
                        "commanding, the mission pauses), 0 OFF (as the kill switch); the values "
                        "of vortex_msgs/OperationMode (AUTONOMOUS 1, MANUAL 2), OFF = 0 ours; "
                        "anything else is rejected and taken as OFF", "operator",
-                       ("thrust_allocator", "controller", "mission_manager", "recorder"))
+                       ("guidance", "thrust_allocator", "controller", "mission_manager",
+                        "recorder"))
 
 
 # Simulated perception (vortex_sim/perception_node.py). In SIL the emulator publishes what the
