@@ -192,6 +192,41 @@ def test_guidance_in_dp_stops_smoothly_then_holds_the_path_variable(ros, guidanc
     assert vel == [0.0, 0.0, 0.0]
 
 
+def test_the_kill_switch_holds_the_guidance_reference_on_the_path_until_released(ros,
+                                                                           guidance_graph):
+    """Killed, the vehicle is not driven: the reference must wait for it, not run on along the
+    path (after the release the controller would chase a reference metres ahead). It ramps
+    down as in RISK_DP and stands still; released, it moves on along the same path."""
+    from std_msgs.msg import Bool
+    _, gd, feed = guidance_graph
+    assert matched(ros, feed, C.KILL_SWITCH)
+    dt = 20_000_000
+    s_of = lambda m: V.reference_from_msg(m)[1][V.reference_index("s")]  # noqa: E731
+
+    def steps(k0, k1):
+        for k in range(k0, k1):
+            feed.odometry(10 * NS + k * dt)
+            if k % 20 == 0:
+                feed.clock(10 * NS + k * dt)
+                assert ros.spin_until(lambda: len(feed.got[C.REFERENCE.name]) == k + 1)
+        assert ros.spin_until(lambda: len(feed.got[C.REFERENCE.name]) == k1)
+        return [s_of(m) for m in feed.got[C.REFERENCE.name][k0:k1]]
+    moving = steps(0, 10)
+    assert moving[-1] > moving[0]
+    feed.send(C.KILL_SWITCH, Bool(data=True))
+    assert ros.spin_until(lambda: gd.operator.killed)
+    held = steps(10, 10 + int(3.0 / 0.02))          # the ramp: u_max / risk_deceleration
+    # stopped: no speed along the path any more (what is left is the update law (6.5) drawing
+    # s towards the motionless vehicle: slowly, and back, never on)
+    assert abs(held[-1] - held[-20]) < 1e-3 and held[-1] <= held[-20] + 1e-12
+    assert max(held) - moving[-1] < 0.5              # it stopped within a short way
+    feed.send(C.KILL_SWITCH, Bool(data=False))
+    assert ros.spin_until(lambda: not gd.operator.killed)
+    n = len(feed.got[C.REFERENCE.name])
+    again = steps(n, n + 100)
+    assert again[-1] > held[-1] and gd.mode == C.MODE_MANEUVER
+
+
 # ----------------------------------------------------------------------------- controller
 def test_controller_rejects_bad_input_and_pairs_by_stamp(ros):
     ctl = ros.add(ControllerNode(context=ros.context, parameter_overrides=EXACT))
@@ -264,6 +299,55 @@ def test_allocator_rejects_nan_wrench_and_watchdog_zeroes_thrust(ros):
     # Wrenches come back: thrust again.
     feed.send(C.WRENCH, V.wrench_msg(t, tau))
     assert ros.spin_until(lambda: not alloc.holding)
+
+
+def _allocate_steps(ros, feed, alloc, t, tau, steps, step=20_000_000):
+    """``steps`` control periods: clock, one valid wrench, its answer; the time after them."""
+    for _ in range(steps):
+        feed.clock(t)
+        assert clock_reaches(ros, alloc, t)
+        n = len(feed.got[C.FORCES.name])
+        feed.send(C.WRENCH, V.wrench_msg(t, tau))
+        assert ros.spin_until(lambda: len(feed.got[C.FORCES.name]) == n + 1)
+        t += step
+    return t
+
+
+def test_kill_switch_zeroes_thrust_at_once_and_holds_through_valid_wrenches(ros):
+    """Kill switch on: zero forces at once (before the next control period's wrench: in the
+    kill switch's callback), every valid wrench after it answered with zeros, until it is
+    released; operation mode OFF does the same, MANUAL allocates (an operator's wrench) and
+    an unknown mode value is taken as OFF."""
+    from std_msgs.msg import Bool, UInt8
+    alloc = ros.add(ThrustAllocatorNode(context=ros.context, parameter_overrides=EXACT))
+    feed = ros.add(Feeder(ros.context))
+    assert matched(ros, feed, C.WRENCH) and matched(ros, feed, C.KILL_SWITCH)
+    assert matched(ros, feed, C.OPERATION_MODE) and matched(ros, feed, C.CLOCK, 2)
+    tau = [10.0, 0.0, 5.0, 0.0, 0.0, 1.0]
+    forces = lambda: [V.forces_from_msg(m, 8) for m in feed.got[C.FORCES.name]]  # noqa: E731
+    t = _allocate_steps(ros, feed, alloc, NS, tau, 5)
+    assert np.abs(forces()[-1]).max() > 1.0
+    n = len(feed.got[C.FORCES.name])
+    feed.send(C.KILL_SWITCH, Bool(data=True))
+    # zeros with no wrench and no clock in between: within one control period
+    assert ros.spin_until(lambda: len(feed.got[C.FORCES.name]) > n, 2.0)
+    assert not np.any(forces()[n]) and feed.got_at[C.FORCES.name][n] == t - 20_000_000
+    t = _allocate_steps(ros, feed, alloc, t, tau, 10)        # valid wrenches: still zeros
+    assert all(not np.any(f) for f in forces()[n:])
+    assert alloc.rejected.total() == 0 and alloc.kill_events == 1
+    feed.send(C.KILL_SWITCH, Bool(data=False))
+    assert ros.spin_until(lambda: not alloc.operator.killed)
+    t = _allocate_steps(ros, feed, alloc, t, tau, 1)
+    np.testing.assert_allclose(forces()[-1], alloc.allocator.allocate(np.array(tau)).f,
+                               atol=1e-12)                   # released: allocated again
+    for mode, stops in ((C.OPERATION_OFF, True), (C.OPERATION_MANUAL, False), (7, True),
+                        (C.OPERATION_AUTONOMOUS, False)):
+        feed.send(C.OPERATION_MODE, UInt8(data=mode))
+        assert ros.spin_until(lambda: alloc.operator.mode == (mode if mode != 7 else
+                                                              C.OPERATION_OFF))
+        t = _allocate_steps(ros, feed, alloc, t, tau, 2)
+        assert (not np.any(forces()[-1])) is stops, mode
+    assert alloc.rejected["operation mode"] == 1             # the 7
 
 
 def test_allocator_takes_health_reports_within_one_step(ros, vehicle):
@@ -799,3 +883,164 @@ def test_a_node_that_hangs_while_stopping_ends_at_the_next_signal(request, tmp_p
             p.kill()
     assert p.returncode == 128 + sg.SIGTERM
     assert "second SIGTERM while stopping" in err and "in on_shutdown" in err, err
+
+
+def test_frames_are_parameters_and_a_wrong_frame_is_rejected(ros):
+    """world_frame/body_frame as a site sets them (an estimator in map / manta/base_link): the
+    controller and the allocator take input in those frames only, count the rest as rejected,
+    and write their own output in them."""
+    frames = C.Frames(world="map", body="manta/base_link")
+    site = [Parameter("world_frame", value=frames.world),
+            Parameter("body_frame", value=frames.body), Parameter("pairing", value="newest")]
+    ctl = ros.add(ControllerNode(context=ros.context, parameter_overrides=SIM_TIME + site))
+    alloc = ros.add(ThrustAllocatorNode(context=ros.context, parameter_overrides=SIM_TIME + site))
+    feed = ros.add(Feeder(ros.context))
+    assert matched(ros, feed, C.ODOMETRY, 2) and matched(ros, feed, C.REFERENCE)
+    assert matched(ros, feed, C.WRENCH, 2) and matched(ros, feed, C.CLOCK, 2)
+    assert ctl.frame_ids == frames == alloc.frame_ids
+    ref = np.zeros(len(V.REFERENCE_NAMES))
+    eta, nu = (0.0, 0.0, 1.0, 0.0, 0.0, 0.0), (0.0,) * 6
+    t = NS
+    feed.clock(t)
+    assert clock_reaches(ros, ctl, t) and clock_reaches(ros, alloc, t)
+    # the contract's default frames are wrong here: rejected by both, nothing answered
+    feed.send(C.ODOMETRY, V.odometry_msg(t, eta, nu))
+    feed.send(C.WRENCH, V.wrench_msg(t, [1.0, 0, 0, 0, 0, 0]))
+    assert ros.spin_until(lambda: ctl.rejected["odometry"] == 1 and alloc.rejected["odometry"] == 1
+                          and alloc.rejected["wrench"] == 1)
+    feed.send(C.REFERENCE, V.reference_msg(t, ref))        # its frame is odom: wrong too
+    assert ros.spin_until(lambda: ctl.rejected["reference"] == 1)
+    ros.spin_for(0.1)
+    assert len(feed.got[C.WRENCH.name]) == 1 and feed.got[C.FORCES.name] == []   # its own
+    # in the site's frames: answered, and the output carries them
+    t += 20_000_000
+    feed.clock(t)
+    assert clock_reaches(ros, ctl, t)
+    feed.send(C.ODOMETRY, V.odometry_msg(t, eta, nu, frames=frames))
+    ros.spin_for(0.05)
+    feed.send(C.REFERENCE, V.reference_msg(t, ref, frames=frames))
+    assert ros.spin_until(lambda: len(feed.got[C.WRENCH.name]) == 2 and
+                          len(feed.got[C.FORCES.name]) >= 1)
+    assert feed.got[C.WRENCH.name][1].header.frame_id == frames.body
+    assert ctl.rejected.total() == 2 and alloc.rejected.total() == 2
+
+
+@pytest.mark.parametrize("name", ["world_frame", "body_frame"])
+def test_an_empty_frame_is_refused(ros, name):
+    from vortex_msgs_py.parameters import ParameterError
+    with pytest.raises(ParameterError, match=f"{name}: must not be empty"):
+        ControllerNode(context=ros.context, parameter_overrides=[Parameter(name, value=" ")])
+
+
+def test_diagnostics_report_a_stale_input_and_a_watchdog_hold_with_their_levels(ros):
+    """/diagnostics at 1 Hz: the controller, fed odometry that then stops, says WARN naming the
+    stale input; the allocator, whose wrenches stop, says ERROR while its watchdog holds, and
+    OK again once wrenches come back (the levels a person acts on)."""
+    diag: list = []
+    alloc = ros.add(ThrustAllocatorNode(context=ros.context, parameter_overrides=EXACT))
+    ros.add(ControllerNode(context=ros.context, parameter_overrides=EXACT))
+    feed = ros.add(Feeder(ros.context))
+    feed.create_subscription(C.DIAGNOSTICS.msg_type, C.DIAGNOSTICS.name,
+                             lambda m: diag.extend(V.node_status_from_msg(m)),
+                             C.reader_qos(C.DIAGNOSTICS))
+    assert matched(ros, feed, C.WRENCH) and matched(ros, feed, C.CLOCK, 2)
+    assert matched(ros, feed, C.ODOMETRY, 2)
+
+    def next_status(name, timeout=5.0):
+        n = len(diag)
+        assert ros.spin_until(lambda: any(d[0] == name for d in diag[n:]), timeout), diag[-3:]
+        return [d for d in diag[n:] if d[0] == name][-1]
+
+    tau = [10.0, 0.0, 5.0, 0.0, 0.0, 1.0]
+    t = _allocate_steps(ros, feed, alloc, NS, tau, 3)
+    feed.odometry(t - 20_000_000)
+    name, level, message, values = next_status("/thrust_allocator")
+    assert level == V.DIAG_OK and message == "OK", message
+    assert float(values["callback time p99 [us]"]) > 0.0 and values["watchdog holding"] == "False"
+    # the wrenches stop, the clock goes on: the watchdog holds -> ERROR
+    while not alloc.holding:
+        t += 20_000_000
+        feed.clock(t)
+        assert clock_reaches(ros, alloc, t)
+        ros.spin_for(0.002)
+    _, level, message, values = next_status("/thrust_allocator")
+    assert level == V.DIAG_ERROR and "watchdog holding" in message, message
+    assert values["watchdog holding"] == "True"
+    # the controller heard odometry once, then nothing for more than a second: WARN
+    ros.spin_for(1.1)
+    _, level, message, _ = next_status("/controller")
+    assert level == V.DIAG_WARN and "stale input: no /odometry for" in message, message
+    assert "stale input: no /guidance/reference yet" in message          # never heard
+    # a rejected input is reported with its reason
+    feed.send(C.WRENCH, V.wrench_msg(t, [math.nan] * 6))
+    assert ros.spin_until(lambda: alloc.rejected["wrench"] == 1)
+    _, level, message, _ = next_status("/thrust_allocator")
+    assert "rejected 1 wrench" in message and "NaN" in message, message
+    # wrenches again: the hold ends, ERROR clears
+    _allocate_steps(ros, feed, alloc, t + 20_000_000, tau, 2)
+    assert not alloc.holding
+    _, level, message, _ = next_status("/thrust_allocator")
+    assert level != V.DIAG_ERROR, message
+
+
+def test_a_live_gain_change_changes_the_next_wrench_and_an_invalid_one_is_refused(ros):
+    """``ros2 param set controller K2 ...`` on a running controller: the next wrench is the
+    control law's with the new gains (oracle: the core, control_law with those gains), the one
+    before was the old gains'; an out-of-range gain and a structural parameter are refused with
+    their reasons and change nothing; the path generator's lambda shapes the next path."""
+    from vortex_control.backstepping import BacksteppingGains, PathReference, control_law
+    from vortex_control.vehicle import load_vehicle
+    ctl = ros.add(ControllerNode(context=ros.context, parameter_overrides=EXACT + [
+        Parameter("lag_compensation_s", value=0.0), Parameter("Ki", value=[0.0, 0.0, 0.0])]))
+    gen = ros.add(PathGeneratorNode(context=ros.context))
+    feed = ros.add(Feeder(ros.context))
+    assert matched(ros, feed, C.ODOMETRY) and matched(ros, feed, C.REFERENCE)
+    assert matched(ros, feed, C.WAYPOINTS)
+    veh = load_vehicle()
+    eta = np.array([0.3, -0.2, 1.0, 0.0, 0.0, 0.1])
+    nu = np.array([0.2, 0.05, 0.0, 0.0, 0.0, 0.02])
+    ref = np.zeros(len(V.REFERENCE_NAMES))
+    ref[V.reference_index("x_d_s")] = 1.0
+    ref[V.reference_index("v_s")] = 0.3
+    ref[V.reference_index("z_d")] = 1.0
+    r = PathReference(eta_d=ref[0:3], eta_d_s=ref[3:6], eta_d_s2=ref[6:9], v_s=ref[9],
+                      v_s_s=ref[10], v_s_t=ref[11], s_dot=ref[12])
+
+    def surge_of(K2):            # the oracle: the core's control law with these gains
+        g = BacksteppingGains.from_values(K1=ctl.p["K1"], K2=K2, kappa=ctl.p["kappa"])
+        return control_law(eta[[0, 1, 5]], nu[[0, 1, 5]], np.zeros(3), r, veh.M3, veh.D3,
+                           g).tau[0]
+
+    def step(t):
+        feed.clock(t)
+        assert clock_reaches(ros, ctl, t)
+        n = len(feed.got[C.WRENCH.name])
+        feed.odometry(t, eta, nu)
+        feed.send(C.REFERENCE, V.reference_msg(t, ref))
+        assert ros.spin_until(lambda: len(feed.got[C.WRENCH.name]) == n + 1)
+        return V.wrench_from_msg(feed.got[C.WRENCH.name][-1])[1][0]
+
+    old = list(ctl.p["K2"])
+    x1 = step(NS)
+    np.testing.assert_allclose(x1, surge_of(old), rtol=1e-12)
+    new = [60.0, 20.0, 4.0]
+    res = ctl.set_parameters([Parameter("K2", value=new)])[0]
+    assert res.successful, res.reason
+    x2 = step(NS + 20_000_000)
+    np.testing.assert_allclose(x2, surge_of(new), rtol=1e-12)
+    assert abs(x2 - x1) > 1e-3 and ctl.p["K2"] == new and ctl.retunes == 1
+    # refused, with the reason; nothing changes
+    bad = ctl.set_parameters([Parameter("K1", value=[-1.0, 0.5, 1.0])])[0]
+    assert not bad.successful and "K1" in bad.reason and "below the minimum" in bad.reason
+    structural = ctl.set_parameters([Parameter("vehicle_file", value="other.yaml")])[0]
+    assert not structural.successful and "read-only" in structural.reason
+    assert list(ctl.get_parameter("K1").value) == ctl.p["K1"] != [-1.0, 0.5, 1.0]
+    np.testing.assert_allclose(step(NS + 40_000_000), surge_of(new), rtol=1e-12)
+    # lambda: checked on the current path by the core, used for the next new path
+    feed.send(C.WAYPOINTS, V.path_msg(0, WAYPOINTS, 1.0))
+    assert ros.spin_until(lambda: len(feed.got[C.SEGMENTS.name]) == 1)
+    assert gen.set_parameters([Parameter("lambda", value=0.8)])[0].successful
+    feed.send(C.WAYPOINTS, V.path_msg(0, WAYPOINTS[::-1].copy(), 1.0))
+    assert ros.spin_until(lambda: len(feed.got[C.SEGMENTS.name]) == 2)
+    assert V.segments_from_msg(feed.got[C.SEGMENTS.name][-1]).lam == 0.8
+    assert V.segments_from_msg(feed.got[C.SEGMENTS.name][0]).lam == 0.35

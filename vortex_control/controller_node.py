@@ -3,13 +3,16 @@ odometry + reference -> body wrench, a thin shell around the control cycle of
 :mod:`vortex_control.cycle`."""
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.cdr import (control_state_encoder, odometry_from_cdr, reference_from_cdr,
                                 wrench_encoder)
-from vortex_msgs_py.convert import OdometryState, health_from_msg
-from vortex_msgs_py.node import PAIRING, PAIRING_EXACT, VortexNode, run_node
+from vortex_msgs_py.convert import DIAG_WARN, OdometryState, health_from_msg
+from vortex_msgs_py.node import FRAME_PARAMS, PAIRING, PAIRING_EXACT, VortexNode, run_node
+from vortex_msgs_py.operator import OperatorState
 from vortex_msgs_py.parameters import Param
 
 from .allocation import AllocationSettings, ThrustAllocator
@@ -27,24 +30,24 @@ CONTROLLER_PARAMS = (
     Param("vehicle_file", "vehicle.yaml", "vehicle description (M, D, thrusters); a path or a "
           "name in the package's config/"),
     Param("K1", [0.5, 0.5, 1.0], "diag K1 of the virtual control (6.16) [1/s]", low=1e-6,
-          high=1e3, length=3),
+          high=1e3, length=3, tunable=True),
     Param("K2", [20.0, 20.0, 4.0], "diag K2 of the control law (6.22) [N s/m, N s/m, N m s/rad]",
-          low=1e-6, high=1e4, length=3),
-    Param("kappa", 0.5, "Young's-inequality weight of (6.22)", low=1e-6, high=1e3),
+          low=1e-6, high=1e4, length=3, tunable=True),
+    Param("kappa", 0.5, "Young's-inequality weight of (6.22)", low=1e-6, high=1e3, tunable=True),
     Param("Ki", [0.0, 0.0, 0.0], "integral gain on xi = int z2 dt (6.21); 0 = PD", low=0.0,
-          high=1e4, length=3),
+          high=1e4, length=3, tunable=True),
     Param("xi_max", [2.0, 2.0, 0.5], "anti-windup bound on |xi| [m, m, rad]", low=1e-6, high=1e3,
-          length=3),
+          length=3, tunable=True),
     Param("depth_omega_ref", 0.6, "depth reference-model natural frequency [rad/s]", low=1e-3,
           high=100.0),
     Param("depth_zeta_ref", 1.0, "depth reference-model relative damping", low=1e-3, high=10.0),
-    Param("depth_Kp", 60.0, "depth P gain [N/m]", low=0.0, high=1e4),
-    Param("depth_Ki", 6.0, "depth I gain [N/(m s)]", low=0.0, high=1e4),
-    Param("depth_Kd", 50.0, "depth D gain [N s/m]", low=0.0, high=1e4),
-    Param("roll_Kp", 10.0, "roll level-hold P gain [N m/rad]", low=0.0, high=1e4),
-    Param("roll_Kd", 4.0, "roll level-hold D gain [N m s/rad]", low=0.0, high=1e4),
-    Param("pitch_Kp", 10.0, "pitch level-hold P gain [N m/rad]", low=0.0, high=1e4),
-    Param("pitch_Kd", 4.0, "pitch level-hold D gain [N m s/rad]", low=0.0, high=1e4),
+    Param("depth_Kp", 60.0, "depth P gain [N/m]", low=0.0, high=1e4, tunable=True),
+    Param("depth_Ki", 6.0, "depth I gain [N/(m s)]", low=0.0, high=1e4, tunable=True),
+    Param("depth_Kd", 50.0, "depth D gain [N s/m]", low=0.0, high=1e4, tunable=True),
+    Param("roll_Kp", 10.0, "roll level-hold P gain [N m/rad]", low=0.0, high=1e4, tunable=True),
+    Param("roll_Kd", 4.0, "roll level-hold D gain [N m s/rad]", low=0.0, high=1e4, tunable=True),
+    Param("pitch_Kp", 10.0, "pitch level-hold P gain [N m/rad]", low=0.0, high=1e4, tunable=True),
+    Param("pitch_Kd", 4.0, "pitch level-hold D gain [N m s/rad]", low=0.0, high=1e4, tunable=True),
     Param("lag_compensation_s", 0.4, "T_lag of the lead (1 + T_lag s)/(1 + T_f s) on the wrench "
           "[s]; 0 = off", low=0.0, high=5.0),
     Param("lag_filter_s", 0.1, "T_f of the lead filter [s]", low=1e-3, high=5.0),
@@ -72,9 +75,13 @@ class ControllerNode(VortexNode):
     The lead filter acts on the wrench the thrusters can deliver (:mod:`.lead`): the node keeps
     a copy of the allocator with the allocator's settings and the health /thrusters/health
     reports, so after a thruster failure it compensates the lag of what is still attainable.
+
+    While the kill switch is on or the operation mode is not AUTONOMOUS the controller commands
+    nothing (in MANUAL an operator's tool publishes /control/wrench) and integrates nothing; it
+    starts again from the next pair after that, with no integration over the pause.
     """
 
-    PARAMS = CONTROLLER_PARAMS
+    PARAMS = (*CONTROLLER_PARAMS, *FRAME_PARAMS)
 
     def __init__(self, **kwargs) -> None:
         super().__init__("controller", self.PARAMS, **kwargs)
@@ -98,12 +105,13 @@ class ControllerNode(VortexNode):
         self.last_wrench = b""                            # ... and its wrench message
         self.pub_wrench = self.publisher(C.WRENCH)
         self.pub_state = self.publisher(C.CONTROL_STATE)
-        self.encode_wrench = wrench_encoder().encode
+        self.encode_wrench = wrench_encoder(self.frame_ids).encode
         self.encode_state = control_state_encoder().encode
         latest = not self.exact
         self.subscribe(C.ODOMETRY, self.on_odometry, raw=True, latest=latest)
         self.subscribe(C.REFERENCE, self.on_reference, raw=True, latest=latest)
         self.subscribe(C.HEALTH, self.on_health)
+        self.operator = OperatorState(self)
 
     def model_allocator(self, vehicle, p) -> FaultTolerantAllocator:
         """The allocator as the thrust allocator node has it (settings; health as reported)."""
@@ -113,6 +121,28 @@ class ControllerNode(VortexNode):
                                                                         settings))
         self.m = vehicle.thrusters.count
         return self.fta
+
+    def retune(self, values: dict, changed: dict) -> None:
+        """Live tuning: the backstepping gains (their constructor checks the set), the level
+        hold and the depth PID are swapped in; the states (xi, the depth reference model and its
+        integral, the lead filter) carry on."""
+        gains = BacksteppingGains.from_values(K1=values["K1"], K2=values["K2"],
+                                              kappa=values["kappa"], Ki=values["Ki"],
+                                              xi_max=values["xi_max"])
+        level = LevelParams(Kp_roll=values["roll_Kp"], Kd_roll=values["roll_Kd"],
+                            Kp_pitch=values["pitch_Kp"], Kd_pitch=values["pitch_Kd"])
+        depth = replace(self.cycle.depth_params, Kp=values["depth_Kp"], Ki=values["depth_Ki"],
+                        Kd=values["depth_Kd"])
+        self.cycle.controller.gains = gains
+        self.cycle.level = level
+        self.cycle.depth_params = depth
+        if self.cycle.depth is not None:
+            self.cycle.depth.params = depth
+
+    def diagnostics(self) -> list[tuple[int, str]]:
+        if self.operator.pause_reason:
+            return [(DIAG_WARN, f"not commanding: {self.operator.pause_reason}")]
+        return []
 
     def on_health(self, msg) -> None:
         rep = self.decode("thruster health", health_from_msg, msg, self.m)
@@ -130,7 +160,7 @@ class ControllerNode(VortexNode):
         self.last = None
 
     def on_odometry(self, msg) -> None:
-        odo = self.decode("odometry", odometry_from_cdr, msg)
+        odo = self.decode("odometry", odometry_from_cdr, msg, frames=self.frame_ids)
         if odo is None or not self.fresh("odometry", odo.t_ns, self.timeout_ns):
             return
         if not self.exact:
@@ -148,7 +178,7 @@ class ControllerNode(VortexNode):
         self._pair(odo.t_ns)
 
     def on_reference(self, msg) -> None:
-        ref = self.decode("reference", reference_from_cdr, msg)
+        ref = self.decode("reference", reference_from_cdr, msg, frames=self.frame_ids)
         if ref is None:
             return
         t_ns, values = ref
@@ -196,6 +226,9 @@ class ControllerNode(VortexNode):
         """The wrench for ``odo`` and reference values ``v``, stamped ``t_ns`` (default: the
         odometry's; with pairing newest, the reference's)."""
         t_ns = odo.t_ns if t_ns is None else t_ns
+        if not self.operator.autonomous:
+            self.last = None                  # nothing integrated over the pause
+            return
         if self.last is not None:
             t_prev, out_prev = self.last
             self.cycle.integrate(out_prev, max(t_ns - t_prev, 0) / 1e9)   # xi (6.21)

@@ -92,6 +92,10 @@ class RecorderNode(VortexNode):
 
     PARAMS = RECORDER_PARAMS
 
+    #: it records /diagnostics and reports nothing there itself (its own reports would reach
+    #: it after it stopped recording; its counts are in its stats)
+    DIAGNOSTICS = False
+
     def __init__(self, **kwargs) -> None:
         super().__init__("recorder", self.PARAMS, **kwargs)
         out = self.p["output"]
@@ -111,6 +115,9 @@ class RecorderNode(VortexNode):
             self.output.parent.mkdir(parents=True, exist_ok=True)
             self.writer = BagWriter(self.output,
                                     [(t.name, t.type_name, t.qos) for t in self.topics],
+                                    # the channels have the full names (under the namespace)
+                                    channel_names={t.name: self.resolve_topic_name(t.ros_name)
+                                                   for t in self.topics},
                                     chunk_size=self.p["chunk_size_kib"] * 1024,
                                     flush_period_s=period if period > 0.0 else None)
         except OSError as exc:
