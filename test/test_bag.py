@@ -327,6 +327,20 @@ def test_bagtool_info_and_recover(tmp_path, capsys):
     assert topic_counts(tmp_path / "rec.mcap") == {t.name: 2 for t in C.TOPICS}
 
 
+def test_a_closed_pipe_ends_the_tool_quietly(tmp_path):
+    # `vortex-bag info FILE | head` used to end in "vortex-bag: error: [Errno 32] Broken pipe"
+    import subprocess
+    full = tmp_path / "full.mcap"
+    write_contract_bag(full, per_topic=2)
+    tool = Path(sys.executable).with_name("vortex-bag")
+    p = subprocess.Popen([str(tool), "info", str(full)], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE)
+    p.stdout.close()                            # the reader is gone before the first line
+    err = p.stderr.read().decode()
+    assert p.wait(timeout=60) == 1
+    assert err == "", err
+
+
 @pytest.mark.parametrize("argv, why", [
     ([], "required"),
     (["info"], "required"),

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from typing import Callable, Sequence
 
@@ -22,9 +23,15 @@ class ArgumentParser(argparse.ArgumentParser):
 def run_cli(prog: str, main: Callable[[Sequence[str] | None], int],
             argv: Sequence[str] | None = None) -> int:
     """Run ``main(argv)``; a ValueError (every domain error subclasses it) or OSError becomes
-    ``prog: error: <message>`` on stderr and exit code 2, never a traceback."""
+    ``prog: error: <message>`` on stderr and exit code 2, never a traceback. A closed pipe on
+    stdout (``| head``) ends the tool quietly with 1."""
     try:
         return main(argv)
+    except BrokenPipeError:
+        # the reader went away (``vortex-bag info FILE | head``): stop quietly, as cat does;
+        # stdout is pointed at /dev/null so that the interpreter's final flush cannot fail too
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
     except (ValueError, OSError) as exc:
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         print(f"{prog}: error: {msg}", file=sys.stderr)
