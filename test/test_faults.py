@@ -277,6 +277,48 @@ def test_a_stalled_lockstep_names_the_node_that_did_not_answer(request, tmp_path
     assert processes_in_domain(domain) == []
 
 
+def test_the_kill_switch_in_a_lockstep_run_zeroes_thrust_and_the_run_goes_on(request,
+                                                                            tmp_path):
+    """The operator's kill switch during a lockstep SIL run (path A, processes): the controller
+    answers every step with a zero wrench while it is on (it used to answer nothing, and the
+    lockstep stalled), the thrusters are at zero, and after the release the vehicle finishes
+    its path."""
+    from std_msgs.msg import Bool
+    domain = domain_for(request.node.nodeid)
+    bag = tmp_path / "kill.mcap"
+    p = start_sil(["--scenario", "path_a", "--record", bag, "--keep-run-dir"],
+                  sil_env(domain, tmp_path))
+    inj = Injector(domain)
+    kill = inj.node.create_publisher(Bool, C.KILL_SWITCH.name, C.KILL_SWITCH.qos)
+    try:
+        inj.wait_for_sim_time(10 * NS, timeout=90)
+        kill.publish(Bool(data=True))
+        inj.wait_for_sim_time(20 * NS)
+        kill.publish(Bool(data=False))
+        out, err = p.communicate(timeout=120)
+    finally:
+        inj.close()
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 0, err
+    assert " 0 lost" in out and "path finished after" in out, out
+    st = stats_of(run_dir_of(err))
+    forces = [(t / NS, forces_from_cdr(d, 8)) for _, _, t, d in read_raw(bag, [C.FORCES.name])]
+    zero = [t for t, f in forces if not np.any(f)]
+    # a stretch of zero thrust of about the 10 s between the two messages (as the nodes heard
+    # them: the recorder's log of the switch gives the sim times)
+    switched = [t / NS for _, _, t, _ in read_raw(bag, [C.KILL_SWITCH.name])]
+    assert len(switched) >= 2, switched
+    on, off = switched[-2], switched[-1]
+    assert 9.0 < on < off and 8.0 < off - on < 14.0, switched
+    inside = [f for t, f in forces if on + 0.1 < t < off - 0.1]
+    assert inside and not any(np.any(f) for f in inside), "thrust while killed"
+    assert any(np.any(f) for t, f in forces if t > off + 0.5), "no thrust after the release"
+    assert len(zero) >= 0.9 * (off - on) / (STEP_NS / NS)
+    # every step answered (the simulator's count), the controller's zeros included
+    assert st["controller"]["published"][C.WRENCH.name] >= st["simulator"]["published"][C.ODOMETRY.name] - 2
+
+
 def test_the_nodes_die_with_a_killed_launcher_and_the_bag_is_finalised(request, tmp_path):
     """kill -9 of vortex-sil (item 7): the nodes get SIGTERM from the kernel (parent-death
     signal) and stop; the recorder finalises the bag, left under the run's own name."""

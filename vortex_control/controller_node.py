@@ -78,7 +78,9 @@ class ControllerNode(VortexNode):
 
     While the kill switch is on or the operation mode is not AUTONOMOUS the controller commands
     nothing (in MANUAL an operator's tool publishes /control/wrench) and integrates nothing; it
-    starts again from the next pair after that, with no integration over the pause.
+    starts again from the next pair after that, with no integration over the pause. (With
+    ``pairing: exact``, lockstep SIL, a stop by kill switch or OFF answers each step with a zero
+    wrench, so that the simulation goes on; MANUAL has no place in a lockstep run.)
     """
 
     PARAMS = (*CONTROLLER_PARAMS, *FRAME_PARAMS)
@@ -228,6 +230,12 @@ class ControllerNode(VortexNode):
         t_ns = odo.t_ns if t_ns is None else t_ns
         if not self.operator.autonomous:
             self.last = None                  # nothing integrated over the pause
+            if self.exact and self.operator.stop_reason:
+                # lockstep SIL: the thrusters are off (kill switch, OFF), but the step is
+                # answered, with zero, so the simulated vehicle drifts on instead of the run
+                # stalling (in MANUAL the operator's wrench has no step to answer: not here)
+                self.publish(self.pub_wrench, self.encode_wrench(t_ns, [0.0] * 6))
+                self.answer(t_ns)
             return
         if self.last is not None:
             t_prev, out_prev = self.last
