@@ -62,8 +62,8 @@ def mission_figure(world: World, t: np.ndarray, eta: np.ndarray, nu: np.ndarray,
             k = min(int(np.searchsorted(t, ap.t)), len(t) - 1)
             a.plot(eta[k, 1], eta[k, 0], "o", mfc="none", mec="#d62728", ms=9, zorder=7)
             a.annotate(("touched " if ap.touched else "COLLISION ") + ap.name,
-                       (eta[k, 1], eta[k, 0]), textcoords="offset points", xytext=(8, 6),
-                       fontsize=8, color="#d62728")
+                       (eta[k, 1], eta[k, 0]), textcoords="offset points", xytext=(-8, 6),
+                       ha="right", fontsize=8, color="#d62728")   # (objects are labelled right)
     a.set_aspect("equal")
     a.set_xlabel("East [m]")
     a.set_ylabel("North [m]")
