@@ -36,6 +36,34 @@ def ros(request, monkeypatch):
     r.close()
 
 
+#: One test run at a time on a machine: the ROS tests choose their domains by name
+#: (test/rosutil.py), so two runs at once (two checkouts, or `scripts/test` twice) would hear
+#: each other's nodes and take each other's vortex-sil domain locks. A second run waits here.
+#: (/tmp, not $TMPDIR: every run on the machine must find the same file.)
+SUITE_LOCK = Path("/tmp/vortex-autonomy-tests.lock")
+
+
+def pytest_configure(config):
+    import fcntl
+    try:
+        f = open(SUITE_LOCK, "a+")
+    except OSError:                     # no writable /tmp: nothing to serialise against
+        return
+    try:
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        f.seek(0)
+        holder = f.read().strip() or "?"
+        print(f"another test run (PID {holder}) holds {SUITE_LOCK}: its ROS tests use the same "
+              "domains; waiting for it to finish", file=sys.stderr, flush=True)
+        fcntl.flock(f, fcntl.LOCK_EX)
+    f.seek(0)
+    f.truncate()
+    f.write(f"{os.getpid()}\n")
+    f.flush()
+    config._vortex_suite_lock = f       # held until the process exits
+
+
 def pytest_sessionfinish(session, exitstatus):
     """Whatever DDS left in /dev/shm (processes killed on purpose by the tests) goes."""
     from vortex_sim.sil import remove_unused_shm

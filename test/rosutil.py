@@ -14,7 +14,7 @@ from rclpy.signals import SignalHandlerOptions
 from vortex_msgs_py.node import make_executor
 
 #: Domains of these tests (test_recorder/test_replay use 150..229).
-DOMAINS = range(100, 150)
+DOMAINS = range(101, 150)   # (vortex-sil takes free domains from 1..100)
 
 
 def domain_for(nodeid: str) -> int:

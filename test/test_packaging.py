@@ -194,3 +194,18 @@ def test_the_pip_keys_are_defined_and_pinned():
         for os_name in ("debian", "ubuntu"):
             pkgs = defs[key][os_name]["pip"]["packages"]
             assert pkgs and all(p.lower() in pinned for p in pkgs), (key, os_name, pkgs)
+
+
+def test_a_second_test_run_waits_for_the_first():
+    # this session holds the suite lock (conftest.py): a second test run on the same machine
+    # says so and waits instead of sharing the ROS tests' domains with this one
+    code = ("import sys; sys.path.insert(0, 'test'); import conftest; "
+            "conftest.pytest_configure(None)")
+    p = subprocess.Popen([sys.executable, "-c", code], cwd=REPO, stderr=subprocess.PIPE,
+                         stdout=subprocess.DEVNULL, text=True)
+    try:
+        line = p.stderr.readline()
+    finally:
+        p.kill()
+        p.wait()
+    assert "another test run" in line and f"PID {os.getpid()}" in line, line
