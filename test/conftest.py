@@ -9,7 +9,11 @@ import pytest
 
 # Every ROS participant a test creates stays on loopback (before rclpy is imported anywhere).
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-os.environ.setdefault("ROS_LOG_DIR", tempfile.mkdtemp(prefix="vortex-test-ros-log-"))
+if "ROS_LOG_DIR" not in os.environ:
+    # (removed again when the session ends: one folder per run would pile up in /tmp)
+    _OWN_LOG_DIR = os.environ["ROS_LOG_DIR"] = tempfile.mkdtemp(prefix="vortex-test-ros-log-")
+else:
+    _OWN_LOG_DIR = None
 os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE",
                       str(Path(__file__).resolve().parents[1] / "config" / "fastdds.xml"))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -65,6 +69,13 @@ def pytest_configure(config):
 
 
 def pytest_sessionfinish(session, exitstatus):
-    """Whatever DDS left in /dev/shm (processes killed on purpose by the tests) goes."""
+    """Whatever DDS left in /dev/shm (processes killed on purpose by the tests) goes, and the
+    run's ROS log folder when every test passed."""
     from vortex_sim.sil import remove_unused_shm
     remove_unused_shm()
+    if _OWN_LOG_DIR is not None:
+        if exitstatus == 0:
+            import shutil
+            shutil.rmtree(_OWN_LOG_DIR, ignore_errors=True)
+        else:                            # kept for whoever looks into the failure
+            print(f"\nROS logs of this run: {_OWN_LOG_DIR}", file=sys.stderr)
