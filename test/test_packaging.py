@@ -199,6 +199,8 @@ def test_the_pip_keys_are_defined_and_pinned():
 def test_a_second_test_run_waits_for_the_first():
     # this session holds the suite lock (conftest.py): a second test run on the same machine
     # says so and waits instead of sharing the ROS tests' domains with this one
+    if not os.access("/tmp", os.W_OK):
+        pytest.skip("no writable /tmp: the runs are not serialised")
     code = ("import sys; sys.path.insert(0, 'test'); import conftest; "
             "conftest.pytest_configure(None)")
     p = subprocess.Popen([sys.executable, "-c", code], cwd=REPO, stderr=subprocess.PIPE,
