@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass, field
+from typing import Any, Iterator
 
 import numpy as np
 from mcap.reader import make_reader
@@ -27,6 +28,26 @@ _ZD_MODEL = CONTROL_STATE_NAMES.index("z_d")
 
 class BagDataError(ValueError):
     """The bag lacks what the metrics need (a topic, any common stamps) or is unreadable."""
+
+
+def _bag_messages(path: str | os.PathLike[str],
+                  topics: set[str] | None = None) -> Iterator[tuple[str, Any]]:
+    """(contract name, mcap message) of every message of ``path`` on ``topics`` (contract names,
+    recorded under any namespace; None: all), in log-time order. What the file or the mcap
+    reader raises becomes a one-line :class:`BagDataError` naming the file (what the caller
+    does with a message is its own)."""
+    try:
+        with open(path, "rb") as fh:
+            for _schema, channel, msg in make_reader(fh).iter_messages(
+                    topics=None if topics is None else C.AnyNamespace(topics),
+                    log_time_order=True):
+                yield C.key_of(channel.topic), msg
+    except OSError as exc:
+        raise BagDataError(f"{path}: cannot read ({exc.strerror})") from None
+    except Exception as exc:  # noqa: BLE001 - the mcap reader raises assorted types
+        if isinstance(exc, ValueError):
+            raise BagDataError(f"{path}: {exc}") from None
+        raise BagDataError(f"{path}: not a readable MCAP file ({type(exc).__name__}: {exc})") from None
 
 
 @dataclass
@@ -99,23 +120,14 @@ def read_topics(path: str | os.PathLike[str]) -> BagTopics:
     empty; a message the nodes would refuse is left out (counted as ``rejected``). A file that
     is not a readable MCAP bag is a :class:`BagDataError`."""
     b = BagTopics()
-    try:
-        with open(path, "rb") as fh:
-            for _schema, channel, msg in make_reader(fh).iter_messages(log_time_order=True):
-                topic = C.key_of(channel.topic)     # (recorded under any namespace)
-                b.counts[topic] = b.counts.get(topic, 0) + 1
-                try:
-                    _take(b, topic, msg)
-                except MessageError:
-                    # what the nodes refused (a recorded fault, another publisher's bad input)
-                    # is left out of the series, as the nodes left it out of the run
-                    b.counts["rejected"] = b.counts.get("rejected", 0) + 1
-    except OSError as exc:
-        raise BagDataError(f"{path}: cannot read ({exc.strerror})") from None
-    except Exception as exc:  # noqa: BLE001 - the mcap reader raises assorted types
-        if isinstance(exc, ValueError):
-            raise BagDataError(f"{path}: {exc}") from None
-        raise BagDataError(f"{path}: not a readable MCAP file ({type(exc).__name__}: {exc})") from None
+    for topic, msg in _bag_messages(path):
+        b.counts[topic] = b.counts.get(topic, 0) + 1
+        try:
+            _take(b, topic, msg)
+        except MessageError:
+            # what the nodes refused (a recorded fault, another publisher's bad input)
+            # is left out of the series, as the nodes left it out of the run
+            b.counts["rejected"] = b.counts.get("rejected", 0) + 1
     return b
 
 
@@ -184,21 +196,29 @@ def read_odometry(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray,
     """(t (N,) [s], eta (N, 6), nu (N, 6)) of the /odometry of a bag, one row per stamp (a resent
     first step once), in stamp order."""
     odom: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-    try:
-        with open(path, "rb") as fh:
-            for _s, _c, msg in make_reader(fh).iter_messages(
-                    topics=C.AnyNamespace({C.ODOMETRY.name})):
-                o = odometry_from_cdr(msg.data)
-                odom[o.t_ns] = (o.eta, o.nu)
-    except OSError as exc:
-        raise BagDataError(f"{path}: cannot read ({exc.strerror})") from None
-    except Exception as exc:  # noqa: BLE001 - the mcap reader raises assorted types
-        raise BagDataError(f"{path}: not a readable MCAP file ({type(exc).__name__}: {exc})") from None
+    for _topic, msg in _bag_messages(path, {C.ODOMETRY.name}):
+        try:
+            o = odometry_from_cdr(msg.data)
+        except MessageError:
+            continue                  # (what the nodes refused is not the vehicle's track)
+        odom[o.t_ns] = (o.eta, o.nu)
     if not odom:
         raise BagDataError(f"{path}: no {C.ODOMETRY.name} messages")
     stamps = sorted(odom)
     return (np.array(stamps) / 1e9, np.array([odom[k][0] for k in stamps]),
             np.array([odom[k][1] for k in stamps]))
+
+
+def read_detections(path: str | os.PathLike[str]) -> list[tuple[float, np.ndarray]]:
+    """(t [s], (k, 4) rows of :func:`~vortex_msgs_py.convert.pose_array_from_msg`) of every
+    /perception/obstacles message of a bag."""
+    from vortex_msgs_py.convert import pose_array_from_msg
+    out = []
+    for _topic, msg in _bag_messages(path, {C.PERCEPTION_OBSTACLES.name}):
+        t_ns, rows = pose_array_from_msg(deserialize_message(msg.data,
+                                                            C.PERCEPTION_OBSTACLES.msg_type))
+        out.append((t_ns / 1e9, rows))
+    return out
 
 
 def read_track(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]:
@@ -246,17 +266,9 @@ class MissionRun:
 def read_mission(path: str | os.PathLike[str]) -> MissionRun:
     """The supervisor topics of a bag (every message, in log-time order)."""
     wanted = {C.MISSION_STATE.name: [], C.RISK_STATE.name: [], C.CONTROL_MODE.name: []}
-    try:
-        with open(path, "rb") as fh:
-            for _s, channel, msg in make_reader(fh).iter_messages(topics=C.AnyNamespace(wanted),
-                                                                  log_time_order=True):
-                key = C.key_of(channel.topic)
-                m = deserialize_message(msg.data, C.TOPICS_BY_NAME[key].msg_type)
-                wanted[key].append((msg.log_time / 1e9, m.data))
-    except OSError as exc:
-        raise BagDataError(f"{path}: cannot read ({exc.strerror})") from None
-    except Exception as exc:  # noqa: BLE001 - the mcap reader raises assorted types
-        raise BagDataError(f"{path}: not a readable MCAP file ({type(exc).__name__}: {exc})") from None
+    for key, msg in _bag_messages(path, set(wanted)):
+        m = deserialize_message(msg.data, C.TOPICS_BY_NAME[key].msg_type)
+        wanted[key].append((msg.log_time / 1e9, m.data))
     return MissionRun(states=wanted[C.MISSION_STATE.name], risk=wanted[C.RISK_STATE.name],
                       modes=wanted[C.CONTROL_MODE.name])
 

@@ -56,36 +56,19 @@ def _main(argv: Sequence[str] | None) -> int:
     t = eta = None
     detections, approaches = [], []
     if a.bag:
-        from .bag_metrics import read_track
+        from .bag_metrics import read_detections, read_track
         from .shapes import load_hull
         from .sil_summary import format_approaches
         t, eta = read_track(a.bag)
         approaches = hull_clearances(world, load_hull(), t, eta)
         print("\n".join(format_approaches(approaches)))
-        detections = _detections(a.bag)
+        detections = read_detections(a.bag)
     if a.png:
         from .plots import save
         from .world_plot import course_figure
         save(course_figure(world, t, eta, detections, approaches=approaches), a.png)
         print(f"{PROG}: figure {a.png}")
     return 0
-
-
-def _detections(bag: str) -> list:
-    """(t [s], (k, 4)) of every /perception/obstacles message of a bag."""
-    from mcap.reader import make_reader
-    from rclpy.serialization import deserialize_message
-
-    from vortex_msgs_py import contract as C
-    from vortex_msgs_py.convert import pose_array_from_msg
-    out = []
-    with open(bag, "rb") as fh:
-        for _s, _c, msg in make_reader(fh).iter_messages(
-                topics=C.AnyNamespace({C.PERCEPTION_OBSTACLES.name})):
-            t_ns, rows = pose_array_from_msg(deserialize_message(msg.data,
-                                                                C.PERCEPTION_OBSTACLES.msg_type))
-            out.append((t_ns / 1e9, rows))
-    return out
 
 
 def main(argv: Sequence[str] | None = None) -> int:
