@@ -34,7 +34,17 @@ def one(scenario, *, composed: bool, real_time: bool = False, duration: float | 
     lost = sum(max(p - n, 0) for p, n in losses.values())
     total = sum(n for _, n in losses.values())
     sim["chain_latency_us"] = chain_latency_us(r)
-    return sim, wall, lost, total
+    return sim, wall, lost, total, r.stats
+
+
+#: The nodes of the robot's control chain, whose CPU share matters on the Odroid.
+CHAIN_NODES = ("guidance", "controller", "thrust_allocator")
+
+
+def cpu_per_node(stats: dict) -> dict[str, tuple[float, float]]:
+    """node -> (CPU of its process over the run, CPU since its first input) [s]."""
+    return {n: (st.get("process_cpu_s") or 0.0, st.get("process_cpu_since_first_input_s") or 0.0)
+            for n, st in sorted(stats.items()) if "process_cpu_s" in st}
 
 
 def main() -> None:
@@ -49,10 +59,14 @@ def main() -> None:
     print(f"scenario {sc.name}; {os.cpu_count()} cores; {args.runs} runs per mode\n")
     print(f"{'lockstep mode':<24}{'RTF median':>11}{'min':>8}{'max':>8}{'steps/s':>9}"
           f"{'wall/run':>10}{'lost':>7}{'recorded':>10}")
+    per_step: list[dict[str, float]] = []
     for composed in (False, True):
         rtf, walls, lost, total, steps = [], [], 0, 0, []
         for _ in range(args.runs):
-            sim, wall, l, n = one(sc, composed=composed)
+            sim, wall, l, n, stats = one(sc, composed=composed)
+            if not composed:
+                per_step.append({k: v[1] / sim["steps"] * 1e6
+                                 for k, v in cpu_per_node(stats).items()})
             rtf.append(sim["real_time_factor"])
             steps.append(sim["steps"] / sim["wall_time_s"])
             walls.append(wall)
@@ -64,7 +78,14 @@ def main() -> None:
               f"{total:>10}")
     print("\n(RTF: simulated time / wall time of the stepping; wall/run adds start-up, "
           "shut-down and reading the bag)")
-    sim, wall, lost, total = one(sc, composed=False, real_time=True, duration=args.real_time_s)
+    print("\nCPU per lockstep step, processes, since each node's first input (median of the "
+          "runs) [us]:")
+    nodes = sorted(per_step[0])
+    print("  " + "  ".join(f"{n:>16}" for n in nodes) + f"{'all':>10}")
+    med = {n: statistics.median(d[n] for d in per_step) for n in nodes}
+    print("  " + "  ".join(f"{med[n]:>16.0f}" for n in nodes) + f"{sum(med.values()):>10.0f}")
+    sim, wall, lost, total, stats = one(sc, composed=False, real_time=True,
+                                        duration=args.real_time_s)
     print(f"\nreal time, processes, {args.real_time_s:g} s of sim time; recorder lost {lost} of "
           f"{total}")
     for name, lat in (("odometry -> thruster command (sim publishes -> allocator publishes)",
@@ -72,6 +93,17 @@ def main() -> None:
                       ("round trip (sim publishes -> sim receives the forces)", sim["latency_us"])):
         print(f"  {name:<70} median {lat['median']:6.0f} us  p99 {lat['p99']:6.0f} us  "
               f"max {lat['max']:6.0f} us  ({lat['n']} steps)")
+    cpu = cpu_per_node(stats)
+    span = sim["sim_time_s"]
+    print(f"\nCPU share of one core in real time at 50 Hz ({span:.1f} s; 'with start-up': the "
+          "process's whole CPU time over the same span):")
+    for n in CHAIN_NODES:
+        if n in cpu:
+            print(f"  {n:<18} {100 * cpu[n][1] / span:5.1f} %   with start-up "
+                  f"{100 * cpu[n][0] / span:5.1f} %")
+    chain = [cpu[n] for n in CHAIN_NODES if n in cpu]
+    print(f"  {'together':<18} {100 * sum(c[1] for c in chain) / span:5.1f} %   with start-up "
+          f"{100 * sum(c[0] for c in chain) / span:5.1f} %")
 
 
 if __name__ == "__main__":

@@ -13,11 +13,11 @@ import numpy as np
 from geometry_msgs.msg import PoseStamped
 from rclpy.serialization import deserialize_message, serialize_message
 
-from .contract import DEFAULT_FRAMES, MAX_REFERENCE, Frames
+from .contract import DEFAULT_FRAMES, Frames
 from .convert import (CONTROL_STATE_NAMES, NS, REFERENCE_NAMES, MessageError, OdometryState,
-                      _bounded, _check_odometry, _finite, control_state_msg, euler_from_quaternion, forces_msg,
-                      odometry_msg, quaternion_from_euler, reference_msg, reference_pose_msg,
-                      wrench_msg)
+                      _check_odometry, _finite, check_reference_values, control_state_msg,
+                      euler_from_quaternion, forces_msg, odometry_msg, quaternion_from_euler,
+                      reference_from_msg, reference_msg, reference_pose_msg, wrench_msg)
 
 
 # ----------------------------------------------------------------------------- raw CDR fast paths
@@ -150,8 +150,10 @@ class _ReferenceLayout:
 _reference_layout = functools.lru_cache(maxsize=8)(_ReferenceLayout)
 
 
-def reference_from_cdr(buf, *, frames: Frames = DEFAULT_FRAMES) -> tuple[int, np.ndarray]:
-    """:func:`reference_from_msg` of a serialized /guidance/reference JointState (bytes)."""
+def reference_from_cdr(buf, *, frames: Frames = DEFAULT_FRAMES,
+                       legacy: bool = False) -> tuple[int, np.ndarray]:
+    """:func:`reference_from_msg` of a serialized /guidance/reference JointState (bytes);
+    ``legacy`` as there (a bag's reference without the state: decoded the slow way)."""
     lay = _reference_layout(frames)
     n = len(REFERENCE_NAMES)
     try:
@@ -160,14 +162,25 @@ def reference_from_cdr(buf, *, frames: Frames = DEFAULT_FRAMES) -> tuple[int, np
         if frame != frames.world:
             raise MessageError(f"reference: frame must be {frames.world}, got '{frame}'")
         if _align(off, 4) != lay.start or not lay.names_match(buf):
+            if legacy:
+                return _legacy_reference(buf, frames)
             raise MessageError("reference: names do not match the contract")
         values = struct.unpack_from(f"<{n}d", buf, _align(lay.end + 4, 8))
     except (struct.error, ValueError) as exc:
         if isinstance(exc, MessageError):
             raise
         raise MessageError("reference: truncated message") from None
-    _bounded(values, MAX_REFERENCE, "reference")
+    check_reference_values(values)
     return sec * NS + nsec, np.array(values)
+
+
+def _legacy_reference(buf, frames: Frames) -> tuple[int, np.ndarray]:
+    from sensor_msgs.msg import JointState
+    try:
+        m = deserialize_message(bytes(buf), JointState)
+    except Exception:                     # rclpy's deserializer raises its own error types
+        raise MessageError("reference: not a sensor_msgs/JointState") from None
+    return reference_from_msg(m, frames=frames, legacy=True)
 
 
 _WRENCH = struct.Struct("<6d")

@@ -159,6 +159,7 @@ class VortexNode(Node):
         self._reported_rejects: Counter[str] = Counter()
         self._last_reason: dict[str, str] = {}
         self._callback_ns: deque[int] = deque(maxlen=8192)
+        self._cpu_first_input_s: float | None = None   # process CPU at the first input [s]
         self.last_status: tuple[int, str] | None = None
         if self.DIAGNOSTICS:
             from rclpy.clock import Clock, ClockType
@@ -243,6 +244,8 @@ class VortexNode(Node):
         heard, durations, clock = self._heard, self._callback_ns, time.perf_counter_ns
 
         def counted(msg: Any) -> None:
+            if self._cpu_first_input_s is None:
+                self._cpu_first_input_s = time.process_time()
             self.received[name] += 1
             t0 = clock()
             if watched:
@@ -410,11 +413,19 @@ class VortexNode(Node):
 
     # --------------------------------------------------------------- stats
     def stats(self) -> dict[str, Any]:
-        """Counters of this node: published, received and rejected per topic/kind."""
+        """Counters of this node: published, received and rejected per topic/kind; and the CPU
+        time its process has used so far, user + system [s] (``process_cpu_s``: the node's own
+        when it runs alone in its process, the whole process's when composed), and the part of
+        it since the node's first input arrived (``process_cpu_since_first_input_s``: without
+        the start-up)."""
+        cpu = time.process_time()
         return {"node": self.get_name(), "published": dict(self.published),
                 "received": dict(self.received), "rejected": dict(self.rejected),
                 "answered": self.answered, "last_answered_ns": self.last_answered_ns,
-                "clock_jumps": self.clock_jumps}
+                "clock_jumps": self.clock_jumps,
+                "process_cpu_s": round(cpu, 4),
+                "process_cpu_since_first_input_s": None if self._cpu_first_input_s is None else
+                round(cpu - self._cpu_first_input_s, 4)}
 
     def write_stats(self) -> None:
         """Write :meth:`stats` to ``$VORTEX_STATS_DIR/<node>.json`` if that variable is set."""

@@ -141,7 +141,7 @@ def _take(b: BagTopics, topic: str, msg) -> None:
         o = odometry_from_cdr(msg.data)
         b.odom[o.t_ns] = (o.eta, o.nu)
     elif topic == C.REFERENCE.name:
-        t_ns, v = reference_from_cdr(msg.data)
+        t_ns, v = reference_from_cdr(msg.data, legacy=True)   # (older bags: no state in it)
         b.ref[t_ns] = v
     elif topic == C.CONTROL_STATE.name:
         m = deserialize_message(msg.data, C.CONTROL_STATE.msg_type)
