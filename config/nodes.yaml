@@ -68,6 +68,7 @@
   ros__parameters:
     odometry_timeout_s: 0.5         # odometry further than this from the node clock is rejected [s]
     control_period_s: 0.02          # the odometry period (step of the DP reference model) [s]
+    reference_pose_period_s: 0.1    # /guidance/reference_pose for display at 10 Hz; 0 = 50 Hz
     pairing: newest                 # newest fresh input (robot); vortex-sil sets exact (lockstep)
 
 /**/controller:

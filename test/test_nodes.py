@@ -42,8 +42,8 @@ class Feeder(Node):
         self.got: dict[str, list] = {t.name: [] for t in C.TOPICS}
         self.got_at: dict[str, list] = {t.name: [] for t in C.TOPICS}   # sim time [ns] when heard
         self.t_ns = 0
-        for t in (C.SEGMENTS, C.PATH, C.REFERENCE, C.WRENCH, C.FORCES, C.ODOMETRY, C.HEALTH,
-                  C.PWM):
+        for t in (C.SEGMENTS, C.PATH, C.REFERENCE, C.REFERENCE_POSE, C.WRENCH, C.FORCES,
+                  C.ODOMETRY, C.HEALTH, C.PWM):
             self.create_subscription(t.msg_type, t.name, self._keeper(t.name), C.reader_qos(t))
 
     def _keeper(self, name):
@@ -144,6 +144,31 @@ def test_guidance_rejects_bad_odometry_and_answers_good(ros, guidance_graph, cap
     warnings = [ln for ln in err.splitlines() if "rejected odometry" in ln]
     assert 1 <= len(warnings) <= 3, warnings
     assert any("stale" in ln for ln in warnings) or any("NaN" in ln for ln in warnings)
+
+
+def test_the_reference_carries_its_odometry_and_the_display_pose_comes_at_10_hz(ros,
+                                                                              guidance_graph):
+    """Each reference carries the odometry it answers (what the controller acts on); the
+    display pose comes with the first reference of each 0.1 s (reference_pose_period_s) and is
+    the reference's eta_d."""
+    _, gd, feed = guidance_graph
+    eta, nu = (0.1, -0.05, 1.2, 0.01, -0.02, 0.2), (0.3, 0.01, -0.02, 0.0, 0.01, 0.05)
+    for k in range(12):                                  # 10.00 .. 10.22 s, 20 ms apart
+        feed.odometry(10 * NS + k * 20_000_000, eta, nu)
+        assert ros.spin_until(lambda: len(feed.got[C.REFERENCE.name]) == k + 1)
+    refs = [V.reference_from_msg(m) for m in feed.got[C.REFERENCE.name]]
+    for t, v in refs:
+        np.testing.assert_allclose(v[V.REFERENCE_ETA], eta, atol=1e-12)   # (via a quaternion)
+        np.testing.assert_array_equal(v[V.REFERENCE_NU], nu)
+    ros.spin_for(0.1)
+    poses = feed.got[C.REFERENCE_POSE.name]
+    stamps = [p.header.stamp.sec * NS + p.header.stamp.nanosec for p in poses]
+    assert stamps == [10 * NS, 10 * NS + 100_000_000, 10 * NS + 200_000_000], stamps
+    by_stamp = dict(refs)
+    for p, t in zip(poses, stamps):
+        v = by_stamp[t]
+        assert (p.pose.position.x, p.pose.position.y) == (v[V.reference_index("x_d")],
+                                                          v[V.reference_index("y_d")])
 
 
 def test_guidance_rejects_old_odometry_and_answers_a_resent_one_again(ros, guidance_graph):

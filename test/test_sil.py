@@ -100,10 +100,12 @@ def test_one_answer_per_step(run):
     assert steps > 1000
     # The first step is resent if the chain did not answer it in 0.5 s (discovery), so a
     # stream may have a copy or two of it, never more.
-    for t in (C.ODOMETRY, C.REFERENCE, C.REFERENCE_POSE, C.WRENCH, C.CONTROL_STATE, C.FORCES):
+    for t in (C.ODOMETRY, C.REFERENCE, C.WRENCH, C.CONTROL_STATE, C.FORCES):
         assert steps <= counts[t.name] <= steps + 3, (t.name, counts[t.name], steps)
-    # /clock every 0.1 s of sim time (clock_period_s), i.e. every 5th step
+    # /clock every 0.1 s of sim time (clock_period_s), i.e. every 5th step; the display pose
+    # too (reference_pose_period_s), the first reference of each 0.1 s, stamped on the period
     assert abs(counts[C.CLOCK.name] - steps / 5) <= 3, counts[C.CLOCK.name]
+    assert abs(counts[C.REFERENCE_POSE.name] - steps / 5) <= 3, counts[C.REFERENCE_POSE.name]
     assert counts[C.WAYPOINTS.name] == counts[C.SEGMENTS.name] == counts[C.PATH.name] == 1
 
 

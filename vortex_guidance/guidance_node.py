@@ -39,6 +39,9 @@ GUIDANCE_PARAMS = (
           "rejected (older: stale; ahead: from the future) [s]", low=0.001, high=60.0),
     Param("control_period_s", 0.02, "the odometry period: the step of the DP reference model [s]",
           low=1e-3, high=1.0),
+    Param("reference_pose_period_s", 0.1, "/guidance/reference_pose (for display) at the first "
+          "reference in each period of this much odometry time [s]; 0 = with every reference",
+          low=0.0, high=60.0),
     PAIRING,
 )
 
@@ -88,6 +91,10 @@ class GuidanceNode(VortexNode):
         self.encode_ref = reference_encoder(self.frame_ids).encode
         self.encode_pose = reference_pose_encoder(self.frame_ids)
         self.pub_pose = self.publisher(C.REFERENCE_POSE)
+        # the display pose at a display rate, not with every reference: at 50 Hz it was one
+        # delivery of twelve a step, to a recorder that has the same numbers in the reference
+        self.pose_period_ns = max(int(round(p["reference_pose_period_s"] * 1e9)), 1)
+        self.pose_tick = -1                  # the period of the last pose published
         self.pub_status = self.publisher(C.PATH_STATUS)
         self.status: str | None = None
         self.subscribe(C.SEGMENTS, self.on_segments)
@@ -100,6 +107,7 @@ class GuidanceNode(VortexNode):
     def on_clock_jump_back(self, now_ns: int) -> None:
         self.last = None              # the path variable stays where it is; it is not a time
         self.pending = None
+        self.pose_tick = -1
 
     # ----------------------------------------------------------------- inputs
     def on_segments(self, msg) -> None:
@@ -213,8 +221,11 @@ class GuidanceNode(VortexNode):
         self.last_ref = self.encode_ref(odo.t_ns, values)
         self.publish(self.pub_ref, self.last_ref)
         self.answer(odo.t_ns)
-        xd, yd, psid = r.eta_d.tolist()
-        self.publish(self.pub_pose, self.encode_pose(odo.t_ns, xd, yd, out.z_d, psid))
+        tick = odo.t_ns // self.pose_period_ns
+        if tick != self.pose_tick:
+            self.pose_tick = tick
+            xd, yd, psid = r.eta_d.tolist()
+            self.publish(self.pub_pose, self.encode_pose(odo.t_ns, xd, yd, out.z_d, psid))
         status = C.PATH_FINISHED if out.finished else C.PATH_FOLLOWING
         if status != self.status:
             self.status = status

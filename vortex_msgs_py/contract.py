@@ -204,7 +204,10 @@ PATH_STATUS = Topic("guidance/status", "std_msgs/msg/String", QOS_STATE, "on cha
                     "once the reference is at the last waypoint (s = n)", "guidance",
                     ("waypoint_source", "recorder"))
 REFERENCE_POSE = Topic("guidance/reference_pose", "geometry_msgs/msg/PoseStamped", QOS_STREAM,
-                       "50 Hz", "odom", "m, rad", "eta_d = (x_d, y_d, z_d, psi_d) for display",
+                       "10 Hz of odometry time (guidance reference_pose_period_s): the first "
+                       "reference in each period", "odom", "m, rad",
+                       "eta_d = (x_d, y_d, z_d, psi_d) for display (every reference carries "
+                       "them at 50 Hz)",
                        "guidance", ("recorder",))
 CONTROL_MODE = Topic("supervisor/control_mode", "std_msgs/msg/String", QOS_STATE_LOG,
                      "on change (latched)", "-", "-", "MANEUVER, DP or RISK_DP (Fig. 5.4)",
