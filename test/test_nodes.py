@@ -310,10 +310,31 @@ def test_controller_rejects_bad_input_and_answers_each_reference(ros):
 
 
 # ----------------------------------------------------------------------------- allocator
+def test_the_watchdog_is_checked_on_every_clock_update(ros):
+    """In simulation the allocator checks its watchdog on each update of its node clock (a jump
+    callback of the clock, fed by the clock's own /clock subscription; no second /clock
+    subscription): one check per /clock message, however fast they come, and a clock going
+    back is checked too."""
+    alloc = ros.add(ThrustAllocatorNode(context=ros.context, parameter_overrides=EXACT))
+    feed = ros.add(Feeder(ros.context))
+    assert matched(ros, feed, C.CLOCK)
+    assert feed.pub[C.CLOCK.name].get_subscription_count() == 1       # the TimeSource's only
+    checks: list[int] = []
+    real = alloc.check_watchdog
+    alloc.check_watchdog = lambda: (checks.append(alloc.now_ns()), real())[1]
+    stamps = [NS + k * 20_000_000 for k in range(10)] + [NS // 2]
+    for t in stamps:
+        feed.clock(t)
+        assert clock_reaches(ros, alloc, t) if t > NS // 2 else ros.spin_until(
+            lambda: alloc.get_clock().now().nanoseconds == t)
+        assert ros.spin_until(lambda: checks and checks[-1] == t), (checks[-3:], t)
+    assert checks == stamps
+
+
 def test_allocator_rejects_nan_wrench_and_watchdog_zeroes_thrust(ros):
     alloc = ros.add(ThrustAllocatorNode(context=ros.context, parameter_overrides=EXACT))
     feed = ros.add(Feeder(ros.context))
-    assert matched(ros, feed, C.WRENCH) and matched(ros, feed, C.CLOCK, 2)
+    assert matched(ros, feed, C.WRENCH) and matched(ros, feed, C.CLOCK)
     step = 20_000_000
     tau = [10.0, 0.0, 5.0, 0.0, 0.0, 1.0]
     t = NS
@@ -375,7 +396,7 @@ def test_kill_switch_zeroes_thrust_at_once_and_holds_through_valid_wrenches(ros)
     alloc = ros.add(ThrustAllocatorNode(context=ros.context, parameter_overrides=EXACT))
     feed = ros.add(Feeder(ros.context))
     assert matched(ros, feed, C.WRENCH) and matched(ros, feed, C.KILL_SWITCH)
-    assert matched(ros, feed, C.OPERATION_MODE) and matched(ros, feed, C.CLOCK, 2)
+    assert matched(ros, feed, C.OPERATION_MODE) and matched(ros, feed, C.CLOCK)
     tau = [10.0, 0.0, 5.0, 0.0, 0.0, 1.0]
     forces = lambda: [V.forces_from_msg(m, 8) for m in feed.got[C.FORCES.name]]  # noqa: E731
     t = _allocate_steps(ros, feed, alloc, NS, tau, 5)
@@ -411,7 +432,7 @@ def test_allocator_takes_health_reports_within_one_step(ros, vehicle):
     alloc = ros.add(ThrustAllocatorNode(context=ros.context, parameter_overrides=SIM_TIME))
     feed = ros.add(Feeder(ros.context))
     assert matched(ros, feed, C.WRENCH) and matched(ros, feed, C.HEALTH)
-    assert matched(ros, feed, C.CLOCK, 2)
+    assert matched(ros, feed, C.CLOCK)
     feed.clock(NS)
     assert clock_reaches(ros, alloc, NS)
     core = ThrustAllocator.from_params(vehicle.thrusters, dof_weights="range",
@@ -646,8 +667,8 @@ def test_the_contract_says_who_publishes_and_subscribes(ros, tmp_path):
     for t in C.TOPICS:
         assert endpoints(t, "pub") == set(t.any_publishers) & names, t.name
         subs = endpoints(t, "sub")
-        if t is C.CLOCK:                 # every node with use_sim_time takes /clock
-            assert {"thrust_allocator", "recorder"} <= subs, subs
+        if t is C.CLOCK:                 # every node with use_sim_time takes /clock; built
+            assert subs == {"recorder"}, subs   # here without it, only the recorder (records it)
         else:
             assert subs == set(t.subscribers), (t.name, subs)
     for n in built:

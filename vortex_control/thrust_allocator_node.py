@@ -6,7 +6,8 @@ from __future__ import annotations
 
 import time
 
-from rclpy.clock import Clock, ClockType
+from rclpy.clock import Clock, ClockType, JumpThreshold
+from rclpy.duration import Duration
 
 from vortex_common.latency import StampRing
 from vortex_msgs_py import contract as C
@@ -68,9 +69,9 @@ class ThrustAllocatorNode(VortexNode):
     commands to :class:`~vortex_control.failure_detector.FailureDetector` and reports what it
     finds under its own name (latched until the node restarts).
 
-    The watchdog runs on the node clock: on every /clock message in simulation (so it acts
-    within the timeout of sim time however fast the simulation runs) and on a 20 ms steady
-    timer on the robot. When no valid wrench arrived for ``watchdog_timeout_s`` it publishes
+    The watchdog runs on the node clock: on every update of it in simulation (a jump callback
+    of the clock, called from its /clock subscription; so it acts within the timeout of sim
+    time however fast the simulation runs) and on a 20 ms steady timer on the robot. When no valid wrench arrived for ``watchdog_timeout_s`` it publishes
     zero forces, then again every ``watchdog_period_s`` until wrenches come back. Wrenches with
     NaN/inf, another frame or a stamp further than the timeout from the node clock are
     rejected and do not feed the watchdog; a node clock that jumps back restarts its count.
@@ -114,7 +115,13 @@ class ThrustAllocatorNode(VortexNode):
         self.subscribe(C.WRENCH, self.on_wrench, raw=True, latest=latest)
         self.subscribe(C.HEALTH, self.on_health)
         self.subscribe(C.ODOMETRY, self.on_odometry, raw=True, latest=latest)
-        self.subscribe(C.CLOCK, lambda _msg: self.check_watchdog())
+        # The watchdog on every /clock of simulation: as a jump callback of the node clock,
+        # which the clock's own /clock subscription (TimeSource) calls on each update, rather
+        # than through a second /clock subscription (one delivery every clock tick fewer).
+        self._clock_jumps = self.get_clock().create_jump_callback(
+            JumpThreshold(min_forward=Duration(nanoseconds=1),
+                          min_backward=Duration(nanoseconds=-1), on_clock_change=True),
+            post_callback=self._on_clock)
         self.kill_events = 0
         self.operator = OperatorState(self, self.on_operator)
         self._allocated = self._saturated = 0          # this diagnostics period
@@ -197,6 +204,12 @@ class ThrustAllocatorNode(VortexNode):
         if self.last_wrench_ns is not None:
             self.last_wrench_ns = now_ns      # the watchdog counts from the new time
         self.last_zero_ns = 0
+
+    def _on_clock(self, _jump) -> None:
+        try:
+            self.check_watchdog()
+        except Exception as exc:  # noqa: BLE001 - it runs inside rcl's clock update: report
+            self.reject("clock", f"watchdog check failed: {type(exc).__name__}: {exc}")
 
     def check_watchdog(self) -> None:
         now = self.now_ns()
