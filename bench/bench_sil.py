@@ -2,6 +2,11 @@
 composed), odometry -> thruster-command latency across the node chain in real time, and
 messages the recorder lost.
 
+Also: messages delivered per step, the CPU each node's process spends per lockstep step, and
+the CPU share of the robot's chain (guidance, controller, allocator) in real time at 50 Hz,
+from the CPU times the nodes write into their stats; and the time of a fixed pure-Python loop,
+so that figures taken on a busier (shared) machine can be told apart.
+
 Run:  .venv/bin/python bench/bench_sil.py [--runs N] [--scenario path_a] [--real-time-s 20]
 Prints numbers; asserts nothing. ROS_DOMAIN_ID and loopback discovery are set as vortex-sil
 sets them.
@@ -47,6 +52,19 @@ def cpu_per_node(stats: dict) -> dict[str, tuple[float, float]]:
             for n, st in sorted(stats.items()) if "process_cpu_s" in st}
 
 
+def calibration_s() -> float:
+    """Best of three of a fixed pure-Python loop [s]: the machine's speed at the moment (a VM
+    shared with other work runs it 1.5x slower at times)."""
+    best = float("inf")
+    for _ in range(3):
+        t0 = time.perf_counter()
+        s = 0
+        for i in range(10_000_000):
+            s += i
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--runs", type=int, default=3, help="runs per mode (default 3)")
@@ -56,10 +74,12 @@ def main() -> None:
     args = ap.parse_args()
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     sc = load_scenario(args.scenario)
-    print(f"scenario {sc.name}; {os.cpu_count()} cores; {args.runs} runs per mode\n")
+    print(f"scenario {sc.name}; {os.cpu_count()} cores; {args.runs} runs per mode; machine "
+          f"speed: {calibration_s():.2f} s for a pure-Python loop of 1e7 additions\n")
     print(f"{'lockstep mode':<24}{'RTF median':>11}{'min':>8}{'max':>8}{'steps/s':>9}"
           f"{'wall/run':>10}{'lost':>7}{'recorded':>10}")
     per_step: list[dict[str, float]] = []
+    deliveries: list[float] = []
     for composed in (False, True):
         rtf, walls, lost, total, steps = [], [], 0, 0, []
         for _ in range(args.runs):
@@ -67,6 +87,8 @@ def main() -> None:
             if not composed:
                 per_step.append({k: v[1] / sim["steps"] * 1e6
                                  for k, v in cpu_per_node(stats).items()})
+                deliveries.append(sum(sum(st.get("received", {}).values())
+                                      for st in stats.values()) / sim["steps"])
             rtf.append(sim["real_time_factor"])
             steps.append(sim["steps"] / sim["wall_time_s"])
             walls.append(wall)
@@ -78,6 +100,8 @@ def main() -> None:
               f"{total:>10}")
     print("\n(RTF: simulated time / wall time of the stepping; wall/run adds start-up, "
           "shut-down and reading the bag)")
+    print(f"\nmessages delivered per lockstep step (every subscription of every node, the "
+          f"recorder's included): {statistics.median(deliveries):.2f}")
     print("\nCPU per lockstep step, processes, since each node's first input (median of the "
           "runs) [us]:")
     nodes = sorted(per_step[0])
@@ -104,6 +128,7 @@ def main() -> None:
     chain = [cpu[n] for n in CHAIN_NODES if n in cpu]
     print(f"  {'together':<18} {100 * sum(c[1] for c in chain) / span:5.1f} %   with start-up "
           f"{100 * sum(c[0] for c in chain) / span:5.1f} %")
+    print(f"\nmachine speed at the end: {calibration_s():.2f} s for the same loop")
 
 
 if __name__ == "__main__":

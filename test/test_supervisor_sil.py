@@ -132,11 +132,20 @@ def test_an_obstacle_makes_it_slow_down_and_hold_and_the_mission_completes(tmp_p
     k = np.array([i for i, s in enumerate(stamps) if int(s) in truth])
     inside = np.array([in_zone(run.eta[i], truth[int(stamps[i])]) for i in k])
     assert inside.any()
-    speed = np.hypot(run.nu[k, 0], run.nu[k, 1])
-    first = int(np.argmax(inside))
-    settled = inside.copy()
-    settled[:first + 15] = False                      # 1.5 s of camera frames: the RISK_DP ramp
-    assert settled.any() and speed[settled].max() < 0.05
+    # the risk is this obstacle's: it began as the obstacle came into the zone (the risk
+    # manager runs on sim time outside the lockstep: a few steps late at most)
+    (w0, w1), = windows
+    first_inside = run.t[k[int(np.argmax(inside))]]
+    assert abs(w0 - first_inside) <= 0.5, (w0, first_inside)
+    # slow down and hold: moving before, still from 1.5 s after the risk began (the RISK_DP
+    # ramp) until it ended. (Judged over the risk window, not over the frames the diver was in
+    # the zone: how long it stays there depends on where it crosses, which varies by some
+    # steps from run to run, and made this test fail now and then.)
+    speed = np.hypot(run.nu[:, 0], run.nu[:, 1])
+    before = (run.t >= w0 - 1.0) & (run.t < w0)
+    held = (run.t >= w0 + 1.5) & (run.t < w1)
+    assert speed[before].min() > 0.2, speed[before].min()
+    assert held.sum() >= 100 and speed[held].max() < 0.05, (held.sum(), speed[held].max())
     a = approaches(run.scenario.world, run.t, run.eta)
     assert a["rov"].distance > 1.0
     assert run.states == expected_states(run.scenario)  # the mission went on where it stopped
