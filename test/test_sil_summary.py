@@ -71,3 +71,25 @@ def test_a_stall_blames_the_first_node_of_the_chain_that_did_not_answer():
         st[n]["last_answered_ns"] = 100 * 20_000_000
     node, why = blame_stall(st, sim, set(), NODES)
     assert node == "simulator" and "did not reach the simulator" in why
+
+
+def test_the_summary_says_when_the_path_did_not_finish():
+    """A run stopped before the end of the path (--duration) has no finishing time: the summary
+    says so instead of "finished after nan s"."""
+    import math
+    from vortex_sim.scenario import load_scenario
+    from vortex_sim.sil_summary import format_summary
+    keys = ("cross_track_max_m", "cross_track_rms_m", "along_track_max_m",
+            "heading_error_max_deg", "heading_error_rms_deg", "depth_error_max_m",
+            "max_thruster_force_N", "saturated_fraction")
+    metrics = dict.fromkeys(keys, 0.0)
+    sc = load_scenario("path_b")
+    stopped = format_summary(sc, result(whole_stats()), dict(metrics, duration_s=math.nan,
+                                                             final_position_error_m=11.7),
+                             composed=True, real_time=True)
+    assert "path not finished when the run stopped" in stopped and "11.700 m" in stopped
+    assert "nan" not in stopped
+    done = format_summary(sc, result(whole_stats()), dict(metrics, duration_s=62.6,
+                                                          final_position_error_m=0.0),
+                          composed=True, real_time=False)
+    assert "path finished after 62.6 s; final position error 0.000 m" in done

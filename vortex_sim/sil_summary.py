@@ -2,6 +2,7 @@
 control chain, from the per-node counters of the run directory."""
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING, Sequence
 
 if TYPE_CHECKING:
@@ -190,8 +191,10 @@ def format_summary(scenario: Scenario, result: SilResult, metrics: dict[str, flo
             f"  heading error       max {m['heading_error_max_deg']:.1f} deg, "
             f"rms {m['heading_error_rms_deg']:.1f} deg",
             f"  depth error         max {m['depth_error_max_m']:.3f} m",
-            f"  path finished after {m['duration_s']:.1f} s; final position error "
-            f"{m['final_position_error_m']:.3f} m",
+            (f"  path finished after {m['duration_s']:.1f} s; final position error "
+             f"{m['final_position_error_m']:.3f} m" if math.isfinite(m["duration_s"]) else
+             f"  path not finished when the run stopped; position error to the last waypoint "
+             f"{m['final_position_error_m']:.3f} m"),
             f"  largest thruster command {m['max_thruster_force_N']:.1f} N, saturated "
             f"{100 * m['saturated_fraction']:.1f} % of steps",
         ]
