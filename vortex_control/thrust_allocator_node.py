@@ -71,10 +71,11 @@ class ThrustAllocatorNode(VortexNode):
 
     The watchdog runs on the node clock: on every update of it in simulation (a jump callback
     of the clock, called from its /clock subscription; so it acts within the timeout of sim
-    time however fast the simulation runs) and on a 20 ms steady timer on the robot. When no valid wrench arrived for ``watchdog_timeout_s`` it publishes
-    zero forces, then again every ``watchdog_period_s`` until wrenches come back. Wrenches with
-    NaN/inf, another frame or a stamp further than the timeout from the node clock are
-    rejected and do not feed the watchdog; a node clock that jumps back restarts its count.
+    time however fast the simulation runs) and on a 20 ms steady timer on the robot. When no
+    valid wrench arrived for ``watchdog_timeout_s`` it publishes zero forces, then again every
+    ``watchdog_period_s`` until wrenches come back. Wrenches with NaN/inf, another frame or a
+    stamp further than the timeout from the node clock are rejected and do not feed the
+    watchdog; a node clock that jumps back restarts its count.
 
     Kill switch (or operation mode OFF): zero forces at once, in the kill switch's own
     callback, before anything else; every wrench after it, valid or not, is answered with zeros

@@ -51,9 +51,11 @@ class GuidanceNode(VortexNode):
     /supervisor/speed) -> /guidance/reference (+ pose, status).
 
     One reference per odometry message, stamped with the odometry's stamp and carrying that
-    odometry's eta and nu (the controller's state input: it has no odometry subscription); with ``pairing: exact`` (lockstep SIL) the newest odometry received again
-    is answered again with the same reference (older ones are rejected); with ``newest`` (the
-    robot) the odometry queue keeps only the newest message. The path variable is integrated
+    odometry's eta and nu (the controller's state input: it has no odometry subscription);
+    with ``pairing: exact`` (lockstep SIL) the newest odometry received again is answered again
+    with the same reference (older ones are rejected); with ``newest`` (the robot) the
+    odometry queue keeps only the newest message. The display pose goes out with the first
+    reference of each ``reference_pose_period_s``. The path variable is integrated
     between odometry stamps (6.4): s_{k+1} = s_k + s_dot_k (t_{k+1} - t_k), as the in-process
     loop does with its fixed step (over at most odometry_timeout_s after a gap). The path is
     built a few segments per reference ahead of s (:class:`~vortex_guidance.path.PathFeed`).
