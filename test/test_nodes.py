@@ -1029,6 +1029,10 @@ def test_diagnostics_report_a_stale_input_and_a_watchdog_hold_with_their_levels(
         assert ros.spin_until(lambda: any(d[0] == name for d in diag[n:]), timeout), diag[-3:]
         return [d for d in diag[n:] if d[0] == name][-1]
 
+    # the controller's reference never heard yet: WARN, "... yet"
+    assert ros.spin_until(lambda: any(d[0] == "/controller" and
+                                      "stale input: no /guidance/reference yet" in d[2]
+                                      for d in diag), 5.0), diag[-3:]
     tau = [10.0, 0.0, 5.0, 0.0, 0.0, 1.0]
     t = _allocate_steps(ros, feed, alloc, NS, tau, 3)
     feed.odometry(t - 20_000_000)                          # (the allocator's detector)

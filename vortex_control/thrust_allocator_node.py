@@ -13,7 +13,8 @@ from vortex_common.latency import StampRing
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.cdr import forces_encoder, odometry_from_cdr, wrench_from_cdr
 from vortex_msgs_py.convert import DIAG_ERROR, DIAG_WARN, health_from_msg, health_msg
-from vortex_msgs_py.node import FRAME_PARAMS, PAIRING, PAIRING_EXACT, VortexNode, run_node
+from vortex_msgs_py.node import (FRAME_PARAMS, INPUT_ERRORS, PAIRING, PAIRING_EXACT, VortexNode,
+                                 run_node)
 from vortex_msgs_py.operator import OperatorState
 from vortex_msgs_py.parameters import Param
 
@@ -207,9 +208,11 @@ class ThrustAllocatorNode(VortexNode):
         self.last_zero_ns = 0
 
     def _on_clock(self, _jump) -> None:
+        # (called inside rcl's clock update, outside the node base's net under subscriptions:
+        # the same net here)
         try:
             self.check_watchdog()
-        except Exception as exc:  # noqa: BLE001 - it runs inside rcl's clock update: report
+        except INPUT_ERRORS as exc:
             self.reject("clock", f"watchdog check failed: {type(exc).__name__}: {exc}")
 
     def check_watchdog(self) -> None:

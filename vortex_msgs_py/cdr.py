@@ -11,6 +11,7 @@ from typing import Sequence
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped
+from sensor_msgs.msg import JointState
 from rclpy.serialization import deserialize_message, serialize_message
 
 from .contract import DEFAULT_FRAMES, Frames
@@ -175,7 +176,6 @@ def reference_from_cdr(buf, *, frames: Frames = DEFAULT_FRAMES,
 
 
 def _legacy_reference(buf, frames: Frames) -> tuple[int, np.ndarray]:
-    from sensor_msgs.msg import JointState
     try:
         m = deserialize_message(bytes(buf), JointState)
     except Exception:                     # rclpy's deserializer raises its own error types

@@ -273,7 +273,7 @@ def check_reference_values(values: Sequence[float]) -> None:
     """MessageError unless the values of a reference are finite and within the contract's
     bounds: the guidance's within +-MAX_REFERENCE, the state's as an odometry's (position,
     velocity; Euler angles within +-2 pi)."""
-    _bounded(values, MAX_REFERENCE, "reference")
+    _bounded(values[:REFERENCE_ETA.start], MAX_REFERENCE, "reference")
     eta, nu = values[REFERENCE_ETA], values[REFERENCE_NU]
     _bounded(eta[0:3], MAX_POSITION_M, "reference: state position", " m")
     _bounded(eta[3:6], 2.0 * math.pi, "reference: state attitude", " rad")
