@@ -21,6 +21,7 @@ from rosbags.highlevel import AnyReader
 from rosutil import domain_for, leaked_shm, processes_in_domain, shm_files
 from vortex_control.vehicle import load_vehicle
 from vortex_msgs_py import contract as C
+from vortex_msgs_py import convert as V
 from vortex_sim.bag_metrics import bag_metrics, read_run
 from vortex_sim.closed_loop import run_closed_loop
 from vortex_sim.scenario import load_scenario
@@ -268,8 +269,12 @@ def test_bad_scenario_file_is_refused_naming_the_field(request, tmp_path, old, n
 
 
 def test_replayed_odometry_drives_the_guidance_offline(request, tmp_path, run, ros):
-    """vortex-replay of a SIL bag's /clock, /odometry, segments and control mode into a guidance
-    node of this test: it computes, stamp for stamp, the references the bag recorded."""
+    """vortex-replay of a SIL bag's /clock, /odometry and segments into a guidance node of this
+    test, in MANEUVER: it computes, stamp for stamp, the references the bag recorded while the
+    path was followed. (The control mode is not replayed: a guidance that falls behind the
+    replayed odometry on a loaded machine took the recorded switch to DP before the odometry
+    of that time, and answered earlier steps in DP; the ordering across topics is the
+    recorder's, not the reader's.)"""
     from rclpy.parameter import Parameter
 
     from vortex_guidance.guidance_node import GuidanceNode
@@ -292,9 +297,11 @@ def test_replayed_odometry_drives_the_guidance_offline(request, tmp_path, run, r
     sink = ros.add(__import__("rclpy").create_node("sink", context=ros.context))
     sink.create_subscription(C.REFERENCE.msg_type, C.REFERENCE.name, keep, C.reader_qos(C.REFERENCE),
                              raw=True)
+    mode = sink.create_publisher(C.CONTROL_MODE.msg_type, C.CONTROL_MODE.name, C.CONTROL_MODE.qos)
+    mode.publish(V.mode_msg(C.MODE_MANEUVER))                  # latched
     env = sil_env(ros.domain, tmp_path)
     p = subprocess.Popen([str(BIN / "vortex-replay"), str(run.bag), "--topics", C.CLOCK.name,
-                          C.ODOMETRY.name, C.SEGMENTS.name, C.CONTROL_MODE.name, "--rate", "8"],
+                          C.ODOMETRY.name, C.SEGMENTS.name, "--rate", "8"],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     try:
         ros.spin_until(lambda: p.poll() is not None, 60.0)
@@ -304,7 +311,12 @@ def test_replayed_odometry_drives_the_guidance_offline(request, tmp_path, run, r
             p.kill()
     out, err = p.communicate()
     assert p.returncode == 0, err
-    stamps = (recorded.t * 1e9).round().astype(np.int64)
+    # the path-following part of the run: up to the reference that reached the last waypoint
+    # (then the waypoint source switched to DP)
+    s_path = recorded.ref[:, V.reference_index("s")]
+    end = int(np.argmax(s_path >= len(recorded.waypoints) - 1 - 1e-9)) + 1
+    assert 0.8 * len(s_path) < end < len(s_path)
+    stamps = (recorded.t[:end] * 1e9).round().astype(np.int64)
     common = [k for k, t in enumerate(stamps) if int(t) in got]
     assert len(common) > 0.95 * len(stamps), (len(common), len(stamps))
     for k in common:
