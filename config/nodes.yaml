@@ -24,7 +24,7 @@
     topics: [/clock, /odometry, /guidance/waypoints, /guidance/path, /guidance/segments,
              /guidance/reference, /guidance/reference_pose, /guidance/status,
              /supervisor/control_mode, /supervisor/mode_request,
-             /supervisor/risk_state, /supervisor/mission_state, /supervisor/dp_setpoint,
+             /supervisor/risk_state, /supervisor/risk_heartbeat, /supervisor/mission_state, /supervisor/dp_setpoint,
              /supervisor/speed, /supervisor/segment_table, /control/wrench, /control/state,
              /thrusters/forces,
              /perception/gate, /perception/path_marker, /perception/buoy, /perception/bin,
@@ -32,7 +32,7 @@
              /perception/pinger, /perception/pinger_frequency, /world_model/tracks,
              /world/obstacles, /world/markers,
              /thrusters/health, /thrusters/pwm, /control/kill_switch, /control/operation_mode,
-             /supervisor/start_switch,
+             /supervisor/start_switch, /power/battery, /sensors/leak,
              /diagnostics]
     # (names as in the root namespace, the contract's; recorded under the recorder's own:
     # /manta/odometry under /manta)
@@ -54,7 +54,7 @@
     front_range_m: 5.0              # the front camera's view, for the lost-target check [m]
     front_half_angle_deg: 20.0      # [deg]
     camera_rate_hz: 10.0            # a target is lost after lost_timeout_s of frames without it
-    odometry_timeout_s: 1.0         # [s]
+    vehicle_file: vehicle.yaml      # whose thrusters the mission's health needs are judged on
     bottom_radius_m: 5.0            # the bottom camera's zone, for the world model [m]
     operating_area_m: ""            # "x,y; x,y; ..." [m]: detections outside are refused
     clearance_m: 0.5                # hull surface to object surface, every path [m]
@@ -70,7 +70,8 @@
     odometry_timeout_s: 1.0         # [s]
 
 /**/control_mode_manager:
-  ros__parameters: {}
+  ros__parameters:
+    risk_timeout_s: 1.0             # a risk manager silent this long counts as a risk [s]
 
 /**/path_generator:
   ros__parameters:

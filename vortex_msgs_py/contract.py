@@ -263,7 +263,8 @@ HEALTH = Topic("thrusters/health", "diagnostic_msgs/msg/DiagnosticArray", QOS_ST
                "failure detector what it finds; the allocator uses the smallest factor any "
                "source reports and reconfigures at once (the controller too, for its lead "
                "filter's model of what the thrusters attain)",
-               "simulator, thrust_allocator", ("thrust_allocator", "controller", "recorder"))
+               "simulator, thrust_allocator", ("thrust_allocator", "controller", "mission_manager",
+                                               "recorder"))
 PWM = Topic("thrusters/pwm", "std_msgs/msg/UInt16MultiArray", QOS_STREAM,
             "one per forces message; neutral at 10 Hz while killed or the watchdog holds", "-",
             "us", "8 ESC pulse widths in ESC channel order (vehicle.yaml thrusters.interface."
@@ -295,6 +296,25 @@ START_SWITCH = Topic("supervisor/start_switch", "std_msgs/msg/Bool", QOS_STATE,
                      "mission to start, after the mission manager's start_countdown_s (as the "
                      "start service does); false during the countdown cancels it", "operator",
                      ("mission_manager", "recorder"))
+
+# The vehicle's health the supervisor acts on (vortex_supervisor/health.py, docs/health.md): the
+# power board's battery and the leak sensor (in SIL the simulator, from the scenario's
+# leak_at_s and battery), and the risk manager's heartbeat.
+BATTERY = Topic("power/battery", "sensor_msgs/msg/BatteryState", QOS_STREAM,
+                "1 Hz of sim time (SIL)", "-", "V; 0..1",
+                "the main battery: voltage and percentage (state of charge, 0..1; NaN: not "
+                "measured); the mission's health section says what a low one does",
+                "simulator", ("mission_manager", "recorder"))
+LEAK = Topic("sensors/leak", "std_msgs/msg/Bool", QOS_STATE, "on change (latched)", "-", "-",
+             "true: the leak sensor reports water in the hull (the mission's response: "
+             "surface at once, by default)", "simulator", ("mission_manager", "recorder"))
+RISK_HEARTBEAT = Topic("supervisor/risk_heartbeat", "rosgraph_msgs/msg/Clock", QOS_STREAM,
+                       "each obstacles frame the risk manager takes, at most every 0.2 s of "
+                       "its stamps", "-", "s",
+                       "the stamp of the newest obstacles frame the risk manager answered: a "
+                       "risk manager not heard for the mission's risk_manager_silent.after_s "
+                       "(control-mode manager: risk_timeout_s) counts as a risk",
+                       "risk_manager", ("mission_manager", "control_mode_manager", "recorder"))
 
 # Simulated perception (vortex_sim/perception_node.py). In SIL the emulator publishes what the
 # vehicle's perception publishes on the robot; the supervisor cannot tell them apart.
@@ -388,9 +408,9 @@ RECORDER_PROGRESS = Topic("recorder/progress", "rosgraph_msgs/msg/Clock", QOS_ST
 #: The contract, in the order of the README table.
 TOPICS: tuple[Topic, ...] = (CLOCK, ODOMETRY, WAYPOINTS, PATH, SEGMENTS, REFERENCE,
                              REFERENCE_POSE, PATH_STATUS, CONTROL_MODE, MODE_REQUEST, RISK_STATE,
-                             MISSION_STATE, DP_SETPOINT, SPEED, SEGMENT_TABLE, WRENCH,
+                             RISK_HEARTBEAT, MISSION_STATE, DP_SETPOINT, SPEED, SEGMENT_TABLE, WRENCH,
                              CONTROL_STATE, FORCES, HEALTH, PWM, KILL_SWITCH, OPERATION_MODE,
-                             START_SWITCH, *PERCEPTION_CLASSES.values(), PERCEPTION_OBSTACLES,
+                             START_SWITCH, BATTERY, LEAK, *PERCEPTION_CLASSES.values(), PERCEPTION_OBSTACLES,
                              PINGER, PINGER_FREQUENCY, WORLD_MODEL, WORLD_OBSTACLES,
                              WORLD_MARKERS, DIAGNOSTICS,
                              RECORDER_PROGRESS)

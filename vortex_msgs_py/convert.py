@@ -19,8 +19,8 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Pose, PoseArray, PoseStamped, Vector3Stamped, WrenchStamped
 from nav_msgs.msg import Odometry, Path
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, String
+from sensor_msgs.msg import BatteryState, JointState
+from std_msgs.msg import Bool, Float64, Float64MultiArray, MultiArrayDimension, String
 from visualization_msgs.msg import Marker, MarkerArray
 
 from .contract import (CONTROL_MODES, DEFAULT_FRAMES, MAX_POSITION_M, MAX_REFERENCE, MAX_VELOCITY,
@@ -413,6 +413,33 @@ def risk_state_msg(state: str) -> String:
 def risk_state_from_msg(m: String) -> str:
     """The risk state; MessageError unless it is one of :data:`RISK_STATES`."""
     return _one_of(m.data, RISK_STATES, "risk state")
+
+
+def battery_msg(t_ns: int, percent: float, voltage: float) -> BatteryState:
+    """sensor_msgs/BatteryState: ``percent`` [%] as percentage 0..1, ``voltage`` [V]."""
+    m = BatteryState(voltage=float(voltage), percentage=float(percent) / 100.0, present=True)
+    m.header.stamp = time_msg(t_ns)
+    return m
+
+
+def battery_from_msg(m: BatteryState) -> tuple[float | None, float | None]:
+    """(state of charge [%], voltage [V]) of a BatteryState, None for what it does not measure
+    (NaN) and both None when no battery is ``present``; MessageError for a percentage outside
+    0..1 or a negative voltage."""
+    if not m.present:
+        return None, None
+    pct = None if math.isnan(m.percentage) else float(m.percentage)
+    v = None if math.isnan(m.voltage) else float(m.voltage)
+    if pct is not None and not 0.0 <= pct <= 1.0:
+        raise MessageError(f"battery: percentage must be in 0..1, got {pct}")
+    if v is not None and not (math.isfinite(v) and v >= 0.0):
+        raise MessageError(f"battery: voltage must be finite and >= 0, got {v}")
+    return (None if pct is None else 100.0 * pct), v
+
+
+def leak_msg(leak: bool) -> Bool:
+    """std_msgs/Bool of the leak sensor (true: water)."""
+    return Bool(data=bool(leak))
 
 
 #: Longest mission state string accepted [characters].

@@ -24,6 +24,7 @@ from vortex_control.vehicle import VehicleParams, load_vehicle
 from vortex_guidance.modes import ModeGuidance
 from vortex_guidance.path import PathFeed, extends
 from vortex_supervisor.control_mode import ControlModeManager
+from vortex_supervisor.health import RISK_MANAGER_SILENT, HealthInputs
 from vortex_supervisor.mission import MissionManager, Perceived, Zones
 from vortex_supervisor.risk import RiskManager, RiskParams
 from vortex_supervisor.world_model import OBSTACLE, WorldModelParams
@@ -104,7 +105,8 @@ def run_mission_loop(scenario: Scenario, vehicle: VehicleParams | None = None, *
                     math.radians(settings.zones.front_half_angle_deg), settings.camera_rate_hz),
         log=log.append, lam=tn.lam, world=world)
     risk = RiskManager(risk_params, log=log.append, world=world)
-    cm = ControlModeManager(log=log.append)
+    cm = ControlModeManager(log=log.append, risk_timeout_s=scenario.mission.health.specs[
+        RISK_MANAGER_SILENT].after_s)
     if model is None:
         plant = PlantParams.from_vehicle(vehicle, alpha=scenario.alpha, bias=scenario.bias,
                                          bias_slow=scenario.bias_slow,
@@ -128,6 +130,11 @@ def run_mission_loop(scenario: Scenario, vehicle: VehicleParams | None = None, *
     t_end = None
     sub_dt = dt / tn.substeps
     next_report = 10.0
+    # the scenario's sensor faults (vortex_sim.sensor_faults): what the supervisor hears
+    faults = scenario.sensor_faults
+    heard_odometry = heard_perception = heard_risk = t0
+    seen = (model.x[:6].copy(), model.x[6:12].copy())
+    handling = False
     for k in range(n_max):
         t = t0 + k * dt
         x = model.x
@@ -135,19 +142,41 @@ def run_mission_loop(scenario: Scenario, vehicle: VehicleParams | None = None, *
         if k % camera_every == 0:
             t_ns = int(round(t * NS))
             obs = perception.observe(t_ns, eta)
-            handling = risk.step(t, eta, obs.obstacles)
+            odometry = not faults.odometry_out(t)
+            silent = faults.perception_out(t)
+            if odometry:
+                heard_odometry, seen = t, (eta, nu)
+            if not silent:
+                heard_perception = t
+            # the risk manager answers each obstacle frame (its heartbeat) and judges it against
+            # fresh odometry only (its node)
+            if not silent:
+                heard_risk = t
+                cm.heartbeat(t)
+                if odometry:
+                    handling = risk.step(t, eta, obs.obstacles)
             if not risks or risks[-1][1] != handling:
                 risks.append((t, handling))
             # the hydrophones listen to the pinger the mission selected at its last step (as
             # the perception node does): each bearing says which pinger it is of
             hz = mm.commands().pinger_hz
-            pinger = obs.pinger_bearing(hz) if hz is not None else None
-            frames = {c_: [v] for c_, v in obs.objects.items()}
-            frames[OBSTACLE] = [obs.obstacles]
-            cmd = mm.step(t, eta, nu, Perceived(objects=frames, pinger=pinger,
-                                                obstacles=obs.obstacles, pinger_hz=hz,
-                                                pinger_t=t),
-                          risk=handling)
+            if silent:
+                perceived = Perceived()
+            else:
+                frames = {c_: [v] for c_, v in obs.objects.items()}
+                frames[OBSTACLE] = [obs.obstacles]
+                perceived = Perceived(objects=frames, obstacles=obs.obstacles, pinger_hz=hz,
+                                      pinger=obs.pinger_bearing(hz) if hz is not None else None,
+                                      pinger_t=t)
+            health = None
+            if faults.active:
+                b = faults.battery
+                health = HealthInputs(
+                    leak=faults.leak(t), battery_percent=None if b is None else b.percent(t),
+                    battery_v=None if b is None else b.voltage(t),
+                    odometry_age_s=t - heard_odometry, perception_age_s=t - heard_perception,
+                    risk_age_s=t - heard_risk)
+            cmd = mm.step(t, seen[0], seen[1], perceived, risk=handling, health=health)
             if not states or states[-1][1] != cmd.state:
                 states.append((t, cmd.state))
             # what the nodes would publish, in the order the mission manager publishes it
@@ -167,7 +196,8 @@ def run_mission_loop(scenario: Scenario, vehicle: VehicleParams | None = None, *
                 else:
                     path, depth = PathFeed(cmd.waypoints, tn.lam), cmd.depth
                     guidance.set_path(path, depth)
-            mode = cm.update(request=cmd.mode, risk=handling)
+            cm.update(request=cmd.mode, risk=handling)
+            mode = cm.watch(t)
             if not modes or modes[-1][1] != mode:
                 modes.append((t, mode))
                 guidance.set_mode(mode)

@@ -30,6 +30,7 @@ from .perception import PerceptionSettings, settings_from_dict
 from vortex_supervisor.mission_file import Mission, load_mission
 
 from .faults import ThrusterFault, faults_from_list
+from .sensor_faults import SENSOR_FAULT_FIELDS, SensorFaults, sensor_faults_from_dict
 from .world import COIN_FLIPS, World, load_world, world_data, world_from_dict, world_path
 from .world_gen import seed_of
 
@@ -50,7 +51,7 @@ TUNING_FIELDS: dict[str, tuple[str, ...]] = {
 SCENARIO_FIELDS = ("name", "description", "world", "obstacles", "perception", "waypoints", "mission",
                    "mission_start_delay_s", "depth_m", "start", "model_error_alpha", "bias",
                    "bias_slow", "bias_period_s", "thruster_time_constant_s", "duration_s",
-                   "settle_s", "tuning", "thruster_faults")
+                   "settle_s", "tuning", "thruster_faults", *SENSOR_FAULT_FIELDS)
 
 
 @dataclass(frozen=True)
@@ -117,6 +118,8 @@ class Scenario:
                                  supervisor instead of the waypoint source
     mission_start_delay : float  the mission starts by itself this long after the start [s]
     thruster_faults : tuple of ThrusterFault   failures during the run (vortex_sim.faults)
+    sensor_faults : SensorFaults   a leak, a draining battery, odometry or perception outages
+                                 (vortex_sim.sensor_faults; with a mission)
     """
 
     name: str
@@ -138,6 +141,7 @@ class Scenario:
     mission: Mission | None = None
     mission_start_delay: float = 2.0
     thruster_faults: tuple[ThrusterFault, ...] = ()
+    sensor_faults: SensorFaults = SensorFaults()
 
     def replace_tuning(self, **changes: Any) -> "Scenario":
         """A copy with tuning parameters changed, e.g. ``replace_tuning(guidance={'mu': 0.0})``."""
@@ -427,7 +431,8 @@ def scenario_from_dict(data: Mapping[str, Any], source: str,
                     bias_period=bias_period, thruster_time_constant=tc, duration=duration,
                     settle=settle, tuning=tuning, source=source, world=world,
                     perception=perception, mission=mission, mission_start_delay=start_delay,
-                    thruster_faults=faults_from_list(data.get("thruster_faults"), source))
+                    thruster_faults=faults_from_list(data.get("thruster_faults"), source),
+                    sensor_faults=sensor_faults_from_dict(data, source))
 
 
 def _with_obstacles(world: World, obstacles: Any, source: str) -> World:

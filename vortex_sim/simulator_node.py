@@ -20,15 +20,19 @@ from vortex_common.latency import LatencyHistogram, StampRing
 from vortex_control.vehicle import load_vehicle
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.cdr import OdometryEncoder, forces_from_cdr
-from vortex_msgs_py.convert import clock_msg, health_msg, mission_state_from_msg, stamp_ns
+from vortex_msgs_py.convert import (battery_msg, clock_msg, health_msg, leak_msg,
+                                    mission_state_from_msg, stamp_ns)
 from vortex_msgs_py.node import FRAME_PARAMS, VortexNode, run_node
 from vortex_msgs_py.parameters import Param, ParameterError
 
 from .faults import FaultSchedule, describe
 from .model import PlantParams, VehicleModel
 from .scenario import load_scenario
+from .sensor_faults import Battery, SensorFaults
 
 NS = 1_000_000_000
+#: The battery is reported every this much sim time [ns].
+BATTERY_PERIOD_NS = NS
 #: Exit code when the lockstep stalls (a node of the chain stopped answering).
 EXIT_STALLED = 3
 #: Publication times of the odometry kept for the chain latency (the latest this many steps).
@@ -95,6 +99,7 @@ class SimulatorNode(VortexNode):
         self.goal: np.ndarray | None = None
         self.mission = False
         faults = ()
+        self.sensor_faults = SensorFaults()
         if p["scenario_file"]:
             sc = load_scenario(p["scenario_file"])
             self.goal = sc.waypoints[-1] if sc.waypoints is not None else None
@@ -104,6 +109,7 @@ class SimulatorNode(VortexNode):
                                              time_constant=sc.thruster_time_constant)
             eta0, duration, self.settle = sc.eta0, sc.duration, sc.settle
             faults = sc.thruster_faults
+            self.sensor_faults = sc.sensor_faults
         else:
             plant = PlantParams.from_vehicle(vehicle)
             eta0, duration, self.settle = np.zeros(6), math.inf, math.inf
@@ -150,6 +156,13 @@ class SimulatorNode(VortexNode):
         self.pub_odom = self.publisher(C.ODOMETRY)
         self.progress_sub = self.subscribe(C.RECORDER_PROGRESS, self.on_recorder_progress)
         self.pub_health = self.publisher(C.HEALTH)
+        # the vehicle's battery (the scenario's, else a full one) and leak sensor
+        self.battery = self.sensor_faults.battery or Battery()
+        self.pub_battery = self.publisher(C.BATTERY)
+        self.pub_leak = self.publisher(C.LEAK)
+        self.leaking = False
+        self.publish(self.pub_leak, leak_msg(False))
+        self.coasting = False         # lockstep: an odometry outage, stepped on the wall clock
         self.odom_encoder = OdometryEncoder(self.frame_ids)
         self.subscribe(C.FORCES, self.on_forces, raw=True, latest=not self.lockstep)
         self.mission_state = ""
@@ -178,8 +191,20 @@ class SimulatorNode(VortexNode):
             self.publish(self.pub_health, health_msg(self.t_ns, self.get_name(),
                                                      self.faults.reported))
 
+    def publish_sensors(self) -> None:
+        """The scenario's leak (latched, when it starts) and the battery (every second)."""
+        t = self.t_ns
+        if not self.leaking and self.sensor_faults.leak(t / NS):
+            self.leaking = True
+            self.get_logger().warning(f"leak: water in the hull at t = {t / NS:.2f} s")
+            self.publish(self.pub_leak, leak_msg(True))
+        if t % BATTERY_PERIOD_NS < self.step_ns:
+            self.publish(self.pub_battery, battery_msg(t, self.battery.percent(t / NS),
+                                                       self.battery.voltage(t / NS)))
+
     def publish_state(self) -> None:
         self.fire_faults()
+        self.publish_sensors()
         t = self.t_ns
         if self.k % self.clock_every == 0:
             if self.lockstep:
@@ -188,6 +213,18 @@ class SimulatorNode(VortexNode):
                 # Real time: /clock after the step's answer (or with the next step), so that
                 # its six readers do not wake up together with the control chain.
                 self.clock_due = t
+        if self.sensor_faults.odometry_out(t / NS):
+            # no odometry (the estimator stopped): the plant goes on with the forces it has,
+            # paced by the wall clock in lockstep (nothing answers a step that was not sent)
+            if not self.coasting:
+                self.get_logger().warning(f"odometry outage from t = {t / NS:.2f} s")
+            self.coasting = self.lockstep
+            self.waiting = False
+            return
+        if self.coasting:
+            self.coasting = False
+            self.waiting = True
+            self.wait_since = time.monotonic()
         x = self.model.x
         self.last_sent_ns = t
         self.sent_wall = time.perf_counter_ns()
@@ -308,8 +345,17 @@ class SimulatorNode(VortexNode):
                       f"missing: {', '.join(self.missing())}")
 
     def on_wall_tick(self) -> None:
-        """Lockstep: start the run once the graph is there, then watch for a stall."""
+        """Lockstep: start the run once the graph is there, then watch for a stall; during an
+        odometry outage, step the plant at real time."""
         now = time.monotonic()
+        if self.coasting and not self.done:
+            for _ in range(max(1, int(round(0.05 * NS / self.step_ns)))):
+                self.advance()
+                if self.done:
+                    break
+                self.publish_state()
+                if not self.coasting:
+                    break
         if not self.started:
             self.wait_for_graph(now)
         elif self.waiting and self.k == 0 and self.first_answer is not None:

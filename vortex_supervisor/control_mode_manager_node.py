@@ -4,26 +4,54 @@ request and the risk state in, /supervisor/control_mode out; a thin shell around
 from __future__ import annotations
 
 from vortex_msgs_py import contract as C
-from vortex_msgs_py.convert import mode_msg, mode_request_from_msg, risk_state_from_msg
+from vortex_msgs_py.convert import DIAG_ERROR, mode_msg, mode_request_from_msg, risk_state_from_msg, stamp_ns
 from vortex_msgs_py.node import VortexNode, run_node
+from vortex_msgs_py.parameters import Param
 
 from .control_mode import ControlModeManager
 
 
+CONTROL_MODE_MANAGER_PARAMS = (
+    Param("risk_timeout_s", 1.0, "a risk manager whose heartbeat is older than this counts as a "
+          "risk (RISK_DP) until it is heard again [s of the node clock]; 0 = not watched "
+          "(keep it the mission file's health.risk_manager_silent.after_s)", low=0.0,
+          high=60.0),
+)
+#: How often the heartbeat's age is looked at [s of the node clock].
+WATCH_PERIOD_S = 0.1
+
+
 class ControlModeManagerNode(VortexNode):
     """Publishes the control mode (latched) whenever it changes, from the first mode request on
-    (before it the mode is not known to anyone: the guidance waits)."""
+    (before it the mode is not known to anyone: the guidance waits); a silent risk manager
+    counts as a risk."""
 
-    PARAMS = ()
+    PARAMS = CONTROL_MODE_MANAGER_PARAMS
 
     def __init__(self, **kwargs) -> None:
         super().__init__("control_mode_manager", self.PARAMS, **kwargs)
-        self.core = ControlModeManager(log=self.get_logger().info)
+        self.core = ControlModeManager(log=self.get_logger().info,
+                                       risk_timeout_s=self.p["risk_timeout_s"])
         self.requested = False
         self.published_mode: str | None = None
         self.pub = self.publisher(C.CONTROL_MODE)
         self.subscribe(C.MODE_REQUEST, self.on_request)
         self.subscribe(C.RISK_STATE, self.on_risk)
+        self.subscribe(C.RISK_HEARTBEAT, self.on_heartbeat, sensor=True)
+        if self.p["risk_timeout_s"] > 0.0:
+            self.create_timer(WATCH_PERIOD_S, self.on_watch)
+
+    def on_heartbeat(self, msg) -> None:
+        self.core.heartbeat(stamp_ns(msg.clock) / 1e9)
+
+    def on_watch(self) -> None:
+        self._publish(self.core.watch(self.now_ns() / 1e9))
+
+    def diagnostics(self) -> list[tuple[int, str]]:
+        if self.core.risk_silent:
+            return [(DIAG_ERROR, f"risk manager silent for more than "
+                     f"{self.core.risk_timeout_s:g} s: counted as a risk (RISK_DP)")]
+        return []
 
     def on_request(self, msg) -> None:
         mode = self.decode("mode request", mode_request_from_msg, msg)

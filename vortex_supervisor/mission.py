@@ -28,6 +28,10 @@ What each command state does (the statechart is in :mod:`.statecharts`):
 
 Any task fails after its ``timeout_s`` (time in RiskHandling not counted). While the risk
 manager handles a risk the mission is paused: it commands nothing new and its clocks stand still.
+
+Health (:mod:`.health`): each step may carry a :class:`~.health.HealthInputs`; the conditions it
+shows get the mission file's responses (surface at once, after the task, hold, hold then abort,
+abort), and :attr:`MissionManager.conditions` names the active ones.
 """
 from __future__ import annotations
 
@@ -38,6 +42,7 @@ from typing import Any
 
 import numpy as np
 
+from . import health as H
 from . import objective as store
 from .geometry import in_front_sector, wrap
 from .mission_file import Mission, Task
@@ -198,6 +203,14 @@ class MissionManager:
         self._evade: list[float] | None = None      # the evasion's DP setpoint [x, y, psi, z]
         self._evade_clear_t: float | None = None
         self._after_evasion = False
+        self.health = H.HealthMonitor(mission.health)
+        #: the active health conditions -> their reasons (the last step's)
+        self.conditions: dict[str, str] = {}
+        #: condition -> the response it gets now
+        self.responses: dict[str, str] = {}
+        self._health_hold = ""                # the condition the vehicle holds for ("" none)
+        self._risk_hold = ""                  # ... that counts as a risk (RISK_DP)
+        self._hold_t0: dict[str, float] = {}
         if store_path is not None:
             old = store.load(store_path)
             if old is not None and old.mission == mission.name and old.state not in (
@@ -251,11 +264,14 @@ class MissionManager:
 
     # ------------------------------------------------------------------ the step
     def step(self, t: float, eta: np.ndarray, nu: np.ndarray, perceived: Perceived,
-             risk: bool = False, halted: str = "") -> Commands:
+             risk: bool = False, halted: str = "",
+             health: H.HealthInputs | None = None) -> Commands:
         """One tick at time ``t`` [s] with the pose ``eta`` (6,), body velocity ``nu`` (6,),
-        what perception reported, whether the risk manager handles a risk, and why the operator
-        halted the stack (the kill switch, a manual or off operation mode; "" when not). A risk
-        or a halt pauses the mission: it commands nothing new and its clocks stand still."""
+        what perception reported, whether the risk manager handles a risk, why the operator
+        halted the stack (the kill switch, a manual or off operation mode; "" when not), and
+        the vehicle's health (None: nothing known, no condition). A risk, a halt or a health
+        condition that holds pauses the mission: it commands nothing new (a hold stops the
+        vehicle) and its clocks stand still."""
         eta = np.asarray(eta, dtype=float)
         self._eta, self._nu, self._t = eta, np.asarray(nu, dtype=float), t
         if self._t0 is None:
@@ -280,8 +296,11 @@ class MissionManager:
             self.o.obstacles = np.asarray(perceived.obstacles, dtype=float).reshape(-1, 4).tolist()
         self._pinger = perceived.pinger
         self._frames = perceived.objects            # this step's messages, per class
-        self._update_evasion(risk)
-        why = "risk handling" if risk else halted
+        self._apply_health(health)
+        risk = risk or bool(self._risk_hold)
+        self._update_evasion(risk or bool(self._health_hold))
+        why = ("risk handling" if not self._risk_hold else self._risk_hold) if risk else (
+            halted or self._health_hold)
         if not why and self._evade is not None:
             why = "evading an obstacle"
         if why:
@@ -338,6 +357,72 @@ class MissionManager:
         before = self.state
         getattr(self.model, event)()
         self._entered(before, self.state, event)
+        o = self.o
+        task = self._split(self.state)[0]
+        if (o.surface_after_task and task != self._split(before)[0]
+                and any(t.name == task for t in self.mission.tasks)):
+            # the task the condition let finish is over: surface instead of the next one
+            self._surface(o.surface_after_task)
+
+    # ------------------------------------------------------------------ health
+    def _surface(self, reason: str) -> None:
+        """Rise to the surface now (Aborting/Surface), ending in MissionFailed: ``reason``."""
+        if self.done or self.state == f"{ABORTING}{SEP}{SURFACE}":
+            return
+        self._log(f"surfacing: {reason}")
+        self.o.reason = reason
+        self._fire("surface_now")
+
+    def _apply_health(self, h: H.HealthInputs | None) -> None:
+        """The responses of the mission file to the conditions ``h`` shows (module docstring of
+        :mod:`.health`); sets the hold the step pauses for."""
+        active = self.health.assess(h) if h is not None else {}
+        responses = {c: self.health.response(c, h) for c in active}
+        for c, why in active.items():
+            if c not in self.conditions or responses[c] != self.responses.get(c):
+                self._log(f"health: {c}: {why} -> {responses[c]}")
+        for c in self.conditions:
+            if c not in active:
+                self._log(f"health: {c} cleared")
+        self.conditions, self.responses = active, responses
+        for c in list(self._hold_t0):
+            if c not in active:
+                del self._hold_t0[c]
+        hold = as_risk = ""
+        o = self.o
+        for c, why in active.items():
+            r, text = responses[c], f"{c}: {why}"
+            if self.done:
+                break
+            if r == H.SURFACE:
+                self._surface(text)
+            elif r == H.ABORT or (r == H.HOLD_THEN_ABORT and self._t - self._hold_t0.setdefault(
+                    c, self._t) >= self.mission.health.specs[c].hold_s):
+                if not self.state.startswith(ABORTING):
+                    o.reason = text if r == H.ABORT else (
+                        f"{text} (held {self.mission.health.specs[c].hold_s:g} s)")
+                    self._log(f"aborting: {o.reason}")
+                    self._fire("abort")
+            elif r == H.FINISH_TASK:
+                if not o.surface_after_task:
+                    o.surface_after_task = text
+                    self._dirty = True
+                    self._log(f"{text}: surfacing after the current task")
+                if self.state == IDLE:
+                    self._surface(text)
+            elif r in (H.HOLD, H.HOLD_THEN_ABORT):
+                if c == H.RISK_MANAGER_SILENT:
+                    as_risk = as_risk or text
+                else:
+                    hold = hold or text
+        on = self.running and not self.state.startswith(ABORTING)
+        # A silent risk manager counts as a risk: the control-mode manager, which watches the
+        # same heartbeat, holds the vehicle on its path (RISK_DP) and the path goes on after.
+        # Any other hold stops the vehicle in DP, which ends the path: it is planned again.
+        self._risk_hold = as_risk if on else ""
+        self._health_hold = hold if on else ""
+        if self._health_hold and o.mode == MANEUVER:
+            self._after_evasion = True
 
     def _fail(self, why: str) -> None:
         self._log(f"task failed: {why}")
@@ -1056,7 +1141,14 @@ class MissionManager:
                             generation=o.generation, setpoint=tuple(self._evade),
                             speed=o.speed, pinger_hz=o.pinger_hz,
                             segments=tuple(tuple(r) for r in o.segments))
-        return Commands(state=self.state_text(), mode=o.mode, waypoints=wps, depth=o.depth,
+        # a health hold stops a vehicle under way (DP with no new setpoint: the guidance stops on
+        # the path and holds there); the path is planned again when it is over. An abort for
+        # health surfaces also during a risk (EVADE: DP whatever the risk; a risk manager that
+        # cannot judge, with perception or odometry gone, must not keep a leaking vehicle down).
+        mode = DP if self._health_hold and o.mode == MANEUVER else o.mode
+        if self.state.startswith(ABORTING) and o.reason.partition(":")[0] in H.CONDITIONS:
+            mode = EVADE
+        return Commands(state=self.state_text(), mode=mode, waypoints=wps, depth=o.depth,
                         generation=o.generation,
                         setpoint=tuple(o.setpoint) if o.setpoint is not None else None,
                         speed=o.speed, pinger_hz=o.pinger_hz,

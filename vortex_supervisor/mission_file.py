@@ -13,6 +13,8 @@ from typing import Any, Mapping
 
 from vortex_common.config import ConfigError, config_path, load_yaml
 
+from .health import DEFAULT_POLICY, HealthPolicy, policy_from_dict
+
 #: The task kinds (the task states of thesis Fig. 5.2, plus ShootTorpedoes) and, per kind, its
 #: command states in order. The first four kinds of command state are the thesis's (sec. 5.2.1);
 #: Touch, Drop, Fire and Surface are the actions the tasks end with.
@@ -107,7 +109,8 @@ class Mission:
     name; tasks : in order; pingers : {name: frequency [Hz]}; depth_tolerance_m,
     heading_tolerance_deg : when SetDepth / a DP turn counts as done; settle_s : how long they
     must hold first [s]; confirm_detections : detections of a target before it counts as
-    found; abort_hold_s : how long an abort holds position before it surfaces [s]; source.
+    found; abort_hold_s : how long an abort holds position before it surfaces [s]; source;
+    health : the response to each health condition (:mod:`.health`, docs/health.md).
     """
 
     name: str
@@ -120,6 +123,7 @@ class Mission:
     abort_hold_s: float
     surface_depth_m: float
     source: str
+    health: HealthPolicy = DEFAULT_POLICY
 
     def task(self, name: str) -> Task:
         for t in self.tasks:
@@ -215,7 +219,7 @@ COMMON_FIELDS = ("task", "name", "depth_m", "speed_mps", "timeout_s", "acceptanc
                  "final_acceptance_m", "search", "on_failure", "lost_timeout_s", PINGER_PARAM)
 TOP_FIELDS = ("name", "description", "defaults", "pingers", "tasks", "depth_tolerance_m",
               "heading_tolerance_deg", "settle_s", "confirm_detections", "abort_hold_s",
-              "surface_depth_m")
+              "surface_depth_m", "health")
 DEFAULT_FIELDS = ("depth_m", "speed_mps", "timeout_s", "acceptance_m", "final_acceptance_m",
                   "search", "on_failure", "lost_timeout_s")
 
@@ -308,7 +312,7 @@ def mission_from_dict(data: Mapping[str, Any], source: str) -> Mission:
         confirm_detections=top.integer("confirm_detections", 3, 1, 100),
         abort_hold_s=top.num("abort_hold_s", 3.0, 0.0, 600.0),
         surface_depth_m=top.num("surface_depth_m", 0.0, 0.0, 5.0),
-        source=source)
+        source=source, health=policy_from_dict(data.get("health"), f"{source}: health"))
 
 
 def load_mission(path: str | os.PathLike[str]) -> Mission:

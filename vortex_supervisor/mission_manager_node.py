@@ -8,17 +8,21 @@ import math
 import numpy as np
 from std_srvs.srv import Trigger
 
+from vortex_control.allocation import ThrustAllocator
+from vortex_control.thruster_health import HealthBoard
+from vortex_control.vehicle import load_vehicle
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.cdr import odometry_from_cdr
-from vortex_msgs_py.convert import (DIAG_ERROR, DIAG_WARN, bearing_from_msg, frequency_msg,
-                                    mission_state_msg, mode_request_msg, path_msg,
-                                    pose_array_from_msg,
+from vortex_msgs_py.convert import (DIAG_ERROR, DIAG_WARN, battery_from_msg, bearing_from_msg,
+                                    frequency_msg, health_from_msg, mission_state_msg,
+                                    mode_request_msg, path_msg, pose_array_from_msg,
                                     risk_state_from_msg, segments_from_msg, setpoint_msg,
-                                    speed_msg, table_msg, world_model_msg)
+                                    speed_msg, stamp_ns, table_msg, world_model_msg)
 from vortex_msgs_py.node import FRAME_PARAMS, VortexNode, run_node
 from vortex_msgs_py.operator import OPERATOR_PARAMS, OperatorState
 from vortex_msgs_py.parameters import Param
 
+from . import health as H
 from . import objective as store
 from .mission import MissionManager, Perceived, Zones
 from .mission_file import CLASSES, load_mission
@@ -47,8 +51,9 @@ MISSION_MANAGER_PARAMS = (
     Param("front_half_angle_deg", 20.0, "... and its half angle [deg]", low=1.0, high=180.0),
     Param("camera_rate_hz", 10.0, "... and its frame rate: a target is lost after "
           "lost_timeout_s of frames without it [Hz]", low=0.1, high=1000.0),
-    Param("odometry_timeout_s", 1.0, "no step while the newest odometry is older than this "
-          "(node clock) [s]", low=0.01, high=60.0),
+    Param("vehicle_file", "vehicle.yaml", "the vehicle whose thrusters the health section's "
+          "needs are judged against (the reach of the thrusters a /thrusters/health report "
+          "leaves)"),
     Param("bottom_radius_m", 5.0, "the bottom camera's horizontal radius the world model "
           "assumes [m]", low=0.1, high=100.0),
     Param("operating_area_m", "", "the world model's operating area as 'x,y; x,y; ...' in odom "
@@ -139,7 +144,6 @@ class MissionManagerNode(VortexNode):
             self.core.abort(abort)          # hold, surface, MissionFailed: <the reason>
         self.pub_world = self.publisher(C.WORLD_MODEL)
         self.world_sent_ns = -WORLD_MODEL_PERIOD_NS
-        self.timeout_ns = int(p["odometry_timeout_s"] * 1e9)
         self.odom = None
         self.risk = False
         self.inbox: dict[str, list[np.ndarray]] = {}
@@ -161,6 +165,20 @@ class MissionManagerNode(VortexNode):
         self.subscribe(C.PINGER, self.on_pinger, sensor=True)
         self.subscribe(C.RISK_STATE, self.on_risk)
         self.subscribe(C.SEGMENTS, self.on_segments)
+        # health (docs/health.md): the battery, the leak sensor (latched and volatile, as the
+        # operator's topics), the risk manager's heartbeat, the thrusters' health reports
+        self.heard_perception_ns: int | None = None
+        self.heartbeat_ns: int | None = None
+        self.leak: bool | None = None
+        self.battery: tuple[float | None, float | None] = (None, None)
+        self.subscribe(C.BATTERY, self.on_battery, sensor=True)
+        self.subscribe(C.LEAK, self.on_leak)
+        self.subscribe(C.LEAK, self.on_leak, qos=C.QOS_STATE_VOLATILE, entity_id="volatile")
+        self.subscribe(C.RISK_HEARTBEAT, self.on_heartbeat, sensor=True)
+        self.allocator = ThrustAllocator.from_params(load_vehicle(p["vehicle_file"]).thrusters)
+        self.thrusters = HealthBoard(self.allocator.count)
+        self.reach: np.ndarray | None = None
+        self.subscribe(C.HEALTH, self.on_thruster_health)
         self.operator = OperatorState(self)
         self.countdown = StartCountdown(p["start_countdown_s"])
         # the start switch: latched (a latching publisher) and volatile (ros2 topic pub), as
@@ -190,6 +208,7 @@ class MissionManagerNode(VortexNode):
     def on_objects(self, cls: str, msg) -> None:
         got = self.decode(f"{cls} poses", pose_array_from_msg, msg, frames=self.frame_ids)
         if got is not None:
+            self.heard_perception_ns = self.now_ns()
             # the frames since the last tick, at most INBOX_FRAMES (a flood is not more news)
             box = self.inbox.setdefault(cls, [])
             box.append(got[1])
@@ -200,6 +219,7 @@ class MissionManagerNode(VortexNode):
     def on_obstacles(self, msg) -> None:
         got = self.decode("obstacles", pose_array_from_msg, msg, frames=self.frame_ids)
         if got is not None:
+            self.heard_perception_ns = self.now_ns()
             self.obstacles = got[1]
             self.obstacle_frames = (self.obstacle_frames + [got[1]])[-INBOX_FRAMES:]
 
@@ -213,6 +233,38 @@ class MissionManagerNode(VortexNode):
         if state is not None:
             self.risk = state == C.RISK_HANDLING
 
+    def on_battery(self, msg) -> None:
+        got = self.decode("battery", battery_from_msg, msg)
+        if got is not None:
+            self.battery = got
+
+    def on_leak(self, msg) -> None:
+        self.leak = bool(msg.data)
+
+    def on_heartbeat(self, msg) -> None:
+        t = stamp_ns(msg.clock)
+        if self.heartbeat_ns is None or t > self.heartbeat_ns:
+            self.heartbeat_ns = t
+
+    def on_thruster_health(self, msg) -> None:
+        got = self.decode("thruster health", health_from_msg, msg, self.allocator.count)
+        if got is not None and self.thrusters.report(got[0], got[2]):
+            f = self.thrusters.factors
+            self.reach = None if np.all(f == 1.0) else H.reach_of(
+                *self.allocator.with_health(f).max_wrench())
+
+    def health_inputs(self, now_ns: int) -> H.HealthInputs:
+        """What the node knows of the vehicle's health at ``now_ns`` (node clock)."""
+        def age(t_ns):
+            return math.inf if t_ns is None else max(0.0, (now_ns - t_ns) / 1e9)
+        f = self.thrusters.factors
+        return H.HealthInputs(
+            leak=self.leak, battery_percent=self.battery[0], battery_v=self.battery[1],
+            odometry_age_s=age(None if self.odom is None else self.odom.t_ns),
+            perception_age_s=age(self.heard_perception_ns), risk_age_s=age(self.heartbeat_ns),
+            thruster_health=None if np.all(f == 1.0) else f,
+            reach=None if self.reach is None else self.reach)
+
     def on_segments(self, msg) -> None:
         seg = self.decode("segments", segments_from_msg, msg)
         if seg is not None:
@@ -220,6 +272,10 @@ class MissionManagerNode(VortexNode):
 
     def diagnostics(self) -> list[tuple[int, str]]:
         out = [self.store_problem] if self.store_problem else []
+        for c, why in self.core.conditions.items():
+            r = self.core.responses.get(c, "")
+            level = DIAG_WARN if r in (H.REPORT, H.HOLD, H.CONTINUE_IF_CAPABLE) else DIAG_ERROR
+            out.append((level, f"health: {c}: {why} -> {r}"))
         if self.operator.pause_reason:
             out.append((DIAG_WARN, f"mission paused: {self.operator.pause_reason}"))
         if self.countdown.counting:
@@ -231,6 +287,7 @@ class MissionManagerNode(VortexNode):
         m = self.core.map
         refused = sum(m.rejected.values()) + self.core.pingers.refused
         out = [("mission state", self.core.state_text()),
+               ("health conditions", ", ".join(self.core.conditions) or "none"),
                ("tracks confirmed", sum(len(m.confirmed(c)) for c in m.tracks)),
                ("detections refused", refused), ("frames beyond the rate", self.flooded)]
         out += [(f"refused: {why}", n) for why, n in sorted(m.rejected.items())]
@@ -273,8 +330,11 @@ class MissionManagerNode(VortexNode):
         if self.countdown.due(now / 1e9):
             self.core.start()
             self.get_logger().info("countdown over: the mission starts")
-        if odo is None or now - odo.t_ns > self.timeout_ns:
-            return
+        if odo is None:
+            return                   # nothing to act from yet (no pose, no clock of its own)
+        # stale odometry: the core still steps, on the last pose, so that the mission file's
+        # response to it (hold, then abort) acts; it sees how old the pose is in the health
+        health = self.health_inputs(now)
         frames = dict(self.inbox)
         frames[OBSTACLE] = self.obstacle_frames
         pinger = self.pinger
@@ -285,7 +345,7 @@ class MissionManagerNode(VortexNode):
         self.inbox, self.obstacle_frames, self.pinger = {}, [], None
         try:
             cmd = self.core.step(now / 1e9, odo.eta, odo.nu, perceived, risk=self.risk,
-                                 halted=self.operator.pause_reason)
+                                 halted=self.operator.pause_reason, health=health)
         except OSError as exc:           # the store cannot be written any more: go on without
             why = (f"objective store {self.core.store_path}: cannot write "
                    f"({exc.strerror or exc}): the mission is not persisted")
@@ -337,6 +397,7 @@ class MissionManagerNode(VortexNode):
         out["mission_history"] = list(self.core.o.history)
         out["mission_state"] = self.core.state_text()
         out["resumed"] = self.core.resumed
+        out["health_conditions"] = dict(self.core.conditions)
         return out
 
 

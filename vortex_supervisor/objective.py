@@ -37,6 +37,7 @@ class Objective:
     mission: str = ""
     state: str = "Idle"                      # pytransitions state (EnterGate_SetDepth)
     reason: str = ""                         # why the mission failed
+    surface_after_task: str = ""             # a health condition surfaces after this task
     started_t: float = math.nan              # when the mission started
     attempts: dict[str, int] = field(default_factory=dict)   # retries used per task
     task_t0: float = math.nan                # when the current task (attempt) began

@@ -4,11 +4,14 @@ from __future__ import annotations
 
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.cdr import odometry_from_cdr
-from vortex_msgs_py.convert import pose_array_from_msg, risk_state_msg
+from vortex_msgs_py.convert import clock_msg, pose_array_from_msg, risk_state_msg
 from vortex_msgs_py.node import FRAME_PARAMS, VortexNode, run_node
 from vortex_msgs_py.parameters import Param
 
 from .risk import RiskManager, RiskParams
+
+#: The heartbeat goes out at most this often, in the stamps of the frames it answers [ns].
+HEARTBEAT_PERIOD_NS = 200_000_000
 
 RISK_MANAGER_PARAMS = (
     Param("distance_m", 2.0, "an obstacle closer than this ... [m] (thesis: 2 m)", low=0.05,
@@ -28,7 +31,9 @@ RISK_MANAGER_PARAMS = (
 
 class RiskManagerNode(VortexNode):
     """On each /perception/obstacles message (the camera rate): the obstacles against the
-    danger zone of the newest pose; publishes the state (latched) when it changes."""
+    danger zone of the newest pose; publishes the state (latched) when it changes, and the
+    heartbeat (the frame's stamp, at most every 0.2 s of stamps): a risk manager that does not
+    answer counts as a risk (docs/health.md)."""
 
     PARAMS = (*RISK_MANAGER_PARAMS, *FRAME_PARAMS)
 
@@ -43,6 +48,8 @@ class RiskManagerNode(VortexNode):
         self.odom = None
         self.events = 0                          # times the risk was handled
         self.pub = self.publisher(C.RISK_STATE)
+        self.pub_heartbeat = self.publisher(C.RISK_HEARTBEAT)
+        self.beat_ns: int | None = None
         self.publish(self.pub, risk_state_msg(self.core.state))
         # best effort (hears a best-effort estimator or perception too; vortex-sil makes them
         # reliable through QoS overrides)
@@ -56,10 +63,15 @@ class RiskManagerNode(VortexNode):
 
     def on_obstacles(self, msg) -> None:
         got = self.decode("obstacles", pose_array_from_msg, msg, frames=self.frame_ids)
-        odo = self.odom
-        if got is None or odo is None:
+        if got is None:
             return
         t_ns, obstacles = got
+        if self.beat_ns is None or not 0 <= t_ns - self.beat_ns < HEARTBEAT_PERIOD_NS:
+            self.beat_ns = t_ns                  # alive and reading (even without odometry)
+            self.publish(self.pub_heartbeat, clock_msg(t_ns))
+        odo = self.odom
+        if odo is None:
+            return
         if abs(t_ns - odo.t_ns) > self.timeout_ns:
             self.reject("obstacles", f"stamp {t_ns / 1e9:.3f} s is not near the newest "
                                      f"odometry's ({odo.t_ns / 1e9:.3f} s)")

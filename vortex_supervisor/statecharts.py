@@ -72,7 +72,9 @@ def mission_transitions(mission: Mission) -> list[dict[str, Any]]:
     Within a task each command state ends with its event (:data:`COMMAND_EVENTS`) and the last
     one leads to the next task (after the last task: MissionComplete). ``fail`` (timeout, target
     lost or not found) re-enters the task while the guard ``can_retry`` allows, else goes where
-    the task's recovery says (the next task, or Aborting). ``abort`` from Idle or any task.
+    the task's recovery says (the next task, or Aborting). ``abort`` from Idle or any task;
+    ``surface_now`` (a health condition that surfaces, :mod:`.health`) from there or
+    Aborting/Hold straight to Aborting/Surface.
     """
     tasks = mission.tasks
     out: list[dict[str, Any]] = [{"trigger": "start", "source": IDLE, "dest": tasks[0].name}]
@@ -91,6 +93,9 @@ def mission_transitions(mission: Mission) -> list[dict[str, Any]]:
         out.append({"trigger": "fail", "source": t.name,
                     "dest": nxt if t.recovery.then == "skip" else ABORTING})
     out.append({"trigger": "abort", "source": [IDLE] + [t.name for t in tasks], "dest": ABORTING})
+    # a health condition whose response is to surface (a leak): no hold first
+    out.append({"trigger": "surface_now", "source": [IDLE] + [t.name for t in tasks]
+                + [f"{ABORTING}{SEP}{HOLD}"], "dest": f"{ABORTING}{SEP}{SURFACE}"})
     out.append({"trigger": "held", "source": f"{ABORTING}{SEP}{HOLD}",
                 "dest": f"{ABORTING}{SEP}{SURFACE}"})
     out.append({"trigger": "surfaced", "source": f"{ABORTING}{SEP}{SURFACE}", "dest": FAILED})
