@@ -45,7 +45,10 @@ class ControlModeManagerNode(VortexNode):
         self.core.heartbeat(stamp_ns(msg.clock) / 1e9)
 
     def on_watch(self) -> None:
+        silent = self.core.risk_silent
         self._publish(self.core.watch(self.now_ns() / 1e9))
+        if self.core.risk_silent != silent:
+            self.publish_diagnostics()          # at once, not at the next second of wall time
 
     def diagnostics(self) -> list[tuple[int, str]]:
         if self.core.risk_silent:

@@ -168,6 +168,7 @@ class MissionManagerNode(VortexNode):
         # health (docs/health.md): the battery, the leak sensor (latched and volatile, as the
         # operator's topics), the risk manager's heartbeat, the thrusters' health reports
         self.heard_perception_ns: int | None = None
+        self.reported_health: dict[str, str] = {}
         self.heartbeat_ns: int | None = None
         self.leak: bool | None = None
         self.battery: tuple[float | None, float | None] = (None, None)
@@ -354,6 +355,11 @@ class MissionManagerNode(VortexNode):
             self.core.store_path = None
             cmd = self.core.commands()
         self.publish_commands(cmd)
+        if self.core.responses != self.reported_health:
+            # a condition that changes what the vehicle does is reported at once, as
+            # diagnostic_updater's force_update (not a second later: SIL runs at 10x and more)
+            self.reported_health = dict(self.core.responses)
+            self.publish_diagnostics()
         if now - self.world_sent_ns >= WORLD_MODEL_PERIOD_NS:
             self.world_sent_ns = now
             self.publish(self.pub_world, world_model_msg(now, self.core.map,

@@ -1,0 +1,158 @@
+"""System tests of health -> behaviour (docs/health.md) in SIL: a leak in a mission makes the
+vehicle surface and the mission end naming it; a risk manager stopped (SIGSTOP) for 5 s of wall
+time before the obstacle crossing counts as a risk: the vehicle holds and the obstacle stays
+clear. Each scenario runs once (module fixtures) and every check reads its bag; the in-process
+responses to each condition are in test_health.py."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from rclpy.serialization import deserialize_message
+
+from missionutil import approaches
+from rosutil import domain_for, processes_in_domain
+from test_supervisor_sil import SCENARIOS, Mission
+from vortex_msgs_py import contract as C
+from vortex_msgs_py.convert import stamp_ns
+
+pytestmark = [pytest.mark.sil, pytest.mark.ros, pytest.mark.slow]
+
+#: What the checks read (the recorder keeps up with a fast graph when it records little).
+TOPICS = ["--topics", C.ODOMETRY.name, C.MISSION_STATE.name, C.RISK_STATE.name,
+          C.CONTROL_MODE.name, C.WORLD_OBSTACLES.name, C.RISK_HEARTBEAT.name,
+          C.LEAK.name, C.BATTERY.name, C.DIAGNOSTICS.name]
+#: How long the risk manager is stopped [s wall] (issue 19).
+STOP_S = 5.0
+
+
+def messages(bag: Path, topic) -> list[tuple[float, object]]:
+    """(log time [s], message) of every message of ``topic`` (a contract row) in ``bag``."""
+    out = []
+    with open(bag, "rb") as fh:
+        for _s, _c, msg in make_reader(fh).iter_messages(topics=[topic.name],
+                                                         log_time_order=True):
+            out.append((msg.log_time / 1e9, deserialize_message(msg.data, topic.msg_type)))
+    return out
+
+
+def node_statuses(bag: Path, node: str) -> list[tuple[float, int, str]]:
+    """(log time, level, message) of ``node``'s reports on /diagnostics."""
+    out = []
+    for t, m in messages(bag, C.DIAGNOSTICS):
+        for st in m.status:
+            if st.name.rsplit("/", 1)[-1] == node:
+                out.append((t, int.from_bytes(st.level, "little") if isinstance(
+                    st.level, bytes) else int(st.level), st.message))
+    return out
+
+
+# ----------------------------------------------------------------------------- a leak
+@pytest.fixture(scope="module")
+def leak(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("leak")
+    return Mission(SCENARIOS / "mission_leak.yaml", tmp, domain_for("health::leak"),
+                   "--composed", *TOPICS)
+
+
+def test_a_leak_surfaces_the_vehicle_and_the_mission_fails_naming_it(leak):
+    assert leak.returncode == 5, leak.stdout[-2000:] + leak.stderr[-2000:]
+    assert leak.left == []
+    t_leak = leak.scenario.sensor_faults.leak_at_s
+    states = leak.states
+    # at once from the task it was in to the surface: no hold first
+    assert states[-2:] == ["Aborting/Surface",
+                           "MissionFailed: leak: water in the hull (leak sensor)"], states
+    assert states[-3].startswith("EnterGate/")
+    t_surface = leak.mission.first("Aborting/Surface")
+    assert t_leak <= t_surface <= t_leak + 0.5
+    # it rose: deeper than 1 m before the leak, at the surface at the end
+    before = leak.eta[(leak.t > t_leak - 2.0) & (leak.t < t_leak), 2]
+    assert before.min() > 1.0
+    assert leak.eta[-1, 2] < leak.scenario.mission.depth_tolerance_m + 0.05
+    summary = json.loads((leak.bag.parent / "run.json").read_text())
+    assert summary["mission"].startswith("MissionFailed: leak")
+
+
+def test_the_leak_is_in_the_bag_and_on_diagnostics(leak):
+    sensor = messages(leak.bag, C.LEAK)
+    assert [m.data for _, m in sensor][:1] == [False] and sensor[-1][1].data is True
+    battery = messages(leak.bag, C.BATTERY)
+    assert len(battery) >= 30 and 0.85 < battery[-1][1].percentage < 0.9
+    reports = [r for r in node_statuses(leak.bag, "mission_manager") if "health: leak" in r[2]]
+    assert reports, node_statuses(leak.bag, "mission_manager")[-3:]
+    assert all(level == 2 for _, level, _m in reports)            # ERROR
+    assert "-> surface" in reports[0][2]
+
+
+# ----------------------------------------------------------------------------- a risk manager
+def stop_risk_manager_when(state: str, mode: str):
+    """A ``kill_when``: SIGSTOP the risk manager for STOP_S once the objective store says
+    ``state`` and ``mode``, then SIGCONT; returns (pid, wall time stopped)."""
+    def stop(proc, tmp: Path, domain: int):
+        deadline = time.monotonic() + 400
+        while time.monotonic() < deadline and proc.poll() is None:
+            for store in tmp.glob("vortex-sil-*/objective.json"):
+                try:
+                    o = json.loads(store.read_text())
+                except (OSError, ValueError):
+                    continue
+                if o.get("state") == state and o.get("mode") == mode:
+                    pids = [p for p, cmd in processes_in_domain(domain)
+                            if "vortex-risk-manager" in cmd]
+                    for pid in pids:
+                        os.kill(pid, signal.SIGSTOP)
+                    time.sleep(STOP_S)
+                    for pid in pids:
+                        os.kill(pid, signal.SIGCONT)
+                    return pids
+            time.sleep(0.02)
+        return None
+    return stop
+
+
+@pytest.fixture(scope="module")
+def stopped(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("risk_stopped")
+    return Mission(SCENARIOS / "obstacle_risk_stopped.yaml", tmp,
+                   domain_for("health::risk_stopped"), "--processes", *TOPICS,
+                   kill_when=stop_risk_manager_when("Transition3_SearchForTarget", "MANEUVER"))
+
+
+def heartbeat_gap(bag: Path) -> tuple[float, float]:
+    """The longest gap between two heartbeats of the risk manager (their stamps) [s]."""
+    stamps = np.array([stamp_ns(m.clock) / 1e9 for _, m in messages(bag, C.RISK_HEARTBEAT)])
+    k = int(np.argmax(np.diff(stamps)))
+    return float(stamps[k]), float(stamps[k + 1])
+
+
+def test_a_stopped_risk_manager_makes_the_vehicle_hold_and_the_obstacle_stays_clear(stopped):
+    assert stopped.killed, stopped.stdout[-2000:]
+    assert stopped.returncode != 3, stopped.stdout[-2000:]        # no stall
+    assert stopped.left == []
+    a, b = heartbeat_gap(stopped.bag)
+    assert b - a > 10.0, (a, b)            # 5 s of wall time: many seconds of sim time
+    # counted as a risk within the timeout (1 s) and a tick
+    risk_dp = [t for t, m in stopped.mission.modes if m == C.MODE_RISK_DP and a < t < b]
+    assert risk_dp and risk_dp[0] - a <= 1.3, (a, stopped.mission.modes)
+    # it held: stopped (the RISK_DP ramp: 1.5 s) until the risk manager answered again
+    speed = np.hypot(stopped.nu[:, 0], stopped.nu[:, 1])
+    held = (stopped.t >= risk_dp[0] + 1.5) & (stopped.t < b)
+    assert held.sum() >= 100 and speed[held].max() < 0.05, speed[held].max()
+    # the obstacle stayed clear of the hull, throughout
+    rov = approaches(stopped.scenario.world, stopped.t, stopped.eta)["rov"]
+    assert rov.distance > 1.0, rov
+    # the mission said why it held, and the control-mode manager reported it on /diagnostics
+    cmm = [r for r in node_statuses(stopped.bag, "control_mode_manager")
+           if "risk manager silent" in r[2]]
+    assert cmm and all(a < t < b + 2.0 for t, _l, _m in cmm), cmm
+    mm = [r for r in node_statuses(stopped.bag, "mission_manager")
+          if "risk_manager_silent" in r[2]]
+    assert mm, node_statuses(stopped.bag, "mission_manager")[-3:]
+    assert not any(s.startswith("MissionFailed") for s in stopped.states)
