@@ -84,7 +84,7 @@ def test_the_leak_is_in_the_bag_and_on_diagnostics(leak):
     sensor = messages(leak.bag, C.LEAK)
     assert [m.data for _, m in sensor][:1] == [False] and sensor[-1][1].data is True
     battery = messages(leak.bag, C.BATTERY)
-    assert len(battery) >= 30 and 0.85 < battery[-1][1].percentage < 0.9
+    assert len(battery) >= 60 and 0.85 < battery[-1][1].percentage < 0.9
     reports = [r for r in node_statuses(leak.bag, "mission_manager") if "health: leak" in r[2]]
     assert reports, node_statuses(leak.bag, "mission_manager")[-3:]
     assert all(level == 2 for _, level, _m in reports)            # ERROR

@@ -19,13 +19,15 @@ from vortex_supervisor.risk_manager_node import RiskManagerNode
 
 NS = 1_000_000_000
 SIM_TIME = [Parameter("use_sim_time", value=True), *released()]
+#: The control-mode manager without its watch of the risk manager's heartbeat
+UNWATCHED = [Parameter("risk_timeout_s", value=0.0)]
 
 
 class Probe(Node):
     """Publishes on the supervisor's inputs and keeps what it publishes."""
 
     INPUTS = (C.CLOCK, C.ODOMETRY, C.PERCEPTION_OBSTACLES, C.MODE_REQUEST, C.RISK_STATE,
-              *C.PERCEPTION_CLASSES.values())
+              C.RISK_HEARTBEAT, C.LEAK, C.BATTERY, C.HEALTH, *C.PERCEPTION_CLASSES.values())
     OUTPUTS = (C.CONTROL_MODE, C.RISK_STATE, C.MISSION_STATE, C.MODE_REQUEST, C.DP_SETPOINT,
                C.SPEED, C.WAYPOINTS)
 
@@ -49,7 +51,7 @@ def wait_matched(ros, probe, topics) -> None:
 
 
 def test_control_mode_manager_follows_the_mission_and_the_risk(ros):
-    ros.add(ControlModeManagerNode(context=ros.context))
+    ros.add(ControlModeManagerNode(context=ros.context, parameter_overrides=UNWATCHED))
     probe = ros.add(Probe(ros.context))
     wait_matched(ros, probe, (C.MODE_REQUEST, C.RISK_STATE))
     ros.spin_for(0.3)
@@ -65,7 +67,7 @@ def test_control_mode_manager_follows_the_mission_and_the_risk(ros):
 
 
 def test_control_mode_manager_rejects_what_it_cannot_take(ros):
-    cm = ros.add(ControlModeManagerNode(context=ros.context))
+    cm = ros.add(ControlModeManagerNode(context=ros.context, parameter_overrides=UNWATCHED))
     probe = ros.add(Probe(ros.context))
     wait_matched(ros, probe, (C.MODE_REQUEST, C.RISK_STATE))
     from std_msgs.msg import String
@@ -75,6 +77,30 @@ def test_control_mode_manager_rejects_what_it_cannot_take(ros):
                           and cm.rejected["risk state"] == 1)
     probe.send(C.MODE_REQUEST, V.mode_request_msg("MANEUVER"))
     assert ros.spin_until(lambda: probe.last(C.CONTROL_MODE) == "MANEUVER")
+
+
+def test_control_mode_manager_counts_a_silent_risk_manager_as_a_risk(ros):
+    cm = ros.add(ControlModeManagerNode(context=ros.context, parameter_overrides=SIM_TIME))
+    probe = ros.add(Probe(ros.context))
+    wait_matched(ros, probe, (C.MODE_REQUEST, C.RISK_HEARTBEAT, C.CLOCK))
+    probe.send(C.MODE_REQUEST, V.mode_request_msg("MANEUVER"))
+
+    def at(t_s, beat=True):
+        probe.send(C.CLOCK, V.clock_msg(int(t_s * NS)))
+        if beat:
+            probe.send(C.RISK_HEARTBEAT, V.clock_msg(int(t_s * NS)))
+        ros.spin_for(0.12)
+    for k in range(1, 6):
+        at(0.1 * k)
+    assert ros.spin_until(lambda: probe.last(C.CONTROL_MODE) == "MANEUVER")
+    for k in range(6, 25):                      # silent from 0.5 s: stale after 1.5 s
+        at(0.1 * k, beat=False)
+    assert ros.spin_until(lambda: probe.last(C.CONTROL_MODE) == "RISK_DP")
+    assert cm.diagnose()[1].startswith("risk manager silent for more than 1 s")
+    at(2.5)
+    assert ros.spin_until(lambda: probe.last(C.CONTROL_MODE) == "MANEUVER")
+    assert [m.data for m in probe.got[C.CONTROL_MODE.name]] == ["MANEUVER", "RISK_DP",
+                                                                "MANEUVER"]
 
 
 def odometry(t_ns, x=0.0, y=0.0, psi=0.0):
@@ -185,3 +211,42 @@ def test_mission_manager_counts_bad_perception_and_goes_on(ros, mission_node):
     for k in range(1, 5):
         tick(ros, probe, k * 0.1)
     assert ros.spin_until(lambda: probe.last(C.MISSION_STATE) == "EnterGate/SetDepth")
+
+
+def test_mission_manager_takes_the_health_inputs_and_surfaces_for_a_leak(ros, mission_node):
+    mm, probe = mission_node
+    m = mm.allocator.count
+
+    def alive(t_s):
+        probe.send(C.RISK_HEARTBEAT, V.clock_msg(int(t_s * NS)))
+        probe.send(C.PERCEPTION_OBSTACLES, V.pose_array_msg(int(t_s * NS), np.zeros((0, 4))))
+        probe.send(C.BATTERY, V.battery_msg(int(t_s * NS), 80.0, 16.0))
+        tick(ros, probe, t_s)
+    call(ros, probe, C.SERVICE_START)
+    for k in range(1, 6):
+        alive(0.1 * k)
+    assert ros.spin_until(lambda: probe.last(C.MISSION_STATE) == "EnterGate/SetDepth")
+    assert mm.core.conditions == {}
+    assert mm.battery == (pytest.approx(80.0), pytest.approx(16.0))
+    # one thruster lost: the rest reach the mission's needs, it goes on (reported)
+    dead = [1.0] * m
+    dead[3] = 0.0
+    probe.send(C.HEALTH, V.health_msg(NS, "simulator", dead))
+    alive(0.6)
+    assert ros.spin_until(lambda: mm.reach is not None)
+    alive(0.7)
+    assert mm.core.responses == {"thruster_lost": "report"}, mm.core.conditions
+    assert "thruster 3 failed" in mm.diagnose()[1]
+    # a leak: at once to the surface, MissionFailed naming it
+    probe.send(C.LEAK, V.leak_msg(True))
+    ros.spin_for(0.1)
+    alive(0.8)
+    assert ros.spin_until(lambda: probe.last(C.MISSION_STATE) == "Aborting/Surface")
+    level, message, values = mm.diagnose()
+    assert level == V.DIAG_ERROR and "health: leak: water in the hull (leak sensor) -> surface" \
+        in message
+    assert dict(values)["health conditions"] == "leak, thruster_lost"
+    probe.send(C.ODOMETRY, V.odometry_msg(NS, (0.0, 0.0, 0.05, 0, 0, 0), (0.0,) * 6))
+    probe.send(C.CLOCK, V.clock_msg(int(1.0 * NS)))
+    assert ros.spin_until(lambda: (probe.last(C.MISSION_STATE) or "").startswith("MissionFailed"))
+    assert probe.last(C.MISSION_STATE) == "MissionFailed: leak: water in the hull (leak sensor)"

@@ -301,7 +301,7 @@ START_SWITCH = Topic("supervisor/start_switch", "std_msgs/msg/Bool", QOS_STATE,
 # power board's battery and the leak sensor (in SIL the simulator, from the scenario's
 # leak_at_s and battery), and the risk manager's heartbeat.
 BATTERY = Topic("power/battery", "sensor_msgs/msg/BatteryState", QOS_STREAM,
-                "1 Hz of sim time (SIL)", "-", "V; 0..1",
+                "2 Hz of sim time (SIL)", "-", "V; 0..1",
                 "the main battery: voltage and percentage (state of charge, 0..1; NaN: not "
                 "measured); the mission's health section says what a low one does",
                 "simulator", ("mission_manager", "recorder"))

@@ -31,8 +31,9 @@ from .scenario import load_scenario
 from .sensor_faults import Battery, SensorFaults
 
 NS = 1_000_000_000
-#: The battery is reported every this much sim time [ns].
-BATTERY_PERIOD_NS = NS
+#: The battery is reported every this much sim time (twice a second: a reader that calls an
+#: input stale after 1 s does not flicker) [ns].
+BATTERY_PERIOD_NS = NS // 2
 #: Exit code when the lockstep stalls (a node of the chain stopped answering).
 EXIT_STALLED = 3
 #: Publication times of the odometry kept for the chain latency (the latest this many steps).

@@ -421,6 +421,10 @@ class MissionManager:
         # Any other hold stops the vehicle in DP, which ends the path: it is planned again.
         self._risk_hold = as_risk if on else ""
         self._health_hold = hold if on else ""
+        if (self._risk_hold or self._health_hold) and self._abort_reason is not None:
+            o.reason = self._abort_reason         # the operator's abort does not wait for it
+            self._fire("abort")
+            self._risk_hold = self._health_hold = ""
         if self._health_hold and o.mode == MANEUVER:
             self._after_evasion = True
 
