@@ -79,8 +79,13 @@ class PerceptionNode(VortexNode):
     def __init__(self, **kwargs) -> None:
         super().__init__("perception", self.PARAMS, **kwargs)
         p = self.p
+        self.outages: tuple[tuple[float, float], ...] = ()
         if p["scenario_file"]:
-            self.world = load_scenario(p["scenario_file"]).world
+            sc = load_scenario(p["scenario_file"])
+            self.world = sc.world
+            # the scenario's perception_outages_s: windows in which this node says nothing at
+            # all (a perception process that hangs), unlike a dropout's empty frames
+            self.outages = sc.sensor_faults.perception_outages_s
             if self.world is None:
                 raise ParameterError(f"scenario_file: {p['scenario_file']} has no world")
         else:
@@ -154,6 +159,8 @@ class PerceptionNode(VortexNode):
         if t < self.next_ns:
             return                         # not a camera frame (or the first step resent)
         self.next_ns = (t // self.period_ns + 1) * self.period_ns
+        if any(a <= t / NS < b for a, b in self.outages):
+            return
         obs = self.perception.observe(t, o.eta)
         for c in CLASSES:
             self.publish(self.pub_class[c], pose_array_msg(t, obs.objects[c], frames=self.frame_ids))

@@ -95,13 +95,17 @@ def run_problems(result: SilResult, lockstep: bool, expected: Sequence[str]) -> 
                        + ", ".join(short) + ")")
     sim = result.stats.get("simulator", {})
     steps = sim.get("steps")
+    # a scenario's odometry outage withholds steps on purpose: nothing can answer those, and
+    # the allocator's watchdog is meant to zero the thrust meanwhile
+    withheld = sim.get("steps_without_odometry", 0)
     if lockstep and steps is not None:
+        steps -= withheld
         for node, _topic in CHAIN:
             st = result.stats.get(node)
             if st is not None and st.get("answered", steps) < steps:
                 out.append(f"the {node} answered {st['answered']} of {steps} steps")
         trips = result.stats.get("thrust_allocator", {}).get("watchdog_trips", 0)
-        if trips:
+        if trips and not withheld:
             out.append(f"the thrust allocator's watchdog commanded zero thrust {trips} times "
                        "(wrenches went missing)")
     return out

@@ -164,6 +164,7 @@ class SimulatorNode(VortexNode):
         self.leaking = False
         self.publish(self.pub_leak, leak_msg(False))
         self.coasting = False         # lockstep: an odometry outage, stepped on the wall clock
+        self.withheld = 0             # steps whose odometry the outage withheld
         self.odom_encoder = OdometryEncoder(self.frame_ids)
         self.subscribe(C.FORCES, self.on_forces, raw=True, latest=not self.lockstep)
         self.mission_state = ""
@@ -221,6 +222,7 @@ class SimulatorNode(VortexNode):
                 self.get_logger().warning(f"odometry outage from t = {t / NS:.2f} s")
             self.coasting = self.lockstep
             self.waiting = False
+            self.withheld += 1
             return
         if self.coasting:
             self.coasting = False
@@ -447,7 +449,8 @@ class SimulatorNode(VortexNode):
                    recorder_holds=self.holds, recorder_wait_s=self.held_s,
                    stalled=self.stalled,
                    last_sent_ns=self.last_sent_ns if self.started else None,
-                   mission_state=self.mission_state, thruster_faults=self.fired)
+                   mission_state=self.mission_state, thruster_faults=self.fired,
+                   steps_without_odometry=self.withheld)
         if self.latency_us.count:
             out["odometry_times"] = self.odometry_times.pairs()
             out["latency_us"] = self.latency_us.summary()
