@@ -56,6 +56,18 @@ def test_unanswered_steps_watchdog_zeros_and_missing_counters_are_named():
     assert run_problems(result(st), lockstep=False, expected=NODES) == [problems[0]]
 
 
+def test_steps_an_odometry_outage_withheld_are_not_missing():
+    st = whole_stats()
+    for n in ("guidance", "controller", "thrust_allocator"):
+        st[n]["answered"] = 70                       # 30 steps without odometry
+    st["simulator"]["steps_without_odometry"] = 30
+    st["thrust_allocator"]["watchdog_trips"] = 1     # the zeros the outage asks for
+    assert run_problems(result(st), lockstep=True, expected=NODES) == []
+    st["controller"]["answered"] = 69                # one more is missing
+    (p,) = run_problems(result(st), lockstep=True, expected=NODES)
+    assert "the controller answered 69 of 70 steps" in p
+
+
 def test_a_stall_blames_the_first_node_of_the_chain_that_did_not_answer():
     st = whole_stats()
     sim = dict(st["simulator"], last_sent_ns=100 * 20_000_000)        # step 100 unanswered
