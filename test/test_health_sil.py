@@ -92,9 +92,11 @@ def test_the_leak_is_in_the_bag_and_on_diagnostics(leak):
 
 
 # ----------------------------------------------------------------------------- a risk manager
-def stop_risk_manager_when(state: str, mode: str):
-    """A ``kill_when``: SIGSTOP the risk manager for STOP_S once the objective store says
-    ``state`` and ``mode``, then SIGCONT; returns (pid, wall time stopped)."""
+def stop_risk_manager_when(state: str, after_s: float):
+    """A ``kill_when``: SIGSTOP the risk manager for STOP_S of wall time once the objective
+    store says ``state`` with a path segment added at ``after_s`` of sim time or later (the
+    store's own sim-time mark: where the run is in sim time, whatever the machine's speed),
+    then SIGCONT; returns the pids stopped."""
     def stop(proc, tmp: Path, domain: int):
         deadline = time.monotonic() + 400
         while time.monotonic() < deadline and proc.poll() is None:
@@ -103,7 +105,8 @@ def stop_risk_manager_when(state: str, mode: str):
                     o = json.loads(store.read_text())
                 except (OSError, ValueError):
                     continue
-                if o.get("state") == state and o.get("mode") == mode:
+                if o.get("state") == state and any(row[6] >= after_s
+                                                   for row in o.get("segments", [])):
                     pids = [p for p, cmd in processes_in_domain(domain)
                             if "vortex-risk-manager" in cmd]
                     for pid in pids:
@@ -122,7 +125,9 @@ def stopped(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("risk_stopped")
     return Mission(SCENARIOS / "obstacle_risk_stopped.yaml", tmp,
                    domain_for("health::risk_stopped"), "--processes", *TOPICS,
-                   kill_when=stop_risk_manager_when("Transition3_SearchForTarget", "MANEUVER"))
+                   # the second leg towards the octagon's pinger (added at about 253 s), 5 s
+                   # before the ROV comes into the danger zone of a vehicle that goes on
+                   kill_when=stop_risk_manager_when("Transition3_SearchForTarget", 250.0))
 
 
 def heartbeat_gap(bag: Path) -> tuple[float, float]:
