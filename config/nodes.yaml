@@ -55,6 +55,7 @@
     front_half_angle_deg: 20.0      # [deg]
     camera_rate_hz: 10.0            # a target is lost after lost_timeout_s of frames without it
     vehicle_file: vehicle.yaml      # whose thrusters the mission's health needs are judged on
+    quiet_wall_s: 0.5               # a stale stream also unheard this long [s wall] (SIL at 5x)
     bottom_radius_m: 5.0            # the bottom camera's zone, for the world model [m]
     operating_area_m: ""            # "x,y; x,y; ..." [m]: detections outside are refused
     clearance_m: 0.5                # hull surface to object surface, every path [m]
@@ -72,6 +73,7 @@
 /**/control_mode_manager:
   ros__parameters:
     risk_timeout_s: 1.0             # a risk manager silent this long counts as a risk [s]
+    risk_quiet_wall_s: 0.5          # ... and nothing from it for this long [s wall]
 
 /**/path_generator:
   ros__parameters:

@@ -131,6 +131,12 @@ def test_a_silent_risk_manager_counts_as_a_risk_in_the_control_mode():
     # an evasion (DP to a setpoint out of the way) goes on during it, as during a risk
     assert cm.watch(3.0) == "RISK_DP"
     assert cm.update(request="EVADE") == "DP"
+    # late in wall time is not silent: nothing for less than the floor of wall time
+    late = ControlModeManager(risk_timeout_s=1.0, min_quiet_wall_s=0.5)
+    late.heartbeat(0.0)
+    late.update(request="MANEUVER")
+    assert late.watch(5.0, quiet_wall_s=0.4) == "MANEUVER"
+    assert late.watch(5.0, quiet_wall_s=0.6) == "RISK_DP"
     # without a timeout nobody watches
     quiet = ControlModeManager()
     quiet.update(request="MANEUVER")

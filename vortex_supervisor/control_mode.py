@@ -10,6 +10,8 @@ A risk manager that stops answering is a risk too (docs/health.md): with ``risk_
 not come yet), until it is heard again."""
 from __future__ import annotations
 
+import math
+
 from .statecharts import MODE_DP, MODE_NAMES, MODE_STATES, MODE_TRANSITIONS, build
 
 #: The mode strings (/supervisor/control_mode) and the events of the same names.
@@ -28,11 +30,18 @@ class _Model:
 class ControlModeManager:
     """Starts in DP (the thesis's initial state: at rest, waiting for a maneuvering task)."""
 
-    def __init__(self, log=None, risk_timeout_s: float = 0.0) -> None:
+    def __init__(self, log=None, risk_timeout_s: float = 0.0,
+                 min_quiet_wall_s: float = 0.0) -> None:
+        """``risk_timeout_s``: the heartbeat's age [s of ``t``] beyond which the risk manager is
+        silent (0: not watched); ``min_quiet_wall_s``: ... if nothing arrived for this much
+        wall time either (a SIL that runs the clock faster than the wall makes a late process
+        look silent; on the robot, where they agree, a floor below the timeout changes
+        nothing)."""
         self._log = log or (lambda _line: None)
         self.risk = False
         self.request = DP
         self.risk_timeout_s = float(risk_timeout_s)
+        self.min_quiet_wall_s = float(min_quiet_wall_s)
         self.risk_silent = False          # the risk manager's heartbeat is stale
         self._heard_t: float | None = None
         self.model = _Model(self)
@@ -69,10 +78,13 @@ class ControlModeManager:
         if self._heard_t is None or t > self._heard_t:
             self._heard_t = t
 
-    def watch(self, t: float) -> str:
-        """At time ``t`` [s]: whether the risk manager has gone silent (or came back); the mode."""
+    def watch(self, t: float, quiet_wall_s: float = math.inf) -> str:
+        """At time ``t`` [s]: whether the risk manager has gone silent (or came back); the mode.
+        ``quiet_wall_s``: how long nothing has arrived from it in wall time [s]; it counts as
+        silent only when that is at least ``min_quiet_wall_s`` too (see the constructor)."""
         if self.risk_timeout_s > 0.0:
-            silent = self._heard_t is None or t - self._heard_t > self.risk_timeout_s
+            silent = (self._heard_t is None or t - self._heard_t > self.risk_timeout_s) and (
+                quiet_wall_s >= self.min_quiet_wall_s)
             if silent != self.risk_silent:
                 self.risk_silent = silent
                 self._log("risk manager " + (f"silent for more than {self.risk_timeout_s:g} s: "

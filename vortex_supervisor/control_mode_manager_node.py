@@ -3,6 +3,9 @@ request and the risk state in, /supervisor/control_mode out; a thin shell around
 :mod:`vortex_supervisor.control_mode`."""
 from __future__ import annotations
 
+import math
+import time
+
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.convert import DIAG_ERROR, mode_msg, mode_request_from_msg, risk_state_from_msg, stamp_ns
 from vortex_msgs_py.node import VortexNode, run_node
@@ -15,6 +18,10 @@ CONTROL_MODE_MANAGER_PARAMS = (
     Param("risk_timeout_s", 1.0, "a risk manager whose heartbeat is older than this counts as a "
           "risk (RISK_DP) until it is heard again [s of the node clock]; 0 = not watched "
           "(keep it the mission file's health.risk_manager_silent.after_s)", low=0.0,
+          high=60.0),
+    Param("risk_quiet_wall_s", 0.5, "... and nothing arrived from it for this long [s wall]: "
+          "a SIL whose clock runs 5x faster than the wall makes a process 0.2 s late look 1 s "
+          "silent; on the robot a floor below risk_timeout_s changes nothing", low=0.0,
           high=60.0),
 )
 #: How often the heartbeat's age is looked at [s of the node clock].
@@ -31,7 +38,9 @@ class ControlModeManagerNode(VortexNode):
     def __init__(self, **kwargs) -> None:
         super().__init__("control_mode_manager", self.PARAMS, **kwargs)
         self.core = ControlModeManager(log=self.get_logger().info,
-                                       risk_timeout_s=self.p["risk_timeout_s"])
+                                       risk_timeout_s=self.p["risk_timeout_s"],
+                                       min_quiet_wall_s=self.p["risk_quiet_wall_s"])
+        self.beat_wall: float | None = None
         self.requested = False
         self.published_mode: str | None = None
         self.pub = self.publisher(C.CONTROL_MODE)
@@ -42,11 +51,13 @@ class ControlModeManagerNode(VortexNode):
             self.create_timer(WATCH_PERIOD_S, self.on_watch)
 
     def on_heartbeat(self, msg) -> None:
+        self.beat_wall = time.monotonic()
         self.core.heartbeat(stamp_ns(msg.clock) / 1e9)
 
     def on_watch(self) -> None:
         silent = self.core.risk_silent
-        self._publish(self.core.watch(self.now_ns() / 1e9))
+        quiet = math.inf if self.beat_wall is None else time.monotonic() - self.beat_wall
+        self._publish(self.core.watch(self.now_ns() / 1e9, quiet))
         if self.core.risk_silent != silent:
             self.publish_diagnostics()          # at once, not at the next second of wall time
 

@@ -4,6 +4,7 @@ table out; start and abort services. A thin shell around :mod:`vortex_supervisor
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 from std_srvs.srv import Trigger
@@ -51,6 +52,11 @@ MISSION_MANAGER_PARAMS = (
     Param("front_half_angle_deg", 20.0, "... and its half angle [deg]", low=1.0, high=180.0),
     Param("camera_rate_hz", 10.0, "... and its frame rate: a target is lost after "
           "lost_timeout_s of frames without it [Hz]", low=0.1, high=1000.0),
+    Param("quiet_wall_s", 0.5, "a stream counts as stale for the health section (odometry, "
+          "perception, the risk manager's heartbeat) only if nothing arrived for this long in "
+          "wall time too [s wall]: a SIL whose clock runs faster than the wall makes a late "
+          "process look silent; on the robot a floor below the after_s changes nothing",
+          low=0.0, high=60.0),
     Param("vehicle_file", "vehicle.yaml", "the vehicle whose thrusters the health section's "
           "needs are judged against (the reach of the thrusters a /thrusters/health report "
           "leaves)"),
@@ -168,6 +174,7 @@ class MissionManagerNode(VortexNode):
         # health (docs/health.md): the battery, the leak sensor (latched and volatile, as the
         # operator's topics), the risk manager's heartbeat, the thrusters' health reports
         self.heard_perception_ns: int | None = None
+        self.arrived: dict[str, float] = {}     # stream -> wall time of its last message [s]
         self.reported_health: dict[str, str] = {}
         self.heartbeat_ns: int | None = None
         self.leak: bool | None = None
@@ -205,11 +212,13 @@ class MissionManagerNode(VortexNode):
         odo = self.decode("odometry", odometry_from_cdr, msg, frames=self.frame_ids)
         if odo is not None:
             self.odom = odo
+            self.arrived["odometry"] = time.monotonic()
 
     def on_objects(self, cls: str, msg) -> None:
         got = self.decode(f"{cls} poses", pose_array_from_msg, msg, frames=self.frame_ids)
         if got is not None:
             self.heard_perception_ns = self.now_ns()
+            self.arrived["perception"] = time.monotonic()
             # the frames since the last tick, at most INBOX_FRAMES (a flood is not more news)
             box = self.inbox.setdefault(cls, [])
             box.append(got[1])
@@ -221,6 +230,7 @@ class MissionManagerNode(VortexNode):
         got = self.decode("obstacles", pose_array_from_msg, msg, frames=self.frame_ids)
         if got is not None:
             self.heard_perception_ns = self.now_ns()
+            self.arrived["perception"] = time.monotonic()
             self.obstacles = got[1]
             self.obstacle_frames = (self.obstacle_frames + [got[1]])[-INBOX_FRAMES:]
 
@@ -244,6 +254,7 @@ class MissionManagerNode(VortexNode):
 
     def on_heartbeat(self, msg) -> None:
         t = stamp_ns(msg.clock)
+        self.arrived["risk"] = time.monotonic()
         if self.heartbeat_ns is None or t > self.heartbeat_ns:
             self.heartbeat_ns = t
 
@@ -256,13 +267,20 @@ class MissionManagerNode(VortexNode):
 
     def health_inputs(self, now_ns: int) -> H.HealthInputs:
         """What the node knows of the vehicle's health at ``now_ns`` (node clock)."""
-        def age(t_ns):
-            return math.inf if t_ns is None else max(0.0, (now_ns - t_ns) / 1e9)
+        wall = time.monotonic()
+
+        def age(t_ns, stream):
+            if t_ns is None:
+                return math.inf
+            if wall - self.arrived.get(stream, -math.inf) < self.p["quiet_wall_s"]:
+                return 0.0                   # heard lately in wall time: late, not silent
+            return max(0.0, (now_ns - t_ns) / 1e9)
         f = self.thrusters.factors
         return H.HealthInputs(
             leak=self.leak, battery_percent=self.battery[0], battery_v=self.battery[1],
-            odometry_age_s=age(None if self.odom is None else self.odom.t_ns),
-            perception_age_s=age(self.heard_perception_ns), risk_age_s=age(self.heartbeat_ns),
+            odometry_age_s=age(None if self.odom is None else self.odom.t_ns, "odometry"),
+            perception_age_s=age(self.heard_perception_ns, "perception"),
+            risk_age_s=age(self.heartbeat_ns, "risk"),
             thruster_health=None if np.all(f == 1.0) else f,
             reach=None if self.reach is None else self.reach)
 
