@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import time
 from pathlib import Path
@@ -20,7 +21,6 @@ from missionutil import approaches
 from rosutil import domain_for, processes_in_domain
 from test_supervisor_sil import SCENARIOS, Mission
 from vortex_msgs_py import contract as C
-from vortex_msgs_py.convert import stamp_ns
 
 pytestmark = [pytest.mark.sil, pytest.mark.ros, pytest.mark.slow]
 
@@ -131,10 +131,17 @@ def stopped(tmp_path_factory):
 
 
 def heartbeat_gap(bag: Path) -> tuple[float, float]:
-    """The longest gap between two heartbeats of the risk manager (their stamps) [s]."""
-    stamps = np.array([stamp_ns(m.clock) / 1e9 for _, m in messages(bag, C.RISK_HEARTBEAT)])
-    k = int(np.argmax(np.diff(stamps)))
-    return float(stamps[k]), float(stamps[k + 1])
+    """The longest time in which no heartbeat of the risk manager arrived (the recorder's log
+    times, sim time) [s]. (Not their stamps: once it runs again, the risk manager answers the
+    frames queued meanwhile, old stamps that fill the gap.)"""
+    t = np.array([lt for lt, _m in messages(bag, C.RISK_HEARTBEAT)])
+    k = int(np.argmax(np.diff(t)))
+    return float(t[k]), float(t[k + 1])
+
+
+def real_time_factor(stdout: str) -> float:
+    """vortex-sil's 'simulated 300.0 s in 36.9 s (8.1x real time)'."""
+    return float(re.search(r"\(([0-9.]+)x real time\)", stdout).group(1))
 
 
 def test_a_stopped_risk_manager_makes_the_vehicle_hold_and_the_obstacle_stays_clear(stopped):
@@ -143,10 +150,12 @@ def test_a_stopped_risk_manager_makes_the_vehicle_hold_and_the_obstacle_stays_cl
     assert stopped.left == []
     a, b = heartbeat_gap(stopped.bag)
     assert b - a > 10.0, (a, b)            # 5 s of wall time: many seconds of sim time
-    # counted as a risk within the timeout: 1 s of sim time, and 0.5 s of wall time with
-    # nothing from it (at up to 5x real time), and a tick
+    # counted as a risk within the timeout: 1 s of sim time and 0.5 s of wall time with nothing
+    # from it (the run's mean speed, with a margin: it varies), and a tick
+    rtf = real_time_factor(stopped.stdout)
     risk_dp = [t for t, m in stopped.mission.modes if m == C.MODE_RISK_DP and a < t < b]
-    assert risk_dp and risk_dp[0] - a <= 3.0, (a, stopped.mission.modes)
+    assert risk_dp and risk_dp[0] - a <= max(1.0, 0.75 * rtf) + 0.5, (a, rtf,
+                                                                      stopped.mission.modes)
     # it held: stopped (the RISK_DP ramp: 1.5 s) until the risk manager answered again
     speed = np.hypot(stopped.nu[:, 0], stopped.nu[:, 1])
     held = (stopped.t >= risk_dp[0] + 1.5) & (stopped.t < b)
