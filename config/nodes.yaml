@@ -68,6 +68,7 @@
     clear_s: 3.0                    # the zone clear this long, [s]
     keep_clear_m: 3.0               # ... and the obstacles seen this far, before going on [m]
     memory_s: 15.0                  # [s]
+    blackout_s: 2.0                 # no frame judged this long: the next starts a risk [s]
     odometry_timeout_s: 1.0         # [s]
 
 /**/control_mode_manager:

@@ -246,5 +246,7 @@ def test_silent_perception_counts_as_a_risk_and_the_mission_goes_on_after():
     assert speed(r)[(r.t > 33.5) & (r.t < 35.0)].max() < 0.05
     assert any(line.startswith("health: perception_silent: no perception for 2.")
                for line in r.log)
-    assert [m for t, m in r.modes if t > 35.0][:1] == ["MANEUVER"]    # the same path goes on
+    # back: the risk manager starts with a risk (it saw nothing meanwhile), the mission goes on
+    assert any(line.startswith("no frame judged for 5.") for line in r.log)
+    assert "MANEUVER" in [m for t, m in r.modes if t > 35.0]
     assert any(t > 35.0 for t, _s in r.states)

@@ -1,7 +1,7 @@
 """System tests of health -> behaviour (docs/health.md) in SIL: a leak in a mission makes the
 vehicle surface and the mission end naming it; a risk manager stopped (SIGSTOP) for 5 s of wall
-time before the obstacle crossing counts as a risk: the vehicle holds and the obstacle stays
-clear. Each scenario runs once (module fixtures) and every check reads its bag; the in-process
+time before mission_obstacle's crossing (its last leg alone: octagon_leg_obstacle.yaml) counts
+as a risk: the vehicle holds and the obstacle stays clear. Each scenario runs once (module fixtures) and every check reads its bag; the in-process
 responses to each condition are in test_health.py."""
 from __future__ import annotations
 
@@ -123,11 +123,11 @@ def stop_risk_manager_when(state: str, after_s: float):
 @pytest.fixture(scope="module")
 def stopped(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("risk_stopped")
-    return Mission(SCENARIOS / "obstacle_risk_stopped.yaml", tmp,
+    return Mission(SCENARIOS / "octagon_leg_obstacle.yaml", tmp,
                    domain_for("health::risk_stopped"), "--processes", *TOPICS,
-                   # the first leg towards the octagon's pinger (added at about 241 s): the
-                   # ROV comes into the danger zone of a vehicle that goes on at about 258 s
-                   kill_when=stop_risk_manager_when("Transition3_SearchForTarget", 240.0))
+                   # the first leg towards the octagon's pinger (added at about 15.4 s): the
+                   # ROV comes into the danger zone of a vehicle that goes on at about 31 s
+                   kill_when=stop_risk_manager_when("Transition3_SearchForTarget", 15.0))
 
 
 def heartbeat_gap(bag: Path) -> tuple[float, float]:
@@ -151,11 +151,10 @@ def test_a_stopped_risk_manager_makes_the_vehicle_hold_and_the_obstacle_stays_cl
     a, b = heartbeat_gap(stopped.bag)
     assert b - a > 10.0, (a, b)            # 5 s of wall time: many seconds of sim time
     # counted as a risk within the timeout: 1 s of sim time and 0.5 s of wall time with nothing
-    # from it (the run's mean speed, with a margin: it varies), and a tick
+    # from it (at the run's mean speed, twice: the speed varies within a run), and a tick
     rtf = real_time_factor(stopped.stdout)
     risk_dp = [t for t, m in stopped.mission.modes if m == C.MODE_RISK_DP and a < t < b]
-    assert risk_dp and risk_dp[0] - a <= max(1.0, 0.75 * rtf) + 0.5, (a, rtf,
-                                                                      stopped.mission.modes)
+    assert risk_dp and risk_dp[0] - a <= 1.0 + rtf, (a, rtf, stopped.mission.modes)
     # it held: stopped (the RISK_DP ramp: 1.5 s) until the risk manager answered again
     speed = np.hypot(stopped.nu[:, 0], stopped.nu[:, 1])
     held = (stopped.t >= risk_dp[0] + 1.5) & (stopped.t < b)
@@ -171,3 +170,7 @@ def test_a_stopped_risk_manager_makes_the_vehicle_hold_and_the_obstacle_stays_cl
           if "risk_manager_silent" in r[2]]
     assert mm, node_statuses(stopped.bag, "mission_manager")[-3:]
     assert not any(s.startswith("MissionFailed") for s in stopped.states)
+    # back, it did not trust what it had not seen: a risk handling from its first frame, left
+    # as any other (the ROV that crossed meanwhile beyond keep_clear_m)
+    log = stopped.log("risk_manager")
+    assert "risk handling (RISK_DP) until the zone is seen clear" in log, log[-1500:]

@@ -107,3 +107,25 @@ def test_bad_params():
         RiskParams(distance_m=0.0)
     with pytest.raises(RiskError, match="half_angle_deg"):
         RiskParams(half_angle_deg=200.0)
+
+
+def test_a_risk_manager_that_judged_nothing_for_a_while_starts_with_a_risk():
+    """blackout_s: after a gap in the frames it judged (its process stopped), the first frame
+    starts a risk handling, left as any other; a gap shorter than it does nothing."""
+    from vortex_supervisor.risk import RiskManager, RiskParams
+    rm = RiskManager(RiskParams(clear_s=1.0, blackout_s=2.0))
+    eta = np.zeros(6)
+    none = np.zeros((0, 4))
+    for k in range(10):
+        assert not rm.step(0.1 * k, eta, none)
+    assert not rm.step(0.9 + 1.9, eta, none)           # 1.9 s: not a blackout
+    assert rm.step(2.8 + 2.5, eta, none)               # 2.5 s: risk handling
+    t = 5.3
+    while rm.handling and t < 10.0:
+        t += 0.1
+        rm.step(t, eta, none)
+    # clear_s after the first clear frame after it
+    assert not rm.handling and t == pytest.approx(5.4 + 1.0, abs=0.15)
+    off = RiskManager(RiskParams(blackout_s=0.0))
+    off.step(0.0, eta, none)
+    assert not off.step(100.0, eta, none)

@@ -11,6 +11,12 @@ is out of the front camera's view too, but it is still there. So the zone counts
 when, in addition, every obstacle track of the last ``memory_s``, carried on at the velocity
 its filter estimates, is farther than ``keep_clear_m`` from the vehicle; else the vehicle would
 go on and pass the obstacle it has just let cross at a few decimetres.
+
+Also beyond the thesis (``blackout_s``, 0 turns it off): a risk manager that judged no frame for
+that long (its process stopped, perception silent) knows nothing of what moved meanwhile; its
+first frame after that starts a risk handling, left as any other (the zone clear, every
+obstacle it sees again beyond ``keep_clear_m``). Without it, a vehicle held while the risk
+manager was stopped went on past the obstacle that had crossed meanwhile at 0.32 m (SIL).
 """
 from __future__ import annotations
 
@@ -34,17 +40,20 @@ class RiskParams:
     about the surge axis [deg] (20); clear_s : how long the zone must be clear before the mission
     goes on [s]; keep_clear_m : how far the obstacles seen, carried on at their velocity, must be
     before the mission goes on [m] (0: only the zone, as the thesis); memory_s : how long an
-    obstacle out of view is carried on [s]."""
+    obstacle out of view is carried on [s]; blackout_s : no frame judged for this long starts a
+    risk handling at the next [s] (0: never)."""
 
     distance_m: float = 2.0
     half_angle_deg: float = 20.0
     clear_s: float = 3.0
     keep_clear_m: float = 3.0
     memory_s: float = 15.0
+    blackout_s: float = 2.0
 
     def __post_init__(self) -> None:
         for name, low in (("distance_m", 0.0), ("half_angle_deg", 0.0), ("clear_s", -1e-12),
-                          ("keep_clear_m", -1e-12), ("memory_s", -1e-12)):
+                          ("keep_clear_m", -1e-12), ("memory_s", -1e-12),
+                          ("blackout_s", -1e-12)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not (
                     math.isfinite(v) and v > low):
@@ -75,6 +84,7 @@ class RiskManager:
         build(self.model, list(RISK_STATES), list(RISK_TRANSITIONS), NORMAL)
         self._clear_since: float | None = None
         self.closest: float = math.inf       # closest obstacle in the zone at the last step [m]
+        self._last_t: float | None = None
         world = world or WorldModelParams()
         self.world = WorldModel(WorldModelParams(**{**world.__dict__,
                                                     "obstacle_memory_s": params.memory_s}),
@@ -117,8 +127,15 @@ class RiskManager:
             self.closest = float(np.sqrt((d * d).sum(axis=1)).min())
         else:
             self.closest = math.inf
+        gap = 0.0 if self._last_t is None else t - self._last_t
+        self._last_t = t
         if self.state == NORMAL:
-            if inside.any():
+            if self.params.blackout_s > 0.0 and gap > self.params.blackout_s:
+                self.model.obstacle_close()
+                self._clear_since = None
+                self._log(f"no frame judged for {gap:.1f} s: risk handling (RISK_DP) until the "
+                          "zone is seen clear")
+            elif inside.any():
                 self.model.obstacle_close()
                 self._clear_since = None
                 self._log(f"obstacle {self.closest:.2f} m ahead: risk handling (RISK_DP)")
