@@ -26,7 +26,8 @@ RISK_MANAGER_PARAMS = (
           high=600.0),
     Param("blackout_s", 2.0, "no frame judged for this long (the node stopped, perception "
           "silent): the next one starts a risk handling, left as any other [s of stamps]; a "
-          "frame older than this by the node clock is not judged (a backlog); 0: neither",
+          "frame older than this or clear_s by the node clock is not judged (a backlog); 0: "
+          "neither",
           low=0.0, high=600.0),
     Param("odometry_timeout_s", 1.0, "obstacles are judged only against odometry at most this "
           "much older than they are [s]", low=0.01, high=60.0),
@@ -52,6 +53,7 @@ class RiskManagerNode(VortexNode):
                                 log=self.get_logger().info)
         self.timeout_ns = int(p["odometry_timeout_s"] * 1e9)
         self.blackout_ns = int(p["blackout_s"] * 1e9)
+        self.backlog_ns = int(max(p["blackout_s"], p["clear_s"]) * 1e9)
         self.odom = None
         self.events = 0                          # times the risk was handled
         self.pub = self.publisher(C.RISK_STATE)
@@ -73,10 +75,11 @@ class RiskManagerNode(VortexNode):
         if got is None:
             return
         t_ns, obstacles = got
-        if self.blackout_ns and not self.fresh("obstacles", t_ns, self.blackout_ns):
-            # older than blackout_s by the node clock: a frame queued while this node did not
-            # run (stopped, starved) tells what was, not what is; judging a backlog in fast
-            # forward would end a risk on the past
+        if self.blackout_ns and not self.fresh("obstacles", t_ns, self.backlog_ns):
+            # older than clear_s (at least blackout_s) by the node clock: a frame queued while
+            # this node did not run (stopped, starved) tells what was, not what is; a backlog
+            # judged in fast forward would end a risk before the present (it needs clear_s of
+            # clear frames), a lag shorter than that cannot
             return
         if self.beat_ns is None or not 0 <= t_ns - self.beat_ns < HEARTBEAT_PERIOD_NS:
             self.beat_ns = t_ns                  # alive and reading (even without odometry)
