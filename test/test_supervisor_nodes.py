@@ -108,8 +108,11 @@ def odometry(t_ns, x=0.0, y=0.0, psi=0.0):
 
 
 def test_risk_manager_handles_an_obstacle_ahead_and_survives_bad_input(ros):
+    # (stamps of 1 s against the wall clock: no blackout and backlog checks, which would find
+    # them decades old)
     rm = ros.add(RiskManagerNode(context=ros.context, parameter_overrides=[
-        Parameter("clear_s", value=0.5), Parameter("keep_clear_m", value=0.0)]))
+        Parameter("clear_s", value=0.5), Parameter("keep_clear_m", value=0.0),
+        Parameter("blackout_s", value=0.0)]))
     probe = ros.add(Probe(ros.context))
     wait_matched(ros, probe, (C.ODOMETRY, C.PERCEPTION_OBSTACLES))
     assert ros.spin_until(lambda: probe.last(C.RISK_STATE) == C.RISK_NORMAL)   # latched at start
