@@ -117,8 +117,8 @@ def test_two_close_objects_stay_two_tracks():
 
 def test_the_kalman_estimate_is_the_mean_and_its_variance_shrinks_as_one_over_n():
     # an oracle: with the static model (q -> 0) the filter's estimate is the running mean of the
-    # detections, its variance r / n
-    p = WorldModelParams(q_static=0.0, position_sigma_m=0.2)
+    # detections, its variance r / n (a noise that does not grow with range)
+    p = WorldModelParams(q_static=0.0, position_sigma_m=0.2, position_sigma_per_m=0.0)
     m = WorldModel(p)
     rng = np.random.default_rng(5)
     dets = np.array([3.0, 0.0]) + 0.1 * rng.standard_normal((20, 2))
@@ -127,6 +127,38 @@ def test_the_kalman_estimate_is_the_mean_and_its_variance_shrinks_as_one_over_n(
     tr = m.confirmed("torpedo_board")[0]
     np.testing.assert_allclose(tr.xy, dets.mean(axis=0), atol=1e-12)
     assert tr.variance() == pytest.approx(0.2 ** 2 / 20)
+
+
+def test_far_detections_weigh_less_than_near_ones():
+    # an oracle: with the static model (q -> 0) the filter's estimate is the information-weighted
+    # mean of the detections, each weighted by 1 / (sigma0 + k * range)^2, its variance the
+    # inverse of the summed weights
+    p = WorldModelParams(q_static=0.0, position_sigma_m=0.1, position_sigma_per_m=0.06)
+    m = WorldModel(p)
+    dets, eta = [], []
+    for k in range(12):
+        e = ETA.copy()
+        e[0] = -2.0 if k % 2 else 0.0                   # from 5 m and from 3 m, in turn
+        dets.append([3.0 + 0.05 * (-1) ** (k // 2), 0.1 * (k % 3 - 1), 1.5, math.pi])
+        eta.append(e)
+        m.update(k * DT, e, {"torpedo_board": [frame(dets[-1])]})
+    dets, eta = np.array(dets), np.array(eta)
+    rng = np.linalg.norm(dets[:, :3] - eta[:, :3], axis=1)
+    w = 1.0 / (0.1 + 0.06 * rng) ** 2
+    tr = m.confirmed("torpedo_board")[0]
+    np.testing.assert_allclose(tr.xy, (w[:, None] * dets[:, :2]).sum(axis=0) / w.sum(),
+                               atol=1e-12)
+    assert tr.variance() == pytest.approx(1.0 / w.sum())
+    # a detection 0.7 m off a buoy's track, seen from 5 m (sigma 0.40 m: the association radius
+    # grows from 0.6 m to 0.81 m), is the track's; seen from 2.1 m (sigma 0.23 m, radius 0.6 m)
+    # it is not: it starts a track of its own
+    near, far = ETA.copy(), ETA.copy()
+    near[0], far[0] = 1.0, -2.0
+    for who, e, n_tracks in (("far", far, 1), ("near", near, 2)):
+        m = WorldModel(p)
+        feed(m, "buoy", 0.0, [frame([3.0, 0.0, 1.5, math.pi])] * 6, eta=e)
+        m.update(1.0, e, {"buoy": [frame([3.0, 0.7, 1.5, math.pi])]})
+        assert len(m.tracks["buoy"]) == n_tracks, who
 
 
 def test_a_moving_obstacle_s_velocity():

@@ -55,6 +55,9 @@ CLASSES = COURSE_CLASSES + (OBSTACLE,)
 ASSOCIATION_RADIUS_M = {"gate": 0.6, "path_marker": 0.8, "buoy": 0.6, "bin": 0.4,
                         "torpedo_board": 1.0, "octagon": 1.5, OBSTACLE: 1.0}
 
+#: ... growing with a detection's error up to this factor (:meth:`WorldModel._associate`).
+ASSOCIATION_GROWTH = 1.5
+
 #: Half the horizontal extent of an object of each class about its reference point [m]
 #: (the hull's clearance is measured from this radius): a gate post is a 2 in pipe, a buoy face
 #: 0.61 m wide (a three-sided buoy's prism has a circumradius of 0.61 / sqrt(3) = 0.35 m), the
@@ -97,7 +100,10 @@ class WorldModelParams:
         since its last detection without being seen is deleted [frames], [s]
     tentative_timeout_s : an unconfirmed track unseen this long is dropped [s]
     dropout_grace_s : blank frames count as misses only after this long [s]
-    position_sigma_m : standard deviation of a detection's position, per axis [m]
+    position_sigma_m, position_sigma_per_m : standard deviation of a detection's position, per
+        axis, at zero range [m] and its growth with the range it was seen from [m per m]: a
+        camera's position error grows with range (detector figures: README, "Perception
+        presets"), so a far detection weighs less and its association gate is wider
     q_static : random walk of a still object [m^2/s]
     q_accel : white acceleration of an obstacle [m^2/s^3]
     obstacle_memory_s : an obstacle out of view is carried on this long [s]
@@ -120,7 +126,8 @@ class WorldModelParams:
     delete_after_s: float = 2.0
     tentative_timeout_s: float = 3.0
     dropout_grace_s: float = 3.0
-    position_sigma_m: float = 0.25
+    position_sigma_m: float = 0.1
+    position_sigma_per_m: float = 0.06
     q_static: float = 1e-4
     q_accel: float = 0.05
     obstacle_memory_s: float = 15.0
@@ -147,7 +154,7 @@ class WorldModelParams:
                 raise WorldModelError(f"{name} ({getattr(self, name)}) must not exceed "
                                       f"confirm_window ({self.confirm_window})")
         for name in ("obstacle_speed_mps", "delete_after_s", "tentative_timeout_s", "dropout_grace_s",
-                     "position_sigma_m", "q_static", "q_accel", "obstacle_memory_s",
+                     "position_sigma_m", "position_sigma_per_m", "q_static", "q_accel", "obstacle_memory_s",
                      "front_range_m", "front_half_angle_deg", "bottom_radius_m", "view_margin_m",
                      "view_margin_deg", "min_range_m", "plausible_margin_m",
                      "plausible_margin_deg"):
@@ -369,16 +376,17 @@ class WorldModel:
         tracks = self.tracks[cls]
         for tr in tracks:
             self._predict(tr, t)
-        assigned = self._associate(cls, tracks, det)
+        R = self.noise(eta, det)
+        assigned = self._associate(cls, tracks, det, R)
         changed = False
         hit_tracks = set()
         for i, k in assigned:
             tr = tracks[k]
-            self._correct(tr, det[i], t)
+            self._correct(tr, det[i], t, R[i])
             hit_tracks.add(k)
         new_ids = set()
         for i in sorted(set(range(len(det))) - {i for i, _ in assigned}):
-            tr = self._new_track(cls, det[i], t)
+            tr = self._new_track(cls, det[i], t, R[i])
             tracks.append(tr)
             new_ids.add(tr.id)
         # the expected ones that were not seen
@@ -458,8 +466,18 @@ class WorldModel:
         """N of the N-of-M confirmation of ``cls``."""
         return self.params.obstacle_confirm_hits if cls == OBSTACLE else self.params.confirm_hits
 
-    def _new_track(self, cls: str, d: np.ndarray, t: float) -> Track:
-        r = self.params.position_sigma_m ** 2
+    def noise(self, eta: np.ndarray, det: np.ndarray) -> np.ndarray:
+        """(n,) the position variance per axis [m^2] of each detection (n, >= 3) seen from
+        ``eta``: (position_sigma_m + position_sigma_per_m * range)^2."""
+        det = np.asarray(det, dtype=float)
+        if not det.size:
+            return np.zeros(0)
+        rng = np.linalg.norm(det.reshape(len(det), -1)[:, :3] - np.asarray(eta, dtype=float)[:3],
+                             axis=1)
+        return (self.params.position_sigma_m + self.params.position_sigma_per_m * rng) ** 2
+
+    def _new_track(self, cls: str, d: np.ndarray, t: float, r: float | None = None) -> Track:
+        r = self.params.position_sigma_m ** 2 if r is None else float(r)
         tr = Track(id=self.next_id, cls=cls, x=float(d[0]), y=float(d[1]), z=float(d[2]),
                    c=math.cos(d[3]), s=math.sin(d[3]), p=r, first_t=t, last_t=t, t=t,
                    window=[1])
@@ -486,8 +504,8 @@ class WorldModel:
             tr.p += self.params.q_static * dt
         tr.t = t
 
-    def _correct(self, tr: Track, d: np.ndarray, t: float) -> None:
-        r = self.params.position_sigma_m ** 2
+    def _correct(self, tr: Track, d: np.ndarray, t: float, r: float | None = None) -> None:
+        r = self.params.position_sigma_m ** 2 if r is None else float(r)
         if tr.cls == OBSTACLE:
             P = np.array(tr.P)
             S = P[0, 0] + r
@@ -509,20 +527,23 @@ class WorldModel:
         tr.hits += 1
         tr.last_t = t
 
-    def _associate(self, cls: str, tracks: list[Track], det: np.ndarray
-                   ) -> list[tuple[int, int]]:
+    def _associate(self, cls: str, tracks: list[Track], det: np.ndarray,
+                   R: np.ndarray | None = None) -> list[tuple[int, int]]:
         """[(detection, track)]: the optimal one-to-one assignment of the detections to the
-        tracks within the Mahalanobis gate and the class's association radius."""
+        tracks within the Mahalanobis gate and the class's association radius (wider for a
+        detection seen from far, up to ASSOCIATION_GROWTH times: two sigma of its error)."""
         if not len(det) or not tracks:
             return []
-        r = self.params.position_sigma_m ** 2
+        if R is None:
+            R = np.full(len(det), self.params.position_sigma_m ** 2)
         pos = np.array([[tr.x, tr.y] for tr in tracks])
-        S = np.array([tr.variance() + r for tr in tracks])
+        S = np.array([tr.variance() for tr in tracks])[None, :] + np.asarray(R)[:, None]
         diff = det[:, None, :2] - pos[None, :, :]
         d2 = (diff ** 2).sum(axis=2)
-        m2 = d2 / S[None, :]
-        radius = ASSOCIATION_RADIUS_M.get(cls, 0.5)
-        ok = (m2 <= CHI2_2_99) & (d2 <= radius ** 2)
+        m2 = d2 / S
+        base = ASSOCIATION_RADIUS_M.get(cls, 0.5)
+        radius = np.clip(2.0 * np.sqrt(np.asarray(R)), base, ASSOCIATION_GROWTH * base)
+        ok = (m2 <= CHI2_2_99) & (d2 <= radius[:, None] ** 2)
         if not ok.any():
             return []
         big = 1e9
