@@ -509,20 +509,28 @@ class MissionManager:
     # ------------------------------------------------------------------ targets
     def _known_objects(self, t: Task | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(k, 2) positions and (k,) centre distances to keep [m] of the objects the world model
-        knows that stand in the water column, less the task ``t``'s own target (its gate's
-        posts, its buoy, ...) while the task runs: the hull's radius, the object's and
-        ``clearance_m`` between the two surfaces."""
+        knows that stand in the water column, less the task ``t``'s own target (its buoy, its
+        board) while the task runs: the hull's radius, the object's and ``clearance_m``
+        between the two surfaces; the posts of the gate the task passes through: the hull's
+        radius and the post's (the section it passes leaves less than ``clearance_m``)."""
         exclude: set[int] = set()
+        passing: set[int] = set()
         if t is not None and self.o.target_ids:
             # the target, and any second track of it (a detection that split off)
             mine = [tr for tr in (self.map.track(i) for i in self.o.target_ids) if tr]
             for tr in self.map.confirmed(t.target):
-                if t.kind == "EnterGate" or any(
-                        math.hypot(tr.x - q.x, tr.y - q.y) < 1.0 for q in mine):
-                    exclude.add(tr.id)     # the gate: through it, between its posts
-            exclude.update(self.o.target_ids)
-        pts, rad, _ = self.map.blocking(exclude)
-        return pts, rad + self.hull_radius_m + self.clearance_m
+                if t.kind == "EnterGate":
+                    # the gate: through it, between its posts; a detour (round an object
+                    # seen on the way) still goes round each post, hull to post, as the
+                    # path through the section does (the small section leaves 0.24 m a side)
+                    passing.add(tr.id)
+                elif any(math.hypot(tr.x - q.x, tr.y - q.y) < 1.0 for q in mine):
+                    exclude.add(tr.id)
+            if t.kind != "EnterGate":
+                exclude.update(self.o.target_ids)
+        pts, rad, ids = self.map.blocking(exclude)
+        margin = np.array([0.0 if i in passing else self.clearance_m for i in ids])
+        return pts, rad + self.hull_radius_m + margin.reshape(len(pts))
 
     def _clear(self, start: np.ndarray, targets: np.ndarray, t: Task | None,
                what: str) -> np.ndarray:
