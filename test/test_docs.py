@@ -1,6 +1,9 @@
-"""The README's ROS 2 graph tables (vortex_msgs_py/docs.py): generated from the contract and the
-node list, and the README holds exactly what is generated."""
+"""The generated tables of docs/ (vortex_msgs_py/docs.py): the graph's nodes and topics in
+docs/topics.md and every node's parameters in docs/parameters.md hold exactly what is generated
+from the node list, the contract and the nodes' parameter rows; and the README and docs/ link
+only to files that exist."""
 import re
+from pathlib import Path
 
 import pytest
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -11,6 +14,11 @@ from vortex_msgs_py import docs
 from vortex_msgs_py.graph import NODES
 
 README = REPO / "README.md"
+TOPICS_MD = REPO / "docs" / "topics.md"
+PARAMETERS_MD = REPO / "docs" / "parameters.md"
+#: Every Markdown file a reader reaches from the front door.
+MARKDOWN = [README, REPO / "bench" / "README.md", *sorted((REPO / "docs").glob("*.md"))]
+STALE = "is stale: run `.venv/bin/python -m vortex_msgs_py.docs --update`"
 
 
 def cells(line):
@@ -28,25 +36,69 @@ def rows(table):
     return header, body
 
 
-def test_readme_regions_are_the_generated_tables():
-    regions = docs.readme_regions(README.read_text())
-    assert regions["topic-table"] == docs.topic_table(), \
-        "README topic table is stale: run `python -m vortex_msgs_py.docs --update-readme`"
-    assert regions["node-table"] == docs.node_table(), \
-        "README node table is stale: run `python -m vortex_msgs_py.docs --update-readme`"
+def test_docs_regions_are_the_generated_tables():
+    regions = docs.regions(TOPICS_MD.read_text(), docs.FILES["topics.md"])
+    assert regions["topic-table"] == docs.topic_table(), f"docs/topics.md topic table {STALE}"
+    assert regions["node-table"] == docs.node_table(), f"docs/topics.md node table {STALE}"
+    regions = docs.regions(PARAMETERS_MD.read_text(), docs.FILES["parameters.md"])
+    assert regions["parameter-tables"] == docs.parameter_tables(), \
+        f"docs/parameters.md {STALE}"
 
 
-def test_readme_section_names_every_topic_and_node():
-    text = README.read_text()
-    start = text.index("## ROS 2 graph\n")
-    section = text[start:text.index("\n## ", start + 1)]
-    assert "<!-- topic-table:start -->" in section and "<!-- node-table:end -->" in section
+def test_topics_doc_names_every_topic_and_node():
+    text = TOPICS_MD.read_text()
     for t in C.TOPICS:
-        assert f"`{t.name}`" in section and t.type_name in section, t.name
+        assert f"`{t.name}`" in text and t.type_name in text, t.name
     for n in NODES:
-        assert f"| {n.name} | `{n.executable}` |" in section, n.name
-    # the section comes after the usage part and before the benchmarks
-    assert text.index("## Building on the robot") < start < text.index("## Benchmarks")
+        assert f"| {n.name} | `{n.executable}` |" in text, n.name
+
+
+def test_parameters_doc_names_every_parameter_of_every_node():
+    text = PARAMETERS_MD.read_text()
+    for n in NODES:
+        section = text.index(f"### {n.name} (`{n.executable}`)")
+        end = text.find("\n### ", section + 1)
+        body = text[section:end if end > 0 else len(text)]
+        for prm in n.node_class().PARAMS:
+            row = next((line for line in body.splitlines()
+                        if line.startswith(f"| `{prm.name}` |")), None)
+            assert row is not None, (n.name, prm.name)
+            assert ("tunable" in row) == prm.tunable, (n.name, prm.name)
+
+
+def test_parameter_table_defaults_are_written_as_a_params_file_takes_them():
+    from vortex_msgs_py.parameters import Param
+    table = docs.parameter_table([Param("a", 1.0, "x", low=0.0), Param("b", [1.0, 2.5], "y"),
+                                  Param("c", "newest", "z", choices=("exact", "newest")),
+                                  Param("d", True, "w"), Param("e", 3, "v", low=1, high=9)])
+    header, body = rows(table)
+    assert header == ["parameter", "default", "range", "at run time", "description"]
+    assert [r[1] for r in body] == ["`1.0`", "`[1.0, 2.5]`", '`"newest"`', "`true`", "`3`"]
+    assert [r[2] for r in body] == ["[0, inf]", "-", "exact, newest", "-", "[1, 9]"]
+
+
+def _links(path: Path):
+    """The relative link targets of a Markdown file (inline links and images), without anchors."""
+    text = re.sub(r"```.*?```", "", path.read_text(), flags=re.S)    # code blocks hold no links
+    for target in re.findall(r"\]\(([^)\s]+)\)", text):
+        if re.match(r"[a-z][a-z0-9+.-]*:", target) or target.startswith("#"):
+            continue                                                  # a URL or an anchor
+        yield target.split("#", 1)[0]
+
+
+@pytest.mark.parametrize("path", MARKDOWN, ids=lambda p: str(p.relative_to(REPO)))
+def test_every_relative_link_resolves(path):
+    missing = [t for t in _links(path) if not (path.parent / t).exists()]
+    assert not missing, f"{path.relative_to(REPO)} links to missing files: {missing}"
+
+
+def test_links_are_found():
+    assert "docs/topics.md" in list(_links(README))
+
+
+def test_readme_is_a_short_front_door():
+    assert len(README.read_text().splitlines()) <= 250, \
+        "README.md is the front door: put the detail in docs/ and link to it"
 
 
 def test_topic_table_rows_follow_the_contract():
@@ -87,34 +139,43 @@ def test_pipes_in_a_cell_are_escaped():
     assert cells(docs._row(["a|b", "c"])) == ["a|b", "c"]
 
 
-def test_update_readme_rewrites_only_the_regions(tmp_path, capsys):
-    readme = tmp_path / "README.md"
-    before = ("# title\n\ntext\n\n<!-- topic-table:start -->\nSTALE ROW\n"
-              "<!-- topic-table:end -->\nmiddle\n<!-- node-table:start -->\n"
-              "<!-- node-table:end -->\nend\n")
-    readme.write_text(before)
-    assert docs.main(["--update-readme", "--readme", str(readme)]) == 0
-    after = readme.read_text()
-    assert after.startswith("# title\n\ntext\n\n<!-- topic-table:start -->\n| topic |")
-    assert "\nmiddle\n" in after and after.endswith("<!-- node-table:end -->\nend\n")
+def _docs_dir(tmp_path, topics, parameters):
+    (tmp_path / "topics.md").write_text(topics)
+    (tmp_path / "parameters.md").write_text(parameters)
+    return tmp_path
+
+
+def test_update_rewrites_only_the_regions(tmp_path, capsys):
+    before = ("# title\n\ntext\n\n<!-- node-table:start -->\n<!-- node-table:end -->\nmiddle\n"
+              "<!-- topic-table:start -->\nSTALE ROW\n<!-- topic-table:end -->\nend\n")
+    d = _docs_dir(tmp_path, before, "p\n<!-- parameter-tables:start -->\n"
+                  "<!-- parameter-tables:end -->\n")
+    assert docs.main(["--update", "--docs-dir", str(d)]) == 0
+    after = (d / "topics.md").read_text()
+    assert after.startswith("# title\n\ntext\n\n<!-- node-table:start -->\n| node |")
+    assert "\nmiddle\n" in after and after.endswith("<!-- topic-table:end -->\nend\n")
     assert "STALE ROW" not in after
-    assert docs.readme_regions(after) == {"topic-table": docs.topic_table(),
-                                          "node-table": docs.node_table()}
-    assert docs.update_readme(after) == after                       # idempotent
+    assert docs.regions(after, docs.FILES["topics.md"]) == {"topic-table": docs.topic_table(),
+                                                            "node-table": docs.node_table()}
+    assert docs.regions((d / "parameters.md").read_text(), ["parameter-tables"]) == \
+        {"parameter-tables": docs.parameter_tables()}
+    assert docs.update_regions(after, docs.FILES["topics.md"]) == after     # idempotent
     capsys.readouterr()
-    assert docs.main(["--update-readme", "--readme", str(readme)]) == 0
-    assert "up to date" in capsys.readouterr().out
+    assert docs.main(["--update-readme", "--docs-dir", str(d)]) == 0         # the old name
+    assert capsys.readouterr().out.count("up to date") == 2
 
 
-def test_update_readme_refuses_missing_markers(tmp_path, capsys):
-    readme = tmp_path / "README.md"
-    readme.write_text("<!-- topic-table:start -->\n<!-- topic-table:end -->\n")
-    assert docs.main(["--update-readme", "--readme", str(readme)]) == 2
-    assert "node-table" in capsys.readouterr().err
-    assert readme.read_text() == "<!-- topic-table:start -->\n<!-- topic-table:end -->\n"
+def test_update_refuses_missing_markers_and_writes_nothing(tmp_path, capsys):
+    topics = "<!-- node-table:start -->\n<!-- node-table:end -->\n"
+    d = _docs_dir(tmp_path, topics, "no markers\n")
+    assert docs.main(["--update", "--docs-dir", str(d)]) == 2
+    assert "topic-table" in capsys.readouterr().err
+    assert (d / "topics.md").read_text() == topics
+    assert (d / "parameters.md").read_text() == "no markers\n"
 
 
-def test_main_prints_both_tables(capsys):
+def test_main_prints_the_tables(capsys):
     assert docs.main([]) == 0
     out = capsys.readouterr().out
     assert docs.topic_table() in out and docs.node_table() in out
+    assert docs.parameter_tables() in out

@@ -1,4 +1,5 @@
-"""The README's ROS 2 graph tables, generated from the topic contract and the node list."""
+"""The generated tables of docs/: the graph's nodes and topics (docs/topics.md, from the node list
+and the topic contract) and every node's declared parameters (docs/parameters.md)."""
 from __future__ import annotations
 
 import argparse
@@ -11,11 +12,15 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile
 
 from .contract import TOPICS
 from .graph import NODES
+from .parameters import Param
 
 PROG = "python -m vortex_msgs_py.docs"
-README = Path(__file__).resolve().parent.parent / "README.md"
-#: Marked regions of the README: name -> generator.
-REGIONS = ("topic-table", "node-table")
+DOCS_DIR = Path(__file__).resolve().parent.parent / "docs"
+#: The generated regions of each docs file (file name in docs/ -> region names).
+FILES: dict[str, tuple[str, ...]] = {
+    "topics.md": ("node-table", "topic-table"),
+    "parameters.md": ("parameter-tables",),
+}
 
 
 def _cell(text: str) -> str:
@@ -60,56 +65,108 @@ def node_table() -> str:
     return _table(header, rows)
 
 
-def _generated() -> dict[str, str]:
-    return {"topic-table": topic_table(), "node-table": node_table()}
+def _value_text(value: object) -> str:
+    """A default as a params file writes it (``1.0`` for a float: rclpy refuses ``1``)."""
+    if isinstance(value, str):
+        return f'`"{value}"`'
+    if isinstance(value, bool):
+        return f"`{str(value).lower()}`"
+    if isinstance(value, list) and len(value) > 8:
+        return f"{len(value)} values"
+    if isinstance(value, list):
+        return "`[" + ", ".join(repr(v) for v in value) + "]`"
+    return f"`{value!r}`"
+
+
+def _range_text(prm: Param) -> str:
+    if prm.choices:
+        return ", ".join(prm.choices)
+    parts = []
+    if prm.length is not None:
+        parts.append(f"{prm.length} elements")
+    if prm.low is not None or prm.high is not None:
+        lo = "-inf" if prm.low is None else f"{prm.low:g}"
+        hi = "inf" if prm.high is None else f"{prm.high:g}"
+        parts.append(f"[{lo}, {hi}]")
+    return "; ".join(parts) or "-"
+
+
+def parameter_table(params: Sequence[Param]) -> str:
+    """Markdown table of a node's declared parameters, in declaration order."""
+    header = ("parameter", "default", "range", "at run time", "description")
+    rows = [(f"`{p.name}`", _value_text(p.default), _range_text(p),
+             "tunable" if p.tunable else "read-only", p.description) for p in params]
+    return _table(header, rows)
+
+
+def parameter_tables() -> str:
+    """One parameter table per node of the graph, in start order, under a heading each."""
+    parts = []
+    for n in NODES:
+        params = n.node_class().PARAMS
+        body = parameter_table(params) if params else "No parameters of its own."
+        parts.append(f"### {n.name} (`{n.executable}`)\n\n{body}")
+    return "\n\n".join(parts)
+
+
+def _generated(region: str) -> str:
+    return {"topic-table": topic_table, "node-table": node_table,
+            "parameter-tables": parameter_tables}[region]()
 
 
 def _pattern(name: str) -> re.Pattern[str]:
     return re.compile(rf"(<!-- {name}:start -->\n)(.*?)(<!-- {name}:end -->)", re.S)
 
 
-def readme_regions(text: str) -> dict[str, str]:
-    """The content of each marked region of a README; ValueError if a marker pair is missing or
-    appears more than once."""
+def regions(text: str, names: Sequence[str]) -> dict[str, str]:
+    """The content of each marked region ``names`` of a docs file; ValueError if a marker pair
+    is missing or appears more than once."""
     out = {}
-    for name in REGIONS:
+    for name in names:
         found = _pattern(name).findall(text)
         if len(found) != 1:
-            raise ValueError(f"README: expected one '<!-- {name}:start -->' ... "
+            raise ValueError(f"expected one '<!-- {name}:start -->' ... "
                              f"'<!-- {name}:end -->' region, found {len(found)}")
         out[name] = found[0][1].removesuffix("\n")
     return out
 
 
-def update_readme(text: str) -> str:
-    """``text`` with every marked region replaced by the generated table."""
-    readme_regions(text)                        # refuses missing or repeated markers
-    for name, table in _generated().items():
+def update_regions(text: str, names: Sequence[str]) -> str:
+    """``text`` with each marked region of ``names`` replaced by the generated table."""
+    regions(text, names)                        # refuses missing or repeated markers
+    for name in names:
+        table = _generated(name)
         text = _pattern(name).sub(lambda m: m.group(1) + table + "\n" + m.group(3), text)
     return text
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Print the tables, or with ``--update-readme`` rewrite the README's marked regions."""
+    """Print the tables, or with ``--update`` rewrite the marked regions of the docs files."""
     ap = argparse.ArgumentParser(prog=PROG, description=__doc__)
-    ap.add_argument("--update-readme", action="store_true",
-                    help="rewrite the marked regions of the README instead of printing")
-    ap.add_argument("--readme", type=Path, default=README, help=f"(default: {README})")
+    ap.add_argument("--update", "--update-readme", dest="update", action="store_true",
+                    help="rewrite the generated regions of " + ", ".join(
+                        f"docs/{f}" for f in FILES) + " instead of printing "
+                    "(--update-readme: the old name)")
+    ap.add_argument("--docs-dir", type=Path, default=DOCS_DIR, help=f"(default: {DOCS_DIR})")
     a = ap.parse_args(argv)
-    if not a.update_readme:
-        print(topic_table(), node_table(), sep="\n\n")
+    if not a.update:
+        print(node_table(), topic_table(), parameter_tables(), sep="\n\n")
         return 0
-    try:
-        old = a.readme.read_text()
-        new = update_readme(old)
-    except (OSError, ValueError) as exc:
-        print(f"{PROG}: error: {a.readme}: {exc}", file=sys.stderr)
-        return 2
-    if new != old:
-        a.readme.write_text(new)
-        print(f"updated {a.readme}")
-    else:
-        print(f"{a.readme} is up to date")
+    texts = {}                                  # every file checked before any is written
+    for name, names in FILES.items():
+        path = a.docs_dir / name
+        try:
+            old = path.read_text()
+            texts[path] = (old, update_regions(old, names))
+        except (OSError, ValueError) as exc:
+            print(f"{PROG}: error: {path}: {exc}", file=sys.stderr)
+            return 2
+    for path, (old, new) in texts.items():
+        if new != old:
+            path.write_text(new)
+            print(f"updated {path}")
+        else:
+            print(f"{path} is up to date")
     return 0
 
 
