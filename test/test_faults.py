@@ -2,7 +2,7 @@
 a running graph, a stopped node, a long waypoint list, a killed or hung-up launcher, a taken
 domain, two runs at once under load, hostile files. Each node must survive, thrust must be zero
 while it has to be and back within a control period after, and nothing may be lost or left
-behind. What the nodes do with each kind of bad input is in the README, "Faults and bad input".
+behind. What the nodes do with each kind of bad input is in docs/faults.md.
 """
 from __future__ import annotations
 

@@ -625,7 +625,7 @@ def test_parameters_are_read_only_at_run_time_and_described(ros):
 
 def test_the_contract_says_who_publishes_and_subscribes(ros, tmp_path):
     """Every node built together: the publishers and subscribers of each contract topic are
-    the ones the contract (and so the README table and the lockstep start-up) names."""
+    the ones the contract (and so the docs/topics.md table and the lockstep start-up) names."""
     from vortex_msgs_py.graph import NODES
     overrides = {"recorder": [Parameter("output", value=str(tmp_path / "c.mcap"))],
                  "simulator": [Parameter("scenario_file", value="path_a")]}
@@ -1107,7 +1107,7 @@ def test_a_live_gain_change_changes_the_next_wrench_and_an_invalid_one_is_refuse
 
 
 def test_an_array_gain_set_through_the_parameter_service_is_taken(ros):
-    """The README's ``ros2 param set /controller K2 "[30.0, 20.0, 4.0]"`` goes through the
+    """The docs' ``ros2 param set /controller K2 "[30.0, 20.0, 4.0]"`` goes through the
     node's set_parameters service, where rclpy hands a double array over as ``array.array``
     (issue 21, item 2: it was refused, "expected a list of floats, got array('d', ...)"; a
     scalar worked). Through the same service: taken, stored as a list, and an out-of-range

@@ -211,7 +211,7 @@ def test_an_array_from_the_parameter_service_is_a_list():
 
 
 def _running_value(ros, script, node, name, extra, tmp_path):
-    """Start ``script`` as the README does (cwd the repository, nodes.yaml then tuning.yaml,
+    """Start ``script`` as docs/parameters.md does (cwd the repository, nodes.yaml then tuning.yaml,
     then ``extra``) and ask the running node for parameter ``name`` through its service, as
     ``ros2 param get`` does."""
     from rcl_interfaces.srv import GetParameters
@@ -243,7 +243,7 @@ def _running_value(ros, script, node, name, extra, tmp_path):
 ])
 def test_a_command_line_value_after_the_params_stack_wins(ros, tmp_path, script, node, name,
                                                           rule, want):
-    """Issue 21, item 1, on the README's commands: a ``-p`` after ``--params-file
+    """On the commands of docs/parameters.md: a ``-p`` after ``--params-file
     config/nodes.yaml --params-file config/tuning.yaml`` is the value the node runs with
     (before: rclpy applied the files' ``/**/<node>`` section over it: kappa stayed 0.5, pairing
     newest, the mission the default one)."""

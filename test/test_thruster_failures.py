@@ -3,7 +3,7 @@
 the in-process loop (the same cores as the nodes; the sweep takes 16 + 9 runs), and the ROS path
 in SIL (composed and as processes) on the short test path, checked against the in-process loop.
 
-Stated bounds (README, "Thruster failures"): every run finishes the path; cross-track error at
+Stated bounds (docs/allocation.md, "Failing mid-run"): every run finishes the path; cross-track error at
 most 0.25 m on path A (healthy 0.165) and 0.50 m on path B (healthy 0.391); an unreported dead
 horizontal thruster is found within 6 s (measured 1.6-5.1 s), and no other thruster is.
 """

@@ -1,6 +1,6 @@
 """The topic contract of the graph: names, message types, QoS, frames, rates and who talks.
 
-Every node, the recorder, the replay tool, the launch file and the README's topic table read
+Every node, the recorder, the replay tool, the launch file and docs/topics.md's topic table read
 this one table; nothing else spells a topic name. The names are relative to the node's
 namespace (``odometry``), so the graph runs under any (``-r __ns:=/manta``, a launch file's
 ``namespace``, ``vortex-sil --namespace``); only ROS's graph-wide ``/clock`` and
@@ -110,9 +110,9 @@ class Topic:
     ros_name : the name the nodes use, relative to their namespace (``odometry``: under
     ``-r __ns:=/manta`` it is ``/manta/odometry``), absolute only for the graph-wide topics of
     ROS itself (``/clock``); :attr:`name` is its name in the root namespace, the contract's key
-    (stats, the bus, the README, bags read back: :func:`key_of`); type_name : ``pkg/msg/Name``;
+    (stats, the bus, docs/topics.md, bags read back: :func:`key_of`); type_name : ``pkg/msg/Name``;
     qos : the publisher's QoS (and
-    the subscribers' unless noted); rate, frame, units, content : documentation (the README table
+    the subscribers' unless noted); rate, frame, units, content : documentation (docs/topics.md
     is generated from these); publisher, subscribers : node names (see :data:`NODES`); a topic
     with several publishers at once lists them separated by ", "; stand_ins : nodes that
     publish the topic instead of ``publisher`` in graphs without it (the waypoint source stands
@@ -385,7 +385,7 @@ RECORDER_PROGRESS = Topic("recorder/progress", "rosgraph_msgs/msg/Clock", QOS_ST
                           "behind, so that no queue overflows and nothing is lost",
                           "recorder", ("simulator",))
 
-#: The contract, in the order of the README table.
+#: The contract, in the order of the docs/topics.md table.
 TOPICS: tuple[Topic, ...] = (CLOCK, ODOMETRY, WAYPOINTS, PATH, SEGMENTS, REFERENCE,
                              REFERENCE_POSE, PATH_STATUS, CONTROL_MODE, MODE_REQUEST, RISK_STATE,
                              MISSION_STATE, DP_SETPOINT, SPEED, SEGMENT_TABLE, WRENCH,

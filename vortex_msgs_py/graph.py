@@ -1,5 +1,5 @@
 """The node list of the graph: one row per node, read by vortex-sil, the launch-file generator and
-the README. Adding a node here is what makes it part of every way of running the stack."""
+docs/topics.md. Adding a node here is what makes it part of every way of running the stack."""
 from __future__ import annotations
 
 import importlib
@@ -12,7 +12,7 @@ PACKAGE = "vortex_autonomy"
 class NodeSpec:
     """name : ROS node name (also its section in config/tuning.yaml); executable : console
     script; target : ``module:Class`` of the rclpy node; robot : whether it runs on the vehicle
-    (False: SIL only); job : one line for the README; sil : whether SIL runs start it (False:
+    (False: SIL only); job : one line for docs/topics.md; sil : whether SIL runs start it (False:
     the vehicle only, e.g. a hardware driver)."""
 
     name: str

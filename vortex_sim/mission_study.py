@@ -183,7 +183,7 @@ def document_section(rows: Sequence[Mapping[str, Any]], study: str, out: str,
          f"`vortex-study {study}` (`config/studies/{study}.yaml`): the RoboSub 2019 mission "
          f"(`config/missions/robosub_2019.yaml`) on {len(courses)} random courses (seeds "
          f"{courses[0]}-{courses[-1]}, `vortex-world generate`), under each perception preset "
-         "(`none`, `realistic`, `harsh`; README, \"Perception presets\"; the perception's seed "
+         "(`none`, `realistic`, `harsh`; docs/perception.md, \"Perception presets\"; the perception's seed "
          "is the course's) and both coin flips: "
          f"{n} runs, each in the in-process mission loop (deterministic), for at most "
          f"{max(r['mission']['duration_s'] for r in rows):g} s of sim time. A run succeeds "

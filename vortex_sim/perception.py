@@ -430,7 +430,7 @@ REALISM_HIGH = {"position_noise_m": 100.0, "yaw_noise_deg": 180.0, "bearing_nois
                 "bearing_outlier_probability": 1.0}
 
 #: Named realism presets (``perception: {preset: realistic}``); a field given beside the preset
-#: overrides the preset's. The numbers and their sources: README, "Perception presets".
+#: overrides the preset's. The numbers and their sources: docs/perception.md, "Perception presets".
 PRESETS: dict[str, dict[str, float]] = {
     "none": {},
     "realistic": {"position_noise_m": 0.05, "position_noise_per_m": 0.03,

@@ -7,7 +7,7 @@ towards east. Every mistake in a world file is a :class:`~vortex_common.config.C
 naming the file and the field (``robosub_2019.yaml: buoys[1].center_m: expected shape (3,),
 got (2,)``): unknown or missing fields, wrong shapes or types, NaN/inf, an object outside the
 basin or below its bottom, two objects that overlap, an obstacle whose path runs into an
-object. The file format is described in the README ("World files").
+object. The file format is described in docs/world.md ("World files").
 """
 from __future__ import annotations
 
@@ -653,7 +653,7 @@ TOP_FIELDS = ("name", "description", "basin", "dock", "gate", "path_markers", "b
 
 
 def world_from_dict(data: Mapping[str, Any], source: str) -> World:
-    """Check a world mapping (the README's "World files" gives the fields) into a :class:`World`."""
+    """Check a world mapping (docs/world.md, "World files", gives the fields) into a :class:`World`."""
     top = _Section(data, "", source, TOP_FIELDS,
                    ("basin", "dock", "gate", "path_markers", "buoys", "bins", "torpedo_board",
                     "octagon"))

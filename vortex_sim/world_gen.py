@@ -376,7 +376,7 @@ def _generate(seed: int) -> str:
 def _text(seed: int, data: dict[str, Any]) -> str:
     head = (f"# A RoboSub 2019 course drawn from seed {seed}: vortex-world generate --seed {seed}\n"
             "# (vortex_sim/world_gen.py; the rules: docs/robosub_world.md, \"Generated courses\").\n"
-            "# Frame odom NED [m], yaw [deg] from north towards east; format: README \"World files\";\n"
+            "# Frame odom NED [m], yaw [deg] from north towards east; format: docs/world.md;\n"
             "# the dimensions are those of config/worlds/robosub_2019.yaml (sources there).\n")
     return head + yaml.safe_dump(data, sort_keys=False, default_flow_style=None, width=100)
 

@@ -3,7 +3,7 @@ next one or few waypoints, the circle of acceptance that activates the next, and
 past segments (no ROS).
 
 World frame odom, NED [m]; yaw [rad] from north towards east. The perception conventions the
-geometry relies on (README, "Perception topics"): the gate is seen as its posts (two legs and
+geometry relies on (docs/perception.md, "What a pose is, per class"): the gate is seen as its posts (two legs and
 the divider, the small section being the gap between the divider and the nearer leg), a path
 marker as its bend with the yaw of its second section, buoys and the torpedo board as their
 centres, bins as the centres of their openings.

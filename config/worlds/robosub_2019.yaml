@@ -1,6 +1,6 @@
 # The RoboSub 2019 course ("TRANSDEC-vania", thesis sec. 2.6) in a quarter of the TRANSDEC basin,
 # layout A. Frame odom: NED [m] (x north, y east, z down, 0 at the surface), origin at the dock's
-# launch point; yaw [deg] from north towards east. Format: README "World files".
+# launch point; yaw [deg] from north towards east. Format: docs/world.md, "World files".
 #
 # Sources of the numbers:
 #  [T]  the thesis, sec. 2.6 (text) and its figs. 2.12-2.15, which reproduce the drawings of
