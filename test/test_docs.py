@@ -2,6 +2,7 @@
 docs/topics.md and every node's parameters in docs/parameters.md hold exactly what is generated
 from the node list, the contract and the nodes' parameter rows; and the README and docs/ link
 only to files that exist."""
+import ast
 import re
 from pathlib import Path
 
@@ -94,6 +95,50 @@ def test_every_relative_link_resolves(path):
 
 def test_links_are_found():
     assert "docs/topics.md" in list(_links(README))
+
+
+def _defined(path: Path) -> set[str]:
+    """Every function, class, method (``Class.method``) and module-level name of a module."""
+    names = set()
+    tree = ast.parse(path.read_text())
+    for node in tree.body:
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            names.add(node.name)
+            if isinstance(node, ast.ClassDef):
+                names |= {f"{node.name}.{m.name}" for m in node.body
+                          if isinstance(m, (ast.FunctionDef, ast.AsyncFunctionDef))}
+        elif isinstance(node, (ast.Assign, ast.AnnAssign)):
+            targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+            names |= {t.id for t in targets if isinstance(t, ast.Name)}
+    return names
+
+
+THESIS_MD = REPO / "docs" / "thesis.md"
+
+
+def test_thesis_map_names_code_that_exists():
+    text = THESIS_MD.read_text()
+    refs = re.findall(r"`([\w/]+\.py):([\w.]+)`", text)
+    assert len(refs) > 60
+    missing = [f"{f}:{n}" for f, n in refs
+               if not (REPO / f).is_file() or n not in _defined(REPO / f)]
+    assert not missing, f"docs/thesis.md names code that does not exist: {missing}"
+    for f in set(re.findall(r"`((?:config|vortex_\w+|scripts|test)/[\w/.]+)`", text)):
+        assert (REPO / f).exists(), f
+    for f, names in re.findall(r"`([\w/]+\.py)` \(((?:`\w+`(?:, )?)+)\)", text):
+        for n in re.findall(r"`(\w+)`", names):
+            assert n in _defined(REPO / f), (f, n)
+
+
+def test_thesis_map_covers_every_equation_the_code_cites():
+    """An equation number cited in a core's comment is in the map (a new one must be added)."""
+    text = THESIS_MD.read_text()
+    mapped = set(re.findall(r"\(([3-7]\.\d+[a-e]?)\)", text))
+    mapped |= {m.rstrip("abcde") for m in mapped}            # (7.1) is (7.1a) and (7.1b)
+    cited = set()
+    for f in REPO.glob("vortex_*/*.py"):                   # "(4.4)", "eq. (6.16)"; not sqrt(3.0)
+        cited |= set(re.findall(r"(?<![\w.])\(([3-7]\.[1-9]\d*[a-e]?)\)", f.read_text()))
+    assert not cited - mapped, f"cited in the code, not in docs/thesis.md: {sorted(cited - mapped)}"
 
 
 def test_readme_is_a_short_front_door():
