@@ -13,7 +13,7 @@ if [ ! -x "$VENV/bin/python" ]; then
 fi
 if [ ! -f "$STAMP" ] || [ "$(cat "$STAMP")" != "$want" ]; then
   echo "installing requirements.txt and the package into $VENV (once)" >&2
-  # (this machine's pip configuration names local package folders that may not exist; pip's
+  # (a pip configuration may name local package folders that do not exist; pip's
   # "Location ... is ignored" warnings about them are noise and filtered out)
   "$VENV/bin/python" -m pip install -q --disable-pip-version-check -r "$REPO/requirements.txt" \
     2> >(grep -v "^WARNING: Location" >&2)

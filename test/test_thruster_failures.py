@@ -5,7 +5,7 @@ in SIL (composed and as processes) on the short test path, checked against the i
 
 Stated bounds (docs/allocation.md, "Failing mid-run"): every run finishes the path; cross-track error at
 most 0.25 m on path A (healthy 0.165) and 0.50 m on path B (healthy 0.391); an unreported dead
-horizontal thruster is found within 6 s (measured 1.6-5.1 s), and no other thruster is.
+horizontal thruster is found within 6 s, and no other thruster is.
 """
 from __future__ import annotations
 
@@ -102,7 +102,8 @@ def sil(scenario, mode, tmp_path, request):
 
 
 def recorded_everything(p) -> bool:
-    """Whether the recorder lost nothing (under load it can match late: ENVIRONMENT.md)."""
+    """Whether the recorder lost nothing (under load it can match late: docs/design.md, "rclpy
+    and Fast DDS")."""
     return " 0 lost" in p.stdout
 
 
@@ -119,7 +120,7 @@ def health_reports(bag):
 
 def same_trajectory(bag, inprocess):
     """The recorded odometry equals the in-process loop's at every stamp recorded (a recorder
-    that joined late under load may miss the first few, ENVIRONMENT.md)."""
+    that joined late under load may miss the first few: docs/design.md, "rclpy and Fast DDS")."""
     r = read_run(bag)
     idx = np.round(r.t / 0.02).astype(int)
     keep = idx < len(inprocess.t)

@@ -135,7 +135,7 @@ def ros_parameters(data: Mapping[str, Any], node: str, source: str = "",
                    namespace: str = "/") -> dict[str, Any]:
     """The ``ros__parameters`` of ``node`` (in ``namespace``) from a ROS 2 params-file mapping:
     every section that applies to it (:func:`section_applies`: ``/**``, ``/**/node``, ``node``,
-    ...), later sections over earlier ones, as rclpy applies them (measured: file order, not
+    ...), later sections over earlier ones, as rclpy applies them (file order, not
     specificity; our files put ``/**`` first).
 
     With ``declared`` (the names the node declares) a value of a section for several nodes (a

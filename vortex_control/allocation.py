@@ -617,7 +617,7 @@ class ThrustAllocator:
     def with_health(self, health: Sequence[float]) -> "ThrustAllocator":
         """A copy with per-thruster health factors: 1 healthy, 0 failed (no force), between:
         derated (both force bounds scaled by the factor). Shares the tables that do not depend
-        on health (a few milliseconds, measured in bench/bench_allocation.py)."""
+        on health (its cost: bench/README.md)."""
         h = _as_matrix(health, "health")
         if h.shape != (self._m,):
             raise AllocationError(f"health: expected {self._m} factors, got shape {h.shape}")

@@ -12,8 +12,7 @@ wrench they can deliver. Acting on the raw controller output, a transient far be
 thrusters (the feedforward of a heading reference that turns 100 deg in 0.1 s at a sharp
 waypoint) is clipped on its way in, but the filter's state keeps it, and the lead's undershoot
 afterwards (x + (T_lag/T_f - 1)(x - w) with w still large) is delivered in full, with the
-opposite sign: measured on random walks at the first tuning, the vehicle then spun the wrong
-way at up to 190 deg/s and made one to six extra full turns. Given ``attainable`` (the
+opposite sign, and the vehicle spins the wrong way and makes extra full turns. Given ``attainable`` (the
 allocator's achieved wrench for a wanted one), the lead acts on the attainable part only.
 """
 from __future__ import annotations

@@ -65,7 +65,7 @@ class ThrustAllocatorNode(VortexNode):
 
     Health: every report on /thrusters/health (the simulator's or the vehicle's, an
     operator's) reconfigures the allocator at once, so the next wrench is allocated without
-    the failed thruster (2-3 ms, within one control step); a thruster's factor is the smallest
+    the failed thruster (well within one control step); a thruster's factor is the smallest
     any source reports. With ``failure_detection`` the node also feeds /odometry and its own
     commands to :class:`~vortex_control.failure_detector.FailureDetector` and reports what it
     finds under its own name (latched until the node restarts).

@@ -308,7 +308,7 @@ def sample_positions(coefficients: np.ndarray, thetas) -> tuple[np.ndarray, np.n
     return p, np.arctan2(d1[..., 1], d1[..., 0])
 
 
-#: Segments the guidance adds to its path per control step at most (about 2 ms each).
+#: Segments the guidance adds to its path per control step at most (each costs a few ms).
 SEGMENTS_PER_STEP = 2
 
 
@@ -319,8 +319,8 @@ class PathFeed:
     A :class:`StepwisePath` of ``waypoints`` (already checked, e.g. by
     :func:`check_waypoints`) that :meth:`extend` grows by at most ``budget`` segments per call
     while less than ``ahead_m`` of path is left in front of s; more waypoints are appended with
-    :meth:`append`. Building a segment's tables costs about 2 ms, so a list of 1000 waypoints
-    never blocks the control cycle. With ``ahead_m`` the speed assignment's horizon (beyond it
+    :meth:`append`. Building a segment's tables costs milliseconds, so a list of 1000
+    waypoints never blocks the control cycle. With ``ahead_m`` the speed assignment's horizon (beyond it
     the end of the path does not change u_d to rounding) the references are those of the whole
     path.
     """

@@ -12,7 +12,7 @@ from vortex_msgs_py.parameters import Param
 from .path import PathError, check_waypoints, extends, sample_positions
 
 #: At most this many points in the displayed /guidance/path (fewer samples per segment for a
-#: long waypoint list: building the message costs about 60 us a point).
+#: long waypoint list: the message's cost grows with its points).
 MAX_DISPLAY_POINTS = 5000
 
 PATH_GENERATOR_PARAMS = (
@@ -30,8 +30,7 @@ class PathGeneratorNode(VortexNode):
     thesis's stepwise generation: earlier segments never change); any other list replaces the
     path (a new ``generation``). A list the path cannot take (non-finite, duplicate
     waypoint, a reversal the heading is undefined for) is rejected whole and the path kept.
-    Only the coefficients are computed here (vectorised: 10,000 waypoints in well under a
-    second); the guidance builds the tables it needs a few segments at a time.
+    Only the coefficients are computed here (vectorised); the guidance builds the tables it needs a few segments at a time.
     """
 
     PARAMS = (*PATH_GENERATOR_PARAMS, *FRAME_PARAMS)

@@ -2,8 +2,8 @@
 summaries, and recovery of a file whose writer was killed.
 
 Pure format and file I/O: no node, no executor. The recorder and ``vortex-replay`` build on it.
-The layout is the one ENVIRONMENT.md measured as readable by ``mcap_ros2``, ``rosbags``'
-``AnyReader`` and ``rosbags.rosbag2.Reader``: profile ``ros2``, schema encoding ``ros2msg``
+The layout is the one ``mcap_ros2``, ``rosbags``' ``AnyReader`` and
+``rosbags.rosbag2.Reader`` all read (docs/design.md, "rclpy and Fast DDS"): profile ``ros2``, schema encoding ``ros2msg``
 with the complete definition, message encoding ``cdr``, the publisher QoS as rosbag2's YAML
 text in each channel's ``offered_qos_profiles``.
 """
@@ -30,7 +30,7 @@ import mcap.writer as _mcap_writer
 from mcap.writer import CompressionType, Writer
 
 #: Chunk size of the recorder [bytes] (uncompressed). After a SIGKILL everything after the last
-#: complete chunk is lost; 32 KiB kept ~1.5x more of a short run than 1 MiB (ENVIRONMENT.md).
+#: complete chunk is lost, so small chunks lose less of a short run than the 1 MiB default.
 DEFAULT_CHUNK_SIZE = 32 * 1024
 #: The separator rosbag2 writes between the definitions of a ``ros2msg`` schema.
 DEFINITION_SEPARATOR = "=" * 80
@@ -213,7 +213,7 @@ def _compression() -> CompressionType:
 
 class _FastMessage(Message):
     """mcap's Message with a ``write`` that packs the record in one call: the library's own
-    writes six fields one struct.pack each (about 20 of the recorder's 80 us per message).
+    writes six fields one struct.pack each (a quarter of the recorder's time per message).
     The bytes are the same (test_bag.py reads the files back with three readers)."""
 
     _HEAD = struct.Struct("<BQHIQQ")   # opcode, record length, channel, sequence, log, publish

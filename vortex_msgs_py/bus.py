@@ -17,7 +17,7 @@ class LocalBus:
     """Intra-process delivery between the nodes of one process, as rclcpp's intra-process
     manager does (rclpy has none): a message a node of ``local`` publishes reaches the
     subscribers in this process from one FIFO queue, without a DDS round trip and an executor
-    event each (about 30 us apiece); it still goes out over DDS for readers in other processes
+    event each; it still goes out over DDS for readers in other processes
     (the recorder, a viewer). A subscription to a topic whose contract publisher is local is
     served from here only, so nothing arrives twice. The last message of a state topic
     (transient local) is kept for subscribers that come later, as DDS does. The queue is

@@ -22,9 +22,9 @@ from .convert import (CONTROL_STATE_NAMES, NS, REFERENCE_NAMES, MessageError, Od
 
 
 # ----------------------------------------------------------------------------- raw CDR fast paths
-# rclpy needs ~110 us to deserialize an Odometry (its two 36-element covariances become numpy
-# arrays) and ~60 us to build and serialize one; the SIL runs three such decodes per step. The
-# hot messages are therefore also read and written as CDR bytes here (subscriptions with
+# rclpy's deserialisation of an Odometry turns its two 36-element covariances into numpy arrays,
+# about ten times the cost of reading the fields (bench/README.md), and the SIL runs three such
+# decodes per step. The hot messages are therefore also read and written as CDR bytes here (subscriptions with
 # raw=True, publish(bytes)). Layout: XCDR1 little endian, 4-byte encapsulation header, strings as
 # uint32 length (with the NUL) + bytes + NUL, fields aligned to their size relative to the end
 # of the encapsulation header. test_convert.py checks every function against rclpy's own
@@ -91,8 +91,8 @@ def odometry_from_cdr(buf, *, frames: Frames = DEFAULT_FRAMES) -> OdometryState:
 
 class OdometryEncoder:
     """Serialized nav_msgs/Odometry in odom/base_link, equal to
-    ``serialize_message(odometry_msg(...))`` but ~20x faster (a template with the numbers
-    packed in)."""
+    ``serialize_message(odometry_msg(...))`` but many times faster (a template with the
+    numbers packed in)."""
 
     def __init__(self, frames: Frames = DEFAULT_FRAMES) -> None:
         tmpl = bytearray(serialize_message(odometry_msg(0, np.zeros(6), np.zeros(6),

@@ -43,7 +43,7 @@ STREAM_DEPTH = 1000
 #: How far (sim time) a recorder may fall behind a lockstep simulator before the simulator
 #: waits for it (until it is within half of it) [s]: 5 s is 250 messages of a 50 Hz stream, a
 #: quarter of a queue, leaving room for the repairs (100 ms heartbeats, config/fastdds.xml) of
-#: what a loaded reader missed (at 15 s a run under load lost 132 messages).
+#: what a loaded reader missed (a larger lag leaves no room for them under load).
 RECORDER_LAG_S = 5.0
 
 #: Streams (odometry, references, commands): reliable, volatile, deep queue.
@@ -51,14 +51,15 @@ QOS_STREAM = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STREAM_DEPTH,
                         reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
 #: State (waypoints, path, control mode): the last value is kept for late joiners
-#: (ENVIRONMENT.md: discovery can take 2.5 s and messages sent right after matching can be lost).
+#: (discovery can take seconds and messages sent right after matching can be lost:
+#: docs/design.md, "rclpy and Fast DDS").
 QOS_STATE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: State whose every change matters (modes, the mission's state): as QOS_STATE, but the writer
 #: keeps its last 100 changes, so that a reader (the recorder) that falls behind a burst of
-#: changes still gets each one (with depth 1 a change not yet acknowledged is replaced by the next,
-#: measured: two of 43 mission states missing from a composed run's bag). A late joiner gets
+#: changes still gets each one (with depth 1 a change not yet acknowledged is replaced by the
+#: next, and the bag misses it). A late joiner gets
 #: them all, in order, and ends on the latest.
 QOS_STATE_LOG = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                            reliability=ReliabilityPolicy.RELIABLE,
@@ -71,8 +72,8 @@ QOS_STATE_READER = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
 #: A control-chain input on the robot (``pairing: newest``): only the newest sample is kept
 #: and nothing is repaired (best effort hears reliable publishers too). A node that stalled
 #: finds one fresh message, not a backlog, and a lost sample never holds back the ones after
-#: it (a reliable reader delivers in order and waited for the writer's next heartbeat, up to
-#: 3 s, before handing over anything newer: measured 2.3 s of zero thrust after a 2 s stall).
+#: it (a reliable reader delivers in order and waits for the writer's next heartbeat, up to
+#: 3 s, before handing over anything newer: seconds of zero thrust after a stall).
 QOS_LATEST = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                         reliability=ReliabilityPolicy.BEST_EFFORT,
                         durability=DurabilityPolicy.VOLATILE)
@@ -198,7 +199,7 @@ REFERENCE = Topic("guidance/reference", "sensor_msgs/msg/JointState", QOS_STREAM
                   "50 Hz (one per odometry)", "odom", "see names",
                   "controller input (6.9): eta_d, eta_d^s, eta_d^s2, v_s, v_s^s, v_s^t, s_dot, "
                   "z_d, s, u_d, omega as named positions; stamp = the odometry it answers (the "
-                  "controller takes the state from /odometry; stop 15's bags, whose references "
+                  "controller takes the state from /odometry; older bags, whose references "
                   "carried the state after these, still read)",
                   "guidance", ("controller", "recorder"))
 PATH_STATUS = Topic("guidance/status", "std_msgs/msg/String", QOS_STATE, "on change (latched)",

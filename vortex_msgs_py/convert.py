@@ -259,7 +259,7 @@ def segments_from_msg(m: Float64MultiArray) -> PathSegments:
 #: takes the vehicle's state from /odometry itself.
 REFERENCE_NAMES = ("x_d", "y_d", "psi_d", "x_d_s", "y_d_s", "psi_d_s", "x_d_s2", "y_d_s2",
                    "psi_d_s2", "v_s", "v_s_s", "v_s_t", "s_dot", "z_d", "s", "u_d", "omega")
-#: The odometry the references of stop 15's bags carried after those entries (eta then nu):
+#: The odometry the references of older bags carried after those entries (eta then nu):
 #: read from a bag (``legacy``), dropped.
 REFERENCE_STATE_NAMES = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
 #: That layout of a recorded reference, in order.
@@ -292,7 +292,7 @@ def reference_from_msg(m: JointState, *, frames: Frames = DEFAULT_FRAMES,
     the frame the world frame, the values within bounds (:func:`check_reference_values`).
 
     ``legacy``: also take a reference recorded with the odometry it answered after those
-    entries (:data:`REFERENCE_WITH_STATE_NAMES`: the bags of stop 15's runs); the state is
+    entries (:data:`REFERENCE_WITH_STATE_NAMES`: older bags); the state is
     dropped."""
     if m.header.frame_id != frames.world:
         raise MessageError(f"reference: frame must be {frames.world}, got '{m.header.frame_id}'")

@@ -199,7 +199,7 @@ class VortexNode(Node):
 
     def now_ns(self) -> int:
         """The node clock [ns] (sim time with use_sim_time): ``get_clock().now()`` without
-        building a Time object (a third of its 7 us, on every message of the hot path).
+        building a Time object (a third of its cost, on every message of the hot path).
 
         A clock that went back by more than :data:`CLOCK_JUMP_BACK_NS` calls
         :meth:`on_clock_jump_back` first (once per jump)."""
@@ -447,13 +447,15 @@ class VortexNode(Node):
 
 
 def ros_defaults() -> None:
-    """Keep DDS on loopback unless the user chose otherwise (ENVIRONMENT.md)."""
+    """Keep DDS on loopback unless the user chose otherwise (docs/design.md, "rclpy and Fast
+    DDS": otherwise discovery multicast leaves the machine)."""
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 
 def make_executor(context=None):
-    """The executor of every node: rclpy's EventsExecutor (about 2x faster per hop than the
-    single-threaded one, ENVIRONMENT.md) driven by a spin_once loop; ``VORTEX_EXECUTOR=single``
+    """The executor of every node: rclpy's EventsExecutor (faster per hop than the
+    single-threaded one) driven by a spin_once loop (its ``spin()`` is not used: docs/design.md,
+    "rclpy and Fast DDS"); ``VORTEX_EXECUTOR=single``
     selects the SingleThreadedExecutor."""
     if os.environ.get("VORTEX_EXECUTOR", "events") == "single":
         return rclpy.executors.SingleThreadedExecutor(context=context)
@@ -462,11 +464,11 @@ def make_executor(context=None):
 
 
 class StopFlag:
-    """SIGINT/SIGTERM/SIGHUP set a flag instead of raising (rclpy's own handlers are off:
-    ENVIRONMENT.md measured clean exits 12/12 that way). Another one at least
+    """SIGINT/SIGTERM/SIGHUP set a flag instead of raising (rclpy's own handlers are off, which
+    exits cleanly: docs/design.md, "rclpy and Fast DDS"). Another one at least
     :data:`ESCAPE_AFTER_S` after the first, while that one is being handled, ends the process at
-    once (exit 128 + signal) after printing where every thread was: a stop that hangs (seen
-    once, not reproduced) cannot keep a node alive past the next signal, which is what launch
+    once (exit 128 + signal) after printing where every thread was: a stop that hangs (rclpy
+    can hang in shutdown) cannot keep a node alive past the next signal, which is what launch
     and vortex-sil send. (Signals in quick succession are one request to stop.)"""
 
     def __init__(self) -> None:
@@ -522,7 +524,7 @@ def spin_nodes(nodes: Sequence[VortexNode], executor, stop: StopFlag,
                 spin_once(timeout_sec=0.05)
             i += 1
             if i % 32 == 0 and (not context.ok() or (check is not None and check())):
-                break                                # (4.5 us a call: not after every event)
+                break                                # (not free: not after every event)
             if nodes_done(nodes):
                 break
     except KeyboardInterrupt:
@@ -578,8 +580,8 @@ def run_node(factory: Callable[..., VortexNode], name: str,
     code = 0
     try:
         node = factory(params_files=files, command_line=argv)
-        # rclpy's first log line in a process inspects its caller's source (15 ms here, ten
-        # times that on a loaded machine): pay it now, not in the control chain
+        # rclpy's first log line in a process inspects its caller's source (milliseconds, more
+        # on a loaded machine): pay it now, not in the control chain
         node.get_logger().info("ready")
         # What exists now lives as long as the process: out of the collector's sight, so that
         # its collections (every ~700 allocations, and the hot path allocates) stay short.

@@ -164,8 +164,8 @@ def command_line_overrides(argv: Sequence[str], node_name: str,
 
     rclpy files a ``-p`` under the ``/**`` section of the parameters it read, and applies a
     file's section for the node (``/**/controller``) after it, so on its own a command-line
-    value loses to any params file of the stack that sets the parameter (issue 21: ``-p
-    kappa:=0.9`` after nodes.yaml and tuning.yaml ran with 0.5). The node hands these values
+    value loses to any params file of the stack that sets the parameter (``-p kappa:=0.9``
+    after nodes.yaml and tuning.yaml would run with 0.5). The node hands these values
     to rclpy as its overrides, which it applies last. ParameterError naming the rule."""
     table = {p.name: p for p in params}
     out: dict[str, Any] = {}
@@ -278,7 +278,7 @@ def check_qos_override(name: str, value: Any) -> None:
 @functools.lru_cache(maxsize=1)
 def graph_parameters() -> dict[str, tuple[tuple[str, Param], ...]]:
     """Every parameter a node of the graph (vortex_msgs_py.graph.NODES) declares: name ->
-    ((node, row), ...). Imports every node's module (about 0.6 s here), so it is asked only
+    ((node, row), ...). Imports every node's module (a fraction of a second), so it is asked only
     for a name of a shared section the starting node does not declare itself."""
     from .graph import NODES
     out: dict[str, list[tuple[str, Param]]] = {}

@@ -1,4 +1,4 @@
-"""The mission study (issue 18): how often the RoboSub mission succeeds on random courses under
+"""The mission study: how often the RoboSub mission succeeds on random courses under
 each perception preset, from the in-process mission loop (deterministic); no ROS.
 
 :func:`course_runs` expands a study experiment's ``courses:`` block (course seeds x presets x
@@ -23,7 +23,7 @@ COURSE_FIELDS = ("seeds", "presets", "coin_flips")
 SUCCESS_STATE = "MissionComplete"
 #: Classes of the closest-approach columns (the obstacles as one class).
 APPROACH_CLASSES = ("gate", "path_marker", "buoy", "bin", "torpedo_board", "octagon", "obstacle")
-#: The goal each preset is measured against (issue 18): the share of successful runs, and no
+#: The goal each preset is measured against: the share of successful runs, and no
 #: collision in any run.
 GOALS = {"none": 1.0, "realistic": 0.95, "harsh": 0.80}
 #: Every `every`-th pose of the run goes into the closest approach (50 Hz -> 10 Hz, as

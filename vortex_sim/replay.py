@@ -8,7 +8,8 @@ selected, otherwise a /clock synthesised at each new log time, so that ``use_sim
 follow the bag either way. QoS: the contract's for contract topics (transient local topics stay
 latched), reliable volatile depth 100 otherwise. Before the first message the replay waits (at
 most ``--wait`` s) for every topic to have a subscriber, then a moment more for the subscribers
-to finish matching (ENVIRONMENT.md: messages sent right after matching can be lost).
+to finish matching (messages sent right after matching can be lost: docs/design.md, "rclpy
+and Fast DDS").
 
 Order across topics: DDS keeps each topic's order but not the order between topics, so a state
 change (a transient-local topic: a new path, a control mode) could reach a subscriber after

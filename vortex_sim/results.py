@@ -391,7 +391,7 @@ def timing_lines(files: Sequence[str]) -> list[str]:
                    f"{t['wall_s'] / 60:.1f} min of wall time"
                    + (f" (load average {load[0]:.1f} at the end: the cores were shared with "
                       "other work)" if load else ""))
-    return ["Wall time (the whole study, this machine):", ""] + out
+    return ["Wall time (the whole study, on the machine of bench/README.md):", ""] + out
 
 
 def missions_part(args) -> int:

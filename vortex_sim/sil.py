@@ -98,7 +98,7 @@ class DomainError(ValueError):
 
 def _lock_path(domain: int) -> Path:
     # /tmp, not $TMPDIR: every run on the machine must find the same file (a run with a
-    # TMPDIR of its own took domains others held)
+    # TMPDIR of its own would take domains others hold)
     base = Path("/tmp")
     if not os.access(base, os.W_OK):
         base = Path(tempfile.gettempdir())
@@ -520,9 +520,10 @@ def _stop_all(procs: dict[str, subprocess.Popen], unclean: bool = False) -> list
 def clean_shm() -> None:
     """Remove the Fast DDS shared-memory files that processes killed by a signal left.
 
-    ``fastdds shm clean`` (ENVIRONMENT.md) removes the segments whose lock file says their owner
-    is gone, but not the port segments that lost their lock file with the process (measured:
-    six ``fastrtps_port*`` files after a SIGKILLed node, "0 zombie ports"). So also remove every
+    ``fastdds shm clean`` removes the segments whose lock file says their owner is gone, but not
+    the port segments that lost their lock file with the process (a SIGKILLed node leaves
+    ``fastrtps_port*`` files while it reports "0 zombie ports"; docs/design.md, "rclpy and Fast
+    DDS"). So also remove every
     ``/dev/shm/fastrtps_*`` (and its ``sem.*_mutex``) that no live process has mapped or open.
     """
     exe = Path(sys.executable).parent / "fastdds"
@@ -558,8 +559,8 @@ SHM_SETTLE_S = 2.0
 
 def _owner_gone(lock: Path) -> bool:
     """Whether the Fast DDS segment or port of ``lock`` (its ``<name>_el`` file) has lost its
-    owner: a live owner holds an flock on it (measured: held while the participant lives, free
-    after its SIGKILL); a lock younger than :data:`SHM_SETTLE_S` is taken as owned."""
+    owner: a live owner holds an flock on it (held while the participant lives, free after its
+    SIGKILL); a lock younger than :data:`SHM_SETTLE_S` is taken as owned."""
     try:
         if time.time() - lock.stat().st_mtime < SHM_SETTLE_S:
             return False

@@ -40,9 +40,9 @@ SIMULATOR_PARAMS = (
           "constant, last waypoint, duration, settle); empty: start at the origin, nominal plant, run until stopped"),
     Param("step_s", 0.02, "simulation step = odometry period [s]", low=1e-4, high=1.0),
     Param("clock_period_s", 0.1, "publish /clock every this much sim time (rounded to whole "
-          "steps) [s]. Every node with use_sim_time takes each /clock, so every step would "
-          "cost 6 deliveries a step (a quarter of the SIL's CPU); the stale-input checks and the "
-          "watchdog need 0.1 s, and messages carry their own stamps",
+          "steps) [s]. Every node with use_sim_time takes each /clock, so a /clock every step "
+          "would cost 6 deliveries a step; the stale-input checks and the watchdog need 0.1 s, "
+          "and messages carry their own stamps",
           low=1e-4, high=10.0),
     Param("substeps", 1, "RK4 steps of the plant per simulation step", low=1, high=100),
     Param("real_time", False, "pace the steps to the wall clock with the latest forces; false: "

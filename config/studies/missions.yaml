@@ -1,4 +1,4 @@
-# The mission study (issue 18): how often the RoboSub 2019 mission succeeds, on random courses
+# The mission study: how often the RoboSub 2019 mission succeeds, on random courses
 # (vortex-world generate, seeds 1-34), under each perception preset (docs/perception.md, "Perception
 # presets"), from both coin flips: 34 x 3 x 2 = 204 runs in the in-process mission loop.
 # Run: vortex-study missions [--jobs N] (docs/results.md: python -m vortex_sim.results --part

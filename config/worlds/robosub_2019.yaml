@@ -89,7 +89,7 @@ octagon:                        # a floating octagon on the surface, a pinger at
 
 obstacles:
   # A diver swimming across the way from marker 1 to the buoys during the first minute, at the
-  # vehicle's operating depth (issue 7; sec. 5.2.2's dynamic obstacle).
+  # vehicle's operating depth (sec. 5.2.2's dynamic obstacle).
   - name: diver
     radius_m: 0.4
     depth_m: 1.5
