@@ -141,6 +141,18 @@ def test_thesis_map_covers_every_equation_the_code_cites():
     assert not cited - mapped, f"cited in the code, not in docs/thesis.md: {sorted(cited - mapped)}"
 
 
+def test_ci_runs_exactly_the_readmes_test_command():
+    text = README.read_text()
+    block = text[text.index("## The two commands"):]
+    block = block[block.index("```\n") + 4:]
+    block = block[:block.index("```")]
+    commands = [line.split("#")[0].strip() for line in block.splitlines()]
+    assert commands == ["scripts/demo", "scripts/test"]
+    ci = [line.strip() for line in (REPO / ".ci" / "run").read_text().splitlines()
+          if line.strip() and not line.startswith("#")]
+    assert ci[-1] == "exec ./scripts/test"
+
+
 def test_readme_is_a_short_front_door():
     assert len(README.read_text().splitlines()) <= 250, \
         "README.md is the front door: put the detail in docs/ and link to it"
