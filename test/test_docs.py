@@ -79,22 +79,40 @@ def test_parameter_table_defaults_are_written_as_a_params_file_takes_them():
 
 
 def _links(path: Path):
-    """The relative link targets of a Markdown file (inline links and images), without anchors."""
+    """The relative link targets of a Markdown file (inline links and images), as (file,
+    anchor); file "" is the file itself, anchor "" none."""
     text = re.sub(r"```.*?```", "", path.read_text(), flags=re.S)    # code blocks hold no links
     for target in re.findall(r"\]\(([^)\s]+)\)", text):
-        if re.match(r"[a-z][a-z0-9+.-]*:", target) or target.startswith("#"):
-            continue                                                  # a URL or an anchor
-        yield target.split("#", 1)[0]
+        if re.match(r"[a-z][a-z0-9+.-]*:", target):
+            continue                                                  # a URL
+        file, _, anchor = target.partition("#")
+        yield file, anchor
+
+
+def _anchors(path: Path) -> set[str]:
+    """The anchors of a Markdown file's headings, as GitHub makes them."""
+    text = re.sub(r"```.*?```", "", path.read_text(), flags=re.S)
+    return {re.sub(r"[^\w\- ]", "", h.strip().lower()).replace(" ", "-")
+            for h in re.findall(r"^#+ (.*)$", text, flags=re.M)}
 
 
 @pytest.mark.parametrize("path", MARKDOWN, ids=lambda p: str(p.relative_to(REPO)))
 def test_every_relative_link_resolves(path):
-    missing = [t for t in _links(path) if not (path.parent / t).exists()]
-    assert not missing, f"{path.relative_to(REPO)} links to missing files: {missing}"
+    missing = []
+    for file, anchor in _links(path):
+        target = path.parent / file if file else path
+        if not target.exists():
+            missing.append(file)
+        elif anchor and target.suffix == ".md" and anchor not in _anchors(target):
+            missing.append(f"{file}#{anchor}")
+    assert not missing, f"{path.relative_to(REPO)} links to what does not exist: {missing}"
 
 
 def test_links_are_found():
-    assert "docs/topics.md" in list(_links(README))
+    assert ("docs/topics.md", "") in list(_links(README))
+    assert ("docs/sil.md", "repeatability") in list(_links(README))
+    assert "the-topics" not in _anchors(TOPICS_MD) and "topics" in _anchors(TOPICS_MD)
+    assert "qos-of-every-topic-and-overriding-it" in _anchors(TOPICS_MD)
 
 
 def _defined(path: Path) -> set[str]:
