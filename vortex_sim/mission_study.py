@@ -1,4 +1,4 @@
-"""The mission study (issue 18): how often the RoboSub mission succeeds on random courses under
+"""The mission study: how often the RoboSub mission succeeds on random courses under
 each perception preset, from the in-process mission loop (deterministic); no ROS.
 
 :func:`course_runs` expands a study experiment's ``courses:`` block (course seeds x presets x
@@ -23,7 +23,7 @@ COURSE_FIELDS = ("seeds", "presets", "coin_flips")
 SUCCESS_STATE = "MissionComplete"
 #: Classes of the closest-approach columns (the obstacles as one class).
 APPROACH_CLASSES = ("gate", "path_marker", "buoy", "bin", "torpedo_board", "octagon", "obstacle")
-#: The goal each preset is measured against (issue 18): the share of successful runs, and no
+#: The goal each preset is measured against: the share of successful runs, and no
 #: collision in any run.
 GOALS = {"none": 1.0, "realistic": 0.95, "harsh": 0.80}
 #: Every `every`-th pose of the run goes into the closest approach (50 Hz -> 10 Hz, as
@@ -183,7 +183,7 @@ def document_section(rows: Sequence[Mapping[str, Any]], study: str, out: str,
          f"`vortex-study {study}` (`config/studies/{study}.yaml`): the RoboSub 2019 mission "
          f"(`config/missions/robosub_2019.yaml`) on {len(courses)} random courses (seeds "
          f"{courses[0]}-{courses[-1]}, `vortex-world generate`), under each perception preset "
-         "(`none`, `realistic`, `harsh`; README, \"Perception presets\"; the perception's seed "
+         "(`none`, `realistic`, `harsh`; docs/perception.md, \"Perception presets\"; the perception's seed "
          "is the course's) and both coin flips: "
          f"{n} runs, each in the in-process mission loop (deterministic), for at most "
          f"{max(r['mission']['duration_s'] for r in rows):g} s of sim time. A run succeeds "
