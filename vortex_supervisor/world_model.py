@@ -102,8 +102,9 @@ class WorldModelParams:
     dropout_grace_s : blank frames count as misses only after this long [s]
     position_sigma_m, position_sigma_per_m : standard deviation of a detection's position, per
         axis, at zero range [m] and its growth with the range it was seen from [m per m]: a
-        camera's position error grows with range (detector figures: README, "Perception
-        presets"), so a far detection weighs less and its association gate is wider
+        camera's position error grows with range (detector figures: docs/perception.md,
+        "Perception presets"), so a far detection weighs less and its association gate is
+        wider
     q_static : random walk of a still object [m^2/s]
     q_accel : white acceleration of an obstacle [m^2/s^3]
     obstacle_memory_s : an obstacle out of view is carried on this long [s]
