@@ -37,7 +37,7 @@ setup(
             "vortex-closed-loop = vortex_sim.cli:closed_loop_main",
             # nodes of the graph (vortex_msgs_py/graph.py lists them)
             "vortex-recorder = vortex_sim.recorder_node:main",
-            "vortex-waypoint-source = vortex_supervisor.waypoint_source_node:main",
+            "vortex-waypoint-source = vortex_sim.waypoint_source_node:main",
             "vortex-mission-manager = vortex_supervisor.mission_manager_node:main",
             "vortex-risk-manager = vortex_supervisor.risk_manager_node:main",
             "vortex-control-mode-manager = vortex_supervisor.control_mode_manager_node:main",

@@ -33,7 +33,7 @@ NODES: tuple[NodeSpec, ...] = (
     NodeSpec("recorder", "vortex-recorder", "vortex_sim.recorder_node:RecorderNode", True,
              "records the contract topics to MCAP"),
     NodeSpec("waypoint_source", "vortex-waypoint-source",
-             "vortex_supervisor.waypoint_source_node:WaypointSourceNode", False,
+             "vortex_sim.waypoint_source_node:WaypointSourceNode", False,
              "stands in for the supervisor on a fixed route: waypoints and depth from a "
              "scenario file; control mode MANEUVER, then DP"),
     NodeSpec("mission_manager", "vortex-mission-manager",

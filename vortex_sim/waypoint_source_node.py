@@ -9,7 +9,7 @@ from vortex_msgs_py import contract as C
 from vortex_msgs_py.convert import mode_msg, path_msg, path_status_from_msg
 from vortex_msgs_py.node import FRAME_PARAMS, VortexNode, run_node
 from vortex_msgs_py.parameters import Param
-from vortex_sim.scenario import load_scenario
+from .scenario import load_scenario
 
 WAYPOINT_SOURCE_PARAMS = (
     Param("scenario_file", "path_a", "scenario whose waypoints and depth_m are published (a path, "
