@@ -14,7 +14,7 @@ from vortex_msgs_py import cdr as R
 from vortex_msgs_py import convert as V
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.contract import FRAME_BODY, FRAME_WORLD
-from vortex_sim.model import rotation_matrix
+from vortex_common.model import rotation_matrix
 
 rng = np.random.default_rng(7)
 

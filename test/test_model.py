@@ -1,12 +1,12 @@
-"""vortex_sim.model against closed forms, physical laws and independent constructions."""
+"""vortex_common.model and vortex_sim.model against closed forms, physical laws and independent constructions."""
 import math
 
 import numpy as np
 import pytest
 from scipy.linalg import eig
 
-from vortex_sim.model import (J, PlantParams, VehicleModel, angular_transform, dynamics,
-                              kinematics, restoring, rotation_matrix)
+from vortex_common.model import J, angular_transform, kinematics, restoring, rotation_matrix
+from vortex_sim.model import PlantParams, VehicleModel, dynamics
 
 
 def elementary(axis, a):

@@ -9,9 +9,10 @@ from scipy.optimize import minimize
 from scipy.spatial.transform import Rotation
 
 from vortex_common.config import ConfigError
+from vortex_common.model import rotation_matrix as rotation
+from vortex_common.model import rotations
 from vortex_sim.shapes import (Box, Capsule, Hull, hull_track_distance, load_hull,
-                               point_segment_distance, rotation, rotations, shape_distance,
-                               shapes_distance)
+                               point_segment_distance, shape_distance, shapes_distance)
 
 RNG = np.random.default_rng(7)
 

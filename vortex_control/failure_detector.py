@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.linalg import _umath_linalg
 
-from vortex_sim.model import restoring_coefficients, restoring_terms_of
+from vortex_common.model import restoring_coefficients, restoring_terms_of
 
 from .vehicle import VehicleParams
 

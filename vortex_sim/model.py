@@ -1,4 +1,5 @@
-"""6-DOF vehicle model (thesis eq. 4.9) with thruster lag and saturation, integrated with fixed-step RK4.
+"""6-DOF vehicle model (thesis eq. 4.9) with thruster lag and saturation, integrated with fixed-step RK4:
+the simulated plant. Its kinematics and restoring forces are :mod:`vortex_common.model`'s.
 
 State vector ``x`` (12 + m,): ``eta`` (6,) NED pose [x, y, z, phi, theta, psi] [m, rad],
 ``nu`` (6,) body velocity [u, v, w, p, q, r] [m/s, rad/s] (FRD body frame), and the m actual
@@ -12,106 +13,8 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from vortex_common.model import kinematics_terms, restoring_coefficients, restoring_terms
 from vortex_control.vehicle import VehicleParams
-
-
-def rotation_matrix(phi: float, theta: float, psi: float) -> np.ndarray:
-    """R_b^n(Theta_nb), eq. (4.4): body FRD -> NED, zyx convention R = Rz(psi) Ry(theta) Rx(phi).
-
-    (The thesis writes R_x R_y R_z in (4.4) but prints the matrix of Rz Ry Rx, which is the
-    standard zyx Euler rotation of Fossen 2011 eq. 2.18; the matrix is what is implemented.)
-    """
-    cf, sf = math.cos(phi), math.sin(phi)
-    ct, st = math.cos(theta), math.sin(theta)
-    cp, sp = math.cos(psi), math.sin(psi)
-    return np.array([
-        [cp * ct, -sp * cf + cp * st * sf, sp * sf + cp * cf * st],
-        [sp * ct, cp * cf + sf * st * sp, -cp * sf + st * sp * cf],
-        [-st, ct * sf, ct * cf],
-    ])
-
-
-def angular_transform(phi: float, theta: float) -> np.ndarray:
-    """T_Theta(Theta_nb), eq. (4.5): body rates [p, q, r] -> Euler angle rates (singular at theta = ±90°)."""
-    cf, sf = math.cos(phi), math.sin(phi)
-    ct = math.cos(theta)
-    tt = math.tan(theta)
-    return np.array([
-        [1.0, sf * tt, cf * tt],
-        [0.0, cf, -sf],
-        [0.0, sf / ct, cf / ct],
-    ])
-
-
-def J(eta: np.ndarray) -> np.ndarray:
-    """J_Theta(eta), eq. (4.3): (6, 6) block-diagonal kinematic transform, eta_dot = J(eta) nu."""
-    out = np.zeros((6, 6))
-    out[:3, :3] = rotation_matrix(eta[3], eta[4], eta[5])
-    out[3:, 3:] = angular_transform(eta[3], eta[4])
-    return out
-
-
-def _kinematics_terms(c_phi: float, s_phi: float, c_th: float, s_th: float, c_psi: float,
-                      s_psi: float, nu: list[float]) -> list[float]:
-    """J(eta) nu (4.3)-(4.5) from the Euler angles' cosines and sines: 6 floats."""
-    u, v, w, p, q, r = nu
-    cf, sf, ct, st, cp, sp = c_phi, s_phi, c_th, s_th, c_psi, s_psi
-    return [
-        cp * ct * u + (-sp * cf + cp * st * sf) * v + (sp * sf + cp * cf * st) * w,
-        sp * ct * u + (cp * cf + sf * st * sp) * v + (-cp * sf + st * sp * cf) * w,
-        -st * u + ct * sf * v + ct * cf * w,
-        p + (sf * q + cf * r) * st / ct,
-        cf * q - sf * r,
-        (sf * q + cf * r) / ct,
-    ]
-
-
-def _restoring_terms(c_phi: float, s_phi: float, c_th: float, s_th: float,
-                     coeffs: tuple[float, float, float, float]) -> list[float]:
-    """g(eta) from the roll/pitch cosines and sines and (W - B, y_g W - y_b B, z_g W - z_b B,
-    x_g W - x_b B): 6 floats."""
-    wb, yw, zw, xw = coeffs
-    cf, sf, ct, st = c_phi, s_phi, c_th, s_th
-    return [
-        wb * st,
-        -wb * ct * sf,
-        -wb * ct * cf,
-        -yw * ct * cf + zw * ct * sf,
-        zw * st + xw * ct * cf,
-        -xw * ct * sf - yw * st,
-    ]
-
-
-def restoring_coefficients(W: float, B: float, r_g: np.ndarray, r_b: np.ndarray) -> tuple[float, float, float, float]:
-    """(W - B, y_g W - y_b B, z_g W - z_b B, x_g W - x_b B): the constants of g(eta)."""
-    xg, yg, zg = (float(a) for a in r_g)
-    xb, yb, zb = (float(a) for a in r_b)
-    return (W - B, yg * W - yb * B, zg * W - zb * B, xg * W - xb * B)
-
-
-def restoring_terms_of(eta: np.ndarray, coeffs: tuple[float, float, float, float]) -> list[float]:
-    """g(eta) (see :func:`restoring`) from precomputed :func:`restoring_coefficients`: 6 floats."""
-    phi, theta = float(eta[3]), float(eta[4])
-    return _restoring_terms(math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta), coeffs)
-
-
-def kinematics(eta: np.ndarray, nu: np.ndarray) -> np.ndarray:
-    """eta_dot = J(eta) nu (4.9a) written out in scalars, without building the 6 x 6 J."""
-    phi, theta, psi = (float(a) for a in eta[3:6])
-    return np.array(_kinematics_terms(math.cos(phi), math.sin(phi), math.cos(theta),
-                                      math.sin(theta), math.cos(psi), math.sin(psi), nu.tolist()))
-
-
-def restoring(eta: np.ndarray, W: float, B: float, r_g: np.ndarray, r_b: np.ndarray) -> np.ndarray:
-    """g(eta): restoring forces and moments [N, N m] in the body frame (Fossen 2011 eq. 4.6).
-
-    For W = B, r_g = 0 and r_b = [0, 0, -a] and small angles this is the thesis's
-    g(eta) = G eta with G = diag(0, 0, 0, aW, aW, 0) (sec. 4.6); the full trigonometric form
-    is kept so that larger roll and pitch angles are still physical.
-    """
-    phi, theta = float(eta[3]), float(eta[4])
-    return np.array(_restoring_terms(math.cos(phi), math.sin(phi), math.cos(theta),
-                                     math.sin(theta), restoring_coefficients(W, B, r_g, r_b)))
 
 
 @dataclass(frozen=True)
@@ -261,8 +164,8 @@ def settled_dynamics(t: float, x: np.ndarray, f_ss: np.ndarray, params: PlantPar
     phi, theta, psi = state[3:6]
     cf, sf = math.cos(phi), math.sin(phi)
     ct, st = math.cos(theta), math.sin(theta)
-    eta_dot = _kinematics_terms(cf, sf, ct, st, math.cos(psi), math.sin(psi), nu)  # (4.9a)
-    g = _restoring_terms(cf, sf, ct, st, params.g_coeffs)
+    eta_dot = kinematics_terms(cf, sf, ct, st, math.cos(psi), math.sin(psi), nu)  # (4.9a)
+    g = restoring_terms(cf, sf, ct, st, params.g_coeffs)
     # The nonlinear terms J(eta) nu and g(eta) are computed in scalars above; (4.9b)
     # M nu_dot + D nu + g(eta) = T f + b and the lag f_dot = (f_ss - f) / T_thr are linear in
     # them and the state: one product with the precomputed K_lin.

@@ -19,7 +19,8 @@ from typing import Sequence
 
 import numpy as np
 
-from .shapes import rotation
+from vortex_common.model import rotation_matrix
+
 from .world import CLASSES, World, wrap_to_pi
 
 NS = 1_000_000_000
@@ -244,7 +245,7 @@ class Observation:
         vehicle is at it)."""
         for k, (pos, f) in enumerate(self._pingers):
             if abs(f - frequency_hz) <= tolerance_hz:
-                d = rotation(*self.eta[3:6]).T @ (pos - self.eta[:3])
+                d = rotation_matrix(*self.eta[3:6]).T @ (pos - self.eta[:3])
                 n = float(np.linalg.norm(d))
                 if n == 0.0:
                     return None

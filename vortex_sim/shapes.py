@@ -22,37 +22,13 @@ from typing import Sequence
 import numpy as np
 
 from vortex_common.config import ConfigError, as_float, config_path, load_yaml, require
+from vortex_common.model import rotation_matrix, rotations
 
 
 def rot_z(psi: float) -> np.ndarray:
     """(3, 3) rotation about the vertical (down) axis by ``psi`` [rad], R_z of (4.4)."""
     c, s = math.cos(psi), math.sin(psi)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
-def rotations(eta: np.ndarray) -> np.ndarray:
-    """(N, 3, 3) R(Theta) of (4.4) for each pose of ``eta`` (N, 6)."""
-    eta = np.atleast_2d(eta)
-    cr, sr = np.cos(eta[:, 3]), np.sin(eta[:, 3])
-    cp, sp = np.cos(eta[:, 4]), np.sin(eta[:, 4])
-    cy, sy = np.cos(eta[:, 5]), np.sin(eta[:, 5])
-    R = np.empty((len(eta), 3, 3))
-    R[:, 0, 0], R[:, 0, 1], R[:, 0, 2] = cy * cp, -sy * cr + cy * sp * sr, sy * sr + cy * cr * sp
-    R[:, 1, 0], R[:, 1, 1], R[:, 1, 2] = sy * cp, cy * cr + sr * sp * sy, -cy * sr + sp * sy * cr
-    R[:, 2, 0], R[:, 2, 1], R[:, 2, 2] = -sp, cp * sr, cp * cr
-    return R
-
-
-def rotation(phi: float, theta: float, psi: float) -> np.ndarray:
-    """(3, 3) R(Theta) = R_z(psi) R_y(theta) R_x(phi) of (4.4): body (FRD) -> odom (NED)."""
-    cr, sr = math.cos(phi), math.sin(phi)
-    cp, sp = math.cos(theta), math.sin(theta)
-    cy, sy = math.cos(psi), math.sin(psi)
-    return np.array([
-        [cy * cp, -sy * cr + cy * sp * sr, sy * sr + cy * cr * sp],
-        [sy * cp, cy * cr + sr * sp * sy, -cy * sr + sp * sy * cr],
-        [-sp, cp * sr, cp * cr],
-    ])
 
 
 # ----------------------------------------------------------------------------- primitives
@@ -219,7 +195,7 @@ class Hull:
     def distance_to_points(self, eta: np.ndarray, p: np.ndarray) -> np.ndarray:
         """Exact distance [m] from points ``p`` (n, 3) in odom to the hull at pose ``eta`` (6,)
         (0 inside), (n,)."""
-        q = (np.atleast_2d(p) - eta[:3]) @ rotation(*eta[3:6])        # rows: R^T (p - p_b)
+        q = (np.atleast_2d(p) - eta[:3]) @ rotation_matrix(*eta[3:6])        # rows: R^T (p - p_b)
         return self._body_distance(q)
 
     def distance_along(self, eta: np.ndarray, p: np.ndarray) -> np.ndarray:
