@@ -3,14 +3,12 @@ intra-process manager does and rclpy lacks."""
 from __future__ import annotations
 
 from collections import deque
-from typing import TYPE_CHECKING, Any, Callable, Iterable
+from typing import Any, Callable, Iterable
 
+from rclpy.node import Node
 from rclpy.serialization import deserialize_message, serialize_message
 
 from .contract import TOPICS_BY_NAME, Topic
-
-if TYPE_CHECKING:
-    from .node import VortexNode
 
 
 class LocalBus:
@@ -41,7 +39,7 @@ class LocalBus:
             self.time_source.ros_time_is_active = True
             self.add(TOPICS_BY_NAME["/clock"], self.time_source.clock_callback, raw=False)
 
-    def attach(self, node: "VortexNode") -> None:
+    def attach(self, node: Node) -> None:
         """Let ``node``'s clock follow the bus's /clock (unless it publishes /clock)."""
         if self.time_source is not None and node.get_name() not in TOPICS_BY_NAME["/clock"].publishers:
             self.time_source.attach_clock(node.get_clock())

@@ -23,7 +23,6 @@ import subprocess
 import sys
 import tempfile
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -37,8 +36,8 @@ from vortex_msgs_py.node import PARENT_PID_VAR, StopFlag
 from vortex_msgs_py.operator import SIL_OPERATOR
 
 from .scenario import Scenario, load_scenario, node_parameters
-from .sil_summary import (PROG, approaches_json, blame_stall, format_summary, run_problems,
-                          unmeant_contacts)
+from .sil_summary import (PROG, SilResult, approaches_json, blame_stall, format_summary,
+                          run_problems, unmeant_contacts)
 
 #: Exit codes: 0 done, 1 a node failed, 2 bad input, 4 the run is incomplete (messages not
 #: recorded, steps not answered), 5 the mission failed, 6 a collision, 130 interrupted.
@@ -73,22 +72,6 @@ try:
     _prctl = ctypes.CDLL(None, use_errno=True).prctl if sys.platform.startswith("linux") else None
 except (OSError, AttributeError):       # pragma: no cover - not Linux
     _prctl = None
-
-
-@dataclass
-class SilResult:
-    """Outcome of a run: exit code; failed node (None if none) and why; per-node stats;
-    the bag; wall time [s]; the run directory (logs, params, stats)."""
-
-    exit_code: int
-    failed: str | None
-    reason: str
-    stats: dict[str, dict[str, Any]]
-    bag: Path | None
-    wall_s: float
-    run_dir: Path
-    killed: list[str] = field(default_factory=list)
-    respawned: list[str] = field(default_factory=list)
 
 
 # ----------------------------------------------------------------------------- environment

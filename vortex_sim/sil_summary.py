@@ -3,14 +3,31 @@ control chain, from the per-node counters of the run directory."""
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Sequence
 
 if TYPE_CHECKING:
     from .scenario import Scenario
-    from .sil import SilResult
     from .world import Approach
 
 PROG = "vortex-sil"   #: the launcher's name, in what it prints
+
+
+@dataclass
+class SilResult:
+    """Outcome of a run: exit code; failed node (None if none) and why; per-node stats;
+    the bag; wall time [s]; the run directory (logs, params, stats)."""
+
+    exit_code: int
+    failed: str | None
+    reason: str
+    stats: dict[str, dict[str, Any]]
+    bag: Path | None
+    wall_s: float
+    run_dir: Path
+    killed: list[str] = field(default_factory=list)
+    respawned: list[str] = field(default_factory=list)
 
 
 #: The latency statistics leave out the start-up of a run (sim time before this) [ns].
