@@ -13,7 +13,7 @@ from vortex_msgs_py import contract as C
 from vortex_msgs_py.bag import BagWriter
 from vortex_msgs_py.cdr import OdometryEncoder
 from vortex_msgs_py.convert import pose_array_msg
-from vortex_sim.world import load_world
+from vortex_sim.world_file import load_world
 from vortex_sim.world_cli import main
 
 EXE = Path(sys.executable).parent / "vortex-world"

@@ -13,7 +13,8 @@ from vortex_common.config import ConfigError
 from vortex_sim.perception import (CameraZones, Perception, Realism, format_dropouts,
                                    in_bottom_zone, in_front_zone, in_view, parse_dropouts,
                                    settings_from_dict)
-from vortex_sim.world import CLASSES, load_world
+from vortex_sim.world import CLASSES
+from vortex_sim.world_file import load_world
 
 ZONES = CameraZones()
 RNG = np.random.default_rng(11)

@@ -19,7 +19,8 @@ from vortex_msgs_py import contract as C
 from vortex_msgs_py import convert as V
 from vortex_sim.perception import Perception
 from vortex_sim.perception_node import PerceptionNode
-from vortex_sim.world import CLASSES, load_world
+from vortex_sim.world import CLASSES
+from vortex_sim.world_file import load_world
 
 NS = 1_000_000_000
 STEP = 20_000_000                     # 50 Hz odometry

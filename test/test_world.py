@@ -17,7 +17,8 @@ from worldchecks import (angle_between, check_coin_flip, check_course_geometry,
 from vortex_common.config import ConfigError
 from vortex_sim.shapes import Hull, load_hull
 from vortex_sim.world import (CLASSES, CONTACT_TOLERANCE_M, Obstacle, hull_clearances,
-                              load_world, world_from_dict)
+                              world_from_dict)
+from vortex_sim.world_file import load_world
 
 WORLDS = ("robosub_2019", "robosub_2019_b")
 A_FILE = REPO / "config" / "worlds" / "robosub_2019.yaml"

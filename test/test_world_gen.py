@@ -13,7 +13,7 @@ import yaml
 from worldchecks import WORLD_CHECKS, angle_between
 from vortex_common.config import ConfigError
 from vortex_sim.scenario import scenario_from_dict
-from vortex_sim.world import load_world
+from vortex_sim.world_file import load_world
 from vortex_sim.world_cli import main
 from vortex_sim.world_gen import SEED_MAX, world_yaml
 

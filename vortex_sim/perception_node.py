@@ -17,7 +17,8 @@ from vortex_msgs_py.parameters import Param, ParameterError
 
 from .perception import REALISM_NUMBERS, CameraZones, Perception, Realism, parse_dropouts
 from .scenario import load_scenario
-from .world import CLASSES, load_world
+from .world import CLASSES
+from .world_file import load_world
 
 NS = 1_000_000_000
 

@@ -30,7 +30,8 @@ from .perception import PerceptionSettings, settings_from_dict
 from vortex_supervisor.mission_file import Mission, load_mission
 
 from .faults import ThrusterFault, faults_from_list
-from .world import COIN_FLIPS, World, load_world, world_data, world_from_dict, world_path
+from .world import COIN_FLIPS, World, world_from_dict
+from .world_file import load_world, world_data, world_path
 from .world_gen import seed_of
 
 #: Nodes of config/tuning.yaml and the parameters each may set.

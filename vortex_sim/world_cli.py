@@ -10,7 +10,8 @@ from typing import Sequence
 
 from vortex_common.cliutil import ArgumentParser, run_cli
 
-from .world import World, hull_clearances, load_world
+from .world import World, hull_clearances
+from .world_file import load_world
 from .world_gen import SEED_MAX, parse_seed, world_yaml
 
 PROG = "vortex-world"
