@@ -34,14 +34,17 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>python3-matplotlib</exec_depend>
-  <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-transitions-pip</exec_depend>
   <exec_depend>python3-mcap-pip</exec_depend>
   <exec_depend>python3-mcap-ros2-support-pip</exec_depend>
-  <exec_depend>python3-dask-distributed-pip</exec_depend>
-  <exec_depend>python3-foxglove-sdk-pip</exec_depend>
 
+  <!-- The SIL and its tools (vortex_sim: figures, studies, the live view) and the tests: not
+       on the robot. rosdep with the dependency type exec leaves them out (docs/architecture.md
+       has the command); for pip they are setup.py's "sil" and "test" extras. -->
+  <test_depend>python3-matplotlib</test_depend>
+  <test_depend>python3-tqdm</test_depend>
+  <test_depend>python3-dask-distributed-pip</test_depend>
+  <test_depend>python3-foxglove-sdk-pip</test_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-rosbags-pip</test_depend>
   <test_depend>rosidl_parser</test_depend>

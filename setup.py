@@ -6,6 +6,17 @@ from setuptools import find_packages, setup
 PACKAGE = "vortex_autonomy"
 VERSION = "0.1.0"  # keep equal to <version> in package.xml (test_packaging checks it)
 
+# What the robot's nodes import (rclpy and the ROS message packages come from ROS 2 Jazzy,
+# apt on the robot, the ros-jazzy-* wheels of requirements.txt here). The versions are pinned
+# in requirements.txt; package.xml names the same as exec_depend (test_packaging checks both).
+ROBOT_REQUIRES = ["numpy", "scipy", "PyYAML", "transitions", "mcap", "mcap-ros2-support"]
+EXTRAS = {
+    # the SIL and the tools of vortex_sim: figures, the studies' progress and cluster, the
+    # live view (package.xml: test_depend, so that a robot's rosdep leaves them out)
+    "sil": ["matplotlib", "tqdm", "dask", "distributed", "foxglove-sdk"],
+    "test": ["pytest", "pytest-xdist", "rosbags", "ruff"],
+}
+
 setup(
     name=PACKAGE,
     version=VERSION,
@@ -22,7 +33,8 @@ setup(
         (f"share/{PACKAGE}/config/worlds", glob("config/worlds/*.yaml")),
         (f"share/{PACKAGE}/launch", glob("launch/*.py")),
     ],
-    install_requires=["setuptools"],
+    install_requires=["setuptools", *ROBOT_REQUIRES],
+    extras_require=EXTRAS,
     zip_safe=True,
     maintainer="Vortex NTNU",
     maintainer_email="software@vortexntnu.no",

@@ -163,25 +163,43 @@ def package_xml_deps() -> dict[str, set[str]]:
             for kind in ("depend", "exec_depend", "test_depend", "build_depend")}
 
 
+#: The SIL and its tools: not on the robot, so what only they import is a test_depend (and the
+#: "sil" extra of setup.py), not an exec_depend.
+SIL_PACKAGES = ("vortex_sim",)
+#: Imports of robot modules that only an optional switch needs (``vortex-path --png``); the
+#: module says what to install when it is missing.
+OPTIONAL_ON_ROBOT = {"vortex_guidance/cli.py": {"matplotlib"}}
+
+
 def test_package_xml_names_every_import_of_the_package_the_launch_files_and_the_tests():
-    """`rosdep install --from-paths` on a Jazzy robot must bring everything the code imports
-    (before: sensor_msgs, builtin_interfaces, rcl_interfaces, ament_index_python, launch,
-    launch_ros, the mcap libraries, transitions, rosbags were missing)."""
+    """`rosdep install --from-paths -t exec` on a Jazzy robot must bring everything the
+    robot's modules import (before: sensor_msgs, builtin_interfaces, rcl_interfaces,
+    ament_index_python, launch, launch_ros, the mcap libraries, transitions, rosbags were
+    missing), and the SIL's and the tests' imports are run or test dependencies."""
     deps = package_xml_deps()
     run = deps["depend"] | deps["exec_depend"]
-    code = [p for pkg in OWN if (REPO / pkg).is_dir() for p in (REPO / pkg).rglob("*.py")]
-    run_imports = imported_modules(code + list((REPO / "launch").glob("*.py")))
+    robot = [p for pkg in OWN - set(SIL_PACKAGES) if (REPO / pkg).is_dir()
+             for p in (REPO / pkg).rglob("*.py")]
+    robot_imports = imported_modules(robot + list((REPO / "launch").glob("*.py")))
+    for rel, optional in OPTIONAL_ON_ROBOT.items():
+        for m in optional:
+            robot_imports.get(m, set()).discard(Path(rel).name)
+    robot_imports = {m: f for m, f in robot_imports.items() if f}
+    sil_imports = imported_modules([p for pkg in SIL_PACKAGES for p in (REPO / pkg).rglob("*.py")])
     test_imports = imported_modules(list((REPO / "test").glob("*.py")))
-    unknown = sorted((set(run_imports) | set(test_imports)) - set(ROSDEP_KEYS))
+    every = set(robot_imports) | set(sil_imports) | set(test_imports)
+    unknown = sorted(every - set(ROSDEP_KEYS))
     assert not unknown, f"imports without a rosdep key in ROSDEP_KEYS: {unknown}"
-    missing = {m: ROSDEP_KEYS[m] for m in run_imports if ROSDEP_KEYS[m] not in run}
+    missing = {m: ROSDEP_KEYS[m] for m in robot_imports if ROSDEP_KEYS[m] not in run}
     assert not missing, f"run dependencies missing from package.xml: {missing}"
-    missing = {m: ROSDEP_KEYS[m] for m in test_imports
+    missing = {m: ROSDEP_KEYS[m] for m in set(sil_imports) | set(test_imports)
                if ROSDEP_KEYS[m] not in run | deps["test_depend"]}
-    assert not missing, f"test dependencies missing from package.xml: {missing}"
-    used = {ROSDEP_KEYS[m] for m in set(run_imports) | set(test_imports)} | INDIRECT
+    assert not missing, f"SIL or test dependencies missing from package.xml: {missing}"
+    used = {ROSDEP_KEYS[m] for m in every} | INDIRECT
     stale = (run | deps["test_depend"]) - used
     assert not stale, f"package.xml dependencies nothing imports: {sorted(stale)}"
+    not_robot = run - {ROSDEP_KEYS[m] for m in robot_imports} - INDIRECT
+    assert not not_robot, f"exec_depend that only the SIL or the tests import: {sorted(not_robot)}"
 
 
 def test_the_pip_keys_are_defined_and_pinned():

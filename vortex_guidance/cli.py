@@ -53,8 +53,13 @@ def _parse_waypoints(text: str) -> np.ndarray:
 
 def _plot(path: StepwisePath, segments: list[dict], arrows: int, filename: str) -> None:
     """Draw the path in NED map convention: East [m] to the right, North [m] up."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg  # Agg here, not at import
-    from matplotlib.figure import Figure
+    try:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg  # Agg here, not at import
+        from matplotlib.figure import Figure
+    except ImportError:
+        # a robot install has no plotting library: matplotlib comes with the "sil" extra
+        raise ValueError("--png needs matplotlib, which the robot's install leaves out: "
+                         "pip install 'vortex_autonomy[sil]'") from None
 
     fig = Figure(figsize=(7.0, 6.0), dpi=100)
     FigureCanvasAgg(fig)
