@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from vortex_common.angles import wrap_to_pi
 from vortex_control.backstepping import (BacksteppingController, BacksteppingGains, ControllerError,
-                                         PathReference, control_law, lyapunov_V2, rotation_z,
-                                         wrap_angle)
+                                         PathReference, control_law, lyapunov_V2, rotation_z)
 
 R0 = 4.0          # circle radius [m]
 U0, U1 = 0.4, 0.15  # u_d(s) = U0 + U1 sin(s) [m/s]
@@ -27,7 +27,7 @@ def reference(s, eta, mu):
     v_s = (U0 + U1 * math.sin(s)) / norm_p
     v_s_s = U1 * math.cos(s) / norm_p
     e = eta - eta_d
-    e[2] = wrap_angle(e[2])
+    e[2] = wrap_to_pi(e[2])
     omega = mu * eta_d_s @ e / np.linalg.norm(eta_d_s)   # (6.5)
     return PathReference(eta_d, eta_d_s, eta_d_s2, v_s, v_s_s, 0.0, v_s + omega), omega
 

@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
+from vortex_common.angles import wrap_to_pi
 from vortex_guidance.path import (PathError, PathFeed, StepwisePath, check_waypoints,
-                                  sample_positions, segment_coefficients, wrap_to_pi)
+                                  sample_positions, segment_coefficients)
 
 
 def random_waypoints(seed: int, n: int = 8, turn_max_deg: float = 150.0):

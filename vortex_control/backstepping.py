@@ -14,17 +14,14 @@ from typing import Sequence
 
 import numpy as np
 
+from vortex_common.angles import wrap_to_pi
+
 #: S of sec. 6.4: R(psi)' = r R(psi) S, so d/dt R(psi)^T = -r S R(psi)^T.
 S = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
 
 
 class ControllerError(ValueError):
     """Bad controller gains or a non-finite input to the control law."""
-
-
-def wrap_angle(a: float) -> float:
-    """``a`` wrapped to [-pi, pi) [rad]."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def rotation_z(psi: float) -> np.ndarray:
@@ -175,7 +172,7 @@ def control_law(eta: np.ndarray, nu: np.ndarray, xi: np.ndarray, ref: PathRefere
     k1, k2, k3 = gains.k1_tilde          # diag(K1 + kappa I)
     ex, ey = float(eta[0]) - xd, float(eta[1]) - yd
     # (6.15) z1 = R^T (eta - eta_d), heading error wrapped onto the circle
-    z1x, z1y, z1p = c * ex + s * ey, -s * ex + c * ey, wrap_angle(psi - psid)
+    z1x, z1y, z1p = c * ex + s * ey, -s * ex + c * ey, wrap_to_pi(psi - psid)
     # R^T eta_d^s and R^T eta_d^{s^2}
     tx, ty, tp = c * xs + s * ys, -s * xs + c * ys, psis
     t2x, t2y, t2p = c * xss + s * yss, -s * xss + c * yss, psiss

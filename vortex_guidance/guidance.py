@@ -6,7 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vortex_control.backstepping import PathReference, wrap_angle
+from vortex_common.angles import wrap_to_pi
+from vortex_control.backstepping import PathReference
 
 from .path import StepwisePath
 from .speed import SpeedAssignment
@@ -122,7 +123,7 @@ class ManeuveringGuidance:
             # mu (eta_d^s)^T R z2 / |eta_d^s|, is a typo: the omega term of V1_dot is
             # -z1^T R^T eta_d^s omega, so the gradient law uses R z1 = eta - eta_d, as here.)
             x, y, psi = eta.tolist()
-            e_psi = wrap_angle(psi - psi_d)
+            e_psi = wrap_to_pi(psi - psi_d)
             omega = (self.mu * (xs * (x - xd) + ys * (y - yd) + psi_d_s * e_psi)
                      / math.sqrt(xs * xs + ys * ys + psi_d_s * psi_d_s))
         ref = PathReference(eta_d=eta_d, eta_d_s=eta_d_s, eta_d_s2=eta_d_s2, v_s=v_s,

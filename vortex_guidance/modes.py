@@ -30,7 +30,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vortex_control.backstepping import PathReference, wrap_angle
+from vortex_common.angles import wrap_to_pi
+from vortex_control.backstepping import PathReference
 
 from .guidance import GuidanceError, GuidanceOutput, ManeuveringGuidance
 from .path import SEGMENTS_PER_STEP, PathFeed, StepwisePath
@@ -172,7 +173,7 @@ class DpReferenceModel:
         """Move towards ``target`` [x, y, psi] from here."""
         t = np.array(target, dtype=float)
         # Keep the target's heading on the branch of the reference's (unwrapped) heading.
-        t[2] = self.eta[2] + wrap_angle(t[2] - self.eta[2])
+        t[2] = self.eta[2] + wrap_to_pi(t[2] - self.eta[2])
         self.target = t
 
     def stop(self) -> None:

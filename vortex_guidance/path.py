@@ -17,8 +17,10 @@ from fractions import Fraction
 
 import numpy as np
 
+from vortex_common.angles import nearest_branch, wrap_to_pi
+
 __all__ = ["SEGMENTS_PER_STEP", "PathError", "PathFeed", "StepwisePath", "check_waypoints", "sample_positions",
-           "segment_coefficients", "wrap_to_pi"]
+           "segment_coefficients"]
 
 
 class PathError(ValueError):
@@ -121,11 +123,6 @@ def _length_series(edges: np.ndarray, taylor: np.ndarray) -> list[tuple | None]:
     ok = err.max(axis=1) <= 1e-13
     return [(float(wi), tuple(ci)) if good else None
             for wi, ci, good in zip(w[:, 0], coef.tolist(), ok)]
-
-
-def wrap_to_pi(a):
-    """``a`` wrapped to [-pi, pi) [rad]; works on floats and arrays."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def _as_point(value, what: str) -> np.ndarray:
@@ -617,7 +614,7 @@ class StepwisePath:
         edges = self._edges[i]
         j = bisect.bisect_right(edges, theta) - 1
         ref = self._psi_c[i][j if j >= 0 else 0]
-        return ref + (raw - ref + math.pi) % (2.0 * math.pi) - math.pi
+        return nearest_branch(raw, ref)
 
     def heading(self, i: int, theta: float) -> tuple[float, float, float]:
         """Desired heading psi_d = atan2(y', x') and its theta-derivatives (6.9).

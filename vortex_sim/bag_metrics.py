@@ -13,8 +13,9 @@ import numpy as np
 from mcap.reader import make_reader
 from rclpy.serialization import deserialize_message
 
+from vortex_common.angles import wrap_to_pi
 from vortex_control.vehicle import VehicleParams, load_vehicle
-from vortex_guidance.path import StepwisePath, wrap_to_pi
+from vortex_guidance.path import StepwisePath
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.cdr import odometry_from_cdr, reference_from_cdr
 from vortex_msgs_py.convert import (CONTROL_STATE_NAMES, MessageError, forces_from_msg,

@@ -12,6 +12,7 @@ from typing import Callable
 import numpy as np
 from scipy.spatial import cKDTree
 
+from vortex_common.angles import wrap_to_pi
 from vortex_common.config import ConfigError
 from vortex_control.allocation import ThrustAllocator
 from vortex_control.backstepping import lyapunov_V2
@@ -20,7 +21,7 @@ from vortex_control.failure_detector import FailureDetector
 from vortex_control.thruster_health import FaultTolerantAllocator
 from vortex_control.vehicle import ThrusterParams, VehicleParams, load_vehicle
 from vortex_guidance.modes import ModeGuidance
-from vortex_guidance.path import PathFeed, StepwisePath, wrap_to_pi
+from vortex_guidance.path import PathFeed, StepwisePath
 from vortex_guidance.path import build_path  # noqa: F401 - used from here by bag_metrics, results
 
 from .faults import FaultSchedule, sim_time_ns

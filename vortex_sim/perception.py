@@ -19,9 +19,10 @@ from typing import Sequence
 
 import numpy as np
 
+from vortex_common.angles import wrap_to_pi
 from vortex_common.model import rotation_matrix
 
-from .world import CLASSES, World, wrap_to_pi
+from .world import CLASSES, World
 
 NS = 1_000_000_000
 

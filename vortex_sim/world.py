@@ -19,6 +19,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from vortex_common.angles import wrap_to_pi
 from vortex_common.config import MAX_POSITION_M, ConfigError, as_float, as_matrix
 
 from .shapes import (Box, Capsule, Hull, Primitive, bounding_sphere, hull_track_distance,
@@ -47,11 +48,6 @@ WHITE = (0.9, 0.9, 0.9, 1.0)
 YELLOW = (0.95, 0.85, 0.1, 1.0)
 BLUE = (0.2, 0.4, 1.0, 1.0)
 GREY = (0.5, 0.5, 0.5, 1.0)
-
-
-def wrap_to_pi(a):
-    """Angle(s) wrapped to [-pi, pi)."""
-    return (np.asarray(a) + math.pi) % (2.0 * math.pi) - math.pi
 
 
 # ----------------------------------------------------------------------------- dataclasses

@@ -2,14 +2,10 @@
 sector they fall in (the risk manager's danger zone, the front camera's view) (no ROS)."""
 from __future__ import annotations
 
-import math
 
 import numpy as np
 
-
-def wrap(a: float) -> float:
-    """``a`` wrapped to [-pi, pi) [rad]."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
+from vortex_common.angles import wrap_to_pi
 
 
 def range_bearing(eta: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -23,7 +19,7 @@ def range_bearing(eta: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np.n
     d = pts[:, :3] - np.asarray(eta[:3], dtype=float)
     rng = np.sqrt((d * d).sum(axis=1))
     bearing = np.arctan2(d[:, 1], d[:, 0]) - float(eta[5])
-    return rng, (bearing + math.pi) % (2.0 * math.pi) - math.pi
+    return rng, wrap_to_pi(bearing)
 
 
 def in_front_sector(eta: np.ndarray, points: np.ndarray, range_m: float,

@@ -38,8 +38,10 @@ from typing import Any
 
 import numpy as np
 
+from vortex_common.angles import wrap_to_pi
+
 from . import objective as store
-from .geometry import in_front_sector, wrap
+from .geometry import in_front_sector
 from .mission_file import Mission, Task
 from .objective import Objective
 from .planner import (PlanError, SEGMENT_COLUMNS, SegmentRecord, approach_plan, arrived, choose,
@@ -439,7 +441,7 @@ class MissionManager:
         sp = self.o.setpoint
         dz = abs(self._eta[2] - sp[3]) <= self.mission.depth_tolerance_m
         dxy = math.hypot(self._eta[0] - sp[0], self._eta[1] - sp[1]) <= POSITION_TOLERANCE
-        dpsi = abs(wrap(self._eta[5] - sp[2])) <= math.radians(self.mission.heading_tolerance_deg)
+        dpsi = abs(wrap_to_pi(self._eta[5] - sp[2])) <= math.radians(self.mission.heading_tolerance_deg)
         return dz and dxy and (dpsi or not heading) and self._speed < REST_SPEED
 
     # ------------------------------------------------------------------ paths
@@ -709,7 +711,7 @@ class MissionManager:
                 targets = self._clear(self._xy.copy(), np.array(ends), None, f"{t.name} search")
                 sr["legs"] = sr.get("legs", 0) + len(ends)
                 first = heading_to(self._xy, targets[0])
-                if abs(wrap(first - self._eta[5])) > math.radians(
+                if abs(wrap_to_pi(first - self._eta[5])) > math.radians(
                         self.mission.heading_tolerance_deg):
                     # a detour first: DP turns to it before the path starts (bumpless)
                     sr["phase"], sr["pending"] = "aim", np.asarray(targets).tolist()

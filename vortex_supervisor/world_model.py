@@ -42,7 +42,9 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from .geometry import range_bearing, wrap
+from vortex_common.angles import wrap_to_pi
+
+from .geometry import range_bearing
 
 #: The classes the world model tracks: the course's objects and the moving obstacles.
 COURSE_CLASSES = ("gate", "path_marker", "buoy", "bin", "torpedo_board", "octagon")
@@ -665,7 +667,7 @@ class PingerTracker:
             self.refused += 1
             return False
         az = float(eta[5]) + math.atan2(b[1], b[0])
-        self.bearings.append(Bearing(float(t), float(eta[0]), float(eta[1]), wrap(az),
+        self.bearings.append(Bearing(float(t), float(eta[0]), float(eta[1]), wrap_to_pi(az),
                                      float(frequency_hz)))
         return True
 
@@ -686,7 +688,7 @@ class PingerTracker:
         if float(np.max(np.hypot(*(X - X[0]).T))) < self.baseline_m:
             return None
         az = np.array([b.azimuth for b in bs])
-        spread = np.abs(np.angle(np.exp(1j * (az - az[0]))))
+        spread = np.abs(wrap_to_pi(az - az[0]))
         if float(spread.max()) < self.min_angle:
             return None
         A = np.zeros((2, 2))
