@@ -2,6 +2,7 @@
 or its tools, no module imports itself round a circle, and the robot's install leaves the
 SIL's libraries out."""
 import ast
+import functools
 import re
 
 from conftest import REPO
@@ -17,7 +18,8 @@ SIL_LIBRARIES = {"matplotlib", "dask", "distributed", "tqdm", "foxglove"}
 OPTIONAL = {("vortex_guidance.cli", "matplotlib")}
 
 
-def module_imports() -> dict[str, set[str]]:
+@functools.lru_cache(maxsize=1)
+def module_imports() -> dict[str, frozenset[str]]:
     """module -> every name it imports (at any depth, TYPE_CHECKING too), relative imports
     resolved to absolute names."""
     out: dict[str, set[str]] = {}
@@ -34,7 +36,7 @@ def module_imports() -> dict[str, set[str]]:
                         base = pkg + ("." + base if base else "")
                     names.add(base)
                     names.update(f"{base}.{a.name}" for a in node.names)
-            out[mod] = names
+            out[mod] = frozenset(names)
     return out
 
 
@@ -137,6 +139,8 @@ SINGLE = {
     # complex exponential, an atan2 of a sine and a cosine
     r"% \(?(2(\.0)? \* (math|np)\.pi|_TWO_PI)|np\.angle\(np\.exp|atan2\((math|np)\.sin":
         ["vortex_common/angles.py"] * 3,
+    # the control modes and mode requests: their strings appear once
+    r"[\"'](MANEUVER|DP|RISK_DP|EVADE)[\"']": ["vortex_common/control_modes.py"] * 4,
 }
 
 

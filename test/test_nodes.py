@@ -15,6 +15,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from rosutil import released
+from vortex_common.control_modes import ControlMode
 from vortex_control.controller_node import ControllerNode
 from vortex_control.thrust_allocator_node import ThrustAllocatorNode
 from vortex_control.thruster_interface_node import ThrusterInterfaceNode
@@ -117,8 +118,8 @@ def guidance_graph(ros):
     assert matched(ros, feed, C.ODOMETRY) and matched(ros, feed, C.CLOCK, 2)
     feed.clock(10 * NS)
     feed.send(C.WAYPOINTS, V.path_msg(0, WAYPOINTS, 1.0))
-    feed.send(C.CONTROL_MODE, V.mode_msg(C.MODE_MANEUVER))
-    assert ros.spin_until(lambda: gd.guidance.path is not None and gd.mode == C.MODE_MANEUVER)
+    feed.send(C.CONTROL_MODE, V.mode_msg(ControlMode.MANEUVER))
+    assert ros.spin_until(lambda: gd.guidance.path is not None and gd.mode == ControlMode.MANEUVER)
     assert clock_reaches(ros, gd, 10 * NS)
     return gen, gd, feed
 
@@ -196,8 +197,8 @@ def test_guidance_in_dp_stops_smoothly_then_holds_the_path_variable(ros, guidanc
     assert ros.spin_until(lambda: len(feed.got[C.REFERENCE.name]) == 10)
     s_moving = V.reference_from_msg(feed.got[C.REFERENCE.name][-1])[1][V.reference_index("s")]
     assert s_moving > 0.0
-    feed.send(C.CONTROL_MODE, V.mode_msg(C.MODE_DP))
-    assert ros.spin_until(lambda: gd.mode == C.MODE_DP)
+    feed.send(C.CONTROL_MODE, V.mode_msg(ControlMode.DP))
+    assert ros.spin_until(lambda: gd.mode == ControlMode.DP)
     n = 10 + int(5.0 / 0.02)                       # the stop ramp lasts 1.5 u/a_max at most
     for k in range(10, n):
         feed.odometry(10 * NS + k * dt)
@@ -249,7 +250,7 @@ def test_the_kill_switch_holds_the_guidance_reference_on_the_path_until_released
     assert ros.spin_until(lambda: not gd.operator.killed)
     n = len(feed.got[C.REFERENCE.name])
     again = steps(n, n + 100)
-    assert again[-1] > held[-1] and gd.mode == C.MODE_MANEUVER
+    assert again[-1] > held[-1] and gd.mode == ControlMode.MANEUVER
 
 
 # ----------------------------------------------------------------------------- controller
@@ -698,12 +699,12 @@ def test_local_bus_delivers_in_order_in_the_form_asked_and_latches_state():
     assert deserialize_message(got[0][1], type(f)) == f and got[1][1] == f
     np.testing.assert_array_equal(V.forces_from_msg(got[3][1], 8), np.ones(8))
     # State topics are latched: a subscriber that comes later gets the last message.
-    bus.post(C.CONTROL_MODE.name, V.mode_msg(C.MODE_MANEUVER))
-    bus.post(C.CONTROL_MODE.name, V.mode_msg(C.MODE_DP))
+    bus.post(C.CONTROL_MODE.name, V.mode_msg(ControlMode.MANEUVER))
+    bus.post(C.CONTROL_MODE.name, V.mode_msg(ControlMode.DP))
     late = []
     bus.add(C.CONTROL_MODE, late.append, raw=True)
     bus.run()
-    assert [deserialize_message(m, String).data for m in late] == [C.MODE_DP]
+    assert [deserialize_message(m, String).data for m in late] == [ControlMode.DP]
     # Streams are not latched.
     bus.post(C.ODOMETRY.name, serialize_message(V.odometry_msg(1, np.zeros(6), np.zeros(6))))
     later = []
@@ -769,9 +770,9 @@ def test_an_error_raised_by_a_callback_rejects_the_message_not_the_node(ros):
             raise ZeroDivisionError("float division by zero")
     probe.subscribe(C.CONTROL_MODE, handler)
     assert matched(ros, feed, C.CONTROL_MODE)
-    feed.send(C.CONTROL_MODE, V.mode_msg(C.MODE_DP))
+    feed.send(C.CONTROL_MODE, V.mode_msg(ControlMode.DP))
     assert ros.spin_until(lambda: probe.rejected[C.CONTROL_MODE.name] == 1)
-    feed.send(C.CONTROL_MODE, V.mode_msg(C.MODE_MANEUVER))
+    feed.send(C.CONTROL_MODE, V.mode_msg(ControlMode.MANEUVER))
     assert ros.spin_until(lambda: len(calls) == 2)
     assert probe.rejected[C.CONTROL_MODE.name] == 1
 

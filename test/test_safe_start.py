@@ -14,6 +14,7 @@ from rclpy.parameter import Parameter
 from std_msgs.msg import Bool, UInt8
 
 from vortex_common.config import load_yaml
+from vortex_common.control_modes import ControlMode
 from vortex_control.controller_node import ControllerNode
 from vortex_control.thrust_allocator_node import ThrustAllocatorNode
 from vortex_guidance.guidance_node import GuidanceNode
@@ -85,7 +86,7 @@ def test_the_robot_params_give_no_thrust_until_the_operator_arms_it(ros):
     assert ros.spin_until(lambda: bench.pub[C.ODOMETRY.name].get_subscription_count() >= 2
                           and bench.pub[C.KILL_SWITCH.name].get_subscription_count() >= 3
                           and bench.pub[C.DP_SETPOINT.name].get_subscription_count() >= 1, 10.0)
-    bench.send(C.CONTROL_MODE, V.mode_msg(C.MODE_DP))
+    bench.send(C.CONTROL_MODE, V.mode_msg(ControlMode.DP))
     bench.send(C.DP_SETPOINT, V.setpoint_msg(0, 1.0, 0.0, 0.0, 1.0))    # 1 m ahead
     t = steps(ros, bench, chain, NS, 25)
     assert ctl.published[C.WRENCH.name] == 0                   # MANUAL: commands nothing

@@ -19,6 +19,7 @@ import pytest
 from rosbags.highlevel import AnyReader
 
 from rosutil import domain_for, leaked_shm, processes_in_domain, released, shm_files
+from vortex_common.control_modes import ControlMode
 from vortex_control.vehicle import load_vehicle
 from vortex_msgs_py import contract as C
 from vortex_msgs_py import convert as V
@@ -145,7 +146,7 @@ def test_forces_within_limits_and_modes(run):
     th = load_vehicle().thrusters
     assert r.forces.shape[1] == 8
     assert np.all(r.forces <= th.f_max + 1e-9) and np.all(r.forces >= th.f_min - 1e-9)
-    assert [m for _, m in r.modes] == [C.MODE_MANEUVER, C.MODE_DP]
+    assert [m for _, m in r.modes] == [ControlMode.MANEUVER, ControlMode.DP]
     assert r.t_finish is not None and r.t[-1] > r.t_finish    # the run went on in DP
 
 
@@ -310,7 +311,7 @@ def test_replayed_odometry_drives_the_guidance_offline(request, tmp_path, run, r
     sink.create_subscription(C.REFERENCE.msg_type, C.REFERENCE.name, keep, C.reader_qos(C.REFERENCE),
                              raw=True)
     mode = sink.create_publisher(C.CONTROL_MODE.msg_type, C.CONTROL_MODE.name, C.CONTROL_MODE.qos)
-    mode.publish(V.mode_msg(C.MODE_MANEUVER))                  # latched
+    mode.publish(V.mode_msg(ControlMode.MANEUVER))                  # latched
     env = sil_env(ros.domain, tmp_path)
     p = subprocess.Popen([str(BIN / "vortex-replay"), str(run.bag), "--topics", C.CLOCK.name,
                           C.ODOMETRY.name, C.SEGMENTS.name, "--rate", "8"],

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from vortex_common.control_modes import ControlMode
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.cdr import odometry_from_cdr, reference_encoder, reference_pose_encoder
 from vortex_msgs_py.convert import (MessageError, OdometryState, mode_from_msg, path_status_msg,
@@ -152,7 +153,7 @@ class GuidanceNode(VortexNode):
         risk (RISK_DP: the speed assignment ramps down at risk_deceleration), so that it waits
         for the vehicle instead of running away from it; released: the supervisor's mode again
         (bumpless, on the same path)."""
-        mode = C.MODE_RISK_DP if self.operator.pause_reason else self.mode
+        mode = ControlMode.RISK_DP if self.operator.pause_reason else self.mode
         if mode is not None:
             self.guidance.set_mode(mode)
 

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vortex_common.angles import wrap_to_pi
+from vortex_common.control_modes import ControlMode
 from vortex_control.backstepping import PathReference
 
 from .guidance import GuidanceError, GuidanceOutput, ManeuveringGuidance
@@ -38,8 +39,8 @@ from .path import SEGMENTS_PER_STEP, PathFeed, StepwisePath
 from .speed import SpeedAssignment, SpeedParams
 
 #: The control modes (the strings of /supervisor/control_mode).
-MANEUVER, DP, RISK_DP = "MANEUVER", "DP", "RISK_DP"
-MODES = (MANEUVER, DP, RISK_DP)
+MANEUVER, DP, RISK_DP = ControlMode.MANEUVER, ControlMode.DP, ControlMode.RISK_DP
+MODES = tuple(ControlMode)
 
 #: A speed scale this close to 0 counts as stopped.
 _STOPPED = 1e-9

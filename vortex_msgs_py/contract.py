@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from vortex_common.config import MAX_POSITION_M as _MAX_POSITION_M
+from vortex_common.control_modes import ControlMode, ModeRequest
 
 #: World frame: north-east-down, origin at the start of the mission.
 FRAME_WORLD = "odom"
@@ -404,13 +405,10 @@ RECORDED_TOPICS: tuple[Topic, ...] = tuple(t for t in TOPICS if t.publisher != "
 PATH_FOLLOWING, PATH_FINISHED = "FOLLOWING", "FINISHED"
 PATH_STATES = (PATH_FOLLOWING, PATH_FINISHED)
 
-#: Control modes on /supervisor/control_mode, and those the mission may request.
-MODE_MANEUVER, MODE_DP, MODE_RISK_DP = "MANEUVER", "DP", "RISK_DP"
-CONTROL_MODES = (MODE_MANEUVER, MODE_DP, MODE_RISK_DP)
-#: EVADE: the mission moves the vehicle out of an obstacle's way to a DP setpoint (DP even
-#: during a risk, which would otherwise hold it where the obstacle is coming).
-MODE_EVADE = "EVADE"
-MODE_REQUESTS = (MODE_MANEUVER, MODE_DP, MODE_EVADE)
+#: Control modes on /supervisor/control_mode, and those the mission may request
+#: (vortex_common.control_modes defines them).
+CONTROL_MODES: tuple[str, ...] = tuple(ControlMode)
+MODE_REQUESTS: tuple[str, ...] = tuple(ModeRequest)
 
 #: Operation modes on /control/operation_mode (std_msgs/UInt8): vortex_msgs/OperationMode's
 #: AUTONOMOUS = 1 and MANUAL = 2 (a bridge copies the byte), and OFF = 0, the value of a message

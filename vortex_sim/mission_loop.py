@@ -18,6 +18,7 @@ from typing import Callable
 import numpy as np
 
 from vortex_common.config import ConfigError
+from vortex_common.control_modes import ControlMode
 from vortex_control.allocation import ThrustAllocator
 from vortex_control.cycle import ControlCycle
 from vortex_control.vehicle import VehicleParams, load_vehicle
@@ -110,7 +111,7 @@ def run_mission_loop(scenario: Scenario, vehicle: VehicleParams | None = None, *
                                          bias_slow=scenario.bias_slow,
                                          bias_period=scenario.bias_period)
         model = VehicleModel(plant, eta0=scenario.eta0)
-    guidance = ModeGuidance(tn.speed, tn.mu, tn.dp, dt=dt, mode="DP")
+    guidance = ModeGuidance(tn.speed, tn.mu, tn.dp, dt=dt, mode=ControlMode.DP)
     # the stack's allocation (weights, priorities); the lead filter acts on what it attains
     allocator = ThrustAllocator.from_settings(vehicle.thrusters, tn.allocation)
     cycle = ControlCycle.for_vehicle(vehicle.M3, vehicle.D3, vehicle.M[2, 2], vehicle.D[2, 2],

@@ -8,10 +8,12 @@ import numpy as np
 from matplotlib import colormaps
 from matplotlib.figure import Figure
 
+from vortex_common.control_modes import ControlMode
+
 from .world import World
 from .world_plot import _draw_world
 
-MODE_SHADES = {"DP": "#d9d9d9", "RISK_DP": "#f4a6a6"}
+MODE_SHADES = {ControlMode.DP: "#d9d9d9", ControlMode.RISK_DP: "#f4a6a6"}
 
 
 def _task(state: str) -> str:

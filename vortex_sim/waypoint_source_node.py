@@ -5,6 +5,7 @@ The supervisor issue replaces this node with the statechart; the topics stay.
 """
 from __future__ import annotations
 
+from vortex_common.control_modes import ControlMode
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.convert import mode_msg, path_msg, path_status_from_msg
 from vortex_msgs_py.node import FRAME_PARAMS, VortexNode, run_node
@@ -31,7 +32,7 @@ class WaypointSourceNode(VortexNode):
         sc = load_scenario(self.p["scenario_file"])
         self.waypoints = sc.waypoints
         self.depth = sc.depth
-        self.mode = C.MODE_MANEUVER
+        self.mode = ControlMode.MANEUVER
         self.pub_wp = self.publisher(C.WAYPOINTS)
         self.pub_mode = self.publisher(C.CONTROL_MODE)
         self.publish(self.pub_wp, path_msg(self.get_clock().now().nanoseconds, self.waypoints,
@@ -43,8 +44,8 @@ class WaypointSourceNode(VortexNode):
 
     def on_status(self, msg) -> None:
         status = self.decode("path status", path_status_from_msg, msg)
-        if status == C.PATH_FINISHED and self.mode == C.MODE_MANEUVER:
-            self.mode = C.MODE_DP
+        if status == C.PATH_FINISHED and self.mode == ControlMode.MANEUVER:
+            self.mode = ControlMode.DP
             self.publish(self.pub_mode, mode_msg(self.mode))
             self.get_logger().info(f"last waypoint reached: control mode {self.mode}")
 

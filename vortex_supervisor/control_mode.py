@@ -6,10 +6,13 @@ request EVADE: DP to the setpoint that takes the vehicle out of an obstacle's wa
 a risk (holding still would wait for the obstacle to arrive)."""
 from __future__ import annotations
 
+from vortex_common.control_modes import ControlMode, ModeRequest
+
 from .statecharts import MODE_DP, MODE_NAMES, MODE_STATES, MODE_TRANSITIONS, build
 
 #: The mode strings (/supervisor/control_mode) and the events of the same names.
-MANEUVER, DP, RISK_DP, EVADE = "MANEUVER", "DP", "RISK_DP", "EVADE"
+MANEUVER, DP, RISK_DP = ControlMode.MANEUVER, ControlMode.DP, ControlMode.RISK_DP
+EVADE = ModeRequest.EVADE
 
 
 class _Model:
@@ -39,8 +42,8 @@ class ControlModeManager:
     def update(self, request: str | None = None, risk: bool | None = None) -> str:
         """Take a new mission request (MANEUVER or DP) and/or risk state; returns the mode."""
         if request is not None:
-            if request not in (MANEUVER, DP, EVADE):
-                raise ValueError(f"mode request: expected MANEUVER, DP or EVADE, got "
+            if request not in tuple(ModeRequest):
+                raise ValueError(f"mode request: expected {', '.join(ModeRequest)}, got "
                                  f"{request!r}")
             self.request = request
         if risk is not None:

@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from vortex_common.angles import wrap_to_pi
+from vortex_common.control_modes import ModeRequest
 
 from . import objective as store
 from .geometry import in_front_sector
@@ -72,7 +73,7 @@ TARGET_SIGMA_M = {"EnterGate": 0.05}
 #: A search along a pinger's bearing waits this long for a bearing of the pinger it selected [s].
 PINGER_WAIT_S = 5.0
 
-MANEUVER, DP, EVADE = "MANEUVER", "DP", "EVADE"
+MANEUVER, DP, EVADE = ModeRequest.MANEUVER, ModeRequest.DP, ModeRequest.EVADE
 
 #: Collision avoidance beyond the thesis: while the vehicle holds still (a risk handled, DP), a
 #: confirmed obstacle whose course, carried on at its filtered velocity, passes the still

@@ -19,6 +19,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from vortex_common.control_modes import ModeRequest
+
 #: Version of the file layout; a store of another version is not resumed from.
 STORE_VERSION = 1
 
@@ -43,7 +45,7 @@ class Objective:
     state_t0: float = math.nan               # when the current command state began
     paused_s: float = 0.0                    # time in RiskHandling during the current task
     settle_t0: float = math.nan              # since when a DP goal has been held
-    mode: str = "DP"                         # the mode the mission asks for
+    mode: str = ModeRequest.DP                         # the mode the mission asks for
     speed: float = 0.0                       # commanded cruise speed [m/s]
     depth: float = 0.0                       # commanded depth [m]
     setpoint: list[float] | None = None      # DP setpoint [x, y, psi, z]

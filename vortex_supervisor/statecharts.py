@@ -23,6 +23,8 @@ from typing import Any, Sequence
 
 from transitions.extensions import HierarchicalGraphMachine, HierarchicalMachine
 
+from vortex_common.control_modes import ControlMode
+
 from .mission_file import Mission
 
 #: Separator of nested state names in pytransitions (EnterGate_SetDepth); task and command names
@@ -44,17 +46,21 @@ RISK_TRANSITIONS: list[dict[str, Any]] = [
     {"trigger": "zone_clear", "source": RISK, "dest": NORMAL},
 ]
 
-MODE_DP, MODE_MANEUVER, MODE_RISK_DP = "DP", "Maneuver", "RiskDP"
+MODE_DP, MODE_MANEUVER, MODE_RISK_DP = ControlMode.DP.value, "Maneuver", "RiskDP"
+#: the events: the mode each leads to
+_MANEUVER, _DP, _RISK_DP = (m.value for m in (ControlMode.MANEUVER, ControlMode.DP,
+                                               ControlMode.RISK_DP))
 #: Control-mode states -> the mode string of /supervisor/control_mode.
-MODE_NAMES = {MODE_DP: "DP", MODE_MANEUVER: "MANEUVER", MODE_RISK_DP: "RISK_DP"}
+MODE_NAMES = {MODE_DP: ControlMode.DP, MODE_MANEUVER: ControlMode.MANEUVER,
+              MODE_RISK_DP: ControlMode.RISK_DP}
 MODE_STATES: list[Any] = [MODE_DP, MODE_MANEUVER, MODE_RISK_DP]
 MODE_TRANSITIONS: list[dict[str, Any]] = [
-    {"trigger": "MANEUVER", "source": MODE_DP, "dest": MODE_MANEUVER},
-    {"trigger": "MANEUVER", "source": MODE_RISK_DP, "dest": MODE_MANEUVER,
+    {"trigger": _MANEUVER, "source": MODE_DP, "dest": MODE_MANEUVER},
+    {"trigger": _MANEUVER, "source": MODE_RISK_DP, "dest": MODE_MANEUVER,
      "conditions": "risk_clear"},
-    {"trigger": "DP", "source": MODE_MANEUVER, "dest": MODE_DP},
-    {"trigger": "DP", "source": MODE_RISK_DP, "dest": MODE_DP, "conditions": "risk_clear"},
-    {"trigger": "RISK_DP", "source": [MODE_DP, MODE_MANEUVER], "dest": MODE_RISK_DP},
+    {"trigger": _DP, "source": MODE_MANEUVER, "dest": MODE_DP},
+    {"trigger": _DP, "source": MODE_RISK_DP, "dest": MODE_DP, "conditions": "risk_clear"},
+    {"trigger": _RISK_DP, "source": [MODE_DP, MODE_MANEUVER], "dest": MODE_RISK_DP},
 ]
 
 
