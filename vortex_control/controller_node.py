@@ -3,7 +3,6 @@ odometry + reference -> body wrench, a thin shell around the control cycle of
 :mod:`vortex_control.cycle`."""
 from __future__ import annotations
 
-from dataclasses import replace
 
 import numpy as np
 
@@ -16,9 +15,8 @@ from vortex_msgs_py.operator import OPERATOR_PARAMS, OperatorState
 from vortex_msgs_py.parameters import Param
 
 from .allocation import AllocationSettings, ThrustAllocator
-from .backstepping import BacksteppingGains, PathReference
+from .backstepping import PathReference
 from .cycle import ControlCycle
-from .depth import LevelParams
 from .thruster_health import FaultTolerantAllocator
 from .thrust_allocator_node import ALLOCATION_SETTING_PARAMS
 from .vehicle import load_vehicle
@@ -92,15 +90,7 @@ class ControllerNode(VortexNode):
         super().__init__("controller", self.PARAMS, **kwargs)
         p = self.p
         vehicle = load_vehicle(p["vehicle_file"])
-        gains = BacksteppingGains.from_values(K1=p["K1"], K2=p["K2"], kappa=p["kappa"],
-                                              Ki=p["Ki"], xi_max=p["xi_max"])
-        level = LevelParams(Kp_roll=p["roll_Kp"], Kd_roll=p["roll_Kd"],
-                            Kp_pitch=p["pitch_Kp"], Kd_pitch=p["pitch_Kd"])
-        self.cycle = ControlCycle.for_vehicle(
-            vehicle.M3, vehicle.D3, vehicle.M[2, 2], vehicle.D[2, 2], gains,
-            p["depth_omega_ref"], p["depth_zeta_ref"], p["depth_Kp"], p["depth_Ki"],
-            p["depth_Kd"], level, p["lag_compensation_s"], p["lag_filter_s"],
-            p["control_period_s"], allocator=self.model_allocator(vehicle, p))
+        self.cycle = ControlCycle.from_params(p, vehicle, self.model_allocator(vehicle, p))
         self.timeout_ns = int(p["odometry_timeout_s"] * 1e9)
         self.exact = p["pairing"] == PAIRING_EXACT
         self.odom: dict[int, OdometryState] = {}
@@ -131,18 +121,7 @@ class ControllerNode(VortexNode):
         """Live tuning: the backstepping gains (their constructor checks the set), the level
         hold and the depth PID are swapped in; the states (xi, the depth reference model and its
         integral, the lead filter) carry on."""
-        gains = BacksteppingGains.from_values(K1=values["K1"], K2=values["K2"],
-                                              kappa=values["kappa"], Ki=values["Ki"],
-                                              xi_max=values["xi_max"])
-        level = LevelParams(Kp_roll=values["roll_Kp"], Kd_roll=values["roll_Kd"],
-                            Kp_pitch=values["pitch_Kp"], Kd_pitch=values["pitch_Kd"])
-        depth = replace(self.cycle.depth_params, Kp=values["depth_Kp"], Ki=values["depth_Ki"],
-                        Kd=values["depth_Kd"])
-        self.cycle.controller.gains = gains
-        self.cycle.level = level
-        self.cycle.depth_params = depth
-        if self.cycle.depth is not None:
-            self.cycle.depth.params = depth
+        self.cycle.retune(values)
 
     def diagnostics(self) -> list[tuple[int, str]]:
         if self.operator.pause_reason:

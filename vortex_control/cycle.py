@@ -4,7 +4,8 @@ roll and pitch level hold, and the lead compensation of the thruster lag -> the 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -14,6 +15,7 @@ from .backstepping import (BacksteppingController, BacksteppingGains, ControlOut
 from .depth import DepthController, DepthParams, LevelParams, level_hold
 from .lead import LeadCompensator
 from .thruster_health import FaultTolerantAllocator
+from .vehicle import VehicleParams
 
 
 @dataclass(frozen=True)
@@ -70,6 +72,32 @@ class ControlCycle:
         return cls(BacksteppingController(M3, D3, gains), depth, level,
                    LeadCompensator(lag_compensation, lag_filter, dt, attainable=attainable), dt)
 
+    @classmethod
+    def from_params(cls, p: Mapping[str, Any], vehicle: VehicleParams,
+                    allocator: ThrustAllocator | FaultTolerantAllocator | None = None
+                    ) -> "ControlCycle":
+        """The cycle of the controller node's parameters ``p`` (its parameter table,
+        ``CONTROLLER_PARAMS``; config/tuning.yaml's controller section): the one place the
+        node, the closed loop and the mission loop build it. ``allocator`` as in
+        :meth:`for_vehicle`."""
+        gains, level = cycle_gains(p)
+        return cls.for_vehicle(vehicle.M3, vehicle.D3, vehicle.M[2, 2], vehicle.D[2, 2], gains,
+                               p["depth_omega_ref"], p["depth_zeta_ref"], p["depth_Kp"],
+                               p["depth_Ki"], p["depth_Kd"], level, p["lag_compensation_s"],
+                               p["lag_filter_s"], p["control_period_s"], allocator=allocator)
+
+    def retune(self, p: Mapping[str, Any]) -> None:
+        """Swap in the gains of ``p`` (the backstepping gains, the level hold, the depth PID;
+        their constructors check the set); the states (xi, the depth reference model and its
+        integral, the lead filter) carry on."""
+        gains, level = cycle_gains(p)
+        depth = replace(self.depth_params, Kp=p["depth_Kp"], Ki=p["depth_Ki"], Kd=p["depth_Kd"])
+        self.controller.gains = gains
+        self.level = level
+        self.depth_params = depth
+        if self.depth is not None:
+            self.depth.params = depth
+
     def step(self, eta: np.ndarray, nu: np.ndarray, ref: PathReference,
              z_cmd: float) -> CycleOutput:
         """The wrench for pose ``eta`` (6,) [x y z phi theta psi] and velocity ``nu`` (6,)
@@ -96,3 +124,12 @@ class ControlCycle:
     def xi(self) -> np.ndarray:
         """(3,) integral state of (6.21)."""
         return self.controller.xi
+
+
+def cycle_gains(p: Mapping[str, Any]) -> tuple[BacksteppingGains, LevelParams]:
+    """The backstepping gains and the level hold of the controller's parameters ``p``."""
+    gains = BacksteppingGains.from_values(K1=p["K1"], K2=p["K2"], kappa=p["kappa"], Ki=p["Ki"],
+                                          xi_max=p["xi_max"])
+    level = LevelParams(Kp_roll=p["roll_Kp"], Kd_roll=p["roll_Kd"], Kp_pitch=p["pitch_Kp"],
+                        Kd_pitch=p["pitch_Kd"])
+    return gains, level

@@ -18,8 +18,7 @@ from vortex_msgs_py.node import (FRAME_PARAMS, INPUT_ERRORS, PAIRING, PAIRING_EX
 from vortex_msgs_py.operator import OPERATOR_PARAMS, OperatorState
 from vortex_msgs_py.parameters import Param
 
-from .allocation import AllocationSettings, ThrustAllocator
-from .failure_detector import DetectorParams, FailureDetector
+from .allocation import ThrustAllocator
 from .thruster_health import FaultTolerantAllocator
 from .vehicle import load_vehicle
 
@@ -89,17 +88,7 @@ class ThrustAllocatorNode(VortexNode):
         super().__init__("thrust_allocator", self.PARAMS, **kwargs)
         p = self.p
         vehicle = load_vehicle(p["vehicle_file"])
-        self.settings = AllocationSettings.from_values(p["dof_weights"], p["thruster_weights"],
-                                                       p["priority"])
-        detector = None
-        if p["failure_detection"]:
-            detector = FailureDetector(vehicle, DetectorParams(
-                threshold=p["detection_threshold"], confirm_s=p["detection_confirm_s"],
-                min_force=p["detection_min_force_N"],
-                velocity_noise=tuple(p["odometry_velocity_noise"])))
-        self.fta = FaultTolerantAllocator(ThrustAllocator.from_settings(vehicle.thrusters,
-                                                                        self.settings), detector,
-                                          source=self.get_name())
+        self.fta = FaultTolerantAllocator.from_params(p, vehicle, source=self.get_name())
         self.m = vehicle.thrusters.count
         self.timeout_ns = int(p["watchdog_timeout_s"] * 1e9)
         self.period_ns = int(p["watchdog_period_s"] * 1e9)

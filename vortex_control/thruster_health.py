@@ -2,9 +2,13 @@
 allocator uses (no ROS)."""
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
+
+from .allocation import AllocationSettings, ThrustAllocator
+from .failure_detector import DetectorParams, FailureDetector
+from .vehicle import VehicleParams
 
 
 class HealthError(ValueError):
@@ -91,6 +95,24 @@ class FaultTolerantAllocator:
         self.source = source
         self.board = HealthBoard(base.count)
 
+    @classmethod
+    def from_params(cls, p: Mapping[str, Any], vehicle: VehicleParams, *,
+                    source: str = "thrust_allocator", time_constant: float | None = None,
+                    saturate: bool = True) -> "FaultTolerantAllocator":
+        """The allocator of the thrust allocator node's parameters ``p`` (its parameter table;
+        config/tuning.yaml's thrust_allocator section): weights, priorities and, with
+        ``failure_detection``, the detector (modelling the thrusters with ``time_constant``
+        [s], default the vehicle's, and ``saturate``). The one place the node, the closed loop
+        and the mission loop build it."""
+        settings = AllocationSettings.from_values(p["dof_weights"], p.get("thruster_weights"),
+                                                  p["priority"])
+        detector = None
+        if p["failure_detection"]:
+            detector = FailureDetector(vehicle, detector_params(p), time_constant=time_constant,
+                                       saturate=saturate)
+        return cls(ThrustAllocator.from_settings(vehicle.thrusters, settings), detector,
+                   source=source)
+
     @property
     def health(self) -> np.ndarray:
         """(m,) the merged health factors in use."""
@@ -124,3 +146,10 @@ class FaultTolerantAllocator:
         if self.detector is not None:
             self.detector.command(result.f, self.allocator.health)
         return result
+
+
+def detector_params(p: Mapping[str, Any]) -> DetectorParams:
+    """The failure detector's settings of the thrust allocator node's parameters ``p``."""
+    return DetectorParams(threshold=p["detection_threshold"], confirm_s=p["detection_confirm_s"],
+                          min_force=p["detection_min_force_N"],
+                          velocity_noise=tuple(p["odometry_velocity_noise"]))

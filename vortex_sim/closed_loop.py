@@ -14,10 +14,8 @@ from scipy.spatial import cKDTree
 
 from vortex_common.angles import wrap_to_pi
 from vortex_common.config import ConfigError
-from vortex_control.allocation import ThrustAllocator
 from vortex_control.backstepping import lyapunov_V2
 from vortex_control.cycle import ControlCycle
-from vortex_control.failure_detector import FailureDetector
 from vortex_control.thruster_health import FaultTolerantAllocator
 from vortex_control.vehicle import ThrusterParams, VehicleParams, load_vehicle
 from vortex_guidance.modes import ModeGuidance
@@ -26,7 +24,7 @@ from vortex_guidance.path import build_path  # noqa: F401 - used from here by ba
 
 from .faults import FaultSchedule, sim_time_ns
 from .model import PlantParams, VehicleModel
-from .scenario import Scenario
+from .scenario import Scenario, node_parameters
 
 ETA3 = np.array([0, 1, 5])  # x, y, psi in a 6-DOF pose
 
@@ -130,22 +128,20 @@ def run_closed_loop(scenario: Scenario, vehicle: VehicleParams | None = None, *,
     path = feed.path
     guidance = ModeGuidance(tn.speed, tn.mu, tn.dp, dt=dt)
     guidance.set_path(feed, scenario.depth)
-    M3, D3 = vehicle.M3, vehicle.D3
+    M3 = vehicle.M3
     m = vehicle.thrusters.count
-    # the detector models the thrusters as this plant has them (lag, saturation)
-    detector = (FailureDetector(vehicle, tn.detector, time_constant=plant.time_constant,
-                                saturate=saturate) if tn.detector is not None else None)
-    base = ThrustAllocator.from_settings(vehicle.thrusters, tn.allocation)
-    allocator = FaultTolerantAllocator(base, detector)
-    allocate = allocator.allocate if saturate else base.allocate_unbounded
+    # the nodes' parameters of the tuning, built into the cores as the nodes build them; the
+    # detector models the thrusters as this plant has them (lag, saturation)
+    params = node_parameters(tn)
+    allocator = FaultTolerantAllocator.from_params(params["thrust_allocator"], vehicle,
+                                                   time_constant=plant.time_constant,
+                                                   saturate=saturate)
+    allocate = allocator.allocate if saturate else allocator.base.allocate_unbounded
     faults = FaultSchedule(scenario.thruster_faults, m, scenario.source)
     detected: list[tuple[float, int]] = []
     # (the lead filter acts on the attainable wrench when the thrusters saturate: lead.py)
-    cycle = ControlCycle.for_vehicle(M3, D3, vehicle.M[2, 2], vehicle.D[2, 2], tn.gains,
-                                     tn.depth.omega_ref, tn.depth.zeta_ref, tn.depth.Kp,
-                                     tn.depth.Ki, tn.depth.Kd, tn.level, tn.lag_compensation,
-                                     tn.lag_filter, dt,
-                                     allocator=allocator if saturate else None)
+    cycle = ControlCycle.from_params(params["controller"], vehicle,
+                                     allocator if saturate else None)
     n_max = int(math.ceil(scenario.duration / dt)) + 1
     X = np.zeros((n_max, plant.n_states))                 # plant state [eta, nu, f]
     rec = {k: np.zeros((n_max, w)) for k, w in (("eta_d", 3), ("eta_d_s", 3), ("tau", 6),

@@ -19,8 +19,8 @@ import numpy as np
 
 from vortex_common.config import ConfigError
 from vortex_common.control_modes import ControlMode
-from vortex_control.allocation import ThrustAllocator
 from vortex_control.cycle import ControlCycle
+from vortex_control.thruster_health import FaultTolerantAllocator
 from vortex_control.vehicle import VehicleParams, load_vehicle
 from vortex_guidance.modes import ModeGuidance
 from vortex_guidance.path import PathFeed, extends
@@ -31,7 +31,7 @@ from vortex_supervisor.world_model import OBSTACLE, WorldModelParams
 
 from .model import PlantParams, VehicleModel
 from .perception import Perception, PerceptionSettings
-from .scenario import Scenario
+from .scenario import Scenario, node_parameters
 
 NS = 1_000_000_000
 
@@ -112,12 +112,14 @@ def run_mission_loop(scenario: Scenario, vehicle: VehicleParams | None = None, *
                                          bias_period=scenario.bias_period)
         model = VehicleModel(plant, eta0=scenario.eta0)
     guidance = ModeGuidance(tn.speed, tn.mu, tn.dp, dt=dt, mode=ControlMode.DP)
-    # the stack's allocation (weights, priorities); the lead filter acts on what it attains
-    allocator = ThrustAllocator.from_settings(vehicle.thrusters, tn.allocation)
-    cycle = ControlCycle.for_vehicle(vehicle.M3, vehicle.D3, vehicle.M[2, 2], vehicle.D[2, 2],
-                                     tn.gains, tn.depth.omega_ref, tn.depth.zeta_ref,
-                                     tn.depth.Kp, tn.depth.Ki, tn.depth.Kd, tn.level,
-                                     tn.lag_compensation, tn.lag_filter, dt, allocator=allocator)
+    # the nodes' parameters of the tuning, built into the cores as the nodes build them: the
+    # stack's allocation (weights, priorities, the failure detector as the tuning sets it,
+    # modelling the thrusters as this plant has them); the lead filter acts on what it attains
+    params = node_parameters(tn)
+    allocator = FaultTolerantAllocator.from_params(params["thrust_allocator"], vehicle,
+                                                   time_constant=model.params.time_constant,
+                                                   saturate=model.params.saturate)
+    cycle = ControlCycle.from_params(params["controller"], vehicle, allocator)
     n_max = int(math.ceil((scenario.duration - t0) / dt)) + 1
     rows = {k: [] for k in ("t", "eta", "nu", "u_d", "z_d", "obst")}
     states: list[tuple[float, str]] = []
@@ -133,6 +135,7 @@ def run_mission_loop(scenario: Scenario, vehicle: VehicleParams | None = None, *
         t = t0 + k * dt
         x = model.x
         eta, nu = x[:6].copy(), x[6:12].copy()
+        allocator.odometry(t, eta, nu)
         if k % camera_every == 0:
             t_ns = int(round(t * NS))
             obs = perception.observe(t_ns, eta)
