@@ -51,11 +51,8 @@
     start_delay_s: -1.0             # < 0: only the start service or start switch (SIL: >= 0)
     start_countdown_s: 10.0         # from the start (service, switch) to moving [s]
     tick_period_s: 0.1              # [s]
-    front_range_m: 5.0              # the front camera's view, for the lost-target check [m]
-    front_half_angle_deg: 20.0      # [deg]
-    camera_rate_hz: 10.0            # a target is lost after lost_timeout_s of frames without it
+    # the camera zones and rate: config/vehicle.yaml's cameras (front_range_m, ...)
     odometry_timeout_s: 1.0         # [s]
-    bottom_radius_m: 5.0            # the bottom camera's zone, for the world model [m]
     operating_area_m: ""            # "x,y; x,y; ..." [m]: detections outside are refused
     clearance_m: 0.5                # hull surface to object surface, every path [m]
     hull_radius_m: 0.36             # [m]
@@ -100,10 +97,7 @@
   ros__parameters:
     scenario_file: ""               # vortex-sil: the scenario (its world and obstacles)
     world_file: robosub_2019        # config/worlds/<name>.yaml or a path (vortex-sil: the scenario's)
-    camera_rate_hz: 10.0            # camera frames per second of sim time
-    front_range_m: 5.0              # front camera zone (sec. 5.2.1): 3-D range [m] ...
-    front_half_angle_deg: 20.0      # ... and +- this about the surge axis [deg]
-    bottom_radius_m: 5.0            # bottom camera zone: radius below the vehicle [m]
+    # the camera zones and rate: config/vehicle.yaml's cameras (front_range_m, ...)
     pinger_frequency_hz: 0.0        # until /perception/pinger_frequency: 0 = the world's first pinger
     odometry_gap_s: 0.05            # a larger jump of the odometry stamps is logged as a gap [s]
     seed: 0                         # realism (all off here; a scenario's perception: block sets them)

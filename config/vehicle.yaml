@@ -73,3 +73,14 @@ hull:
   radius_m: 0.36
   thickness_m: 0.16
   source: "Lundby 2019, sec. 4.3.1-4.3.2: octagon 2a = 0.72 m, b = 0.16 m"
+
+# The cameras' detection zones (sec. 5.2.1): the front camera sees to front_range_m (3-D) within
+# +-front_half_angle_deg of the surge axis (horizontal bearing), the bottom camera within
+# bottom_radius_m (horizontal) below the vehicle, both rate_hz frames a second. The perception
+# emulator, the mission manager and its world model take these as their defaults
+# (vortex_common/cameras.py; a scenario's perception block overrides them for a run).
+cameras:
+  front_range_m: 5.0
+  front_half_angle_deg: 20.0
+  bottom_radius_m: 5.0
+  rate_hz: 10.0

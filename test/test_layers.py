@@ -54,8 +54,14 @@ def test_robot_packages_never_import_the_simulator_or_its_tools():
 
 
 def test_each_layer_imports_only_the_layers_below():
-    # vortex_common knows no other package; the adapter only vortex_common
-    below = {"vortex_common": set(), "vortex_msgs_py": {"vortex_common"}}
+    # vortex_common knows no other package; the adapter only vortex_common; control, guidance
+    # and the supervisor in that order (guidance follows the controller's reference type, the
+    # planner builds the guidance's paths)
+    below = {"vortex_common": set(), "vortex_msgs_py": {"vortex_common"},
+             "vortex_control": {"vortex_common", "vortex_msgs_py"},
+             "vortex_guidance": {"vortex_common", "vortex_msgs_py", "vortex_control"},
+             "vortex_supervisor": {"vortex_common", "vortex_msgs_py", "vortex_control",
+                                   "vortex_guidance"}}
     for m, names in module_imports().items():
         top = m.split(".")[0]
         if top in below:
@@ -147,3 +153,16 @@ SINGLE = {
 def test_each_thing_is_defined_once():
     for pattern, files in SINGLE.items():
         assert definitions(pattern) == files, pattern
+
+
+CAMERA_NAMES = r"(?<![.\w])(front_range_m|front_half_angle(_deg)?|bottom_radius_m|camera_rate_hz|rate_hz)"
+
+
+def test_the_camera_zones_are_config_vehicle_yaml_s():
+    # no module writes a zone's number (a dataclass default, a parameter's default) ...
+    assert definitions(CAMERA_NAMES + r"\b[\"']?\s*(:\s*float\s*)?[=:,]\s*(math\.radians\()?[0-9]") == []
+    # ... and of the configuration files only vehicle.yaml gives them
+    rx = re.compile(r"^\s*" + CAMERA_NAMES + r":\s*[0-9]", re.M)
+    files = sorted(str(p.relative_to(REPO)) for p in (REPO / "config").glob("*.yaml")
+                   for _ in rx.finditer(p.read_text()))
+    assert files == ["config/vehicle.yaml"] * 4

@@ -661,12 +661,15 @@ def test_the_contract_says_who_publishes_and_subscribes(ros, tmp_path):
 
 def test_config_files_give_every_parameter_of_every_node():
     """config/nodes.yaml and config/tuning.yaml together set every declared parameter of every
-    node (but the SIL wiring vortex-sil and the launch files set), each value one the node takes."""
+    node (but the SIL wiring vortex-sil and the launch files set, and the cameras, whose
+    defaults are config/vehicle.yaml's), each value one the node takes."""
     from vortex_common.config import load_yaml, ros_parameters
     from vortex_msgs_py.graph import NODES
     REPO = Path(__file__).resolve().parents[1]
     files = [load_yaml(REPO / "config" / f) for f in ("nodes.yaml", "tuning.yaml")]
-    wiring = {"simulator": {"wait_for_subscribers"}}
+    cameras = {"front_range_m", "front_half_angle_deg", "bottom_radius_m", "camera_rate_hz"}
+    wiring = {"simulator": {"wait_for_subscribers"}, "mission_manager": cameras,
+              "perception": cameras}
     for spec in NODES:
         table = {p.name: p for p in spec.node_class().PARAMS}
         given = {}

@@ -20,6 +20,7 @@ from typing import Sequence
 import numpy as np
 
 from vortex_common.angles import wrap_to_pi
+from vortex_common.cameras import CAMERA_FIELDS, CameraZones, camera_rate_hz, load_cameras
 from vortex_common.model import rotation_matrix
 
 from .world import CLASSES, World
@@ -28,28 +29,6 @@ NS = 1_000_000_000
 
 
 # ----------------------------------------------------------------------------- zones
-@dataclass(frozen=True)
-class CameraZones:
-    """Detection zones of sec. 5.2.1.
-
-    front_range_m : float          3-D range of the front camera [m]
-    front_half_angle_deg : float   half the horizontal field of view about the surge axis [deg]
-    bottom_radius_m : float        horizontal radius of the bottom camera's zone [m]
-    """
-
-    front_range_m: float = 5.0
-    front_half_angle_deg: float = 20.0
-    bottom_radius_m: float = 5.0
-
-    def __post_init__(self) -> None:
-        for name in ("front_range_m", "front_half_angle_deg", "bottom_radius_m"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0.0):
-                raise ValueError(f"{name}: must be a finite number > 0, got {v!r}")
-        if self.front_half_angle_deg > 180.0:
-            raise ValueError(f"front_half_angle_deg: must be <= 180, got {self.front_half_angle_deg}")
-
-
 def in_front_zone(eta: Sequence[float], points: np.ndarray, zones: CameraZones) -> np.ndarray:
     """Which of ``points`` (n, 3) in odom the front camera sees from pose ``eta`` (6,): within
     ``front_range_m`` (3-D) and with the horizontal bearing from the heading psi within
@@ -272,12 +251,12 @@ class Perception:
     seed : int >= 0             seeds the draws with ``(seed, t_ns)``
     """
 
-    def __init__(self, world: World, zones: CameraZones = CameraZones(),
+    def __init__(self, world: World, zones: CameraZones | None = None,
                  realism: Realism | None = None, seed: int = 0) -> None:
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise ValueError(f"seed: must be an integer >= 0, got {seed!r}")
         self.world = world
-        self.zones = zones
+        self.zones = zones if zones is not None else CameraZones()
         self.realism = realism if realism is not None and realism.active else None
         self.seed = int(seed)
         self._objects = {c: world.objects_of(c) for c in CLASSES}
@@ -401,10 +380,10 @@ class PerceptionSettings:
     """A scenario's ``perception:`` block: zones, realism, seed, camera rate [Hz], the pinger
     frequency before the mission selects one [Hz] (0: the world's first)."""
 
-    zones: CameraZones = CameraZones()
+    zones: CameraZones = field(default_factory=CameraZones)
     realism: Realism = Realism()
     seed: int = 0
-    camera_rate_hz: float = 10.0
+    camera_rate_hz: float = field(default_factory=camera_rate_hz)
     pinger_frequency_hz: float = 0.0
 
     def as_parameters(self) -> dict:
@@ -482,9 +461,10 @@ def settings_from_dict(data, where: str) -> PerceptionSettings:
     def num(key, default, **kw):
         return as_float(data.get(key, default), f"{where}.{key}", **kw)
     try:
-        zones = CameraZones(num("front_range_m", 5.0, high=1000.0),
-                            num("front_half_angle_deg", 20.0, high=180.0),
-                            num("bottom_radius_m", 5.0, high=1000.0))
+        cams = load_cameras()
+        zones = CameraZones(*(num(k, cams[k], high=CAMERA_FIELDS[k][1])
+                              for k in ("front_range_m", "front_half_angle_deg",
+                                        "bottom_radius_m")))
         realism = Realism(**{k: num(k, 0.0, high=REALISM_HIGH[k]) for k in REALISM_NUMBERS},
                           dropouts_s=tuple(pairs))
     except ConfigError:
@@ -492,6 +472,8 @@ def settings_from_dict(data, where: str) -> PerceptionSettings:
     except ValueError as exc:
         raise ConfigError(f"{where}.{exc}") from None
     return PerceptionSettings(zones=zones, realism=realism, seed=seed,
-                              camera_rate_hz=num("camera_rate_hz", 10.0, low=0.1, high=1000.0),
+                              camera_rate_hz=num("camera_rate_hz", cams["rate_hz"],
+                                                 low=CAMERA_FIELDS["rate_hz"][0],
+                                                 high=CAMERA_FIELDS["rate_hz"][1]),
                               pinger_frequency_hz=num("pinger_frequency_hz", 0.0, low=0.0,
                                                       high=1e7))

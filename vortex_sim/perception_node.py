@@ -8,6 +8,7 @@ chain: nothing waits for it.
 """
 from __future__ import annotations
 
+from vortex_common.cameras import CameraZones, camera_param_rows
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.cdr import odometry_from_cdr
 from vortex_msgs_py.convert import (bearing_msg, frequency_from_msg, marker_array_msg,
@@ -15,7 +16,7 @@ from vortex_msgs_py.convert import (bearing_msg, frequency_from_msg, marker_arra
 from vortex_msgs_py.node import FRAME_PARAMS, VortexNode, run_node
 from vortex_msgs_py.parameters import Param, ParameterError
 
-from .perception import REALISM_NUMBERS, CameraZones, Perception, Realism, parse_dropouts
+from .perception import REALISM_NUMBERS, Perception, Realism, parse_dropouts
 from .scenario import load_scenario
 from .world import CLASSES
 from .world_file import load_world
@@ -26,14 +27,11 @@ PERCEPTION_PARAMS = (
     Param("world_file", "robosub_2019", "world file (a path, or a name in config/worlds/)"),
     Param("scenario_file", "", "a scenario whose world (with the scenario's own obstacles) is "
           "used instead of world_file; empty: world_file"),
-    Param("camera_rate_hz", 10.0, "camera frames per second of sim time: one at each odometry "
-          "whose stamp is a multiple of the period (50 Hz odometry, 10 Hz: every 5th)",
-          low=0.1, high=1000.0),
-    Param("front_range_m", 5.0, "front camera: 3-D range [m] (sec. 5.2.1)", low=0.01, high=1000.0),
-    Param("front_half_angle_deg", 20.0, "front camera: half the horizontal field of view about "
-          "the surge axis [deg] (sec. 5.2.1)", low=0.01, high=180.0),
-    Param("bottom_radius_m", 5.0, "bottom camera: horizontal radius below the vehicle [m] "
-          "(sec. 5.2.1)", low=0.01, high=1000.0),
+    # the camera zones and rate (defaults: config/vehicle.yaml); a frame at each odometry whose
+    # stamp is a multiple of the camera period, in sim time
+    *(Param(name, default, what, low=low, high=high)
+      for name, default, what, low, high in camera_param_rows(
+          ("rate_hz", "front_range_m", "front_half_angle_deg", "bottom_radius_m"))),
     Param("pinger_frequency_hz", 0.0, "the active pinger until /perception/pinger_frequency says "
           "otherwise [Hz]; 0: the world's first pinger", low=0.0, high=1e7),
     Param("odometry_gap_s", 0.05, "report a jump of the odometry stamps larger than this as a "

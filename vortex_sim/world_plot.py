@@ -9,7 +9,8 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Polygon, Wedge
 
-from .perception import CameraZones
+from vortex_common.cameras import CameraZones
+
 from .shapes import Box, Capsule, rot_z
 from .world import World
 
@@ -57,14 +58,16 @@ def _circle(c, r, n=24):
 
 
 def course_figure(world: World, t: np.ndarray | None = None, eta: np.ndarray | None = None,
-                  detections: Sequence[tuple[float, np.ndarray]] = (), zones: CameraZones = CameraZones(),
+                  detections: Sequence[tuple[float, np.ndarray]] = (), zones: CameraZones | None = None,
                   title: str | None = None, wedge_every_s: float = 3.0,
                   approaches: Sequence = ()) -> Figure:
     """The course from above, East to the right, North up; with a track (t (N,) [s], eta
     (N, 6)) a second panel zooms on the first part of the run: the front camera's zone every
     ``wedge_every_s`` while an obstacle was reported (``detections``: (t [s], (k, 4)) per
     camera frame), the obstacles where they were then, the reported positions, and where each
-    obstacle and the vehicle were at their closest (``approaches``: vortex_sim.world.Approach)."""
+    obstacle and the vehicle were at their closest (``approaches``: vortex_sim.world.Approach);
+    ``zones``: default config/vehicle.yaml's."""
+    zones = zones if zones is not None else CameraZones()
     has_track = t is not None and eta is not None and len(t) > 0
     fig = Figure(figsize=(15, 8) if has_track else (8, 9), constrained_layout=True)
     axes = fig.subplots(1, 2) if has_track else [fig.subplots(1, 1)]

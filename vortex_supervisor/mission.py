@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from vortex_common.angles import wrap_to_pi
+from vortex_common.cameras import camera_rate_hz, load_cameras
 from vortex_common.control_modes import ModeRequest
 
 from . import objective as store
@@ -93,9 +94,10 @@ class Zones:
     frame rate [Hz], for the lost-target check; the perception node's own parameters should
     match."""
 
-    front_range_m: float = 5.0
-    front_half_angle: float = math.radians(20.0)
-    camera_rate_hz: float = 10.0
+    front_range_m: float = field(default_factory=lambda: load_cameras()["front_range_m"])
+    front_half_angle: float = field(
+        default_factory=lambda: math.radians(load_cameras()["front_half_angle_deg"]))
+    camera_rate_hz: float = field(default_factory=camera_rate_hz)
 
 
 @dataclass
@@ -165,13 +167,13 @@ class MissionManager:
     """
 
     def __init__(self, mission: Mission, store_path: str | os.PathLike[str] | None = None,
-                 start_delay_s: float = -1.0, zones: Zones = Zones(),
+                 start_delay_s: float = -1.0, zones: Zones | None = None,
                  log=None, lam: float = 0.35, world: WorldModelParams | None = None,
                  clearance_m: float = 0.5, hull_radius_m: float = 0.36) -> None:
         self.mission = mission
         self.store_path = store_path
         self.start_delay_s = float(start_delay_s)
-        self.zones = zones
+        self.zones = zones = zones if zones is not None else Zones()
         self.lam = lam
         self._log = log or (lambda _line: None)
         self.model = _Model(self)

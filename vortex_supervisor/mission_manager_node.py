@@ -8,6 +8,7 @@ import math
 import numpy as np
 from std_srvs.srv import Trigger
 
+from vortex_common.cameras import camera_param_rows
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.cdr import odometry_from_cdr
 from vortex_msgs_py.convert import (DIAG_ERROR, DIAG_WARN, bearing_from_msg, frequency_msg,
@@ -42,15 +43,13 @@ MISSION_MANAGER_PARAMS = (
           low=0.0, high=600.0),
     Param("tick_period_s", 0.1, "period of the mission logic [s of the node clock]", low=0.01,
           high=1.0),
-    Param("front_range_m", 5.0, "the front camera's range the lost-target check assumes [m]",
-          low=0.1, high=100.0),
-    Param("front_half_angle_deg", 20.0, "... and its half angle [deg]", low=1.0, high=180.0),
-    Param("camera_rate_hz", 10.0, "... and its frame rate: a target is lost after "
-          "lost_timeout_s of frames without it [Hz]", low=0.1, high=1000.0),
+    # the cameras as the lost-target check (a target is lost after lost_timeout_s of frames
+    # without it) and the world model assume them (defaults: config/vehicle.yaml)
+    *(Param(name, default, what, low=low, high=high) for name, default, what, low, high
+      in camera_param_rows(("front_range_m", "front_half_angle_deg", "rate_hz",
+                            "bottom_radius_m"))),
     Param("odometry_timeout_s", 1.0, "no step while the newest odometry is older than this "
           "(node clock) [s]", low=0.01, high=60.0),
-    Param("bottom_radius_m", 5.0, "the bottom camera's horizontal radius the world model "
-          "assumes [m]", low=0.1, high=100.0),
     Param("operating_area_m", "", "the world model's operating area as 'x,y; x,y; ...' in odom "
           "[m] (a polygon; detections outside it are not objects); '' = no such check"),
     Param("clearance_m", 0.5, "every path keeps this much between the hull and every object the "

@@ -43,6 +43,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from vortex_common.angles import wrap_to_pi
+from vortex_common.cameras import load_cameras
 
 from .geometry import range_bearing
 
@@ -126,9 +127,10 @@ class WorldModelParams:
     q_static: float = 1e-4
     q_accel: float = 0.05
     obstacle_memory_s: float = 15.0
-    front_range_m: float = 5.0
-    front_half_angle_deg: float = 20.0
-    bottom_radius_m: float = 5.0
+    front_range_m: float = field(default_factory=lambda: load_cameras()["front_range_m"])
+    front_half_angle_deg: float = field(
+        default_factory=lambda: load_cameras()["front_half_angle_deg"])
+    bottom_radius_m: float = field(default_factory=lambda: load_cameras()["bottom_radius_m"])
     view_margin_m: float = 0.4
     view_margin_deg: float = 3.0
     min_range_m: float = 0.6
