@@ -384,3 +384,26 @@ def test_the_world_model_message_round_trip():
     assert (cls, tid, confirmed) == ("buoy", wm.confirmed("buoy")[0].id, True)
     np.testing.assert_allclose(p, [3.0, 0.5, 1.5])
     assert sigma == pytest.approx(math.sqrt(wm.confirmed("buoy")[0].variance()))
+
+
+def test_the_reference_and_control_state_codecs_fill_each_entry_by_name():
+    # oracle: each entry name says which field and component it holds
+    rng = np.random.default_rng(3)
+    ref = V.Reference(eta_d=rng.normal(size=3), eta_d_s=rng.normal(size=3),
+                      eta_d_s2=rng.normal(size=3), v_s=0.1, v_s_s=0.2, v_s_t=0.3, s_dot=0.4,
+                      z_d=1.5, s=2.5, u_d=0.45, omega=-0.01)
+    by_name = dict(zip(V.REFERENCE_NAMES, ref.values()))
+    for k, axis in enumerate(("x", "y", "psi")):
+        assert by_name[f"{axis}_d"] == ref.eta_d[k]
+        assert by_name[f"{axis}_d_s"] == ref.eta_d_s[k]
+        assert by_name[f"{axis}_d_s2"] == ref.eta_d_s2[k]
+    for name in ("v_s", "v_s_s", "v_s_t", "s_dot", "z_d", "s", "u_d", "omega"):
+        assert by_name[name] == getattr(ref, name)
+    t_ns, values = R.reference_from_cdr(R.reference_encoder().encode(7, ref.values()))
+    back = V.Reference.from_values(values)
+    assert t_ns == 7 and back.values() == ref.values()
+    st = V.ControlState(z1=np.array([1.0, 2, 3]), z2=np.array([4.0, 5, 6]),
+                        xi=np.array([7.0, 8, 9]), zd=(10.0, 11.0, 12.0))
+    by_name = dict(zip(V.CONTROL_STATE_NAMES, st.values()))
+    assert (by_name["z1_psi"], by_name["z2_u"], by_name["xi_y"], by_name["z_d_dot"]) == (3, 4, 8, 11)
+    assert V.ControlState.from_values(np.array(st.values())).values() == st.values()

@@ -9,7 +9,8 @@ import numpy as np
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.cdr import (control_state_encoder, odometry_from_cdr, reference_from_cdr,
                                 wrench_encoder)
-from vortex_msgs_py.convert import DIAG_WARN, OdometryState, health_from_msg
+from vortex_msgs_py.convert import (DIAG_WARN, ControlState, OdometryState, Reference,
+                                    health_from_msg)
 from vortex_msgs_py.node import FRAME_PARAMS, PAIRING, PAIRING_EXACT, VortexNode, run_node
 from vortex_msgs_py.operator import OPERATOR_PARAMS, OperatorState
 from vortex_msgs_py.parameters import Param
@@ -222,16 +223,17 @@ class ControllerNode(VortexNode):
         if self.last is not None:
             t_prev, out_prev = self.last
             self.cycle.integrate(out_prev, max(t_ns - t_prev, 0) / 1e9)   # xi (6.21)
-        ref = PathReference(eta_d=v[0:3], eta_d_s=v[3:6], eta_d_s2=v[6:9], v_s=float(v[9]),
-                            v_s_s=float(v[10]), v_s_t=float(v[11]), s_dot=float(v[12]))
-        out = self.cycle.step(odo.eta, odo.nu, ref, float(v[13]))
+        r = Reference.from_values(v)
+        ref = PathReference(eta_d=r.eta_d, eta_d_s=r.eta_d_s, eta_d_s2=r.eta_d_s2, v_s=r.v_s,
+                            v_s_s=r.v_s_s, v_s_t=r.v_s_t, s_dot=r.s_dot)
+        out = self.cycle.step(odo.eta, odo.nu, ref, r.z_d)
         self.last = (t_ns, out)
         self.last_wrench = self.encode_wrench(t_ns, out.tau.tolist())
         self.publish(self.pub_wrench, self.last_wrench)
         self.answer(t_ns)
         c = out.control
         self.publish(self.pub_state, self.encode_state(
-            t_ns, (*c.z1.tolist(), *c.z2.tolist(), *self.cycle.xi.tolist(), *out.zd)))
+            t_ns, ControlState(z1=c.z1, z2=c.z2, xi=self.cycle.xi, zd=out.zd).values()))
 
 
 def main(args=None) -> int:

@@ -7,8 +7,9 @@ import numpy as np
 from vortex_common.control_modes import ControlMode
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.cdr import odometry_from_cdr, reference_encoder, reference_pose_encoder
-from vortex_msgs_py.convert import (MessageError, OdometryState, mode_from_msg, path_status_msg,
-                                    segments_from_msg, setpoint_from_msg, speed_from_msg)
+from vortex_msgs_py.convert import (MessageError, OdometryState, Reference, mode_from_msg,
+                                    path_status_msg, segments_from_msg, setpoint_from_msg,
+                                    speed_from_msg)
 from vortex_msgs_py.node import FRAME_PARAMS, PAIRING, PAIRING_EXACT, VortexNode, run_node
 from vortex_msgs_py.operator import OPERATOR_PARAMS, OperatorState
 from vortex_msgs_py.parameters import Param
@@ -217,8 +218,9 @@ class GuidanceNode(VortexNode):
             self.feed.refused = None
         self.last = (odo.t_ns, out)
         r = out.ref
-        values = (*r.eta_d.tolist(), *r.eta_d_s.tolist(), *r.eta_d_s2.tolist(), r.v_s, r.v_s_s,
-                  r.v_s_t, r.s_dot, out.z_d, out.s, out.u_d, out.omega)
+        values = Reference(eta_d=r.eta_d, eta_d_s=r.eta_d_s, eta_d_s2=r.eta_d_s2, v_s=r.v_s,
+                           v_s_s=r.v_s_s, v_s_t=r.v_s_t, s_dot=r.s_dot, z_d=out.z_d, s=out.s,
+                           u_d=out.u_d, omega=out.omega).values()
         self.last_ref = self.encode_ref(odo.t_ns, values)
         self.publish(self.pub_ref, self.last_ref)
         self.answer(odo.t_ns)

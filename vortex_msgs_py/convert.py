@@ -257,8 +257,13 @@ def segments_from_msg(m: Float64MultiArray) -> PathSegments:
 #: The entries of /guidance/reference, in order (JointState.name): the guidance's alone, so that
 #: any guidance (a team's LOS, a teleop DP, a test publisher) can drive the controller, which
 #: takes the vehicle's state from /odometry itself.
-REFERENCE_NAMES = ("x_d", "y_d", "psi_d", "x_d_s", "y_d_s", "psi_d_s", "x_d_s2", "y_d_s2",
-                   "psi_d_s2", "v_s", "v_s_s", "v_s_t", "s_dot", "z_d", "s", "u_d", "omega")
+#: /guidance/reference's layout: each field of a :class:`Reference` and the entries it fills.
+REFERENCE_FIELDS: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("eta_d", ("x_d", "y_d", "psi_d")), ("eta_d_s", ("x_d_s", "y_d_s", "psi_d_s")),
+    ("eta_d_s2", ("x_d_s2", "y_d_s2", "psi_d_s2")), ("v_s", ("v_s",)), ("v_s_s", ("v_s_s",)),
+    ("v_s_t", ("v_s_t",)), ("s_dot", ("s_dot",)), ("z_d", ("z_d",)), ("s", ("s",)),
+    ("u_d", ("u_d",)), ("omega", ("omega",)))
+REFERENCE_NAMES = tuple(n for _, names in REFERENCE_FIELDS for n in names)
 #: The odometry the references of stop 15's bags carried after those entries (eta then nu):
 #: read from a bag (``legacy``), dropped.
 REFERENCE_STATE_NAMES = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
@@ -307,6 +312,61 @@ def reference_from_msg(m: JointState, *, frames: Frames = DEFAULT_FRAMES,
     values = np.asarray(m.position, dtype=float)
     check_reference_values(values.tolist())
     return stamp_ns(m.header.stamp), values
+
+
+def _pack(fields: tuple[tuple[str, tuple[str, ...]], ...], record: object) -> list[float]:
+    """The values of ``record``'s fields in the order of a layout's entries."""
+    out: list[float] = []
+    for name, names in fields:
+        v = getattr(record, name)
+        out.extend(np.asarray(v, dtype=float).tolist() if len(names) > 1 else [float(v)])
+    return out
+
+
+def _unpack(fields: tuple[tuple[str, tuple[str, ...]], ...], values: np.ndarray) -> dict:
+    """``{field: value}`` of a layout's entries: (n,) arrays for vector fields, floats else."""
+    out: dict = {}
+    k = 0
+    for name, names in fields:
+        n = len(names)
+        out[name] = values[k:k + n] if n > 1 else float(values[k])
+        k += n
+    return out
+
+
+@dataclass(frozen=True)
+class Reference:
+    """What /guidance/reference carries, by name: the maneuvering reference (6.9) and the
+    guidance's depth and progress. Its layout on the wire is :data:`REFERENCE_FIELDS`.
+
+    eta_d, eta_d_s, eta_d_s2 : (3,) ndarray  [x_d, y_d, psi_d] [m, m, rad] and its first and
+                                             second derivatives in s
+    v_s, v_s_s, v_s_t : float   speed assignment [1/s] and its derivatives in s and t
+    s_dot : float               the path variable's rate (6.4) [1/s]
+    z_d : float                 commanded depth [m]; s : path variable; u_d : desired speed
+                                [m/s]; omega : the update law's term (6.5) [1/s]
+    """
+
+    eta_d: np.ndarray
+    eta_d_s: np.ndarray
+    eta_d_s2: np.ndarray
+    v_s: float
+    v_s_s: float
+    v_s_t: float
+    s_dot: float
+    z_d: float
+    s: float
+    u_d: float
+    omega: float
+
+    def values(self) -> list[float]:
+        """The message's positions, :data:`REFERENCE_NAMES` order."""
+        return _pack(REFERENCE_FIELDS, self)
+
+    @classmethod
+    def from_values(cls, values: np.ndarray) -> "Reference":
+        """The reference of a message's positions (:func:`reference_from_msg`'s values)."""
+        return cls(**_unpack(REFERENCE_FIELDS, np.asarray(values, dtype=float)))
 
 
 def reference_index(name: str) -> int:
@@ -492,8 +552,31 @@ def table_from_msg(m: Float64MultiArray, columns: Sequence[str]) -> np.ndarray:
 
 
 #: Names of the /control/state entries, in order.
-CONTROL_STATE_NAMES = ("z1_x", "z1_y", "z1_psi", "z2_u", "z2_v", "z2_r", "xi_x", "xi_y", "xi_psi",
-                       "z_d", "z_d_dot", "z_d_ddot")
+#: /control/state's layout: each field of a :class:`ControlState` and the entries it fills.
+CONTROL_STATE_FIELDS: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("z1", ("z1_x", "z1_y", "z1_psi")), ("z2", ("z2_u", "z2_v", "z2_r")),
+    ("xi", ("xi_x", "xi_y", "xi_psi")), ("zd", ("z_d", "z_d_dot", "z_d_ddot")))
+CONTROL_STATE_NAMES = tuple(n for _, names in CONTROL_STATE_FIELDS for n in names)
+
+
+@dataclass(frozen=True)
+class ControlState:
+    """What /control/state carries, by name: the backstepping errors z1 (6.15), z2 (6.17), the
+    integral xi (6.21), each (3,) over surge, sway, yaw, and the depth reference model's
+    (z_d, z_d_dot, z_d_ddot) [m, m/s, m/s^2]. Layout: :data:`CONTROL_STATE_FIELDS`."""
+
+    z1: np.ndarray
+    z2: np.ndarray
+    xi: np.ndarray
+    zd: np.ndarray
+
+    def values(self) -> list[float]:
+        """The message's positions, :data:`CONTROL_STATE_NAMES` order."""
+        return _pack(CONTROL_STATE_FIELDS, self)
+
+    @classmethod
+    def from_values(cls, values: np.ndarray) -> "ControlState":
+        return cls(**_unpack(CONTROL_STATE_FIELDS, np.asarray(values, dtype=float)))
 
 
 def control_state_msg(t_ns: int, values: Sequence[float]) -> JointState:
