@@ -12,8 +12,9 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from vortex_common.angles import wrap_to_pi
+from vortex_common.model import rotation_z
 from vortex_control.backstepping import (BacksteppingController, BacksteppingGains, ControllerError,
-                                         PathReference, control_law, lyapunov_V2, rotation_z)
+                                         PathReference, control_law, lyapunov_V2)
 
 R0 = 4.0          # circle radius [m]
 U0, U1 = 0.4, 0.15  # u_d(s) = U0 + U1 sin(s) [m/s]

@@ -139,8 +139,10 @@ def definitions(pattern: str) -> list[str]:
 
 #: Each thing defined once: a pattern of its definition -> the one file that has it.
 SINGLE = {
-    # R(Theta) (4.4) is written out in one function; T_Theta (4.5), J (4.3), g(eta)
-    r"^def (_rotation_entries|angular_transform|J|restoring_terms)\(": ["vortex_common/model.py"] * 4,
+    # R(Theta) (4.4) is written out in one function; R(psi) (3.3a), T_Theta (4.5), J (4.3),
+    # g(eta)
+    r"^def (_rotation_entries|rotation_z|rot_z|angular_transform|J|restoring_terms)\(":
+        ["vortex_common/model.py"] * 5,
     # the angle wrap (and the branch nearest a reference): a modulo of 2 pi, the angle of a
     # complex exponential, an atan2 of a sine and a cosine
     r"% \(?(2(\.0)? \* (math|np)\.pi|_TWO_PI)|np\.angle\(np\.exp|atan2\((math|np)\.sin":

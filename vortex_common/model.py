@@ -21,6 +21,13 @@ def _rotation_entries(cf: Any, sf: Any, ct: Any, st: Any, cp: Any, sp: Any) -> t
             (-st, ct * sf, ct * cf))
 
 
+def rotation_z(psi: float) -> np.ndarray:
+    """R(psi) (3.3a), the R_z of (4.4): (3, 3) rotation about the vertical (down) axis, of
+    [u, v, r] into [x_dot, y_dot, psi_dot] (and of a yawed body's points into odom)."""
+    c, s = math.cos(psi), math.sin(psi)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
 def rotation_matrix(phi: float, theta: float, psi: float) -> np.ndarray:
     """R_b^n(Theta_nb), eq. (4.4): body FRD -> NED, zyx convention R = Rz(psi) Ry(theta) Rx(phi).
 

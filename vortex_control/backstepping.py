@@ -24,12 +24,6 @@ class ControllerError(ValueError):
     """Bad controller gains or a non-finite input to the control law."""
 
 
-def rotation_z(psi: float) -> np.ndarray:
-    """R(psi) (3.3a): (3, 3) rotation of [u, v, r] into [x_dot, y_dot, psi_dot]."""
-    c, s = math.cos(psi), math.sin(psi)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
 def _positive_diag(values: Sequence[float], name: str, allow_zero: bool = False) -> np.ndarray:
     a = np.array(values, dtype=float).reshape(-1)
     if a.shape != (3,) or not np.all(np.isfinite(a)):

@@ -22,13 +22,7 @@ from typing import Sequence
 import numpy as np
 
 from vortex_common.config import ConfigError, as_float, config_path, load_yaml, require
-from vortex_common.model import rotation_matrix, rotations
-
-
-def rot_z(psi: float) -> np.ndarray:
-    """(3, 3) rotation about the vertical (down) axis by ``psi`` [rad], R_z of (4.4)."""
-    c, s = math.cos(psi), math.sin(psi)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+from vortex_common.model import rotation_matrix, rotation_z, rotations
 
 
 # ----------------------------------------------------------------------------- primitives
@@ -76,7 +70,7 @@ class Box:
 
     def distance(self, p: np.ndarray) -> np.ndarray:
         """Distance [m] from points ``p`` (n, 3) to the solid (0 inside), (n,)."""
-        q = (np.asarray(p, dtype=float) - self.center) @ rot_z(self.yaw)   # rows: R^T (p - c)
+        q = (np.asarray(p, dtype=float) - self.center) @ rotation_z(self.yaw)   # rows: R^T (p - c)
         return np.linalg.norm(np.maximum(np.abs(q) - self.half, 0.0), axis=1)
 
     def bounding_sphere(self) -> tuple[np.ndarray, float]:
@@ -94,7 +88,7 @@ class Box:
                 f[:, i], f[:, j], f[:, k] = gi.ravel(), gj.ravel(), sign * self.half[k]
                 faces.append(f)
         local = np.vstack(faces)
-        return self.center + local @ rot_z(self.yaw).T, 0.0
+        return self.center + local @ rotation_z(self.yaw).T, 0.0
 
     def moved(self, R: np.ndarray, c: np.ndarray) -> "Box":
         """The box rotated by ``R`` (a rotation about the vertical) about the point ``c``."""

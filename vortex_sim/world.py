@@ -21,9 +21,10 @@ import numpy as np
 
 from vortex_common.angles import wrap_to_pi
 from vortex_common.config import MAX_POSITION_M, ConfigError, as_float, as_matrix
+from vortex_common.model import rotation_z
 
 from .shapes import (Box, Capsule, Hull, Primitive, bounding_sphere, hull_track_distance,
-                     point_segment_distance, rot_z, shapes_distance)
+                     point_segment_distance, shapes_distance)
 
 #: The object classes perception reports, in topic order (/perception/<class>).
 CLASSES = ("gate", "path_marker", "buoy", "bin", "torpedo_board", "octagon")
@@ -98,7 +99,7 @@ class WorldObject:
         """The primitives at sim time ``t`` [s] (a spinning object turned by ``spin t``)."""
         if self.spin == 0.0 or t == 0.0:
             return self.shape
-        R = rot_z(self.spin * t)
+        R = rotation_z(self.spin * t)
         return tuple(p.moved(R, self.position) for p in self.shape)
 
     def swept_shape(self) -> tuple[Primitive, ...]:

@@ -10,8 +10,9 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Polygon, Wedge
 
 from vortex_common.cameras import CameraZones
+from vortex_common.model import rotation_z
 
-from .shapes import Box, Capsule, rot_z
+from .shapes import Box, Capsule
 from .world import World
 
 CLASS_COLOURS = {"gate": "#ff7300", "path_marker": "#ff9a3c", "buoy": "#d62728", "bin": "#444444",
@@ -31,7 +32,7 @@ def _draw_world(a, world: World, labels: bool) -> None:
         for prim in o.shape:
             if isinstance(prim, Box):
                 corners = np.array([[1, 1], [1, -1], [-1, -1], [-1, 1]]) * prim.half[:2]
-                xy = prim.center[:2] + corners @ rot_z(prim.yaw)[:2, :2].T
+                xy = prim.center[:2] + corners @ rotation_z(prim.yaw)[:2, :2].T
                 a.add_patch(Polygon(xy[:, ::-1], closed=True, fc=colour, ec="k", lw=0.4, zorder=3))
             elif isinstance(prim, Capsule):
                 if np.allclose(prim.a[:2], prim.b[:2]):
