@@ -264,7 +264,7 @@ REFERENCE_FIELDS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("v_s_t", ("v_s_t",)), ("s_dot", ("s_dot",)), ("z_d", ("z_d",)), ("s", ("s",)),
     ("u_d", ("u_d",)), ("omega", ("omega",)))
 REFERENCE_NAMES = tuple(n for _, names in REFERENCE_FIELDS for n in names)
-#: The odometry the references of stop 15's bags carried after those entries (eta then nu):
+#: The odometry the references of older bags carried after those entries (eta then nu):
 #: read from a bag (``legacy``), dropped.
 REFERENCE_STATE_NAMES = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
 #: That layout of a recorded reference, in order.
@@ -297,7 +297,7 @@ def reference_from_msg(m: JointState, *, frames: Frames = DEFAULT_FRAMES,
     the frame the world frame, the values within bounds (:func:`check_reference_values`).
 
     ``legacy``: also take a reference recorded with the odometry it answered after those
-    entries (:data:`REFERENCE_WITH_STATE_NAMES`: the bags of stop 15's runs); the state is
+    entries (:data:`REFERENCE_WITH_STATE_NAMES`: older bags); the state is
     dropped."""
     if m.header.frame_id != frames.world:
         raise MessageError(f"reference: frame must be {frames.world}, got '{m.header.frame_id}'")
