@@ -43,8 +43,12 @@ from typing import Any
 import numpy as np
 
 from . import health as H
+from vortex_common.angles import wrap_to_pi
+from vortex_common.cameras import camera_rate_hz, load_cameras
+from vortex_common.control_modes import ModeRequest
+
 from . import objective as store
-from .geometry import in_front_sector, wrap
+from .geometry import in_front_sector
 from .mission_file import Mission, Task
 from .objective import Objective
 from .planner import (PlanError, SEGMENT_COLUMNS, SegmentRecord, approach_plan, arrived, choose,
@@ -75,7 +79,7 @@ TARGET_SIGMA_M = {"EnterGate": 0.05}
 #: A search along a pinger's bearing waits this long for a bearing of the pinger it selected [s].
 PINGER_WAIT_S = 5.0
 
-MANEUVER, DP, EVADE = "MANEUVER", "DP", "EVADE"
+MANEUVER, DP, EVADE = ModeRequest.MANEUVER, ModeRequest.DP, ModeRequest.EVADE
 
 #: Collision avoidance beyond the thesis: while the vehicle holds still (a risk handled, DP), a
 #: confirmed obstacle whose course, carried on at its filtered velocity, passes the still
@@ -95,9 +99,10 @@ class Zones:
     frame rate [Hz], for the lost-target check; the perception node's own parameters should
     match."""
 
-    front_range_m: float = 5.0
-    front_half_angle: float = math.radians(20.0)
-    camera_rate_hz: float = 10.0
+    front_range_m: float = field(default_factory=lambda: load_cameras()["front_range_m"])
+    front_half_angle: float = field(
+        default_factory=lambda: math.radians(load_cameras()["front_half_angle_deg"]))
+    camera_rate_hz: float = field(default_factory=camera_rate_hz)
 
 
 @dataclass
@@ -167,13 +172,13 @@ class MissionManager:
     """
 
     def __init__(self, mission: Mission, store_path: str | os.PathLike[str] | None = None,
-                 start_delay_s: float = -1.0, zones: Zones = Zones(),
+                 start_delay_s: float = -1.0, zones: Zones | None = None,
                  log=None, lam: float = 0.35, world: WorldModelParams | None = None,
                  clearance_m: float = 0.5, hull_radius_m: float = 0.36) -> None:
         self.mission = mission
         self.store_path = store_path
         self.start_delay_s = float(start_delay_s)
-        self.zones = zones
+        self.zones = zones = zones if zones is not None else Zones()
         self.lam = lam
         self._log = log or (lambda _line: None)
         self.model = _Model(self)
@@ -528,7 +533,7 @@ class MissionManager:
         sp = self.o.setpoint
         dz = abs(self._eta[2] - sp[3]) <= self.mission.depth_tolerance_m
         dxy = math.hypot(self._eta[0] - sp[0], self._eta[1] - sp[1]) <= POSITION_TOLERANCE
-        dpsi = abs(wrap(self._eta[5] - sp[2])) <= math.radians(self.mission.heading_tolerance_deg)
+        dpsi = abs(wrap_to_pi(self._eta[5] - sp[2])) <= math.radians(self.mission.heading_tolerance_deg)
         return dz and dxy and (dpsi or not heading) and self._speed < REST_SPEED
 
     # ------------------------------------------------------------------ paths
@@ -806,7 +811,7 @@ class MissionManager:
                 targets = self._clear(self._xy.copy(), np.array(ends), None, f"{t.name} search")
                 sr["legs"] = sr.get("legs", 0) + len(ends)
                 first = heading_to(self._xy, targets[0])
-                if abs(wrap(first - self._eta[5])) > math.radians(
+                if abs(wrap_to_pi(first - self._eta[5])) > math.radians(
                         self.mission.heading_tolerance_deg):
                     # a detour first: DP turns to it before the path starts (bumpless)
                     sr["phase"], sr["pending"] = "aim", np.asarray(targets).tolist()
