@@ -1,9 +1,11 @@
 """A mission manager that cannot crash-loop on its objective store (issue 19, item 3), in SIL: the
-store damaged mid-mission (bytes overwritten, cut in half, a field of the wrong type, a folder
-in its place, its folder made unwritable), then the mission manager killed. The respawned one
-never exits: an unreadable store is set aside and the mission ends safely (hold, surface,
-'MissionFailed: <reason naming the file>'); an unwritable one is resumed from and the mission
-goes on, unpersisted. Both are on /diagnostics (recorded) and in the node's log."""
+store damaged mid-mission (bytes overwritten, or its folder made unwritable), then the mission
+manager killed. The respawned one never exits: an unreadable store is set aside and the mission
+ends safely (hold, surface, 'MissionFailed: <reason naming the file>'); an unwritable one is
+resumed from and the mission goes on, unpersisted. Both are on /diagnostics (recorded) and in
+the node's log. The other ways a store is unreadable (cut in half, a field of the wrong type, a
+folder in its place) take the same path from the store's reason on: each reason is checked
+against the store itself in test_objective.py."""
 from __future__ import annotations
 
 import json
@@ -18,30 +20,21 @@ from mcap_ros2.reader import read_ros2_messages
 
 import test_supervisor_sil as sup
 from rosutil import domain_for, processes_in_domain
+from vortex_msgs_py import contract as C
 
-#: The stored state at which the store is damaged (the second task: the gate is behind).
-DAMAGE_AT = "PathMarker_FollowPath"
+#: The stored state at which an unwritable store's folder is made so (the second task: the gate
+#: is behind, so resuming shows in the states); an unreadable store is damaged in the first
+#: task (the mission ends there either way).
+RESUME_AT = "PathMarker_FollowPath"
+DAMAGE_AT = "EnterGate_FollowPath"
+#: What the checks read (a lighter recorder than every topic of ten processes)
+TOPICS = [*sup.CHECKED, C.DIAGNOSTICS.name]
 
 
 def overwrite(p: Path) -> None:
     data = bytearray(p.read_bytes())
     data[10:40] = b"\xff" * 30
     p.write_bytes(bytes(data))
-
-
-def cut_in_half(p: Path) -> None:
-    p.write_bytes(p.read_bytes()[: p.stat().st_size // 2])
-
-
-def wrong_type(p: Path) -> None:
-    data = json.loads(p.read_text())
-    data["targets"] = "the gate"
-    p.write_text(json.dumps(data))
-
-
-def folder_in_place(p: Path) -> None:
-    p.unlink()
-    p.mkdir()
 
 
 def chattr(path: Path, flag: str) -> bool:
@@ -57,8 +50,8 @@ def unwritable(p: Path) -> None:
     assert chattr(p.parent, "+i")
 
 
-def damage_then_kill(damage):
-    """A ``kill_when``: once the store says DAMAGE_AT, stop the mission manager (so that it
+def damage_then_kill(damage, at: str):
+    """A ``kill_when``: once the store says ``at``, stop the mission manager (so that it
     cannot write the store again), damage the store, then kill it; returns the store."""
     def kill(proc, tmp: Path, domain: int):
         deadline = time.monotonic() + 300
@@ -68,7 +61,7 @@ def damage_then_kill(damage):
                     now = json.loads(store.read_text())["state"]
                 except (OSError, ValueError, KeyError):
                     continue
-                if now == DAMAGE_AT:
+                if now == at:
                     pids = [pid for pid, cmd in processes_in_domain(domain)
                             if "vortex-mission-manager" in cmd]
                     for pid in pids:
@@ -90,11 +83,11 @@ def diagnostics(bag: Path, name: str = "mission_manager") -> list[str]:
     return out
 
 
-def run(tmp_path: Path, damage) -> tuple[sup.Mission, Path]:
+def run(tmp_path: Path, damage, at: str) -> tuple[sup.Mission, Path]:
     try:
         r = sup.Mission(sup.SCENARIOS / "mission_short.yaml", tmp_path,
-                        domain_for(f"store::{damage.__name__}"), "--processes",
-                        kill_when=damage_then_kill(damage))
+                        domain_for(f"store::{damage.__name__}"), "--processes", "--topics",
+                        *TOPICS, kill_when=damage_then_kill(damage, at))
     finally:
         for d in tmp_path.glob("vortex-sil-*"):
             chattr(d, "-i")
@@ -102,12 +95,9 @@ def run(tmp_path: Path, damage) -> tuple[sup.Mission, Path]:
     return r, r.killed
 
 
-@pytest.mark.parametrize("damage, why", [
-    (overwrite, "not text"), (cut_in_half, "not valid JSON"),
-    (wrong_type, "targets: expected list[list[float]]"), (folder_in_place, "Is a directory")],
-    ids=["overwritten", "cut_in_half", "wrong_type", "folder"])
-def test_an_unreadable_store_is_set_aside_and_the_mission_ends_safely(tmp_path, damage, why):
-    r, store = run(tmp_path, damage)
+def test_an_unreadable_store_is_set_aside_and_the_mission_ends_safely(tmp_path):
+    why = "not text"
+    r, store = run(tmp_path, overwrite, DAMAGE_AT)
     assert r.returncode == 5, r.stdout[-2000:] + r.stderr[-2000:]
     # respawned once, and never again: no crash loop
     assert r.stdout.count("respawned: mission_manager") == 1, r.stdout
@@ -129,7 +119,7 @@ def test_an_unwritable_store_is_resumed_from_and_the_mission_goes_on(tmp_path):
     if not chattr(probe, "+i"):
         pytest.skip("no chattr +i here (the immutable flag makes a folder unwritable for root)")
     chattr(probe, "-i")
-    r, store = run(tmp_path, unwritable)
+    r, store = run(tmp_path, unwritable, RESUME_AT)
     sup.check_complete(r)
     assert r.stdout.count("respawned: mission_manager") == 1, r.stdout
     assert r.states == sup.expected_states(r.scenario), r.log()      # went on where it was
