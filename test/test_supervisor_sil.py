@@ -86,16 +86,69 @@ def check_complete(run: Mission) -> None:
     assert run.left == []
 
 
+def inject_detections(proc, tmp: Path, domain: int) -> int:
+    """A ``kill_when`` that injects from outside, into a mission run: gate detections 50 km
+    away until 10.5 s of sim time (before the start), then for 5 s of wall time 1000 random
+    poses per message at 100 Hz on the gate and buoy topics; returns how many far ones it
+    sent."""
+    from geometry_msgs.msg import PoseArray
+    from test_faults import Injector
+    from vortex_msgs_py.convert import pose_array_msg
+    inj = Injector(domain)
+    pub = {t: inj.node.create_publisher(PoseArray, C.PERCEPTION_CLASSES[t].name,
+                                        C.PERCEPTION_CLASSES[t].qos) for t in ("gate", "buoy")}
+    rng = np.random.default_rng(1)
+    sent = 0
+    try:
+        inj.wait_for_sim_time(500_000_000, timeout=90)
+        far = np.array([[50_000.0, 0.5, 1.0, 0.0], [50_000.0, -1.0, 1.0, 0.0]])
+        while inj.now_ns() < 10_500_000_000 and proc.poll() is None:
+            pub["gate"].publish(pose_array_msg(inj.now_ns(), far))
+            inj.spin_until(lambda: False, 0.01)
+            sent += 1
+        end = time.monotonic() + 5.0                        # the flood, 5 s of wall time
+        while time.monotonic() < end and proc.poll() is None:
+            poses = np.column_stack([rng.uniform(-3, 40, (1000, 2)), rng.uniform(0, 4, 1000),
+                                     rng.uniform(-3, 3, 1000)])
+            for p in pub.values():
+                p.publish(pose_array_msg(inj.now_ns(), poses))
+            inj.spin_until(lambda: False, 0.01)
+    except BaseException:
+        proc.kill()
+        raise
+    finally:
+        inj.close()
+    return sent
+
+
+@pytest.fixture(scope="module")
+def injected(tmp_path_factory):
+    """The full mission of mission_heads with detections injected from outside (see
+    :func:`inject_detections`; the start delayed to 12 s for the far ones), composed, recorded
+    with /diagnostics."""
+    tmp = tmp_path_factory.mktemp("injected")
+    sc = yaml.safe_load((REPO / "config" / "scenarios" / "mission_heads.yaml").read_text())
+    sc.update(name="injected", world="robosub_2019", mission="robosub_2019",
+              mission_start_delay_s=12.0)
+    (tmp / "injected.yaml").write_text(yaml.safe_dump(sc))
+    return Mission(tmp / "injected.yaml", tmp, domain_for("supervisor::injected"), "--composed",
+                   *CHECKED, C.DIAGNOSTICS.name, kill_when=inject_detections)
+
+
 @pytest.fixture(scope="module", params=[
-    ("mission_heads", ["--processes"]),
+    # the RoboSub mission of mission_heads, composed, with detections injected (every node as
+    # its own process: the respawn test's run, on the short mission)
+    "injected",
     # noisy perception (0.15 m, 5 deg, 20 % misses, 2 % ghosts per frame and class, a dropout)
     # on both layouts and both coin flips: the world model's case
     (SCENARIOS / "realistic_a_heads.yaml", ["--composed", *CHECKED]),
     (SCENARIOS / "realistic_a_tails.yaml", ["--composed", *CHECKED])],
     # (layout B with noise: in-process only, test_mission_loop.py; in SIL its EnterOctagon
     # path, planned again three times, touched the second buoy: an open finding)
-    ids=lambda p: Path(p[0]).stem)
+    ids=lambda p: "mission_heads" if p == "injected" else Path(p[0]).stem)
 def full(request, tmp_path_factory):
+    if request.param == "injected":
+        return request.getfixturevalue("injected")
     name, how = request.param
     stem = Path(name).stem
     return Mission(name, tmp_path_factory.mktemp(stem), domain_for(f"supervisor::{stem}"), *how)
@@ -191,7 +244,8 @@ def test_a_killed_mission_manager_is_respawned_and_resumes(tmp_path):
     from rosutil import leaked_shm, shm_files
     before = shm_files()
     run = Mission(SCENARIOS / "mission_short.yaml", tmp_path, domain_for("supervisor::respawn"),
-                  "--processes", kill_when=kill_mission_manager_during("TouchBuoys_FollowPath"))
+                  "--processes", *CHECKED,
+                  kill_when=kill_mission_manager_during("TouchBuoys_FollowPath"))
     assert run.killed is not None
     check_complete(run)
     assert "respawned: mission_manager (exit code -9)" in run.stdout
@@ -252,57 +306,18 @@ def test_a_mission_that_fails_exits_5_naming_the_state(tmp_path):
 
 
 def test_implausible_and_flooded_detections_are_refused_counted_and_the_mission_completes(
-        request, tmp_path):
-    """From outside, into a mission run: gate detections 50 km away for 10 s before the start,
-    then 1000 random poses per message at 100 Hz on the gate and buoy topics. The world model
-    refuses them (counted, on /diagnostics), the mission completes without collision."""
-    import rclpy
-    from geometry_msgs.msg import PoseArray
-    from test_faults import Injector
-    from vortex_msgs_py.convert import pose_array_msg
-    sc = yaml.safe_load((REPO / "config" / "scenarios" / "mission_heads.yaml").read_text())
-    sc.update(name="injected", world="robosub_2019", mission="robosub_2019",
-              mission_start_delay_s=12.0)
-    (tmp_path / "injected.yaml").write_text(yaml.safe_dump(sc))
-    domain = domain_for(request.node.nodeid)
-    bag = tmp_path / "run.mcap"
-    cmd = [str(BIN / "vortex-sil"), "--scenario", str(tmp_path / "injected.yaml"), "--record",
-           str(bag), "--json", str(tmp_path / "run.json"), "--composed", *CHECKED,
-           C.DIAGNOSTICS.name]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=sil_env(domain, tmp_path))
-    inj = Injector(domain)
-    pub = {t: inj.node.create_publisher(PoseArray, C.PERCEPTION_CLASSES[t].name,
-                                        C.PERCEPTION_CLASSES[t].qos) for t in ("gate", "buoy")}
-    rng = np.random.default_rng(1)
-    sent = 0
-    try:
-        inj.wait_for_sim_time(500_000_000, timeout=90)
-        far = np.array([[50_000.0, 0.5, 1.0, 0.0], [50_000.0, -1.0, 1.0, 0.0]])
-        while inj.now_ns() < 10_500_000_000 and proc.poll() is None:
-            pub["gate"].publish(pose_array_msg(inj.now_ns(), far))
-            inj.spin_until(lambda: False, 0.01)
-            sent += 1
-        end = time.monotonic() + 5.0                        # the flood, 5 s of wall time
-        while time.monotonic() < end and proc.poll() is None:
-            poses = np.column_stack([rng.uniform(-3, 40, (1000, 2)), rng.uniform(0, 4, 1000),
-                                     rng.uniform(-3, 3, 1000)])
-            for p in pub.values():
-                p.publish(pose_array_msg(inj.now_ns(), poses))
-            inj.spin_until(lambda: False, 0.01)
-        out, err = proc.communicate(timeout=600)
-    finally:
-        inj.close()
-        if proc.poll() is None:
-            proc.kill()
+        injected):
+    """The mission_heads run of :func:`full`, with detections injected from outside. The world
+    model refuses them (counted, on /diagnostics), the mission completes without collision
+    (and passes the checks of every full mission above)."""
+    sent = injected.killed
     assert sent > 10
-    assert proc.returncode == 0, out[-2000:] + err[-2000:]
-    assert "mission: MissionComplete" in out and "collision: none" in out, out
+    check_complete(injected)
     # the mission manager's diagnostics counted the refused detections
     from mcap.reader import make_reader
     from rclpy.serialization import deserialize_message
     refused = 0
-    with open(bag, "rb") as fh:
+    with open(injected.bag, "rb") as fh:
         for _s, _c, msg in make_reader(fh).iter_messages(topics=[C.DIAGNOSTICS.name]):
             arr = deserialize_message(msg.data, C.DIAGNOSTICS.msg_type)
             for st in arr.status:
@@ -311,4 +326,3 @@ def test_implausible_and_flooded_detections_are_refused_counted_and_the_mission_
                         if kv.key == "detections refused":
                             refused = max(refused, int(kv.value))
     assert refused >= sent, refused
-    del rclpy
