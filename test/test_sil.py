@@ -149,12 +149,11 @@ def test_forces_within_limits_and_modes(run):
     assert r.t_finish is not None and r.t[-1] > r.t_finish    # the run went on in DP
 
 
-def test_runs_are_deterministic(tmp_path, runs):
-    """Two runs of the same scenario record the same odometry, bit for bit: at the root (the
-    module's processes run) and under a namespace (/manta/odometry in the bag), the same
-    trajectory."""
-    a = runs("processes")
-    b = Run("processes", tmp_path, domain_for("test_sil::determinism"), namespace="/manta")
+def test_runs_are_deterministic(runs):
+    """Two runs of the same scenario record the same odometry and commands, bit for bit: the
+    module's two runs, every node its own process at the root and every node in one process
+    under a namespace (/manta/odometry in the bag), the same trajectory."""
+    a, b = runs("processes"), runs("composed")
     assert a.proc.returncode == 0 and b.proc.returncode == 0, (a.proc.stderr, b.proc.stderr)
     with AnyReader([b.bag]) as reader:
         names = {c.topic for c in reader.connections}
@@ -335,8 +334,10 @@ def test_replayed_odometry_drives_the_guidance_offline(request, tmp_path, run, r
         np.testing.assert_allclose(got[int(stamps[k])], recorded.ref[k], rtol=0, atol=1e-12)
 
 
-def test_figure_from_the_bag(run, tmp_path):
-    """vortex-bag plot draws the summary figure of a recorded run; bad input is one line."""
+def test_figure_from_the_bag(runs, tmp_path):
+    """vortex-bag plot draws the summary figure of a recorded run (the composed one, under
+    /manta); bad input is one line."""
+    run = runs("composed")
     if run.proc.returncode:
         pytest.skip("the SIL run failed (reported by another test)")
     png = tmp_path / "run.png"
