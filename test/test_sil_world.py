@@ -241,7 +241,8 @@ def test_a_collision_is_a_failed_run(request, tmp_path):
     # (the track is what the check reads: the perception emulator, outside the lockstep, may
     # publish one frame more than the recorder takes when a route run ends)
     proc = sil(["--scenario", REPO / "test" / "scenarios" / "robosub_into_the_gate.yaml",
-                "--record", bag, "--json", js, "--topics", C.ODOMETRY.name, C.CLOCK.name],
+                "--record", bag, "--json", js, "--topics", C.ODOMETRY.name, C.CLOCK.name,
+                "--composed"],
                domain_for(request.node.nodeid), tmp_path)
     assert proc.returncode == EXIT_COLLISION, proc.stderr
     t, eta = read_track(bag)
