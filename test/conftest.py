@@ -53,14 +53,28 @@ SLOW_FILES = {"test_mission_loop.py", "test_study.py", "test_closed_loop.py",
 
 
 #: Under pytest-xdist (``scripts/test`` runs the suite in two workers, ``--dist loadgroup``) the
-#: ROS tests run in two groups, each on one worker and in order: "ros", everything that kills
-#: processes or checks what a run left in /dev/shm (a killed process's files would look left by
-#: a run beside it) or runs in real time; and "lockstep", the lockstep SIL runs of these files,
-#: which do neither. The pure tests go to whichever worker is free.
+#: ROS tests run in groups, each group on one worker and in order. "ros": everything that
+#: kills or stops processes, checks what a run left in /dev/shm (a killed process's files
+#: would look left by a run beside it) or runs in real time, all on one worker. The ROS tests
+#: that do none of that (the lockstep SIL runs of LOCKSTEP_FILES and LOCKSTEP_TESTS) in one
+#: group per file, so that a file's module fixtures (one SIL run checked by several tests) run
+#: once; those groups and the pure tests go to whichever worker is free. The "ros" group is
+#: the longest: a worker starts on it first (xdist schedules the biggest groups first).
 LOCKSTEP_FILES = {"test_supervisor_sil.py", "test_thruster_failures.py", "test_report.py",
                   "test_packaging.py"}
 #: ... but not these tests of them (they kill a process)
 NOT_LOCKSTEP = {"test_a_killed_mission_manager_is_respawned_and_resumes"}
+#: ... and these tests of other files (runs that are not disturbed, nor check /dev/shm)
+LOCKSTEP_TESTS = {
+    "test_sil.py": {"test_bad_arguments_are_one_line_errors",
+                    "test_bad_scenario_file_is_refused_naming_the_field"},
+    "test_faults.py": {"test_the_kill_switch_in_a_lockstep_run_zeroes_thrust_and_the_run_goes_on",
+                       "test_ten_thousand_waypoints_run_and_a_reversal_is_refused_at_start",
+                       "test_a_hostile_scenario_file_is_one_line_exit_2"},
+    "test_sil_world.py": {"test_the_same_seed_records_the_same_noisy_perception",
+                          "test_bad_world_is_refused_before_anything_starts",
+                          "test_a_collision_is_a_failed_run"},
+}
 
 
 def _imports_rosutil(module) -> bool:
@@ -105,14 +119,16 @@ def _ros_file(path: Path) -> bool:
 
 
 def xdist_group(nodeid: str) -> str | None:
-    """The worker group of a test under ``--dist loadgroup`` (see LOCKSTEP_FILES): "lockstep",
-    "ros", or None for a pure test (any worker)."""
+    """The worker group of a test under ``--dist loadgroup`` (see LOCKSTEP_FILES): "ros",
+    "lockstep:<file>", or None for a pure test (any worker)."""
     file, _, name = nodeid.partition("::")
     path = REPO / file
     if not _ros_file(path):
         return None
-    if path.name in LOCKSTEP_FILES and name.split("[")[0] not in NOT_LOCKSTEP:
-        return "lockstep"
+    name = name.split("[")[0]
+    if ((path.name in LOCKSTEP_FILES and name not in NOT_LOCKSTEP)
+            or name in LOCKSTEP_TESTS.get(path.name, ())):
+        return f"lockstep:{path.name}"
     return "ros"
 
 
