@@ -29,6 +29,16 @@ def vehicle():
     return load_vehicle(REPO / "config" / "vehicle.yaml")
 
 
+@pytest.fixture(scope="session")
+def shipped_study():
+    """``load_study`` of a file of config/studies/ by name, loaded once a session (the mission
+    study generates and checks every one of its courses)."""
+    from functools import cache
+
+    from vortex_sim.study import load_study
+    return cache(lambda name: load_study(REPO / "config" / "studies" / name))
+
+
 @pytest.fixture
 def ros(request, monkeypatch):
     """A :class:`rosutil.Ros` (context + executor) on a domain of this test's own."""

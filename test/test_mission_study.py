@@ -15,7 +15,7 @@ from vortex_sim.mission_loop import run_mission_loop
 from vortex_sim.mission_study import GOALS, document_section, summary
 from vortex_sim.results import replace_section
 from vortex_sim.scenario import load_scenario
-from vortex_sim.study import load_study, main
+from vortex_sim.study import main
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -29,8 +29,11 @@ def study_file(tmp_path, courses, duration=150.0):
     return p
 
 
-def test_the_shipped_study_has_at_least_200_runs_of_every_combination():
-    _, _, specs = load_study(REPO / "config" / "studies" / "missions.yaml")
+# (slow: the loader generates and checks each of the study's courses, as test_study.py's
+# test_every_shipped_study_loads does with the same file, shared through the fixture)
+@pytest.mark.slow
+def test_the_shipped_study_has_at_least_200_runs_of_every_combination(shipped_study):
+    _, _, specs = shipped_study("missions.yaml")
     assert len(specs) >= 200
     combos = {(s.params["course"], s.params["preset"], s.params["coin_flip"]) for s in specs}
     assert len(combos) == len(specs)
@@ -41,6 +44,7 @@ def test_the_shipped_study_has_at_least_200_runs_of_every_combination():
     assert s.scenario["perception"] == {"preset": s.params["preset"], "seed": s.params["course"]}
 
 
+@pytest.mark.slow                       # whole missions, in vortex-study and alone
 def test_a_few_runs_recorded_and_measured(tmp_path, capsys):
     # two short runs (150 s: the mission does not end, so both are failures to list)
     p = study_file(tmp_path, {"seeds": [3, 3], "presets": ["none", "harsh"], "coin_flips": ["tails"]})
@@ -75,6 +79,7 @@ def test_a_few_runs_recorded_and_measured(tmp_path, capsys):
     assert (out / "results.md").read_text().startswith("## The mission study")
 
 
+@pytest.mark.slow                       # a whole mission
 def test_a_complete_run_counts_as_a_success_and_one_run_repeats_by_label(tmp_path, capsys):
     p = study_file(tmp_path, {"seeds": [3, 3], "presets": ["none"], "coin_flips": ["heads"]},
                    duration=600.0)

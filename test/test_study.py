@@ -129,10 +129,10 @@ def test_sil_refuses_in_process_only_options(study, tmp_path, capsys):
 
 @pytest.mark.parametrize("path", sorted((REPO / "config" / "studies").glob("*.yaml")),
                          ids=lambda p: p.name)
-def test_every_shipped_study_loads(path):
+def test_every_shipped_study_loads(path, shipped_study):
     # vortex-results runs these; a file the loader refuses (an alias once slipped in) would
     # only be found when the results are regenerated
-    _name, _title, specs = load_study(path)
+    _name, _title, specs = shipped_study(path.name)
     assert specs and all(s.scenario.get("waypoints") or s.scenario.get("mission")
                          for s in specs)
     runs = [(s.experiment, s.label) for s in specs]
