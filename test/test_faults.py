@@ -302,14 +302,14 @@ def test_a_stalled_lockstep_names_the_node_that_did_not_answer(request, tmp_path
 
 def test_the_kill_switch_in_a_lockstep_run_zeroes_thrust_and_the_run_goes_on(request,
                                                                             tmp_path):
-    """The operator's kill switch during a lockstep SIL run (path A, composed: the kill switch
-    reaches the controller over DDS either way): the controller answers every step with a zero
-    wrench while it is on (it used to answer nothing, and the lockstep stalled), the thrusters
-    are at zero, and after the release the vehicle finishes its path."""
+    """The operator's kill switch during a lockstep SIL run (path A, processes): the controller
+    answers every step with a zero wrench while it is on (it used to answer nothing, and the
+    lockstep stalled), the thrusters are at zero, and after the release the vehicle finishes
+    its path."""
     from std_msgs.msg import Bool
     domain = domain_for(request.node.nodeid)
     bag = tmp_path / "kill.mcap"
-    p = start_sil(["--scenario", "path_a", "--composed", "--record", bag, "--keep-run-dir"],
+    p = start_sil(["--scenario", "path_a", "--record", bag, "--keep-run-dir"],
                   sil_env(domain, tmp_path))
     inj = Injector(domain)
     kill = inj.node.create_publisher(Bool, C.KILL_SWITCH.name, C.KILL_SWITCH.qos)
