@@ -17,7 +17,12 @@ else:
     _OWN_LOG_DIR = None
 os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE",
                       str(Path(__file__).resolve().parents[1] / "config" / "fastdds.xml"))
+# The helpers here (rosutil.py, missionutil.py, worldchecks.py) and the test files others take
+# from (test_faults.Injector, ...) importable from a test in any folder of test/ (pytest's
+# default "prepend" import mode puts only a test file's own folder on the path).
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.extend(sorted({str(p.parent)
+                        for p in Path(__file__).resolve().parent.glob("*/test_*.py")}))
 
 from vortex_control.vehicle import load_vehicle
 

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 from rclpy.serialization import serialize_message
 
+from conftest import REPO
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.bag import BagWriter
 from vortex_msgs_py.cdr import OdometryEncoder
@@ -57,7 +58,7 @@ def test_draws_the_course_with_a_track_and_reports_approaches(tmp_path, capsys):
 
 def test_mistakes_are_one_line(tmp_path):
     bad = tmp_path / "w.yaml"
-    bad.write_text((Path(__file__).resolve().parents[1] / "config" / "worlds" /
+    bad.write_text((REPO / "config" / "worlds" /
                     "robosub_2019.yaml").read_text().replace("width_m: 3.048", "width_m: -3.0"))
     for args, words in ((["atlantis"], "no such file"),
                         ([str(bad)], "gate.width_m: must be > 0"),

@@ -29,8 +29,8 @@ from vortex_msgs_py import convert as V
 from vortex_msgs_py.bag import read_raw
 from vortex_msgs_py.cdr import forces_from_cdr, reference_from_cdr
 from vortex_msgs_py.convert import MessageError
+from conftest import REPO
 
-REPO = Path(__file__).resolve().parents[1]
 SHORT = REPO / "test" / "scenarios" / "short.yaml"
 BIN = Path(sys.executable).parent
 NS = 1_000_000_000

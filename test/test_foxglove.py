@@ -11,7 +11,6 @@ import os
 import socket
 import struct
 import time
-from pathlib import Path
 
 import numpy as np
 from rclpy.node import Node
@@ -21,8 +20,8 @@ from rclpy.serialization import deserialize_message
 from vortex_msgs_py import contract as C
 from vortex_msgs_py import convert as V
 from vortex_sim.foxglove_node import FoxgloveNode
+from conftest import REPO
 
-REPO = Path(__file__).resolve().parents[1]
 LAYOUT = REPO / "config" / "foxglove" / "vortex_layout.json"
 
 

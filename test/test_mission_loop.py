@@ -6,15 +6,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pathlib import Path
 
+from conftest import REPO
 from missionutil import approaches, in_zone, left_buoy, passed_through
 from vortex_common.config import ConfigError
 from vortex_sim.mission_loop import run_mission_loop
 from vortex_sim.scenario import load_scenario
 from vortex_supervisor.mission import MissionManager
 
-SCENARIOS = Path(__file__).resolve().parent / "scenarios"
+SCENARIOS = REPO / "test" / "scenarios"
 
 
 @pytest.fixture(scope="module", params=["mission_heads", "mission_tails", "mission_layout_b"])

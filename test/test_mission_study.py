@@ -4,7 +4,6 @@ approaches, risk handlings, retries and mission time, equal to the same scenario
 and measured independently (test/missionutil.py); the table and the failed runs' commands in
 the results section; one run repeated by label; mistakes are one line."""
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,7 +16,6 @@ from vortex_sim.results import replace_section
 from vortex_sim.scenario import load_scenario
 from vortex_sim.study import main
 
-REPO = Path(__file__).resolve().parents[1]
 
 
 def study_file(tmp_path, courses, duration=150.0):

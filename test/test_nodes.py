@@ -444,7 +444,7 @@ def test_controller_models_the_allocator_it_feeds(ros, vehicle):
     from vortex_common.config import load_yaml, ros_parameters
     from vortex_control.allocation import ThrustAllocator
     from vortex_control.thrust_allocator_node import ALLOCATION_SETTING_PARAMS
-    REPO = Path(__file__).resolve().parents[1]
+    from conftest import REPO
     tuning = load_yaml(REPO / "config" / "tuning.yaml")
     names = {p.name for p in ALLOCATION_SETTING_PARAMS}
     ctl_params = ros_parameters(tuning, "controller", declared={p.name for p in
@@ -663,7 +663,7 @@ def test_config_files_give_every_parameter_of_every_node():
     node (but the SIL wiring vortex-sil and the launch files set), each value one the node takes."""
     from vortex_common.config import load_yaml, ros_parameters
     from vortex_msgs_py.graph import NODES
-    REPO = Path(__file__).resolve().parents[1]
+    from conftest import REPO
     files = [load_yaml(REPO / "config" / f) for f in ("nodes.yaml", "tuning.yaml")]
     wiring = {"simulator": {"wait_for_subscribers"}}
     for spec in NODES:

@@ -171,7 +171,7 @@ def test_package_xml_names_every_import_of_the_package_the_launch_files_and_the_
     run = deps["depend"] | deps["exec_depend"]
     code = [p for pkg in OWN if (REPO / pkg).is_dir() for p in (REPO / pkg).rglob("*.py")]
     run_imports = imported_modules(code + list((REPO / "launch").glob("*.py")))
-    test_imports = imported_modules(list((REPO / "test").glob("*.py")))
+    test_imports = imported_modules(list((REPO / "test").rglob("*.py")))
     unknown = sorted((set(run_imports) | set(test_imports)) - set(ROSDEP_KEYS))
     assert not unknown, f"imports without a rosdep key in ROSDEP_KEYS: {unknown}"
     missing = {m: ROSDEP_KEYS[m] for m in run_imports if ROSDEP_KEYS[m] not in run}

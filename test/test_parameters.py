@@ -16,8 +16,8 @@ import pytest
 from vortex_control.controller_node import CONTROLLER_PARAMS
 from vortex_msgs_py.parameters import (Param, ParameterError, _name_matches, check_params_files,
                                        params_files)
+from conftest import REPO
 
-REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 
 

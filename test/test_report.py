@@ -23,8 +23,8 @@ from rosutil import domain_for
 from vortex_sim import report as R
 from vortex_sim.bag_metrics import read_topics
 from vortex_sim.bagtool import main as bag_main
+from conftest import REPO
 
-REPO = Path(__file__).resolve().parents[1]
 SHORT = REPO / "test" / "scenarios" / "short.yaml"
 BIN = Path(sys.executable).parent
 ALL_FIGURES = ("path", "path_errors", "heading", "speed", "wrench", "thrusters",

@@ -5,7 +5,6 @@ its countdown; the countdown's core without ROS."""
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,8 +20,8 @@ from vortex_msgs_py import contract as C
 from vortex_msgs_py import convert as V
 from vortex_supervisor.mission_manager_node import MissionManagerNode
 from vortex_supervisor.start import StartCountdown
+from conftest import REPO
 
-REPO = Path(__file__).resolve().parents[1]
 STACK = [REPO / "config" / "nodes.yaml", REPO / "config" / "tuning.yaml"]
 NS = 1_000_000_000
 STEP = 20_000_000

@@ -25,8 +25,8 @@ from vortex_msgs_py import convert as V
 from vortex_sim.bag_metrics import bag_metrics, read_run
 from vortex_sim.closed_loop import run_closed_loop
 from vortex_sim.scenario import load_scenario
+from conftest import REPO
 
-REPO = Path(__file__).resolve().parents[1]
 SHORT = REPO / "test" / "scenarios" / "short.yaml"
 BIN = Path(sys.executable).parent
 

@@ -28,8 +28,8 @@ from vortex_sim.perception import Perception
 from vortex_sim.scenario import load_scenario
 from vortex_sim.shapes import load_hull
 from vortex_sim.world import CLASSES, hull_clearances
+from conftest import REPO
 
-REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 NOISY = REPO / "test" / "scenarios" / "robosub_noisy.yaml"
 PERCEPTION_TOPICS = [t for t in C.TOPICS if t.publisher == "perception"]

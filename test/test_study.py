@@ -14,8 +14,8 @@ import yaml
 from vortex_sim.closed_loop import run_closed_loop
 from vortex_sim.scenario import load_scenario
 from vortex_sim.study import load_study, main
+from conftest import REPO
 
-REPO = Path(__file__).resolve().parents[1]
 SHORT = REPO / "test" / "scenarios" / "short.yaml"
 
 

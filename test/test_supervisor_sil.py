@@ -22,8 +22,8 @@ from vortex_msgs_py import contract as C
 from vortex_msgs_py.convert import pose_array_from_msg
 from vortex_sim.bag_metrics import read_mission, read_odometry
 from vortex_sim.scenario import load_scenario
+from conftest import REPO
 
-REPO = Path(__file__).resolve().parents[1]
 SCENARIOS = REPO / "test" / "scenarios"
 BIN = Path(sys.executable).parent
 #: What the checks read: a composed run records only these, so that the recorder (a process of

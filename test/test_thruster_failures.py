@@ -27,8 +27,8 @@ from vortex_sim.bag_metrics import read_run
 from vortex_sim.closed_loop import run_closed_loop
 from vortex_sim.faults import ThrusterFault
 from vortex_sim.scenario import load_scenario
+from conftest import REPO
 
-REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 AT = 20.0
 BOUND = {"path_a": 0.25, "path_b": 0.50}
