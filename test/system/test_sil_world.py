@@ -59,8 +59,9 @@ class Survey:
         self.bag, self.json = tmp / "survey.mcap", tmp / "survey.json"
         self.domain = domain_for("test_sil_world::survey")
         self.shm_before = shm_files()
+        # (composed: the perception node as a process of its own is the noisy pair's)
         self.proc = sil(["--scenario", "robosub_survey", "--record", self.bag, "--json", self.json,
-                         "--keep-run-dir"], self.domain, tmp)
+                         "--keep-run-dir", "--composed"], self.domain, tmp)
         run_dir = Path(self.proc.stderr.strip().rsplit(": ", 1)[-1])
         self.stats = {f.stem: json.loads(f.read_text()) for f in (run_dir / "stats").glob("*.json")}
         log = run_dir / "logs" / "perception.log"
