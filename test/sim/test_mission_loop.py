@@ -55,9 +55,15 @@ def test_the_loop_is_deterministic():
     assert a.states == b.states
 
 
-def test_an_obstacle_crossing_makes_it_stop_and_hold_then_the_mission_completes():
+@pytest.fixture(scope="module")
+def obstacle():
+    """The mission with an obstacle crossing, run once for the checks and the figure."""
     sc = load_scenario("mission_obstacle")
-    r = run_mission_loop(sc)
+    return sc, run_mission_loop(sc)
+
+
+def test_an_obstacle_crossing_makes_it_stop_and_hold_then_the_mission_completes(obstacle):
+    sc, r = obstacle
     assert r.outcome == "MissionComplete"
     handled = [(t, h) for t, h in r.risk if h]
     assert len(handled) == 1
@@ -101,11 +107,10 @@ def test_a_route_scenario_is_not_a_mission():
         run_mission_loop(load_scenario("path_a"))
 
 
-def test_the_mission_figure_has_every_panel_labelled(tmp_path):
+def test_the_mission_figure_has_every_panel_labelled(tmp_path, obstacle):
     from vortex_sim.mission_plot import mission_figure
     from vortex_sim.plots import save
-    sc = load_scenario("mission_obstacle")
-    r = run_mission_loop(sc, stop=lambda m, t: t > 80.0)
+    sc, r = obstacle
     windows = [(t, t + 5.0) for t, h in r.risk if h] or [(30.0, 35.0)]
     fig = mission_figure(sc.world, r.t, r.eta, r.nu, r.states, r.modes, windows,
                          approaches(sc.world, r.t, r.eta).values(), "test")
