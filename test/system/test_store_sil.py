@@ -27,7 +27,7 @@ from vortex_msgs_py import contract as C
 #: task (the mission ends there either way).
 RESUME_AT = "PathMarker_FollowPath"
 DAMAGE_AT = "EnterGate_FollowPath"
-#: What the checks read (a lighter recorder than every topic of ten processes)
+#: What the checks read (a lighter recorder than every topic of ten processes): --topics ...
 TOPICS = [*sup.CHECKED, C.DIAGNOSTICS.name]
 
 
@@ -86,8 +86,8 @@ def diagnostics(bag: Path, name: str = "mission_manager") -> list[str]:
 def run(tmp_path: Path, damage, at: str) -> tuple[sup.Mission, Path]:
     try:
         r = sup.Mission(sup.SCENARIOS / "mission_short.yaml", tmp_path,
-                        domain_for(f"store::{damage.__name__}"), "--processes", "--topics",
-                        *TOPICS, kill_when=damage_then_kill(damage, at))
+                        domain_for(f"store::{damage.__name__}"), "--processes", *TOPICS,
+                        kill_when=damage_then_kill(damage, at))
     finally:
         for d in tmp_path.glob("vortex-sil-*"):
             chattr(d, "-i")
