@@ -186,7 +186,7 @@ def test_package_xml_names_every_import_of_the_package_the_launch_files_and_the_
             robot_imports.get(m, set()).discard(Path(rel).name)
     robot_imports = {m: f for m, f in robot_imports.items() if f}
     sil_imports = imported_modules([p for pkg in SIL_PACKAGES for p in (REPO / pkg).rglob("*.py")])
-    test_imports = imported_modules(list((REPO / "test").glob("*.py")))
+    test_imports = imported_modules(list((REPO / "test").rglob("*.py")))
     every = set(robot_imports) | set(sil_imports) | set(test_imports)
     unknown = sorted(every - set(ROSDEP_KEYS))
     assert not unknown, f"imports without a rosdep key in ROSDEP_KEYS: {unknown}"

@@ -29,8 +29,8 @@ from vortex_msgs_py import convert as V
 from vortex_msgs_py.bag import read_raw
 from vortex_msgs_py.cdr import forces_from_cdr, reference_from_cdr
 from vortex_msgs_py.convert import MessageError
+from conftest import REPO
 
-REPO = Path(__file__).resolve().parents[1]
 SHORT = REPO / "test" / "scenarios" / "short.yaml"
 BIN = Path(sys.executable).parent
 NS = 1_000_000_000
@@ -409,6 +409,7 @@ def test_two_runs_at_once_under_load_both_succeed_and_a_taken_domain_is_refused(
     assert wait_until_locked(taken, holder.pid), "the holder never took its domain"
     refused = subprocess.run([str(BIN / "vortex-sil"), "--scenario", SHORT], capture_output=True,
                              text=True, timeout=60, env=sil_env(taken, tmp_path))
+    holder.send_signal(signal.SIGINT)            # (it has done its part)
     outs = [r.communicate(timeout=180) for r in runs]
     holder.communicate(timeout=180)
     assert refused.returncode == 2

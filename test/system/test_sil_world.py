@@ -28,8 +28,8 @@ from vortex_sim.perception import Perception
 from vortex_sim.scenario import load_scenario
 from vortex_sim.shapes import load_hull
 from vortex_sim.world import CLASSES, hull_clearances
+from conftest import REPO
 
-REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 NOISY = REPO / "test" / "scenarios" / "robosub_noisy.yaml"
 PERCEPTION_TOPICS = [t for t in C.TOPICS if t.publisher == "perception"]
@@ -59,8 +59,9 @@ class Survey:
         self.bag, self.json = tmp / "survey.mcap", tmp / "survey.json"
         self.domain = domain_for("test_sil_world::survey")
         self.shm_before = shm_files()
+        # (composed: the perception node as a process of its own is the noisy pair's)
         self.proc = sil(["--scenario", "robosub_survey", "--record", self.bag, "--json", self.json,
-                         "--keep-run-dir"], self.domain, tmp)
+                         "--keep-run-dir", "--composed"], self.domain, tmp)
         run_dir = Path(self.proc.stderr.strip().rsplit(": ", 1)[-1])
         self.stats = {f.stem: json.loads(f.read_text()) for f in (run_dir / "stats").glob("*.json")}
         log = run_dir / "logs" / "perception.log"
@@ -241,7 +242,8 @@ def test_a_collision_is_a_failed_run(request, tmp_path):
     # (the track is what the check reads: the perception emulator, outside the lockstep, may
     # publish one frame more than the recorder takes when a route run ends)
     proc = sil(["--scenario", REPO / "test" / "scenarios" / "robosub_into_the_gate.yaml",
-                "--record", bag, "--json", js, "--topics", C.ODOMETRY.name, C.CLOCK.name],
+                "--record", bag, "--json", js, "--topics", C.ODOMETRY.name, C.CLOCK.name,
+                "--composed"],
                domain_for(request.node.nodeid), tmp_path)
     assert proc.returncode == EXIT_COLLISION, proc.stderr
     t, eta = read_track(bag)
