@@ -86,6 +86,8 @@ LOCKSTEP_TESTS = {
     "test_faults.py": {"test_the_kill_switch_in_a_lockstep_run_zeroes_thrust_and_the_run_goes_on",
                        "test_ten_thousand_waypoints_run_and_a_reversal_is_refused_at_start",
                        "test_a_hostile_scenario_file_is_one_line_exit_2"},
+    "test_health_sil.py": {"test_a_leak_surfaces_the_vehicle_and_the_mission_fails_naming_it",
+                           "test_the_leak_is_in_the_bag_and_on_diagnostics"},
     "test_sil_world.py": {"test_the_same_seed_records_the_same_noisy_perception",
                           "test_bad_world_is_refused_before_anything_starts",
                           "test_a_collision_is_a_failed_run"},

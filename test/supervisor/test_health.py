@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from conftest import REPO
 from scipy.optimize import linprog
 
 from vortex_common.config import ConfigError
@@ -22,7 +23,7 @@ from vortex_supervisor import health as H
 from vortex_supervisor.control_mode import ControlModeManager
 from vortex_supervisor.mission_file import load_mission, mission_from_dict
 
-SCENARIOS = Path(__file__).resolve().parent / "scenarios"
+SCENARIOS = REPO / "test" / "scenarios"
 
 
 # ----------------------------------------------------------------------------- the section
