@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING, Any, Callable, Iterable
 
 from rclpy.serialization import deserialize_message, serialize_message
 
-from .contract import TOPICS_BY_NAME, Topic
+from .contract import LOCKSTEP_BY_NAME, TOPICS_BY_NAME, Topic
 
 if TYPE_CHECKING:
     from .node import VortexNode
@@ -67,7 +67,7 @@ class LocalBus:
     def post(self, topic_name: str, msg: Any) -> None:
         """Queue ``msg`` (a message or its CDR bytes) for the local subscribers of the topic,
         each in the form it asked for (raw bytes or a message)."""
-        t = TOPICS_BY_NAME.get(topic_name)
+        t = TOPICS_BY_NAME.get(topic_name) or LOCKSTEP_BY_NAME.get(topic_name)
         if t is not None and t.is_state:
             self.latched[topic_name] = msg
         subs = self.subs.get(topic_name)

@@ -395,6 +395,26 @@ TOPICS: tuple[Topic, ...] = (CLOCK, ODOMETRY, WAYPOINTS, PATH, SEGMENTS, REFEREN
                              WORLD_MARKERS, DIAGNOSTICS,
                              RECORDER_PROGRESS)
 TOPICS_BY_NAME: dict[str, Topic] = {t.name: t for t in TOPICS}
+
+# The lockstep rounds of a mission SIL run (vortex_sim/lockstep.py): SIL machinery, not the
+# robot's graph, so not in TOPICS (the README table, the recorder, the launch files).
+#: The nodes that take part in the rounds: every one that publishes or reads what the
+#: supervisor and the perception emulator exchange (vortex_sim.lockstep.COUNTED).
+LOCKSTEP_PARTICIPANTS = ("perception", "risk_manager", "mission_manager",
+                         "control_mode_manager", "path_generator", "guidance")
+LOCKSTEP_TICK = Topic("sil/lockstep/tick", "std_msgs/msg/String", QOS_STREAM,
+                      "up to 3 per round (a round at each multiple of the round period)", "-",
+                      "ns", "'<t_ns> <phase>': phase 1 the camera frame, 2 the timers, 3 the "
+                      "release of the held odometry t to the guidance", "simulator",
+                      ("perception", "mission_manager", "guidance"))
+#: One report topic per participant (latched: the simulator needs each one's latest only).
+LOCKSTEP_REPORTS: dict[str, Topic] = {
+    n: Topic(f"sil/lockstep/{n}", "std_msgs/msg/String", QOS_STATE, "after each counted input "
+             "and each phase", "-", "-", "JSON: the node's counts of the counted topics "
+             "published and received, its newest odometry stamp, the last phase done", n,
+             ("simulator",)) for n in LOCKSTEP_PARTICIPANTS}
+LOCKSTEP_TOPICS: tuple[Topic, ...] = (LOCKSTEP_TICK, *LOCKSTEP_REPORTS.values())
+LOCKSTEP_BY_NAME: dict[str, Topic] = {t.name: t for t in LOCKSTEP_TOPICS}
 _RELATIVE_LONGEST_FIRST = sorted((t for t in TOPICS if not t.is_global),
                                  key=lambda t: -len(t.ros_name))
 #: What the recorder records by default: every topic but its own.
@@ -465,7 +485,7 @@ def check_namespace(namespace: str) -> str:
 def topic(name: str) -> Topic:
     """The contract row of ``name``; a ValueError listing the known topics otherwise."""
     try:
-        return TOPICS_BY_NAME[name]
+        return TOPICS_BY_NAME[name] if name in TOPICS_BY_NAME else LOCKSTEP_BY_NAME[name]
     except KeyError:
         raise ValueError(f"unknown topic '{name}' (the contract has: "
                          f"{', '.join(TOPICS_BY_NAME)})") from None

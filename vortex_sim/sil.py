@@ -36,6 +36,8 @@ from vortex_msgs_py.graph import NODES, ROUTE, SUPERVISOR, NodeSpec
 from vortex_msgs_py.node import PARENT_PID_VAR, StopFlag
 from vortex_msgs_py.operator import SIL_OPERATOR
 
+from .lockstep import member_class, round_period_ns
+from .perception import PerceptionSettings
 from .scenario import Scenario, load_scenario, node_parameters
 from .sil_summary import (PROG, approaches_json, blame_stall, format_summary, run_problems,
                           unmeant_contacts)
@@ -234,10 +236,23 @@ def sil_parameters(scenario: Scenario, *, real_time: bool, duration: float | Non
         recorded = [t for t in out["recorder"]["ros__parameters"].get(
             "topics", [t.name for t in C.TOPICS]) if C.topic(t).publisher != "perception"]
     sim = out["simulator"]["ros__parameters"]
+    expected = C.expected_subscribers(dds_readers, recorded)
+    participants = lockstep_participants(nodes, real_time)
+    if participants:
+        # the supervisor and the perception emulator in lockstep (vortex_sim.lockstep)
+        periods = [1.0 / (scenario.perception.camera_rate_hz if scenario.perception is not None
+                          else PerceptionSettings().camera_rate_hz)]
+        if "mission_manager" in names:
+            periods.append(float(out["mission_manager"]["ros__parameters"].get(
+                "tick_period_s", 0.1)))
+        step_ns = int(round(scenario.tuning.dt * 1e9))
+        sim.update(lockstep_round_s=round_period_ns(step_ns, periods) / 1e9,
+                   lockstep_participants=",".join(participants))
+        tick_readers = [n for n in C.LOCKSTEP_TICK.subscribers if n in dds_readers]
+        if tick_readers:
+            expected[C.LOCKSTEP_TICK.name] = len(tick_readers)
     sim.update(scenario_file=scenario.source, step_s=scenario.tuning.dt, real_time=real_time,
-               wait_for_subscribers=C.format_expected(C.expected_subscribers(dds_readers,
-                                                                             recorded)),
-               progress=True)
+               wait_for_subscribers=C.format_expected(expected), progress=True)
     if duration is not None:
         sim["duration_s"] = float(duration)
     if "waypoint_source" in names:
@@ -278,6 +293,21 @@ def sil_parameters(scenario: Scenario, *, real_time: bool, duration: float | Non
         if recorded is not None:
             rec["topics"] = recorded
     return out
+
+
+def lockstep_participants(nodes: Sequence[NodeSpec], real_time: bool) -> list[str]:
+    """The nodes that take part in the lockstep rounds (vortex_sim.lockstep): in lockstep
+    only, and only in a mission's graph (the supervisor and the perception emulator run
+    there); none otherwise."""
+    names = [n.name for n in nodes]
+    if real_time or "mission_manager" not in names:
+        return []
+    return [n for n in names if n in C.LOCKSTEP_PARTICIPANTS]
+
+
+def lockstep_round_ns(params: dict[str, Any]) -> int:
+    """The round period :func:`sil_parameters` gave the simulator [ns]; 0 without rounds."""
+    return int(round(params["simulator"]["ros__parameters"].get("lockstep_round_s", 0.0) * 1e9))
 
 
 def sil_qos_overrides(spec: NodeSpec, namespace: str = "/") -> dict[str, Any]:
@@ -331,9 +361,13 @@ def check_faults(scenario: Scenario, vehicle_file: str) -> None:
 
 
 # ----------------------------------------------------------------------------- processes
-def node_command(spec: NodeSpec) -> list[str]:
+def node_command(spec: NodeSpec, round_ns: int = 0) -> list[str]:
     """The command of a node's console script: beside this interpreter or this script (a venv
-    or a colcon install), else on PATH, else ``python -c`` running its class."""
+    or a colcon install), else on PATH, else ``python -c`` running its class. With
+    ``round_ns`` (a lockstep participant): ``python -m vortex_sim.lockstep <executable>
+    <round_ns>``, the same node with the rounds attached."""
+    if round_ns:
+        return [sys.executable, "-m", "vortex_sim.lockstep", spec.executable, str(round_ns)]
     for d in (Path(sys.argv[0]).resolve().parent, Path(sys.executable).parent):
         exe = d / spec.executable
         if exe.is_file() and os.access(exe, os.X_OK):
@@ -362,7 +396,8 @@ def _state(pid: int) -> str:
 
 
 def run_processes(nodes: Sequence[NodeSpec], params_file: Path, env: dict[str, str],
-                  run_dir: Path, stop: StopFlag, stopped: set[str] | None = None
+                  run_dir: Path, stop: StopFlag, stopped: set[str] | None = None,
+                  rounds: dict[str, int] | None = None
                   ) -> tuple[int, str | None, str, list[str], list[str]]:
     """Start every node as a process, wait for the simulator to finish, stop the rest.
 
@@ -371,9 +406,11 @@ def run_processes(nodes: Sequence[NodeSpec], params_file: Path, env: dict[str, s
     any other node that dies stops the run.
 
     Returns (exit code, failed node, reason, killed nodes, respawns as "node (exit code)");
-    ``stopped`` gets the nodes found stopped (SIGSTOP, state T) when the run ended.
+    ``stopped`` gets the nodes found stopped (SIGSTOP, state T) when the run ended; ``rounds``
+    maps the lockstep participants to the round period [ns] (:func:`node_command`).
     """
     stopped = set() if stopped is None else stopped
+    rounds = rounds or {}
     logs = run_dir / "logs"
     procs: dict[str, subprocess.Popen] = {}
     specs = {spec.name: spec for spec in nodes}
@@ -381,7 +418,8 @@ def run_processes(nodes: Sequence[NodeSpec], params_file: Path, env: dict[str, s
     code, failed, reason = 0, None, ""
     try:
         for spec in nodes:
-            procs[spec.name] = start_node(spec, params_file, env, logs)
+            procs[spec.name] = start_node(spec, params_file, env, logs,
+                                          round_ns=rounds.get(spec.name, 0))
         while True:
             if stop.set:
                 code, reason = EXIT_INTERRUPTED, "interrupted"
@@ -395,7 +433,8 @@ def run_processes(nodes: Sequence[NodeSpec], params_file: Path, env: dict[str, s
                     print(f"{PROG}: node '{n}' exited with code {rc}: respawning it",
                           file=sys.stderr, flush=True)
                     respawned.append(f"{n} (exit code {rc})")
-                    procs[n] = start_node(specs[n], params_file, env, logs, append=True)
+                    procs[n] = start_node(specs[n], params_file, env, logs, append=True,
+                                          round_ns=rounds.get(n, 0))
                     dead.remove((n, rc))
             if dead:
                 failed, rc = dead[0]
@@ -422,13 +461,13 @@ def run_processes(nodes: Sequence[NodeSpec], params_file: Path, env: dict[str, s
 
 
 def start_node(spec: NodeSpec, params_file: Path, env: dict[str, str], logs: Path,
-               append: bool = False) -> subprocess.Popen:
+               append: bool = False, round_ns: int = 0) -> subprocess.Popen:
     """Start a node's console script in a session of its own (a Ctrl-C in the terminal reaches
     vortex-sil only, which stops the nodes in order); output to ``logs/<node>.log`` (appended
     to when respawned), the simulator's progress lines to this terminal."""
     logs.mkdir(exist_ok=True)
     with open(logs / f"{spec.name}.log", "ab" if append else "wb") as log:
-        cmd = node_command(spec) + ["--ros-args", "--params-file", str(params_file),
+        cmd = node_command(spec, round_ns) + ["--ros-args", "--params-file", str(params_file),
                                     *namespace_args(env)]
         return subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL,
                                 stdout=None if spec.name == "simulator" else log, stderr=log,
@@ -609,10 +648,13 @@ def remove_unused_shm(shm: Path = Path("/dev/shm")) -> list[str]:
 # ----------------------------------------------------------------------------- composed
 def run_composed(nodes: Sequence[NodeSpec], params_file: Path, env: dict[str, str],
                  stop: StopFlag, watch: dict[str, subprocess.Popen] | None = None,
+                 rounds: dict[str, int] | None = None,
                  ) -> tuple[int, str | None, str, dict[str, dict[str, Any]]]:
     """Every node in this process on one executor; the processes in ``watch`` (the recorder)
-    must stay alive meanwhile. Returns (code, failed, reason, stats)."""
+    must stay alive meanwhile; ``rounds`` as for :func:`run_processes`. Returns (code, failed,
+    reason, stats)."""
     watch = watch or {}
+    rounds = rounds or {}
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
@@ -632,8 +674,11 @@ def run_composed(nodes: Sequence[NodeSpec], params_file: Path, env: dict[str, st
     try:
         for spec in nodes:
             try:
-                built.append(spec.node_class()(context=context, bus=bus,
-                                               namespace=env.get(NAMESPACE_VAR, "/")))
+                cls = spec.node_class()
+                if spec.name in rounds:
+                    cls = member_class(cls, spec.name, rounds[spec.name])
+                built.append(cls(context=context, bus=bus,
+                                 namespace=env.get(NAMESPACE_VAR, "/")))
             except ValueError as exc:
                 return 2, spec.name, f"node '{spec.name}': {exc}", stats
         executor = make_executor(context=context)
@@ -680,6 +725,8 @@ def run_sil(scenario: Scenario, *, bag: Path | None = None, real_time: bool = Fa
                             topics=topics, nodes=nodes, composed=composed, run_dir=run_dir,
                             namespace=namespace)
     check_parameters(params, nodes, scenario.source)
+    round_ns = lockstep_round_ns(params)
+    rounds = {n: round_ns for n in lockstep_participants(nodes, real_time)} if round_ns else {}
     check_faults(scenario, params["simulator"]["ros__parameters"]["vehicle_file"])
     params_file = run_dir / "params.yaml"
     # (rcl's params-file parser refuses YAML aliases, which a shared object would produce)
@@ -699,13 +746,15 @@ def run_sil(scenario: Scenario, *, bag: Path | None = None, real_time: bool = Fa
                      for n in nodes if n.name == "recorder"}
             try:
                 code, failed, reason, stats = run_composed(
-                    [n for n in nodes if n.name != "recorder"], params_file, env, stop, procs)
+                    [n for n in nodes if n.name != "recorder"], params_file, env, stop, procs,
+                    rounds)
             finally:
                 killed = _stop_all(procs)
             respawned = []
         else:
             code, failed, reason, killed, respawned = run_processes(nodes, params_file, env,
-                                                                    run_dir, stop, stopped)
+                                                                    run_dir, stop, stopped,
+                                                                    rounds)
             stats = {}
         for f in sorted((run_dir / "stats").glob("*.json")):
             try:

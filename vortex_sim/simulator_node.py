@@ -68,6 +68,12 @@ SIMULATOR_PARAMS = (
     Param("stall_timeout_s", 10.0, "lockstep: give up if no forces answer a step within this "
           "long [s wall]", low=0.1, high=600.0),
     Param("progress", False, "print progress (sim time, real-time factor) every 5 s on stdout"),
+    Param("lockstep_round_s", 0.0, "lockstep: hold a round of the supervisor and the "
+          "perception emulator (vortex_sim.lockstep) at each multiple of this much sim time, "
+          "before the chain answers that step's odometry (vortex-sil sets it for a mission); "
+          "0: no rounds [s]", low=0.0, high=60.0),
+    Param("lockstep_participants", "", "lockstep rounds: the nodes taking part, "
+          "comma-separated (vortex-sil sets them)"),
     Param("recorder_lag_s", 0.0, "lockstep: hold the next step while the recorder's "
           "/recorder/progress is more than this much sim time behind (until it is within half "
           "of it), and at the end wait until it has caught up, so that no queue towards a "
@@ -154,6 +160,18 @@ class SimulatorNode(VortexNode):
         self.subscribe(C.FORCES, self.on_forces, raw=True, latest=not self.lockstep)
         self.mission_state = ""
         self.subscribe(C.MISSION_STATE, self.on_mission_state)
+        self.rounds = None
+        if self.lockstep and p["lockstep_round_s"] > 0.0:
+            from .lockstep import Rounds
+            round_ns = int(round(p["lockstep_round_s"] * NS / self.step_ns)) * self.step_ns
+            if round_ns <= 0:
+                raise ParameterError("lockstep_round_s: shorter than half a step")
+            try:
+                self.rounds = Rounds(self, round_ns, [n.strip() for n in
+                                                      p["lockstep_participants"].split(",")
+                                                      if n.strip()])
+            except ValueError as exc:
+                raise ParameterError(str(exc)) from None
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         if p["real_time"]:
             self.create_timer(p["step_s"], self.on_real_time_tick, clock=steady)
@@ -193,6 +211,8 @@ class SimulatorNode(VortexNode):
         self.sent_wall = time.perf_counter_ns()
         self.odometry_times.add(t, self.sent_wall)
         self.publish(self.pub_odom, self.odom_encoder.encode(t, x[:6], x[6:12]))
+        if self.rounds is not None:
+            self.rounds.begin(t)            # the chain answers once the round is over
 
     def publish_due_clock(self) -> None:
         if self.clock_due is not None:
@@ -218,15 +238,17 @@ class SimulatorNode(VortexNode):
                 self.finish(f"at the last waypoint since t = {self.t_arrived_ns / NS:.2f} s")
 
     def on_mission_state(self, msg) -> None:
-        """A mission run ends settle_s after the mission does (the state arrives asynchronously to
-        the lockstep, so a mission run's length may vary by a step or two)."""
+        """A mission run ends settle_s after the mission does (with lockstep rounds the state
+        comes within the round of its step; without them it arrives asynchronously to the
+        lockstep, so the run's length may vary by a step or two)."""
         state = self.decode("mission state", mission_state_from_msg, msg)
-        if state is None:
-            return
-        self.mission_state = state
-        if self.t_arrived_ns is None and (state == "MissionComplete"
-                                          or state.startswith("MissionFailed")):
-            self.t_arrived_ns = self.t_ns
+        if state is not None:
+            self.mission_state = state
+            if self.t_arrived_ns is None and (state == "MissionComplete"
+                                              or state.startswith("MissionFailed")):
+                self.t_arrived_ns = self.t_ns
+        if self.rounds is not None:
+            self.rounds.check()             # (a count the round may wait for)
 
     def finish(self, why: str) -> None:
         if self.done:
@@ -323,8 +345,13 @@ class SimulatorNode(VortexNode):
             self.publish_state()
         if self.waiting and now - self.wait_since > self.p["stall_timeout_s"]:
             self.stalled = f"lockstep stalled at t = {self.t_ns / NS:.2f} s"
-            self.fail(f"{self.stalled}: no thruster forces within "
-                      f"{self.p['stall_timeout_s']:g} s")
+            why = f"no thruster forces within {self.p['stall_timeout_s']:g} s"
+            if self.rounds is not None and self.rounds.active is not None:
+                t, phase = self.rounds.active
+                self.stalled += (f" in the supervisor's round, waiting for "
+                                 f"{self.rounds.waiting_for(t, phase)}")
+                why = f"the round did not end within {self.p['stall_timeout_s']:g} s"
+            self.fail(f"{self.stalled}: {why}")
         self.report(now)
 
     def on_real_time_tick(self) -> None:
@@ -401,6 +428,8 @@ class SimulatorNode(VortexNode):
                    stalled=self.stalled,
                    last_sent_ns=self.last_sent_ns if self.started else None,
                    mission_state=self.mission_state, thruster_faults=self.fired)
+        if self.rounds is not None:
+            out.update(self.rounds.stats())
         if self.latency_us.count:
             out["odometry_times"] = self.odometry_times.pairs()
             out["latency_us"] = self.latency_us.summary()
