@@ -45,7 +45,7 @@ def ros(request, monkeypatch):
 #: ``ros``; a new test in one of them is marked too). A SIL test elsewhere takes
 #: ``@pytest.mark.sil`` itself.
 SIL_FILES = {"test_sil.py", "test_sil_world.py", "test_supervisor_sil.py", "test_faults.py",
-             "test_thruster_failures.py", "test_report.py"}
+             "test_thruster_failures.py", "test_report.py", "test_sil_repeat.py"}
 #: Pure tests that take seconds each (whole in-process missions and closed-loop runs, a Dask
 #: cluster): marked ``slow``, left out of ``scripts/test --fast``.
 SLOW_FILES = {"test_mission_loop.py", "test_study.py", "test_closed_loop.py",
@@ -58,7 +58,7 @@ SLOW_FILES = {"test_mission_loop.py", "test_study.py", "test_closed_loop.py",
 #: a run beside it) or runs in real time; and "lockstep", the lockstep SIL runs of these files,
 #: which do neither. The pure tests go to whichever worker is free.
 LOCKSTEP_FILES = {"test_supervisor_sil.py", "test_thruster_failures.py", "test_report.py",
-                  "test_packaging.py"}
+                  "test_packaging.py", "test_sil_repeat.py"}
 #: ... but not these tests of them (they kill a process)
 NOT_LOCKSTEP = {"test_a_killed_mission_manager_is_respawned_and_resumes"}
 
