@@ -149,7 +149,7 @@ def test_an_obstacle_makes_it_slow_down_and_hold_and_the_mission_completes(tmp_p
     inside = np.array([in_zone(run.eta[i], truth[int(stamps[i])]) for i in k])
     assert inside.any()
     # the risk is this obstacle's: it began as the obstacle came into the zone (the risk
-    # manager runs on sim time outside the lockstep: a few steps late at most)
+    # manager judges the camera frames, at most a frame after the obstacle came in)
     (w0, w1), = windows
     first_inside = run.t[k[int(np.argmax(inside))]]
     assert abs(w0 - first_inside) <= 0.5, (w0, first_inside)

@@ -4,9 +4,10 @@ in a world with its perception emulator, wired in one deterministic loop.
 The same cores as the ROS graph of a mission scenario (vortex-sil): the mission, risk and
 control-mode managers tick at the camera rate on what the perception emulator sees; the path
 generator builds the stepwise path from the mission's waypoint lists; guidance, the control
-cycle, allocation and the 6-DOF plant run at the control rate. The graph runs the supervisor
-asynchronously to the control chain, so a SIL mission differs from this loop by a tick here and
-there; the loop is for fast tests and studies of the mission logic.
+cycle, allocation and the 6-DOF plant run at the control rate. In lockstep SIL the graph runs
+the supervisor in rounds at the same steps and in the same order (vortex_sim/lockstep.py), so a
+SIL mission has this loop's states at its times; the loop is for fast tests and studies of the
+mission logic.
 """
 from __future__ import annotations
 

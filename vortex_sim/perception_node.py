@@ -3,8 +3,9 @@ bearing and the world's ground truth out (:mod:`vortex_sim.perception`).
 
 A camera frame is taken at each odometry whose stamp is a multiple of the camera period (the
 first stamp at or after it, should the odometry not fall on it) and stamped like that
-odometry, so a SIL bag is the same from run to run. The node is not part of the lockstep
-chain: nothing waits for it.
+odometry, so a SIL bag is the same from run to run. In lockstep SIL, vortex-sil makes it a
+participant of the rounds (vortex_sim/lockstep.py): it takes its odometry in phase 1 of each
+round, and the simulator waits for what it publishes to be taken.
 """
 from __future__ import annotations
 

@@ -5,7 +5,9 @@ waits for the thruster forces that answer it before it integrates to step k+1. T
 guidance -> controller -> allocator answers each odometry exactly once, so the run is
 deterministic and as fast as the hops allow. The wait is event-driven (the forces callback
 advances the simulation), so the same node works alone in its process or composed with the
-others in one executor. Real time: a steady timer steps the plant every period with the
+others in one executor. In a mission (``lockstep_round_s``), the supervisor and the perception
+emulator run in rounds the simulator holds before the chain answers a round step's odometry
+(vortex_sim/lockstep.py). Real time: a steady timer steps the plant every period with the
 latest forces, and the odometry -> forces latency is measured.
 """
 from __future__ import annotations
