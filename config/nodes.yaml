@@ -145,3 +145,5 @@
     stall_timeout_s: 10.0           # [s wall]
     progress: false                 # progress lines on stdout every 5 s
     recorder_lag_s: 0.0             # lockstep: wait for a recorder this far behind [s]; 0: none
+    lockstep_round_s: 0.0           # lockstep: supervisor rounds this often [s]; 0: none (vortex-sil sets it for a mission)
+    lockstep_participants: ""       # ... the nodes in them (vortex-sil sets them)

@@ -402,7 +402,9 @@ TOPICS_BY_NAME: dict[str, Topic] = {t.name: t for t in TOPICS}
 #: supervisor and the perception emulator exchange (vortex_sim.lockstep.COUNTED).
 LOCKSTEP_PARTICIPANTS = ("perception", "risk_manager", "mission_manager",
                          "control_mode_manager", "path_generator", "guidance")
-LOCKSTEP_TICK = Topic("sil/lockstep/tick", "std_msgs/msg/String", QOS_STREAM,
+#: The ticks are latched, so that a participant that restarts (a respawned mission manager)
+#: gets the one under way; each tick's node reports before the next tick is sent.
+LOCKSTEP_TICK = Topic("sil/lockstep/tick", "std_msgs/msg/String", QOS_STATE,
                       "up to 3 per round (a round at each multiple of the round period)", "-",
                       "ns", "'<t_ns> <phase>': phase 1 the camera frame, 2 the timers, 3 the "
                       "release of the held odometry t to the guidance", "simulator",

@@ -271,6 +271,7 @@ class Rounds:
         self.last_begun = -1
         self.rounds = 0
         self.degraded: str | None = None
+        self.restarted: dict[str, int] = {}      # participant -> the round it restarted in
         self.wait_s = 0.0
         self._t0 = 0.0
         self.pub = node.publisher(C.LOCKSTEP_TICK)
@@ -303,8 +304,10 @@ class Rounds:
                 self.node.get_logger().warning(
                     f"lockstep rounds: {self.degraded}; from here on the rounds wait for the "
                     "phases only, not for the counts (this run does not repeat)")
+            # it cannot have the odometry of the round under way (sent before it was there)
+            self.restarted[name] = self.active[0] if self.active is not None else self.last_begun
             if self.active is not None and self.active[1] > PHASE_SYNC:
-                self._tick(*self.active)        # the new one may have missed the tick
+                self._tick(*self.active)        # the tick under way, latched for the new one
         self.check()
 
     def _tick(self, t_ns: int, phase: int) -> None:
@@ -337,7 +340,8 @@ class Rounds:
             return f"the first report of {', '.join(missing)}"
         if phase == PHASE_SYNC:
             behind = [p for p, r in self.reports.items()
-                      if r["odometry"] is not None and r["odometry"] < t]
+                      if r["odometry"] is not None and r["odometry"] < t
+                      and self.restarted.get(p, -1) < t]
             if behind:
                 return f"the odometry at t = {t / NS:.2f} s in {', '.join(behind)}"
         else:
