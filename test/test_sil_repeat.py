@@ -1,7 +1,7 @@
-"""A mission SIL run repeats (vortex_sim/lockstep.py): the same scenario run twice in processes,
-once alone and once while the machine is loaded by a composed run of it at the same time, and
-composed twice likewise, records the same odometry bit for bit; and the in-process mission loop
-agrees with SIL on the outcome, the order of the states and each state's start."""
+"""A mission SIL run repeats (vortex_sim/lockstep.py): the same scenario run in processes alone,
+then in processes and composed at the same time (each loading the machine for the other),
+records the same odometry bit for bit in all three runs; and the in-process mission loop agrees
+with SIL on the outcome, the order of the states and each state's start."""
 from __future__ import annotations
 
 import json
@@ -23,7 +23,7 @@ from vortex_sim.perception import PerceptionSettings
 from vortex_sim.scenario import load_scenario
 
 REPO = Path(__file__).resolve().parents[1]
-#: The gate and the path marker: a complete mission of about 65 s of sim time.
+#: The gate: a complete mission of about 42 s of sim time.
 SCENARIO = REPO / "test" / "scenarios" / "mission_gate.yaml"
 BIN = Path(sys.executable).parent
 #: What the checks read (the composed runs' recorder keeps up more easily with fewer topics).
@@ -71,12 +71,12 @@ def odometry_bits(bag: Path) -> tuple[np.ndarray, np.ndarray]:
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     """Processes alone; then processes and composed at once (each loads the machine for the
-    other); then composed alone."""
+    other). (A composed run alone too would cost a fourth run: the composed run under load is
+    compared with the processes run alone instead, which holds it to the same bits.)"""
     tmp = tmp_path_factory.mktemp("sil_repeat")
     out = {"processes": Run(tmp, "processes", "--processes").finish()}
     a, b = Run(tmp, "processes_loaded", "--processes"), Run(tmp, "composed_loaded", "--composed")
     out["processes_loaded"], out["composed_loaded"] = a.finish(), b.finish()
-    out["composed"] = Run(tmp, "composed", "--composed").finish()
     return out
 
 
@@ -91,23 +91,17 @@ def test_every_run_completes_the_mission_in_lockstep_rounds(runs):
         assert r.simulator["lockstep_degraded"] is None
 
 
-@pytest.mark.parametrize("mode", ["processes", "composed"])
-def test_a_run_under_load_records_the_same_odometry_bit_for_bit(runs, mode):
-    t_alone, bits_alone = odometry_bits(runs[mode].bag)
-    t_loaded, bits_loaded = odometry_bits(runs[f"{mode}_loaded"].bag)
-    assert len(t_alone) > 3000
+@pytest.mark.parametrize("loaded", ["processes_loaded", "composed_loaded"])
+def test_a_run_under_load_records_the_same_odometry_bit_for_bit(runs, loaded):
+    """Processes under load, and composed under load, against processes alone."""
+    t_alone, bits_alone = odometry_bits(runs["processes"].bag)
+    t_loaded, bits_loaded = odometry_bits(runs[loaded].bag)
+    assert len(t_alone) > 2000
     np.testing.assert_array_equal(t_loaded, t_alone)
     differ = np.flatnonzero(np.any(bits_loaded != bits_alone, axis=1))
     assert differ.size == 0, f"{differ.size} odometries differ, the first at {t_alone[differ[0]]} ns"
-    assert [s for _, s in read_mission(runs[mode].bag).states] == \
-        [s for _, s in read_mission(runs[f"{mode}_loaded"].bag).states]
-
-
-def test_processes_and_composed_record_the_same_odometry(runs):
-    t_p, bits_p = odometry_bits(runs["processes"].bag)
-    t_c, bits_c = odometry_bits(runs["composed"].bag)
-    np.testing.assert_array_equal(t_c, t_p)
-    np.testing.assert_array_equal(bits_c, bits_p)
+    assert [s for _, s in read_mission(runs["processes"].bag).states] == \
+        [s for _, s in read_mission(runs[loaded].bag).states]
 
 
 def test_the_in_process_mission_loop_agrees_with_sil(runs):

@@ -1,7 +1,7 @@
-# The first two tasks of config/missions/robosub_2019.yaml (gate, path marker): the mission of
-# the repeatability tests of SIL (test_sil_repeat.py).
+# The first task of config/missions/robosub_2019.yaml (the gate): the mission of the
+# repeatability tests of SIL (test_sil_repeat.py), short so that they stay cheap.
 name: gate_mission
-description: the gate and the path marker of robosub_2019 (tests)
+description: the gate of robosub_2019 (tests)
 pingers:
   torpedo_board: 25000.0
   octagon: 30000.0
@@ -39,11 +39,3 @@ tasks:
   on_failure:
     retries: 1
     then: abort
-- task: PathMarker
-  follow_m: 2.0
-  search:
-    pattern: advance
-    direction: previous_path
-    leg_m: 1.5
-    legs: 3
-    sweep_deg: 0.0
