@@ -153,10 +153,12 @@ class LockstepMember:
                 self._ls_held_odometry.append((callback, msg, t))
             else:
                 callback(msg)
-            if t > self._ls_odometry_ns:
+            if t >= self._ls_odometry_ns:
                 self._ls_odometry_ns = t
                 if t % round_ns == 0:
-                    self._ls_report()          # phase 0: this node has the round's odometry
+                    # phase 0: this node has the round's odometry (again for each resent first
+                    # step: its matched readers may have grown since)
+                    self._ls_report()
         return on_odometry
 
     def _ls_wrap_counted(self, name: str, callback: Callable) -> Callable:
@@ -222,9 +224,23 @@ class LockstepMember:
                   "odometry": self._ls_odometry_ns if self._ls_reads_odometry else None,
                   "done": self._ls_done,
                   "pub": {k: v for k, v in self.published.items() if k in COUNTED},
+                  "matched": self._ls_matched(),
                   "recv": {k: self.received.get(k, 0) for k in sorted(self._ls_subscribed)}}
         self._ls_reports += 1
         self.publish(self._ls_pub, String(data=json.dumps(report, separators=(",", ":"))))
+
+    def _ls_matched(self) -> dict[str, int]:
+        """Readers matched by each writer of a counted stream topic that goes over DDS: a
+        stream is volatile, so what is sent before a reader matched never reaches it (the
+        first round waits until every reader has matched)."""
+        out = {}
+        for pub, name in self._pub_names.items():
+            if name not in COUNTED or C.topic(name).is_state:
+                continue
+            if self.bus is not None and self.bus.serves(C.topic(name)):
+                continue                       # composed: the process's bus delivers it
+            out[name] = pub.get_subscription_count()
+        return out
 
     def stats(self) -> dict:
         out = super().stats()
@@ -339,6 +355,12 @@ class Rounds:
         if missing:
             return f"the first report of {', '.join(missing)}"
         if phase == PHASE_SYNC:
+            wanted = getattr(self.node, "wanted", {})
+            for p, r in self.reports.items():
+                for topic, n in r.get("matched", {}).items():
+                    if n < wanted.get(topic, 0):
+                        return (f"{p}'s {topic} to match its readers ({n} of "
+                                f"{wanted[topic]})")
             behind = [p for p, r in self.reports.items()
                       if r["odometry"] is not None and r["odometry"] < t
                       and self.restarted.get(p, -1) < t]
