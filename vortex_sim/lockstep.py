@@ -355,7 +355,9 @@ class Rounds:
         if missing:
             return f"the first report of {', '.join(missing)}"
         if phase == PHASE_SYNC:
-            wanted = getattr(self.node, "wanted", {})
+            # (the first round only: later a reader may come and go, a respawned one, and the
+            # writer would report again only with the next round's odometry)
+            wanted = getattr(self.node, "wanted", {}) if self.rounds == 0 else {}
             for p, r in self.reports.items():
                 for topic, n in r.get("matched", {}).items():
                     if n < wanted.get(topic, 0):
