@@ -60,7 +60,7 @@ def ros(request, monkeypatch):
 #: ``ros``; a new test in one of them is marked too). A SIL test elsewhere takes
 #: ``@pytest.mark.sil`` itself.
 SIL_FILES = {"test_sil.py", "test_sil_world.py", "test_supervisor_sil.py", "test_faults.py",
-             "test_thruster_failures.py", "test_report.py"}
+             "test_thruster_failures.py", "test_report.py", "test_sil_repeat.py"}
 #: Pure tests that take seconds each (whole in-process missions and closed-loop runs, a Dask
 #: cluster): marked ``slow``, left out of ``scripts/test --fast``.
 SLOW_FILES = {"test_mission_loop.py", "test_study.py", "test_closed_loop.py",
@@ -76,7 +76,7 @@ SLOW_FILES = {"test_mission_loop.py", "test_study.py", "test_closed_loop.py",
 #: once; those groups and the pure tests go to whichever worker is free. The "ros" group is
 #: the longest: a worker starts on it first (xdist schedules the biggest groups first).
 LOCKSTEP_FILES = {"test_supervisor_sil.py", "test_thruster_failures.py", "test_report.py",
-                  "test_packaging.py"}
+                  "test_packaging.py", "test_sil_repeat.py"}
 #: ... but not these tests of them (they kill a process)
 NOT_LOCKSTEP = {"test_a_killed_mission_manager_is_respawned_and_resumes"}
 #: ... and these tests of other files (runs that are not disturbed, nor check /dev/shm)
