@@ -51,7 +51,8 @@ from . import objective as store
 from .geometry import in_front_sector
 from .mission_file import Mission, Task
 from .objective import Objective
-from .planner import (PlanError, SEGMENT_COLUMNS, SegmentRecord, approach_plan, arrived, choose,
+from .planner import (PlanError, SEGMENT_COLUMNS, SegmentRecord, approach_plan, arrived,
+                      buildable, choose,
                       clear_route, gate_plan, heading_to, leg, next_active, path_marker_plan,
                       needed, out_of_the_way, segment_distances, unit)
 from .statecharts import (ABORTING, COMPLETE, FAILED, HOLD, IDLE, SEP, SURFACE, build,
@@ -540,9 +541,13 @@ class MissionManager:
     def _start_path(self, targets: np.ndarray, t: Task, mode: str = MANEUVER) -> None:
         o = self.o
         start = np.array(o.setpoint[:2]) if o.setpoint is not None else self._xy
+        targets, dropped = buildable(start, targets, self.lam)
+        if dropped:
+            self._log(f"{t.name}: {dropped} waypoint(s) left out: no C3 path through them "
+                      f"from here")
         o.generation += 1
         o.departure = [float(start[0]), float(start[1])]
-        o.targets = np.asarray(targets, dtype=float).reshape(-1, 2).tolist()
+        o.targets = targets.tolist()
         o.active = 0
         o.published = min(2, len(o.targets))
         o.acceptance, o.final_acceptance = t.acceptance_m, t.final_acceptance_m
@@ -573,12 +578,27 @@ class MissionManager:
             nxt = extend()
             if nxt is None:
                 break
-            for p in np.asarray(nxt, dtype=float).reshape(-1, 2):
+            nxt = np.asarray(nxt, dtype=float).reshape(-1, 2)
+            for k, p in enumerate(nxt):
+                if k < len(nxt) - 1 and not self._extends_buildably(p):
+                    continue        # a detour point the C3 path cannot take from here
                 o.targets.append([float(p[0]), float(p[1])])
         while o.published < min(o.active + 2, len(o.targets)):
             o.published += 1
             self._record_segment(o.published - 1)
             self._dirty = True
+
+    def _extends_buildably(self, p: np.ndarray) -> bool:
+        """Whether the path generator can build the path with ``p`` appended (see
+        :func:`~.planner.buildable`)."""
+        from vortex_guidance.path import PathError, check_waypoints
+        o = self.o
+        try:
+            check_waypoints(np.vstack([np.array([o.departure]), np.array(o.targets).reshape(-1, 2),
+                                       p[None, :]]), self.lam)
+        except PathError:
+            return False
+        return True
 
     def _reached(self, k: int) -> None:
         """Note the time segment k's target was reached in the segment table."""

@@ -286,6 +286,27 @@ def path_clearance(waypoints, lam: float, centres, need, per_segment: int = 24,
     return float(gap[:, k].min()), k
 
 
+def buildable(start, targets, lam: float) -> tuple[np.ndarray, int]:
+    """``targets`` (m, 2) less the intermediate waypoints the path generator could not build a
+    C3 path through from ``start`` (2,) (sec. 6.1.2: a waypoint a few centimetres past the
+    previous one, then a long turn, makes the tangent vanish for this lambda), and how many
+    were dropped. The last target is always kept (a single segment is a straight line)."""
+    from vortex_guidance.path import PathError, check_waypoints
+    pts = [np.asarray(start, dtype=float).reshape(2)] + [
+        np.asarray(q, dtype=float) for q in np.asarray(targets, dtype=float).reshape(-1, 2)]
+    dropped = 0
+    while len(pts) > 2:
+        try:
+            check_waypoints(np.array(pts), lam)
+            break
+        except PathError as exc:
+            k = exc.index if exc.index is not None else len(pts) - 2
+            k = min(max(int(k), 1), len(pts) - 2)     # neither the start nor the last target
+            del pts[k]
+            dropped += 1
+    return np.array(pts[1:]).reshape(-1, 2), dropped
+
+
 def out_of_the_way(points, centres, need, margin: float = 0.1) -> np.ndarray:
     """``points`` (m, 2), each moved radially out of every object's ``need`` circle it lies in
     (to ``margin`` beyond it): for waypoints that only set a direction, such as a search leg's

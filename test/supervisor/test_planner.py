@@ -103,3 +103,23 @@ def test_detour_round_an_object_the_leg_would_graze():
         is None                                              # passes it far enough
     assert detour(np.zeros(2), np.array([10.0, 0.0]), np.array([[12.0, 0.0]]),
                   np.array([1.5])) is None                   # beyond the end of the leg
+
+
+def test_buildable_leaves_out_a_waypoint_the_c3_path_cannot_take():
+    # (from a study run: a detour point 0.15 m past the start, then a 2.9 m leg turning away:
+    # the tangent of the first segment vanishes for lambda = 0.35)
+    from vortex_guidance.path import PathError, check_waypoints
+    from vortex_supervisor.planner import buildable
+    start = np.array([-5.1386, -9.3551])
+    targets = np.array([[-5.2326, -9.4655], [-7.4973, -11.21]])
+    with pytest.raises(PathError):
+        check_waypoints(np.vstack([start, targets]), 0.35)
+    kept, dropped = buildable(start, targets, 0.35)
+    assert dropped == 1
+    np.testing.assert_array_equal(kept, targets[1:])       # the last target is kept
+    check_waypoints(np.vstack([start, kept]), 0.35)         # and the path builds
+    # a path that builds is left as it is
+    fine = np.array([[2.0, 0.0], [4.0, 1.0], [6.0, 1.0]])
+    kept, dropped = buildable(np.zeros(2), fine, 0.35)
+    assert dropped == 0
+    np.testing.assert_array_equal(kept, fine)
