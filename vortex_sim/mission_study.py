@@ -108,6 +108,18 @@ def mission_metrics(scenario, result, wall_s: float) -> dict[str, Any]:
     }
 
 
+def error_metrics(scenario, exc: BaseException, wall_s: float) -> dict[str, Any]:
+    """The row of a mission run that raised (a fault of the code under study, which the study
+    records as a failed run and goes on): ``outcome`` names the error."""
+    why = " ".join(str(exc).split()) or type(exc).__name__
+    return {
+        "outcome": f"error: {type(exc).__name__}: {why}", "success": False, "collisions": [],
+        "collision_at_s": {}, "touched": [], "closest": {}, "risk_handlings": 0, "retries": 0,
+        "mission_time_s": None, "last_state": "error", "sim_s": math.nan,
+        "duration_s": float(scenario.duration), "wall_s": float(wall_s),
+    }
+
+
 def numeric(m: Mapping[str, Any]) -> dict[str, float | None]:
     """The numbers of a mission row for the study's CSV table."""
     out: dict[str, float | None] = {
@@ -123,7 +135,7 @@ def cause(m: Mapping[str, Any]) -> str:
     """Why a run failed, in a few words."""
     parts = []
     if m["outcome"] != SUCCESS_STATE:
-        parts.append(m["outcome"] if m["mission_time_s"] is not None
+        parts.append(m["outcome"] if m["mission_time_s"] is not None or m["last_state"] == "error"
                      else f"{m['outcome']} (in {m['last_state']})")
     for name in m["collisions"]:
         t = m["collision_at_s"].get(name)

@@ -321,11 +321,18 @@ def _run_mission(spec: RunSpec, rec) -> tuple[dict[str, float | None], np.ndarra
     import time
 
     from .mission_loop import run_mission_loop
-    from .mission_study import mission_metrics, numeric
+    from .mission_study import error_metrics, mission_metrics, numeric
     from .scenario import scenario_from_dict
     sc = scenario_from_dict(spec.scenario, spec.source)
     t0 = time.perf_counter()
-    r = run_mission_loop(sc)
+    try:
+        r = run_mission_loop(sc)
+    except ConfigError:
+        raise                                   # the scenario's fault: the study stops
+    except Exception as exc:                    # noqa: BLE001 - the run's: recorded, not fatal
+        m = error_metrics(sc, exc, time.perf_counter() - t0)
+        nums = {k: (math.nan if v is None else float(v)) for k, v in numeric(m).items()}
+        return nums, np.zeros((0, 2)), m
     m = mission_metrics(sc, r, time.perf_counter() - t0)
     np.savez_compressed(rec(".npz"), t=r.t, eta=r.eta, nu=r.nu, u_d=r.u_d, z_d=r.z_d)
     nums = {k: (math.nan if v is None else float(v)) for k, v in numeric(m).items()}
@@ -471,7 +478,7 @@ def write_figures(rows: Sequence[Mapping[str, Any]], out: Path) -> list[Path]:
         fig = Figure(figsize=(8, 6.5), constrained_layout=True)
         a = fig.subplots()
         for r in rs[:40]:
-            tr = np.array(r["track"])
+            tr = np.array(r["track"], dtype=float).reshape(-1, 2)   # (a run that raised: none)
             a.plot(tr[:, 1], tr[:, 0], lw=1, label=r["label"] if len(rs) <= 12 else None)
         for r in rs[:1]:
             if r.get("waypoints") is None:

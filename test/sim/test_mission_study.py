@@ -123,3 +123,22 @@ def test_an_unknown_run_label_is_refused(tmp_path, capsys):
     p = study_file(tmp_path, {"seeds": [1, 1]})
     assert main([str(p), "--run", "9 none heads", "--quiet"]) == 2
     assert "--run '9 none heads': no run of that label" in capsys.readouterr().err
+
+
+def test_a_run_that_raises_is_a_failed_run_and_the_study_goes_on(tmp_path, capsys, monkeypatch):
+    # a fault of the code under study (here: the loop raising, as a path the path generator
+    # refused once did) fails its run, named, and the other runs are still made
+    import vortex_sim.mission_loop as loop
+    from vortex_guidance.path import PathError
+    def flaky(scenario, *a, **k):
+        raise PathError("waypoint 1 (0, 0): the tangent p' of segment 0 vanishes")
+    monkeypatch.setattr(loop, "run_mission_loop", flaky)
+    p = study_file(tmp_path, {"seeds": [3, 4], "presets": ["none"], "coin_flips": ["heads"]})
+    out = tmp_path / "out"
+    # (the runs' worker processes are forked: they run the patched loop)
+    assert main([str(p), "--out", str(out), "--jobs", "1", "--quiet"]) == 0
+    for seed in (3, 4):
+        m = json.loads((out / "runs" / "courses" / f"{seed}_none_heads.json").read_text())["mission"]
+        assert not m["success"] and m["last_state"] == "error"
+        assert m["outcome"].startswith("error: PathError: waypoint 1")
+    assert "none: 0 of 2 runs succeeded" in capsys.readouterr().out
