@@ -400,6 +400,11 @@ class MissionManager:
             r, text = responses[c], f"{c}: {why}"
             if self.done:
                 break
+            if self.state == IDLE and r in (H.ABORT, H.HOLD_THEN_ABORT, H.HOLD):
+                # nothing runs yet to hold or abort (the robot waits for its start with no
+                # perception running): reported on /diagnostics, acted on once started
+                self._hold_t0.pop(c, None)
+                continue
             if r == H.SURFACE:
                 self._surface(text)
             elif r == H.ABORT or (r == H.HOLD_THEN_ABORT and self._t - self._hold_t0.setdefault(
