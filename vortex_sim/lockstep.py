@@ -387,9 +387,17 @@ class Rounds:
                         {k: self.node.received.get(k, 0) for k in self.own_counted}))
         for p, recv in readers:
             for topic, n in recv.items():
+                if not self._counted(topic):
+                    continue            # a writer outside the rounds (vortex-sil --outside-rounds)
                 if n != published[topic]:
                     return f"{p} has {n} of the {published[topic]} messages on {topic}"
         return None
+
+    def _counted(self, topic: str) -> bool:
+        """Whether every writer of ``topic`` takes part in the rounds (else its count is not
+        reported, and the topic is not waited for)."""
+        spec = C.TOPICS_BY_NAME.get(topic)
+        return spec is None or all(w in self.participants for w in spec.publishers)
 
     #: counted topics the simulator itself reads (its count is 0 until the first message)
     own_counted = frozenset({C.MISSION_STATE.name})

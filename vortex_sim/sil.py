@@ -180,7 +180,8 @@ class _NoAliases(yaml.SafeDumper):
 def sil_parameters(scenario: Scenario, *, real_time: bool, duration: float | None,
                    bag: Path | None, topics: Sequence[str] | None,
                    nodes: Sequence[NodeSpec], composed: bool = False,
-                   run_dir: Path | None = None, namespace: str = "/") -> dict[str, Any]:
+                   run_dir: Path | None = None, namespace: str = "/",
+                   outside: Sequence[str] = ()) -> dict[str, Any]:
     """The ROS 2 params-file mapping of a run: config/nodes.yaml (the nodes' run-time
     parameters), the scenario's tuning (config/tuning.yaml with the scenario's overrides), sim
     time everywhere but in the simulator, and the scenario for the simulator and the waypoint
@@ -220,7 +221,7 @@ def sil_parameters(scenario: Scenario, *, real_time: bool, duration: float | Non
             "topics", [t.name for t in C.TOPICS]) if C.topic(t).publisher != "perception"]
     sim = out["simulator"]["ros__parameters"]
     expected = C.expected_subscribers(dds_readers, recorded)
-    participants = lockstep_participants(nodes, real_time)
+    participants = lockstep_participants(nodes, real_time, outside)
     if participants:
         # the supervisor and the perception emulator in lockstep (vortex_sim.lockstep)
         periods = [1.0 / (scenario.perception.camera_rate_hz if scenario.perception is not None
@@ -231,7 +232,8 @@ def sil_parameters(scenario: Scenario, *, real_time: bool, duration: float | Non
         step_ns = int(round(scenario.tuning.dt * 1e9))
         sim.update(lockstep_round_s=round_period_ns(step_ns, periods) / 1e9,
                    lockstep_participants=",".join(participants))
-        tick_readers = [n for n in C.LOCKSTEP_TICK.subscribers if n in dds_readers]
+        tick_readers = [n for n in C.LOCKSTEP_TICK.subscribers
+                        if n in dds_readers and n in participants]
         if tick_readers:
             expected[C.LOCKSTEP_TICK.name] = len(tick_readers)
     sim.update(scenario_file=scenario.source, step_s=scenario.tuning.dt, real_time=real_time,
@@ -278,14 +280,16 @@ def sil_parameters(scenario: Scenario, *, real_time: bool, duration: float | Non
     return out
 
 
-def lockstep_participants(nodes: Sequence[NodeSpec], real_time: bool) -> list[str]:
+def lockstep_participants(nodes: Sequence[NodeSpec], real_time: bool,
+                          outside: Sequence[str] = ()) -> list[str]:
     """The nodes that take part in the lockstep rounds (vortex_sim.lockstep): in lockstep
     only, and only in a mission's graph (the supervisor and the perception emulator run
-    there); none otherwise."""
+    there); none otherwise. ``outside``: nodes left out (they run on sim time as on the robot,
+    so that one can be stopped without stopping the simulation; the run does not repeat)."""
     names = [n.name for n in nodes]
     if real_time or "mission_manager" not in names:
         return []
-    return [n for n in names if n in C.LOCKSTEP_PARTICIPANTS]
+    return [n for n in names if n in C.LOCKSTEP_PARTICIPANTS and n not in outside]
 
 
 def lockstep_round_ns(params: dict[str, Any]) -> int:
@@ -698,7 +702,7 @@ def run_composed(nodes: Sequence[NodeSpec], params_file: Path, env: dict[str, st
 def run_sil(scenario: Scenario, *, bag: Path | None = None, real_time: bool = False,
             composed: bool = False, duration: float | None = None,
             topics: Sequence[str] | None = None, run_dir: Path | None = None,
-            namespace: str = "/") -> SilResult:
+            namespace: str = "/", outside: Sequence[str] = ()) -> SilResult:
     """Run ``scenario`` on the graph; record to ``bag`` if given; every node in ``namespace``
     (the topics are relative: ``/manta/odometry``). See the module docstring."""
     namespace = C.check_namespace(namespace)
@@ -707,10 +711,11 @@ def run_sil(scenario: Scenario, *, bag: Path | None = None, real_time: bool = Fa
     nodes = graph_nodes(bag is not None, scenario.world is not None, scenario.mission is not None)
     params = sil_parameters(scenario, real_time=real_time, duration=duration, bag=bag,
                             topics=topics, nodes=nodes, composed=composed, run_dir=run_dir,
-                            namespace=namespace)
+                            namespace=namespace, outside=outside)
     check_parameters(params, nodes, scenario.source)
     round_ns = lockstep_round_ns(params)
-    rounds = {n: round_ns for n in lockstep_participants(nodes, real_time)} if round_ns else {}
+    rounds = {n: round_ns for n in lockstep_participants(nodes, real_time, outside)} \
+        if round_ns else {}
     check_faults(scenario, params["simulator"]["ros__parameters"]["vehicle_file"])
     params_file = run_dir / "params.yaml"
     # (rcl's params-file parser refuses YAML aliases, which a shared object would produce)
@@ -844,6 +849,10 @@ def main_args(argv: Sequence[str] | None) -> int:
     parser.add_argument("--json", metavar="FILE", help="write the summary metrics here")
     parser.add_argument("--figure", metavar="FILE.png", help="draw the run's summary figure "
                         "(map, path errors, heading, speed, depth, thruster forces)")
+    parser.add_argument("--outside-rounds", action="append", default=[], metavar="NODE",
+                        help="leave NODE (e.g. risk_manager) out of a mission's lockstep "
+                             "rounds: it runs on sim time as on the robot, so that stopping it "
+                             "does not stop the simulation (the run does not repeat)")
     parser.add_argument("--keep-run-dir", action="store_true",
                         help="keep the run directory (params, logs, stats) and print its path")
     args = parser.parse_args(argv)
@@ -854,6 +863,10 @@ def main_args(argv: Sequence[str] | None) -> int:
             C.topic(t)
         if not args.record:
             raise ValueError("--topics: only with --record")
+    for n in args.outside_rounds:
+        if n not in C.LOCKSTEP_PARTICIPANTS:
+            raise ValueError(f"--outside-rounds: {n!r} is not one of "
+                             f"{', '.join(C.LOCKSTEP_PARTICIPANTS)}")
     if args.figure and not args.figure.endswith(".png"):
         raise ValueError(f"--figure: '{args.figure}' should end in .png")
     if args.record and not args.record.endswith(".mcap"):
@@ -872,7 +885,7 @@ def main_args(argv: Sequence[str] | None) -> int:
     try:
         result = run_sil(scenario, bag=bag, real_time=args.real_time, composed=args.composed,
                          duration=args.duration, topics=args.topics, run_dir=run_dir,
-                         namespace=args.namespace)
+                         namespace=args.namespace, outside=args.outside_rounds)
     except ValueError:                     # refused before anything started
         shutil.rmtree(run_dir, ignore_errors=True)
         raise

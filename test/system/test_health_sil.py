@@ -20,6 +20,7 @@ from rclpy.serialization import deserialize_message
 from missionutil import approaches
 from rosutil import domain_for, processes_in_domain
 from test_supervisor_sil import SCENARIOS, Mission
+from vortex_common.control_modes import ControlMode
 from vortex_msgs_py import contract as C
 
 pytestmark = [pytest.mark.sil, pytest.mark.ros, pytest.mark.slow]
@@ -125,6 +126,9 @@ def stopped(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("risk_stopped")
     return Mission(SCENARIOS / "octagon_leg_obstacle.yaml", tmp,
                    domain_for("health::risk_stopped"), "--processes", *TOPICS,
+                   # (in the mission's lockstep rounds a stopped risk manager would stop the
+                   # simulation too: left out of them, it runs on sim time as on the robot)
+                   "--outside-rounds", "risk_manager",
                    # the first leg towards the octagon's pinger (added at about 15.4 s): the
                    # ROV comes into the danger zone of a vehicle that goes on at about 31 s
                    kill_when=stop_risk_manager_when("Transition3_SearchForTarget", 15.0))
@@ -153,7 +157,7 @@ def test_a_stopped_risk_manager_makes_the_vehicle_hold_and_the_obstacle_stays_cl
     # counted as a risk within the timeout: 1 s of sim time and 0.5 s of wall time with nothing
     # from it (at the run's mean speed, twice: the speed varies within a run), and a tick
     rtf = real_time_factor(stopped.stdout)
-    risk_dp = [t for t, m in stopped.mission.modes if m == C.MODE_RISK_DP and a < t < b]
+    risk_dp = [t for t, m in stopped.mission.modes if m == ControlMode.RISK_DP and a < t < b]
     assert risk_dp and risk_dp[0] - a <= 1.0 + rtf, (a, rtf, stopped.mission.modes)
     # it held: stopped (the RISK_DP ramp: 1.5 s) until the risk manager answered again
     speed = np.hypot(stopped.nu[:, 0], stopped.nu[:, 1])
