@@ -126,8 +126,11 @@ def leaked_shm(before: set[str], wait: float = 2.0) -> set[str]:
     end = time.monotonic() + wait
     while True:
         new = shm_files() - before
+        # (semaphores are neither mapped nor open; fastrtps_port<N> are the SHM transport's
+        # port segments, which Fast DDS leaves by design and reclaims in the next participant
+        # on that port: a run beside this one, on the other test worker, makes them too)
         leaked = {n for n in new if n not in _mapped_shm()
-                  and not n.startswith("sem.")}  # semaphores are neither mapped nor open
+                  and not n.startswith(("sem.", "fastrtps_port"))}
         if not new or time.monotonic() > end:
             return leaked
         if not leaked and not (new - _mapped_shm()):
