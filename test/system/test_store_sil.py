@@ -1,10 +1,11 @@
 """A mission manager that cannot crash-loop on its objective store (issue 19, item 3), in SIL: the
-store damaged mid-mission (bytes overwritten, cut in half, a field of the wrong type, a folder
-in its place, its folder made unwritable), then the mission manager killed. The respawned one
-never exits: an unreadable store is set aside and the mission ends safely (hold, surface,
-'MissionFailed: <reason naming the file>'); an unwritable one is resumed from and the mission
-goes on, unpersisted. Both are on /diagnostics (recorded) and in the node's log. Each damage
-is made in the first task (the mission ends there either way), with a light recording."""
+store damaged mid-mission (bytes overwritten, or its folder made unwritable), then the mission
+manager killed. The respawned one never exits: an unreadable store is set aside and the mission
+ends safely (hold, surface, 'MissionFailed: <reason naming the file>'); an unwritable one is
+resumed from and the mission goes on, unpersisted. Both are on /diagnostics (recorded) and in
+the node's log. The other ways a store is unreadable (cut in half, a field of the wrong type, a
+folder in its place) take the same path from the store's reason on: each reason is checked
+against the store itself in test_objective.py."""
 from __future__ import annotations
 
 import json
@@ -34,21 +35,6 @@ def overwrite(p: Path) -> None:
     data = bytearray(p.read_bytes())
     data[10:40] = b"\xff" * 30
     p.write_bytes(bytes(data))
-
-
-def cut_in_half(p: Path) -> None:
-    p.write_bytes(p.read_bytes()[: p.stat().st_size // 2])
-
-
-def wrong_type(p: Path) -> None:
-    data = json.loads(p.read_text())
-    data["targets"] = "the gate"
-    p.write_text(json.dumps(data))
-
-
-def folder_in_place(p: Path) -> None:
-    p.unlink()
-    p.mkdir()
 
 
 def chattr(path: Path, flag: str) -> bool:
@@ -109,14 +95,9 @@ def run(tmp_path: Path, damage, at: str) -> tuple[sup.Mission, Path]:
     return r, r.killed
 
 
-@pytest.mark.parametrize("damage, why", [
-    (overwrite, "not text"), (cut_in_half, "not valid JSON"),
-    (wrong_type, "targets: expected list[list[float]]"), (folder_in_place, "Is a directory")],
-    ids=["overwritten", "cut_in_half", "wrong_type", "folder"])
-def test_an_unreadable_store_is_set_aside_and_the_mission_ends_safely(tmp_path, damage, why):
-    # (each damage in SIL, the mission manager killed after it: the respawned one's path from
-    # the store's reason on is the same, but each is shown end to end)
-    r, store = run(tmp_path, damage, DAMAGE_AT)
+def test_an_unreadable_store_is_set_aside_and_the_mission_ends_safely(tmp_path):
+    why = "not text"
+    r, store = run(tmp_path, overwrite, DAMAGE_AT)
     assert r.returncode == 5, r.stdout[-2000:] + r.stderr[-2000:]
     # respawned once, and never again: no crash loop
     assert r.stdout.count("respawned: mission_manager") == 1, r.stdout
