@@ -12,6 +12,11 @@ when, in addition, every obstacle track of the last ``memory_s``, carried on at 
 its filter estimates, is farther than ``keep_clear_m`` from the vehicle; else the vehicle would
 go on and pass the obstacle it has just let cross at a few decimetres.
 
+An obstacle that stands still (followed for 3 s, slower than 0.06 m/s: a diver who stopped, an
+ROV parked at the end of its run) is not a risk to wait for: the mission's paths keep clear of
+it as of any object (:meth:`.world_model.WorldModel.still`). Without that, a vehicle held for an
+ROV parked in its way waited until its time ran out.
+
 Also beyond the thesis (``blackout_s``, 0 turns it off): a risk manager that judged no frame for
 that long (its process stopped, perception silent) knows nothing of what moved meanwhile; its
 first frame after that starts a risk handling, left as any other (the zone clear, every
@@ -112,7 +117,8 @@ class RiskManager:
         keep = self.params.keep_clear_m
         return keep <= 0.0 or all(float(np.hypot(*(tr.at(t) - eta[:2]))) > keep
                                   for tr in self.tracks
-                                  if t - tr.last_t <= self.params.memory_s)
+                                  if t - tr.last_t <= self.params.memory_s
+                                  and not self.world.still(tr))
 
     def step(self, t: float, eta: np.ndarray, obstacles) -> bool:
         eta = np.asarray(eta, dtype=float)
@@ -120,7 +126,7 @@ class RiskManager:
         self.world.update(t, eta, {OBSTACLE: [np.asarray(f, dtype=float).reshape(-1, 4)
                                               if np.asarray(f).size else np.zeros((0, 4))
                                               for f in frames]})
-        tracked = self.world.obstacles(t)
+        tracked = self.world.obstacles(t, moving=True)    # one that stands still is an object
         inside = self.in_zone(eta, tracked) if len(tracked) else np.zeros(0, dtype=bool)
         if inside.any():
             d = tracked[inside, :3] - eta[:3]

@@ -69,6 +69,13 @@ OBJECT_RADIUS_M = {"gate": 0.05, "buoy": 0.36, "torpedo_board": 0.61, OBSTACLE: 
 #: Classes that stand in the water column at the mission's depths (paths keep clear of them);
 #: path markers and bins lie on the bottom, the octagon floats at the surface.
 BLOCKING = ("gate", "buoy", "torpedo_board")
+#: An obstacle track that moved slower than STILL_MPS for STILL_AFTER_S (each update) stands still
+#: (a diver who stopped, an ROV parked at the end of its run): paths keep clear of it as of any
+#: object, and the risk manager does not wait for it to go away [m/s], [s].
+STILL_MPS = 0.06
+STILL_AFTER_S = 3.0
+#: ... with this much added to its radius: it may set off again [m].
+STILL_MARGIN_M = 1.0
 
 #: Two tracks of a still object's class closer than this fraction of the association radius are
 #: one object (:meth:`WorldModel._merge`).
@@ -183,7 +190,8 @@ class Track:
     covariance (obstacles); z [m]; c, s : sums of cos/sin of the detected yaws; hits : frames
     in which it was detected; window : the last frames in which it was expected or detected
     (1 hit, 0 miss); expected_misses : frames expected since the last hit; first_t, last_t [s];
-    confirmed.
+    confirmed; slow_since : since when an obstacle's filtered speed stayed below
+    :data:`STILL_MPS` [s] (None: it moves).
     """
 
     id: int
@@ -204,6 +212,7 @@ class Track:
     window: list = field(default_factory=list)
     expected_misses: int = 0
     confirmed: bool = False
+    slow_since: float | None = None       # obstacles: slower than STILL_MPS since [s]
 
     @property
     def xy(self) -> np.ndarray:
@@ -521,6 +530,10 @@ class WorldModel:
             tr.y += K[0] * ey
             tr.vy += K[1] * ey
             tr.P = (P - np.outer(K, P[0, :])).tolist()
+            if math.hypot(tr.vx, tr.vy) < STILL_MPS:
+                tr.slow_since = t if tr.slow_since is None else tr.slow_since
+            else:
+                tr.slow_since = None
         else:
             k = tr.p / (tr.p + r)
             tr.x += k * (float(d[0]) - tr.x)
@@ -604,25 +617,34 @@ class WorldModel:
                 apart.append(tr)
         return apart[:2]
 
-    def obstacles(self, t: float) -> np.ndarray:
-        """(k, 4) [x, y, z, speed heading] of the confirmed obstacles carried on to ``t``."""
+    @staticmethod
+    def still(tr: Track) -> bool:
+        """Whether the obstacle track ``tr`` stands still (:data:`STILL_MPS`)."""
+        return tr.slow_since is not None and tr.last_t - tr.slow_since >= STILL_AFTER_S
+
+    def obstacles(self, t: float, moving: bool = False) -> np.ndarray:
+        """(k, 4) [x, y, z, speed heading] of the confirmed obstacles carried on to ``t``
+        (``moving``: only those that do not stand still)."""
         rows = []
         for tr in self.confirmed(OBSTACLE):
+            if moving and self.still(tr):
+                continue
             p = tr.at(t)
             rows.append([p[0], p[1], tr.z, math.atan2(tr.vy, tr.vx)])
         return np.array(rows, dtype=float).reshape(-1, 4)
 
     def blocking(self, exclude: Iterable[int] = ()) -> tuple[np.ndarray, np.ndarray, list[int]]:
         """(k, 2) positions, (k,) radii [m] and ids of the confirmed objects that stand in the
-        water column (:data:`BLOCKING`), less the track ids ``exclude``."""
+        water column (:data:`BLOCKING`, and the obstacles that stand still), less the track
+        ids ``exclude``."""
         skip = set(exclude)
         pts, rad, ids = [], [], []
-        for cls in BLOCKING:
+        for cls in (*BLOCKING, OBSTACLE):
             for tr in self.confirmed(cls):
-                if tr.id in skip:
+                if tr.id in skip or (cls == OBSTACLE and not self.still(tr)):
                     continue
                 pts.append(tr.xy)
-                rad.append(OBJECT_RADIUS_M[cls])
+                rad.append(OBJECT_RADIUS_M[cls] + (STILL_MARGIN_M if cls == OBSTACLE else 0.0))
                 ids.append(tr.id)
         return np.array(pts, dtype=float).reshape(-1, 2), np.array(rad, dtype=float), ids
 

@@ -129,3 +129,33 @@ def test_a_risk_manager_that_judged_nothing_for_a_while_starts_with_a_risk():
     off = RiskManager(RiskParams(blackout_s=0.0))
     off.step(0.0, eta, none)
     assert not off.step(100.0, eta, none)
+
+
+def test_an_obstacle_that_stops_in_the_zone_ends_the_risk_and_becomes_an_object_to_avoid():
+    """A diver swims into the zone and stops there (an ROV parked at the end of its run): the
+    risk handling starts as for any obstacle; once the tracker has followed it still for
+    STILL_AFTER_S it is an object paths keep clear of (WorldModel.blocking lists it) and the
+    zone counts as clear, so the risk ends clear_s later instead of holding for ever. One that
+    keeps moving in the zone keeps the risk."""
+    from vortex_supervisor.world_model import STILL_AFTER_S
+    eta = np.zeros(6)
+    rm = RiskManager(RiskParams(clear_s=3.0))
+    handled, t = [], 0.0
+    for k in range(300):                         # 30 s at 10 Hz
+        t = 0.1 * k
+        x = max(3.0 - 0.3 * t, 1.5)              # from 3 m ahead at 0.3 m/s, stops at 1.5 m
+        handled.append(rm.step(t, eta, np.array([[x, 0.0, 0.0, math.pi]])))
+    stop_t = (3.0 - 1.5) / 0.3
+    assert any(handled[:int(stop_t * 10) + 5])                  # a risk while it came
+    assert not handled[-1]                                       # ... over once it stood still
+    end = max(k for k, h in enumerate(handled) if h) * 0.1
+    assert stop_t + STILL_AFTER_S <= end + 1e-9
+    pts, rad, _ = rm.world.blocking()
+    assert len(pts) == 1 and pts[0] == pytest.approx([1.5, 0.0], abs=0.1)
+    # swimming to and fro in the zone: never still, the risk holds
+    rm = RiskManager(RiskParams(clear_s=3.0))
+    for k in range(300):
+        t = 0.1 * k
+        x = 1.5 + 0.3 * math.sin(0.6 * t)
+        held = rm.step(t, eta, np.array([[x, 0.0, 0.0, 0.0]]))
+    assert held and len(rm.world.blocking()[0]) == 0
