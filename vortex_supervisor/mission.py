@@ -57,7 +57,8 @@ from .planner import (PlanError, SEGMENT_COLUMNS, SegmentRecord, approach_plan, 
                       needed, out_of_the_way, segment_distances, unit)
 from .statecharts import (ABORTING, COMPLETE, FAILED, HOLD, IDLE, SEP, SURFACE, build,
                           mission_states, mission_transitions, state_path)
-from .world_model import (ASSOCIATION_RADIUS_M, OBSTACLE, PingerTracker,
+from .lanes import Crossing, Lanes
+from .world_model import (ASSOCIATION_RADIUS_M, OBJECT_RADIUS_M, OBSTACLE, PingerTracker,
                           WorldModel, WorldModelParams)
 
 #: The vehicle counts as at rest below this horizontal speed [m/s].
@@ -71,6 +72,9 @@ MIN_VIEW_RANGE = 1.0
 #: per task attempt.
 REPLAN_TOLERANCE_M = 0.2
 MAX_REPLANS = 3
+#: A path on which the vehicle has stood still this long short of its end (the guidance could
+#: not go on) is planned again, as a blocked one is (then the task fails: a retry) [s].
+STALL_S = 20.0
 #: A search that found its target waits (holding, looking) up to PRECISION_WAIT_S for the target's
 #: tracks to be located to TARGET_SIGMA_M (standard deviation) before it plans [s], [m] (other
 #: tasks: 3 s, 0.1 m); the gate's small section leaves 0.24 m beside a centred hull, so its
@@ -92,6 +96,20 @@ EVADE_M = 1.0
 EVADE_HORIZON_S = 4.0
 EVADE_STEP_M = 1.6
 EVADE_CLEAR_S = 2.0
+#: Giving way at an obstacle's lane (:mod:`.lanes`): the vehicle stops when its way enters the
+#: band of a lane it may not cross yet within STOP_AHEAD_M, turns the camera to the point
+#: LOOK_AHEAD_M along the lane on each side in turn and looks for LOOK_DWELL_S once it faces
+#: it (within LOOK_TOLERANCE_DEG); a wait longer than YIELD_MAX_S goes on anyway [m], [s].
+STOP_AHEAD_M = 1.5
+LOOK_AHEAD_M = 3.0
+LOOK_DWELL_S = 2.0
+LOOK_TOLERANCE_DEG = 10.0
+YIELD_MAX_S = 90.0
+#: Allowed across, the vehicle goes straight over in DP, to the first point of its way
+#: DASH_MARGIN_M past the band, facing the side it looked at last (no turn, no path to start
+#: from rest first); at most DASH_MAX_S, then its path is planned again from there [m], [s].
+DASH_MARGIN_M = 0.3
+DASH_MAX_S = 30.0
 
 
 @dataclass(frozen=True)
@@ -209,6 +227,8 @@ class MissionManager:
         self._evade: list[float] | None = None      # the evasion's DP setpoint [x, y, psi, z]
         self._evade_clear_t: float | None = None
         self._after_evasion = False
+        self.lanes = Lanes(OBJECT_RADIUS_M[OBSTACLE])
+        self._yield: dict[str, Any] | None = None    # giving way at a lane (STOP_AHEAD_M)
         self.health = H.HealthMonitor(mission.health)
         #: the active health conditions -> their reasons (the last step's)
         self.conditions: dict[str, str] = {}
@@ -292,6 +312,7 @@ class MissionManager:
                     tr.expected_misses = 0
             self._refresh_tracks = False
         self._dirty |= self.map.update(t, eta, perceived.objects)
+        self.lanes.update(t, self.map.confirmed(OBSTACLE))
         if perceived.pinger is not None:
             if perceived.pinger_hz is None:
                 self.pingers.refused += 1        # a bearing that does not say whose it is
@@ -309,6 +330,10 @@ class MissionManager:
             halted or self._health_hold)
         if not why and self._evade is not None:
             why = "evading an obstacle"
+        if self._evade is None and not self._health_hold and (not why or risk):
+            self._update_yield(risk)      # during a risk too: it watches the obstacle
+            if self._yield is not None and not why:
+                why = "giving way at an obstacle's lane"
         if why:
             if self._paused_since is None:
                 self._paused_since = t
@@ -983,6 +1008,27 @@ class MissionManager:
             return
         if self._arrived():
             self._fire("arrived")
+            return
+        if self._stalled():
+            if o.replans >= MAX_REPLANS:
+                self._fail(f"{t.name}: the path stalled ({STALL_S:g} s at rest short of its end)")
+                return
+            o.replans += 1
+            self._log(f"{t.name}: the path stalled ({STALL_S:g} s at rest short of its end); "
+                      f"planning again ({o.replans})")
+            o.mode, o.setpoint = DP, None
+            o.search["replan"] = True
+            self._dirty = True
+
+    def _stalled(self) -> bool:
+        """Whether the vehicle has stood still on its path, short of its end, for STALL_S (the
+        clock stands still while the mission is paused)."""
+        o = self.o
+        if self._speed >= REST_SPEED:
+            o.search.pop("still_t", None)
+            return False
+        t0 = o.search.setdefault("still_t", self._t - o.paused_s)
+        return self._t - o.paused_s - t0 >= STALL_S
 
     def _lost(self, t: Task) -> bool:
         """The target should be in the front camera's view, but the last ``lost_timeout_s`` of
@@ -1113,7 +1159,8 @@ class MissionManager:
         if not self.running or self.state.startswith(ABORTING):
             self._evade = None
             return
-        holding = risk or self.o.mode == DP or self._evade is not None
+        holding = (risk or self.o.mode == DP or self._evade is not None
+                   or self._yield is not None)
         threat = self._threat() if holding else None
         if threat is not None:
             self._evade_clear_t = None
@@ -1153,12 +1200,150 @@ class MissionManager:
         z = self.o.depth if self.o.setpoint is None else self.o.setpoint[3]
         return [float(goal[0]), float(goal[1]), float(self._eta[5]), float(z)]
 
+    def _way_ahead(self) -> np.ndarray | None:
+        """(m, 2): the way the vehicle is about to go from where it is (what is left of its
+        path, or a straight DP move to its setpoint); None when it stays where it is."""
+        o = self.o
+        if o.mode == MANEUVER and o.targets and o.active < len(o.targets):
+            return np.vstack([self._xy[None, :], np.array(o.targets[o.active:])])
+        if o.mode == DP and o.setpoint is not None and math.dist(
+                self._xy, o.setpoint[:2]) > POSITION_TOLERANCE:
+            return np.vstack([self._xy[None, :], np.array(o.setpoint[:2])[None, :]])
+        return None
+
+    def _update_yield(self, risk: bool = False) -> None:
+        """Start, go on with or end giving way at an obstacle's lane (STOP_AHEAD_M; the rules
+        in :mod:`.lanes`); during a ``risk`` it only watches (the crossing is decided once
+        the vehicle may move)."""
+        if not self.running or self.state.startswith(ABORTING) or not self.lanes.lanes:
+            self._yield = None
+            return
+        clearance = self.hull_radius_m + self.clearance_m
+        y = self._yield
+        if y is None and risk:
+            return
+        if y is None:
+            way = self._way_ahead()
+            c = self.lanes.crossing(way, clearance) if way is not None else None
+            if c is None or c.ahead_m > STOP_AHEAD_M:
+                return
+            ok, why = self.lanes.verdict(c, self._t)
+            if ok:
+                if why != "crossing":
+                    c.lane.cleared_t = self._t       # sets out: not stopped for it again
+                return
+            z = self.o.depth if self.o.setpoint is None else self.o.setpoint[3]
+            y = self._yield = {"crossing": c, "sides": self.lanes.look_sides(c), "i": 0,
+                               "t0": self._t, "facing_t": None,
+                               "setpoint": [float(self._xy[0]), float(self._xy[1]),
+                                            float(self._eta[5]), float(z)]}
+            self._log(f"obstacle lane {c.lane.id} {c.ahead_m:.1f} m ahead ({why}): giving way, "
+                      "looking along it")
+        c: Crossing = y["crossing"]
+        lane = c.lane
+        if y.get("dash"):
+            sp = y["setpoint"]
+            ok, why = self.lanes.verdict(c, self._t)
+            if not ok and why == "the obstacle is coming" and abs(
+                    float(lane.offset(self._xy))) >= c.half_width:
+                # seen coming before it is in the band: back to waiting, here
+                y["dash"], y["facing_t"], y["t0"] = None, None, self._t
+                sp[:2] = [float(self._xy[0]), float(self._xy[1])]
+                lane.cleared_t = -math.inf
+                self._log(f"obstacle lane {lane.id}: the obstacle comes: waiting")
+                return
+            if math.dist(self._xy, sp[:2]) <= 2 * POSITION_TOLERANCE or \
+                    self._t - y["dash"] > DASH_MAX_S:
+                self._yield = None
+                self._log(f"obstacle lane {lane.id}: across")
+                self._go_on(y["rest"])
+            return
+        ok, why = self.lanes.verdict(c, self._t)
+        if not risk and (ok or self._t - y["t0"] > YIELD_MAX_S):
+            if not ok:
+                why = f"waited {YIELD_MAX_S:g} s"
+            lane.cleared_t = self._t
+            end, rest = self._beyond(c)
+            if end is None:
+                self._yield = None
+                self._log(f"obstacle lane {lane.id}: {why}: crossing")
+                self._go_on(rest)
+                return
+            # across in DP, straight, still facing the side it looked at last
+            y["dash"], y["rest"] = self._t, rest
+            y["setpoint"][:2] = [float(end[0]), float(end[1])]
+            self._log(f"obstacle lane {lane.id}: {why}: across to ({end[0]:.1f}, {end[1]:.1f})")
+            return
+        sp = y["setpoint"]
+        here = np.array(sp[:2])
+        if self._t - lane.last_t <= 1.0:
+            aim, y["facing_t"] = lane.point(lane.last_s), None        # watch it pass
+        else:
+            side = y["sides"][min(y["i"], 1)]
+            aim = lane.point(c.s + side * LOOK_AHEAD_M)
+        sp[2] = heading_to(here, aim)
+        if self._t - lane.last_t > 1.0:
+            if abs(wrap_to_pi(self._eta[5] - sp[2])) <= math.radians(LOOK_TOLERANCE_DEG):
+                if y["facing_t"] is None:
+                    y["facing_t"] = self._t
+                elif self._t - y["facing_t"] >= LOOK_DWELL_S:
+                    lane.looked[y["sides"][min(y["i"], 1)]] = self._t
+                    y["i"] += 1
+                    y["facing_t"] = None
+                    if y["i"] >= 2:
+                        y["i"] = 0              # both seen empty: the verdict lets it go
+            else:
+                y["facing_t"] = None
+
+    def _go_on(self, rest: list) -> None:
+        """After giving way: on along what is left of the path (``rest``) from here at once (no
+        turn on the spot, no new plan: the crossing was judged for now), or, off a path, as
+        after an evasion."""
+        task, cmd = self._split(self.state)
+        if cmd == "FollowPath" and rest and self.o.mode == MANEUVER:
+            self.o.setpoint = None
+            self._start_path(np.array(rest), self.mission.task(task))
+        else:
+            self._after_evasion = True
+
+    def _beyond(self, c: Crossing) -> tuple[np.ndarray | None, list]:
+        """((2,) the first point of the way ahead past the band of the crossing ``c`` by
+        DASH_MARGIN_M, the way's points after it), if the straight move there from here keeps
+        clear of the objects known; else (None, the way's points): along the path."""
+        way = self._way_ahead()
+        if way is None:
+            return None, []
+        lane, w = c.lane, c.half_width + DASH_MARGIN_M
+        entered = False
+        task = self._split(self.state)[0]
+        for k, (a, b) in enumerate(zip(way[:-1], way[1:])):
+            n = max(2, int(math.ceil(math.dist(a, b) / 0.1)) + 1)
+            for f in np.linspace(0.0, 1.0, n):
+                p = a + f * (b - a)
+                inside = abs(float(lane.offset(p))) < w
+                entered |= inside
+                if entered and not inside:
+                    pts, need = self._known_objects(
+                        self.mission.task(task) if task != ABORTING else None)
+                    rest = way[k + 1:] if f < 1.0 else way[k + 2:]
+                    rest = [[float(q[0]), float(q[1])] for q in rest]
+                    if len(pts) and float(np.min(segment_distances(self._xy, p, pts)
+                                                 - need)) < 0.0:
+                        return None, [[float(q[0]), float(q[1])] for q in way[1:]]
+                    return p, rest
+        return None, [[float(q[0]), float(q[1])] for q in way[1:]]
+
     def _resume_after_evasion(self) -> None:
-        """The evasion's DP ended the path the vehicle was on: plan it again from here."""
+        """The evasion's DP ended the path the vehicle was on: plan it again from here (a path
+        about to start: from here, not from where it was to start)."""
         self._after_evasion = False
         o = self.o
         task, cmd = self._split(self.state)
-        if cmd == "FollowPath":
+        if cmd == "GeneratePath" and task != ABORTING:
+            del o.used[o.used_mark:]            # the target is planned for afresh
+            o.target_ids = []
+            self._enter_GeneratePath(self.mission.task(task))
+        elif cmd == "FollowPath":
             o.search["replan"] = True
             o.mode, o.setpoint = DP, None
         elif cmd == "SearchForTarget" and o.search.get("phase") in ("legs", "aim"):
@@ -1178,9 +1363,11 @@ class MissionManager:
         wps = None
         if o.departure is not None and o.targets:
             wps = np.vstack([np.array(o.departure)[None, :], np.array(o.targets[:o.published])])
-        if self._evade is not None:
+        hold = self._evade if self._evade is not None else (
+            self._yield["setpoint"] if self._yield is not None else None)
+        if hold is not None:
             return Commands(state=self.state_text(), mode=EVADE, waypoints=wps, depth=o.depth,
-                            generation=o.generation, setpoint=tuple(self._evade),
+                            generation=o.generation, setpoint=tuple(hold),
                             speed=o.speed, pinger_hz=o.pinger_hz,
                             segments=tuple(tuple(r) for r in o.segments))
         # a health hold stops a vehicle under way (DP with no new setpoint: the guidance stops on

@@ -392,3 +392,90 @@ def test_a_vehicle_holding_for_an_obstacle_that_comes_at_it_steps_out_of_its_way
     assert "EVADE" in modes
     assert dist.min() > 0.8, dist.min()
     assert modes[-1] != "EVADE"                           # the diver passed: evasion over
+
+
+class Lapping(Camera):
+    """The course's camera, and a diver swimming laps across the first leg: on x = 2.5 between
+    y = -2 and 2 at 0.3 m/s, at y = 1 going south at t = 0, seen in the same +-20 deg, 5 m."""
+
+    X, HALF, SPEED = 2.5, 2.0, 0.3
+
+    def __init__(self):
+        super().__init__()
+        self.t = 0.0
+
+    @classmethod
+    def diver(cls, t):
+        s = (cls.SPEED * t + 1.0) % (4 * cls.HALF)          # arc length round the lap
+        y = cls.HALF - s if s < 2 * cls.HALF else -cls.HALF + (s - 2 * cls.HALF)
+        return np.array([cls.X, y])
+
+    def __call__(self, eta, pinger_hz):
+        p = super().__call__(eta, pinger_hz)
+        d = self.diver(self.t)
+        rel = d - eta[:2]
+        bearing = math.atan2(rel[1], rel[0]) - eta[5]
+        seen = (np.hypot(*rel) <= 5.0
+                and abs(math.atan2(math.sin(bearing), math.cos(bearing))) <= math.radians(20))
+        p.objects["obstacle"] = [np.array([[d[0], d[1], 1.0, 0.0]]) if seen
+                                 else np.zeros((0, 4))]
+        self.t += DT
+        return p
+
+
+def test_a_vehicle_that_saw_a_diver_swim_laps_waits_at_its_lane_until_it_passed(mission):
+    """The diver crosses in front while the vehicle dives (seen: its lane is learned), turns at
+    the end of its lap out of view and comes back as the vehicle sets out across its lane. The
+    same mission without lanes meets it there (centre distances under hull 0.36 + diver 0.4 m);
+    with them the vehicle stops short of the lane, looks along it, lets the diver pass and
+    crosses behind it, and it keeps more than a metre from the diver."""
+    def closest(lanes_on):
+        mm = MissionManager(mission, start_delay_s=0.0)
+        if not lanes_on:
+            mm.lanes.update = lambda *a: None
+        modes = []
+        _, veh, states, _ = run(mission, t_end=80.0, camera=Lapping(), mm=mm,
+                                stop=lambda m: modes.append(m.commands().mode)
+                                or m.state.startswith("PathMarker"))
+        track = np.array(veh.track)
+        diver = np.array([Lapping.diver(k * DT) for k in range(len(track))])
+        return float(np.hypot(*(track[:, :2] - diver).T).min()), states, modes, mm
+
+    d_without, states, _, _ = closest(False)
+    assert d_without < 0.76 and states[-1] == "PathMarker/SetDepth"
+    d_with, states, modes, mm = closest(True)
+    assert states[-1] == "PathMarker/SetDepth"             # through the gate all the same
+    assert len(mm.lanes.lanes) == 1
+    assert abs(float(mm.lanes.lanes[0].offset(np.array([2.5, 0.0])))) < 0.2    # x = 2.5
+    assert "EVADE" in modes                                  # it stopped and looked
+    assert d_with > 1.0, d_with
+
+
+def test_a_path_the_vehicle_stops_on_is_planned_again_then_the_task_fails(mission, monkeypatch):
+    """A guidance that stops halfway (here: the vehicle ignores the path once 1.5 m along it,
+    whatever the generation) leaves the vehicle at rest short of the path's end: after
+    STALL_S at rest the mission plans the path again (each plan starts a new generation), at
+    most MAX_REPLANS times, then fails the task to its retry instead of waiting for ever."""
+    import vortex_supervisor.mission as M
+    monkeypatch.setattr(M, "STALL_S", 4.0)          # (20 s on the vehicle: the same logic)
+    MAX_REPLANS, STALL_S = M.MAX_REPLANS, M.STALL_S
+
+    class Stalling(Vehicle):
+        def step(self, cmd, dt):
+            if cmd.mode == "MANEUVER" and cmd.waypoints is not None and \
+                    cmd.generation == self.gen and self.along >= 1.5:
+                self.nu = np.zeros(6)
+                self.track.append(self.eta.copy())
+                return
+            super().step(cmd, dt)
+
+    lines = []
+    mm = MissionManager(mission, start_delay_s=0.0, log=lines.append)
+    run(mission, t_end=60.0 + (MAX_REPLANS + 1) * (STALL_S + 15.0), mm=mm,
+        vehicle=Stalling([0.0, 0.0, 0.3, 0.0, 0.0, 0.0]),
+        stop=lambda m: any("the path stalled" in x and "planning again" not in x
+                           for x in lines))
+    stalls = [x for x in lines if "the path stalled" in x]
+    assert len(stalls) == MAX_REPLANS + 1, stalls
+    assert all("planning again" in x for x in stalls[:-1])
+    assert any("task failed" in x and "the path stalled" in x for x in lines), lines[-5:]

@@ -1,0 +1,141 @@
+"""Obstacle lanes (vortex_supervisor/lanes.py) against hand-worked geometry: a lane from a track
+that swims along a line, the band a path enters and where, and when the crossing is allowed."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from vortex_supervisor.lanes import (CROSSING_S, LANE_EXTENSION_M, LOOKED_VALID_S, PASS_S,
+                                     PASSED_VALID_S, Lanes)
+
+
+@dataclass
+class FakeTrack:
+    """What Lanes.update reads of a world-model track."""
+
+    id: int
+    xy: np.ndarray
+    velocity: np.ndarray
+    last_t: float
+
+
+def swim(lanes, track_id, start, velocity, t0, t1, dt=0.1):
+    """Feed a track that swims from ``start`` at ``velocity`` from t0 to t1, seen every frame."""
+    start, velocity = np.asarray(start, float), np.asarray(velocity, float)
+    for t in np.arange(t0, t1 + 1e-9, dt):
+        lanes.update(t, [FakeTrack(track_id, start + velocity * (t - t0), velocity, t)])
+
+
+def test_a_track_swimming_along_a_line_makes_one_lane_along_it():
+    lanes = Lanes(radius_m=0.4)
+    swim(lanes, 7, (0.0, 2.0), (0.0, -0.3), 0.0, 10.0)     # 3 m south along x = 0
+    assert len(lanes.lanes) == 1
+    lane = lanes.lanes[0]
+    assert abs(abs(lane.direction[1]) - 1.0) < 1e-9          # along y
+    assert abs(float(lane.offset(np.array([0.0, -5.0])))) < 1e-9     # x = 0 is on it
+    assert lane.hi - lane.lo == pytest.approx(3.0, abs=0.01)  # the stretch it was seen on
+    assert lane.last_speed == pytest.approx(0.3)
+    # the way back along the same line (a new track: out of view and seen again) joins it
+    swim(lanes, 8, (0.2, -1.0), (0.0, 0.3), 30.0, 32.0)
+    assert len(lanes.lanes) == 1 and lanes.lanes[0].track == 8
+    assert lanes.lanes[0].going * lanes.lanes[0].direction[1] > 0     # now going north
+    # a still track and a track on a line 3 m away are not this lane
+    swim(lanes, 9, (5.0, 5.0), (0.0, 0.0), 40.0, 45.0)
+    assert len(lanes.lanes) == 1
+    swim(lanes, 10, (3.0, 2.0), (0.0, -0.3), 50.0, 55.0)
+    assert len(lanes.lanes) == 2
+
+
+def test_a_track_seen_over_less_than_half_a_metre_is_no_lane_yet():
+    lanes = Lanes()
+    swim(lanes, 1, (0.0, 0.0), (0.3, 0.0), 0.0, 1.0)          # 0.3 m: jitter or a start
+    assert lanes.lanes == []
+    swim(lanes, 1, (0.3, 0.0), (0.3, 0.0), 1.1, 3.0)
+    assert len(lanes.lanes) == 1
+
+
+def lane_along_y(last_s=0.0, going=1, t=0.0, speed=0.3):
+    """A lane on x = 0 seen from y = -2 to 2, last seen at y = last_s at time t."""
+    lanes = Lanes(radius_m=0.4)
+    swim(lanes, 1, (0.0, -2.0), (0.0, speed), t - 20.0, t - 20.0 + 4.0 / speed)
+    lane = lanes.lanes[0]
+    lane.last_s = float(lane.s(np.array([0.0, last_s])))
+    lane.going = going if lane.direction[1] > 0 else -going
+    lane.last_t = t
+    return lanes, lane
+
+
+def test_a_path_across_the_lane_enters_its_band_where_the_geometry_says():
+    lanes, lane = lane_along_y()
+    clearance = 0.86                                   # hull 0.36 + margin 0.5
+    w = 0.4 + clearance
+    path = np.array([[-5.0, 1.0], [5.0, 1.0]])         # square across at y = 1
+    c = lanes.crossing(path, clearance)
+    assert c is not None and c.lane is lane
+    assert c.half_width == pytest.approx(w)
+    assert c.ahead_m == pytest.approx(5.0 - w, abs=0.1)
+    assert float(lane.point(c.s)[1]) == pytest.approx(1.0, abs=1e-9)
+    # a path that stays clear of the band, or passes beyond its stretch, enters none
+    assert lanes.crossing(np.array([[-5.0, 1.0], [-2.0, 1.0]]), clearance) is None
+    far = 2.0 + LANE_EXTENSION_M + 0.5
+    assert lanes.crossing(np.array([[-5.0, far], [5.0, far]]), clearance) is None
+    # nor one that starts inside the band (the vehicle gets out rather than waits in it)
+    assert lanes.crossing(np.array([[0.5, 1.0], [5.0, 1.0]]), clearance) is None
+
+
+def test_crossing_is_allowed_only_when_the_obstacle_is_known_clear():
+    clearance = 0.86
+    path = np.array([[-5.0, 0.0], [5.0, 0.0]])         # crossing at y = 0
+    t = 100.0
+    # in view, past the band and going away: go
+    lanes, lane = lane_along_y(last_s=2.0, going=1, t=t)
+    c = lanes.crossing(path, clearance)
+    assert lanes.verdict(c, t)[0]
+    # in view, 2 m before the crossing and coming: wait
+    lanes, lane = lane_along_y(last_s=-2.0, going=1, t=t)
+    c = lanes.crossing(path, clearance)
+    assert not lanes.verdict(c, t)[0]
+    # coming from farther than it can reach while the vehicle crosses (twice CROSSING_S)
+    lanes, lane = lane_along_y(last_s=-(1.26 + 2 * CROSSING_S * 0.3 + 0.5), going=1, t=t)
+    c = lanes.crossing(path, clearance)
+    assert lanes.verdict(c, t)[0]
+    # out of view 3 s after it was seen at 0.5 m past the crossing going away at 0.3 m/s:
+    # carried on it is 1.4 m past, beyond the band (1.26 m): go; 1 s after, 0.8 m: wait
+    lanes, lane = lane_along_y(last_s=0.5, going=1, t=t - 3.0)
+    c = lanes.crossing(path, clearance)
+    assert lanes.verdict(c, t)[0]
+    assert not lanes.verdict(c, t - 2.0)[0]
+    # ... but not longer than PASSED_VALID_S after the sighting: it may have turned
+    assert not lanes.verdict(c, t - 3.0 + PASSED_VALID_S + 0.5)[0]
+    # out of view long: only after looking both ways (each look fresh)
+    later = t + 60.0
+    assert not lanes.verdict(c, later)[0]
+    lane.looked[1] = later - 1.0
+    assert not lanes.verdict(c, later)[0]
+    lane.looked[-1] = later
+    assert lanes.verdict(c, later)[0]
+    assert not lanes.verdict(c, later + LOOKED_VALID_S)[0]
+    # once it set out across, it is not stopped for that lane for PASS_S, unless it sees the
+    # obstacle coming
+    lane.cleared_t = later + 30.0
+    assert lanes.verdict(c, later + 30.0 + PASS_S - 1.0)[0]
+    assert not lanes.verdict(c, later + 30.0 + PASS_S + 1.0)[0]
+    lane.last_t, lane.last_s = later + 31.0, float(c.s) - lane.going * 1.0     # 1 m, coming
+    assert not lanes.verdict(c, later + 31.0)[0]
+
+
+def test_the_last_look_is_at_the_side_the_obstacle_was_seen_on():
+    clearance = 0.86
+    path = np.array([[-5.0, 0.0], [5.0, 0.0]])
+    lanes, lane = lane_along_y(last_s=2.0, going=-1)     # north of the crossing
+    c = lanes.crossing(path, clearance)
+    first, last = lanes.look_sides(c)
+    north = 1 if lane.direction[1] > 0 else -1
+    assert last == north and first == -north
+    lanes, lane = lane_along_y(last_s=0.0, going=1)      # at the crossing, going north
+    c = lanes.crossing(path, clearance)
+    assert lanes.look_sides(c)[1] == (1 if lane.going > 0 else -1)
+    assert math.isfinite(c.s)
