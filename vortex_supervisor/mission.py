@@ -1244,10 +1244,12 @@ class MissionManager:
         if y.get("dash"):
             sp = y["setpoint"]
             ok, why = self.lanes.verdict(c, self._t)
-            if not ok and why == "the obstacle is coming" and abs(
+            if not ok and why == "the obstacle is coming" and not y.get("aborted") and abs(
                     float(lane.offset(self._xy))) >= c.half_width:
-                # seen coming before it is in the band: back to waiting, here
-                y["dash"], y["facing_t"], y["t0"] = None, None, self._t
+                # seen coming before it is in the band: back to waiting, here (once: a lap
+                # short enough to turn in view would keep it waiting; the next time it
+                # goes on, and evades if it must)
+                y["dash"], y["facing_t"], y["aborted"] = None, None, True
                 sp[:2] = [float(self._xy[0]), float(self._xy[1])]
                 lane.cleared_t = -math.inf
                 self._log(f"obstacle lane {lane.id}: the obstacle comes: waiting")
@@ -1267,7 +1269,7 @@ class MissionManager:
             if end is None:
                 self._yield = None
                 self._log(f"obstacle lane {lane.id}: {why}: crossing")
-                self._go_on(rest)
+                self._after_evasion = True           # the path planned again from here
                 return
             # across in DP, straight, still facing the side it looked at last
             y["dash"], y["rest"] = self._t, rest
@@ -1296,9 +1298,9 @@ class MissionManager:
                 y["facing_t"] = None
 
     def _go_on(self, rest: list) -> None:
-        """After giving way: on along what is left of the path (``rest``) from here at once (no
-        turn on the spot, no new plan: the crossing was judged for now), or, off a path, as
-        after an evasion."""
+        """After a crossing in DP: on along what is left of the path beyond it (``rest``) from
+        here at once (no turn on the spot, no new plan: the crossing was judged for now), or,
+        off a path, as after an evasion."""
         task, cmd = self._split(self.state)
         if cmd == "FollowPath" and rest and self.o.mode == MANEUVER:
             self.o.setpoint = None
@@ -1309,7 +1311,7 @@ class MissionManager:
     def _beyond(self, c: Crossing) -> tuple[np.ndarray | None, list]:
         """((2,) the first point of the way ahead past the band of the crossing ``c`` by
         DASH_MARGIN_M, the way's points after it), if the straight move there from here keeps
-        clear of the objects known; else (None, the way's points): along the path."""
+        clear of the objects known; else (None, []): the path planned again takes it across."""
         way = self._way_ahead()
         if way is None:
             return None, []
@@ -1326,12 +1328,12 @@ class MissionManager:
                     pts, need = self._known_objects(
                         self.mission.task(task) if task != ABORTING else None)
                     rest = way[k + 1:] if f < 1.0 else way[k + 2:]
-                    rest = [[float(q[0]), float(q[1])] for q in rest]
                     if len(pts) and float(np.min(segment_distances(self._xy, p, pts)
                                                  - need)) < 0.0:
-                        return None, [[float(q[0]), float(q[1])] for q in way[1:]]
-                    return p, rest
-        return None, [[float(q[0]), float(q[1])] for q in way[1:]]
+                        return None, []
+                    return p, [[float(q[0]), float(q[1])] for q in rest
+                               if math.dist(q, p) > 0.5]    # (a point at p: no C3 path)
+        return None, []
 
     def _resume_after_evasion(self) -> None:
         """The evasion's DP ended the path the vehicle was on: plan it again from here (a path
