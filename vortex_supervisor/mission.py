@@ -988,13 +988,17 @@ class MissionManager:
         """The target should be in the front camera's view, but the last ``lost_timeout_s`` of
         camera frames (of its class; each frame is a message, empty when nothing was seen) did
         not show it. Counted in frames rather than in time: perception that falls behind (a busy
-        computer) delays frames, it does not lose the target."""
+        computer) delays frames, it does not lose the target. Frames in which no camera saw
+        anything, for less than the world model's dropout grace, are a perception dropout, not
+        misses (a dropout as long as the timeout must not fail the task)."""
         o = self.o
         target = np.array(o.target)
         if math.dist(self._eta[:3], target) < MIN_VIEW_RANGE or not in_front_sector(
                 self._eta, target[None, :], self.zones.front_range_m,
                 self.zones.front_half_angle)[0]:
             o.search["misses"] = 0
+            return False
+        if self.map.in_dropout(self._t):
             return False
         misses = o.search.get("misses", 0)
         for frame in self._frames.get(t.target, []):

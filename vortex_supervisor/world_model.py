@@ -557,6 +557,12 @@ class WorldModel:
         return [(int(i), int(k)) for i, k in zip(rows, cols) if ok[i, k]]
 
     # ------------------------------------------------------------------ queries
+    def in_dropout(self, t: float) -> bool:
+        """Whether the frames up to ``t`` [s] have been blank (no class saw anything) for less
+        than ``dropout_grace_s``: a perception dropout, whose frames are not misses."""
+        return self._blank_since is not None and t - self._blank_since < \
+            self.params.dropout_grace_s
+
     def confirmed(self, cls: str) -> list[Track]:
         """The confirmed tracks of ``cls``, most detected first."""
         return sorted((tr for tr in self.tracks.get(cls, []) if tr.confirmed),

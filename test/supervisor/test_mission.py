@@ -392,3 +392,42 @@ def test_a_vehicle_holding_for_an_obstacle_that_comes_at_it_steps_out_of_its_way
     assert "EVADE" in modes
     assert dist.min() > 0.8, dist.min()
     assert modes[-1] != "EVADE"                           # the diver passed: evasion over
+
+
+# ----------------------------------------------------------------------------- harsh perception
+@pytest.mark.parametrize("blank_all", [True, False])
+def test_a_perception_dropout_as_long_as_the_lost_timeout_does_not_lose_the_buoy(
+        mission, blank_all):
+    # 2.5 s without a detection during the buoy's approach, lost_timeout_s 2 s: a dropout of
+    # every camera (within the world model's 3 s grace) is no loss; the buoy alone unseen is
+    m = small([{"task": "TouchBuoys", "buoy": "left", "lost_timeout_s": 2.0,
+                "touch_distance_m": 0.34, "final_acceptance_m": 0.08,
+                "on_failure": {"retries": 0}}])
+    cam = Camera()
+    state = {"n": 0}
+
+    class Dropout(Camera):
+        def __call__(self, eta, pinger_hz):
+            p = cam(eta, pinger_hz)
+            if 0 < state["n"] <= 25:
+                state["n"] += 1
+                for c in p.objects:
+                    if blank_all or c == "buoy":
+                        p.objects[c] = [np.zeros((0, 4))]
+            return p
+
+    def when(mm):
+        if mm.state == "TouchBuoys_FollowPath" and state["n"] == 0:
+            p = np.array(mm.o.target[:2])
+            if math.dist(p, mm._xy) < 3.5:
+                state["n"] = 1               # the dropout starts 3.5 m before the buoy
+        return False
+    mm, v, states, _ = run(m, t_end=200.0, camera=Dropout(),
+                           vehicle=Vehicle([7.6, -0.9, 1.5, 0.0, 0.0, math.radians(45.0)]),
+                           stop=when)
+    assert state["n"] > 20                  # the blank frames came (a lost buoy ends them)
+    lost = "buoy lost" in mm.o.reason
+    if blank_all:
+        assert "TouchBuoys/Touch" in states and not lost
+    else:
+        assert lost and "TouchBuoys/Touch" not in states
