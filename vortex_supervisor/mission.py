@@ -79,6 +79,12 @@ PRECISION_WAIT_S = {"EnterGate": 6.0}
 TARGET_SIGMA_M = {"EnterGate": 0.05}
 #: A search along a pinger's bearing waits this long for a bearing of the pinger it selected [s].
 PINGER_WAIT_S = 5.0
+#: A track this close to where an earlier task found its target is that target again, not a
+#: new one [m]. Path markers are the class two tasks look for: seen again from afar (the
+#: position error grows with range) one marker can give two tracks some 0.7 m apart, the one
+#: farther from the first task's estimate than the association radius; the course's two
+#: markers lie more than 4 m apart (the buoys between them).
+USED_RADIUS_M = {"path_marker": 2.0}
 
 MANEUVER, DP, EVADE = ModeRequest.MANEUVER, ModeRequest.DP, ModeRequest.EVADE
 
@@ -694,7 +700,10 @@ class MissionManager:
         return gap < min(o.plan_gap, 0.0) - REPLAN_TOLERANCE_M
 
     def _unused(self, cls: str) -> list:
-        r = ASSOCIATION_RADIUS_M.get(cls, 0.5)
+        """The confirmed tracks of ``cls`` (the gate: its posts) that are not what an earlier
+        task, or this one, took as its target: farther than the class's association radius
+        from each (path markers: ``USED_RADIUS_M``)."""
+        r = USED_RADIUS_M.get(cls, ASSOCIATION_RADIUS_M.get(cls, 0.5))
         used = [(u[1], u[2]) for u in self.o.used if u[0] == cls]
         tracks = self.map.gate_posts() if cls == "gate" else self.map.confirmed(cls)
         return [tr for tr in tracks

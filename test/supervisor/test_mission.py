@@ -395,6 +395,38 @@ def test_a_vehicle_holding_for_an_obstacle_that_comes_at_it_steps_out_of_its_way
 
 
 # ----------------------------------------------------------------------------- harsh perception
+def test_a_second_marker_task_does_not_take_a_split_track_of_the_first_marker():
+    # seen again from afar, marker 1 shows 1.1 m off where the first task located it (a second
+    # track of it); the second task must plan over marker 2, not over that
+    m1, m2 = np.array([3.0, 0.0]), np.array([8.5, 0.0])
+    course = [("path_marker", *m1, 4.8, 0.0), ("path_marker", *m2, 4.8, 0.0)]
+
+    class Split(Camera):
+        def __init__(self):
+            super().__init__(course)
+            self.second = False
+
+        def __call__(self, eta, pinger_hz):
+            p = super().__call__(eta, pinger_hz)
+            if self.second:
+                det = p.objects["path_marker"][0].copy()
+                det[np.hypot(det[:, 0] - m1[0], det[:, 1] - m1[1]) < 0.1, 0] += 1.1
+                p.objects["path_marker"] = [det]
+            return p
+    cam = Split()
+    mission = small([{"task": "PathMarker", "follow_m": 2.0, "depth_m": 1.5},
+                     {"task": "PathMarker", "name": "PathMarker2", "follow_m": 2.0,
+                      "depth_m": 1.5, "on_failure": {"retries": 0}}])
+
+    def when(m):
+        cam.second = m.state.startswith("PathMarker2")
+        return m.state == "PathMarker2_FollowPath"
+    mm, v, states, _ = run(mission, t_end=300.0, camera=cam,
+                           vehicle=Vehicle([0.0, 0.0, 1.5, 0.0, 0.0, 0.0]), stop=when)
+    assert mm.state == "PathMarker2_FollowPath"
+    np.testing.assert_allclose(mm.o.target[:2], m2, atol=0.05)
+
+
 @pytest.mark.parametrize("blank_all", [True, False])
 def test_a_perception_dropout_as_long_as_the_lost_timeout_does_not_lose_the_buoy(
         mission, blank_all):
