@@ -85,6 +85,15 @@ PINGER_WAIT_S = 5.0
 #: farther from the first task's estimate than the association radius; the course's two
 #: markers lie more than 4 m apart (the buoys between them).
 USED_RADIUS_M = {"path_marker": 2.0}
+#: A search that sees a tentative track of its target (detected CONFIRM_HITS times, the last
+#: within CONFIRM_RECENT_S) stops for it: a leg is stopped by DP, a scan stays at its heading,
+#: and the vehicle faces the track and waits up to CONFIRM_WAIT_S for the world model's N of M
+#: (once per track). A camera's detection probability falls with range and off its axis: a
+#: vehicle that goes on turning or moving takes a far object out of view before N of its frames
+#: could show it [hits], [s], [s].
+CONFIRM_HITS = 2
+CONFIRM_RECENT_S = 1.0
+CONFIRM_WAIT_S = 5.0
 
 MANEUVER, DP, EVADE = ModeRequest.MANEUVER, ModeRequest.DP, ModeRequest.EVADE
 
@@ -815,6 +824,8 @@ class MissionManager:
                 return
             self._fire("target_found")
             return
+        if self._wait_for_tentative(t):
+            return
         if sr["phase"] == "stop":
             if self._speed >= REST_SPEED:
                 return
@@ -908,6 +919,78 @@ class MissionManager:
                 return
             self._hold(None, heading=sr["base"] + offset)
             self._dirty = True
+
+    def _tentative(self, t: Task):
+        """The tentative track of the task's target worth stopping for (see CONFIRM_WAIT_S):
+        not confirmed, not what an earlier task used, detected ``CONFIRM_HITS`` times, the last
+        lately, not waited for before; the most detected. None: none (the gate, whose posts
+        a scan confirms by moving closer, is left out)."""
+        if t.kind == "EnterGate":
+            return None
+        cls = t.target
+        r = USED_RADIUS_M.get(cls, ASSOCIATION_RADIUS_M.get(cls, 0.5))
+        used = [(u[1], u[2]) for u in self.o.used if u[0] == cls]
+        waited = self.o.search.get("waited", [])
+        best = None
+        for tr in self.map.tracks.get(cls, []):
+            if tr.confirmed or tr.hits < CONFIRM_HITS or self._t - tr.last_t > CONFIRM_RECENT_S \
+                    or tr.id in waited \
+                    or any(math.hypot(tr.x - x, tr.y - y) <= r for x, y in used):
+                continue
+            if best is None or tr.hits > best.hits:
+                best = tr
+        return best
+
+    def _wait_for_tentative(self, t: Task) -> bool:
+        """Stop the search for a tentative track of its target, face it and wait for it to be
+        confirmed (see CONFIRM_WAIT_S); True while waiting. When the wait ends (the track
+        confirmed, gone, or the time up) the search goes on: a scan from the heading it was
+        at, legs afresh from where the vehicle stopped."""
+        o, sr = self.o, self.o.search
+        w = sr.get("wait")
+        if w is None:
+            tr = self._tentative(t)
+            if tr is None:
+                return False
+            psi = o.setpoint[2] if o.setpoint is not None else float(self._eta[5])
+            sr["wait"] = w = {"id": int(tr.id), "t0": self._t, "psi": psi}
+            self._log(f"{t.name}: a {t.target} seen at ({tr.x:.1f}, {tr.y:.1f}), not yet "
+                      f"confirmed: stopping to look")
+            if o.mode == MANEUVER:
+                o.mode, o.setpoint = DP, None      # the guidance stops on the path
+            self._dirty = True
+        tr = self.map.track(w["id"])
+        if tr is None or tr.confirmed or self._t - w["t0"] >= CONFIRM_WAIT_S:
+            sr.pop("wait")
+            sr.setdefault("waited", []).append(w["id"])
+            if sr["pattern"] == "advance" and sr["phase"] in ("legs", "aim"):
+                # on along the legs not yet reached, from where DP stopped the vehicle: turned
+                # to the first chord first (bumpless), as a detour's first leg is
+                if sr["phase"] == "legs":
+                    rest = [q for q in o.targets[o.active:]]
+                    while len(rest) > 1 and math.dist(rest[0], self._xy) < t.acceptance_m:
+                        rest.pop(0)
+                    sr["pending"] = rest
+                sr["phase"] = "aim"
+                self._hold(None, heading=heading_to(self._xy, sr["pending"][0]))
+            elif sr["pattern"] == "advance":
+                sr["phase"] = "turn"
+                self._hold(None, heading=sr.get("heading", w["psi"]))
+            else:
+                sr["dwell_t0"] = None
+                self._hold(None, heading=w["psi"])
+            self._dirty = True
+            return False
+        if o.setpoint is None:
+            if self._speed >= REST_SPEED:
+                return True                         # still stopping
+            self._hold(None)
+        d = tr.xy - self._xy
+        if math.hypot(d[0], d[1]) > MIN_VIEW_RANGE:
+            face = math.atan2(d[1], d[0])
+            if abs(wrap_to_pi(face - o.setpoint[2])) > math.radians(1.0):
+                self._hold(None, heading=face, xy=np.array(o.setpoint[:2]))
+        return True
 
     #: Where a scan that saw only part of its target moves to, from the part's centre [m]; for
     #: the gate, back from the posts seen along its normal [m].

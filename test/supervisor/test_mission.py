@@ -395,6 +395,89 @@ def test_a_vehicle_holding_for_an_obstacle_that_comes_at_it_steps_out_of_its_way
 
 
 # ----------------------------------------------------------------------------- harsh perception
+class SparseCamera(Camera):
+    """The independent camera, whose detection probability falls with range: beyond ``far_m``
+    it reports an object in view in a fraction ``p_far`` of the frames (a seeded draw per
+    frame and object); each frame with a detection of ``cls`` is logged (time, pose)."""
+
+    def __init__(self, course, cls, p_far=0.3, far_m=3.0, seed=1):
+        super().__init__(course)
+        self.cls, self.p_far, self.far_m = cls, p_far, far_m
+        self.rng = np.random.default_rng(seed)
+        self.t, self.hits = 0.0, []
+
+    def __call__(self, eta, pinger_hz):
+        p = super().__call__(eta, pinger_hz)
+        for cls, frames in p.objects.items():
+            det = frames[0]
+            keep = [d for d in det
+                    if math.dist(d[:3], eta[:3]) <= self.far_m or self.rng.random() < self.p_far]
+            p.objects[cls] = [np.array(keep).reshape(-1, 4)]
+            if cls == self.cls and keep:
+                self.hits.append((self.t, eta.copy()))
+        self.t += DT
+        return p
+
+
+def transition(legs=4, leg_m=2.0):
+    return small([{"task": "Transition", "towards": "torpedo_board", "depth_m": 1.5,
+                   "on_failure": {"retries": 0},
+                   "search": {"pattern": "advance", "direction": "heading", "leg_m": leg_m,
+                              "legs": legs, "sweep_deg": 0.0}}])
+
+
+def test_a_search_leg_stops_for_a_far_tentative_target_and_lets_it_confirm():
+    # a board 1.5 m off the leg's line, 6 m ahead: seen only from 3-5 m, in 3 frames of 10
+    board = np.array([6.5, 1.5])
+    cam = SparseCamera([("torpedo_board", *board, 1.5, math.pi)], "torpedo_board")
+    log = []
+    mm = MissionManager(transition(), start_delay_s=0.0, log=log.append)
+    found = {}
+
+    def when(m):
+        if "t" not in found and m.map.confirmed("torpedo_board"):
+            found["t"], found["eta"], found["nu"] = m._t, m._eta.copy(), m._nu.copy()
+        return False
+    mm, v, states, _ = run(None, t_end=120.0, camera=cam, mm=mm,
+                           vehicle=Vehicle([0.0, 0.0, 1.5, 0.0, 0.0, 0.0]), stop=when)
+    assert states[-1] == "MissionComplete" and "t" in found
+    assert any("not yet confirmed: stopping to look" in line for line in log)
+    # confirmed from where the vehicle stopped after the first detections: at rest, facing the
+    # board (within the camera's half angle), farther than the range every frame shows it from
+    e = found["eta"]
+    assert np.hypot(*found["nu"][:2]) < 0.08
+    bearing = math.atan2(board[1] - e[1], board[0] - e[0]) - e[5]
+    assert abs(math.atan2(math.sin(bearing), math.cos(bearing))) < math.radians(10.0)
+    assert math.dist(e[:2], board) > 3.0
+    first = cam.hits[0][1]
+    assert math.dist(first[:2], e[:2]) < 1.0     # it stopped near where it first saw it
+
+
+def test_a_tentative_target_that_does_not_confirm_lets_the_legs_go_on_to_their_end():
+    # a ghost: the board reported twice, 4 m ahead, never again; the legs stop, wait, and then
+    # go on to the end of their 4 x 2 m, where the search fails
+    class Ghost(Camera):
+        def __init__(self):
+            super().__init__([])
+            self.n = 0
+
+        def __call__(self, eta, pinger_hz):
+            p = super().__call__(eta, pinger_hz)
+            self.n += 1
+            if self.n in (60, 61):
+                p.objects["torpedo_board"] = [np.array([[eta[0] + 4.0, eta[1], 1.5, 0.0]])]
+            return p
+    log = []
+    mm = MissionManager(transition(), start_delay_s=0.0, log=log.append)
+    mm, v, states, _ = run(None, t_end=200.0, camera=Ghost(), mm=mm,
+                           vehicle=Vehicle([0.0, 0.0, 1.5, 0.0, 0.0, 0.0]))
+    assert any("stopping to look" in line for line in log)
+    assert any("torpedo_board not found after 4 legs" in line for line in log)
+    track = np.array(v.track)
+    assert track[-1, 0] == pytest.approx(8.0, abs=0.35)       # the legs' whole length
+    assert np.all(np.abs(track[:, 1]) < 0.05)                 # along the heading, no sidestep
+
+
 def test_a_second_marker_task_does_not_take_a_split_track_of_the_first_marker():
     # seen again from afar, marker 1 shows 1.1 m off where the first task located it (a second
     # track of it); the second task must plan over marker 2, not over that
