@@ -51,15 +51,19 @@ tasks:
 
   - task: PathMarker            # the marker after the buoys
     name: PathMarker2
+    depth_m: 3.5                # bottom targets: nearer the bottom, the front camera's 5 m
+                                # reach 4.8 m across it (marker 2 from the back-off point)
     follow_m: 2.0
     search: {pattern: scan, step_deg: 45.0, sweep_deg: 360.0, dwell_s: 1.0}
 
   - task: Transition            # along the marker until the bins are under the bottom camera
     towards: bin
+    depth_m: 3.5
     search: {pattern: advance, direction: path_marker, leg_m: 1.5, legs: 6, sweep_deg: 0.0}
 
   - task: DropMarkers           # hover over the bin and drop the markers
     bin: nearest                # left | right | nearest
+    depth_m: 3.5
     drop_s: 2.0
 
   - task: Transition            # towards the torpedo board's pinger until the board is seen

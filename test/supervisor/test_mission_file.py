@@ -94,3 +94,20 @@ def test_repeated_kinds_get_numbered_names():
     data = {"tasks": [{"task": "PathMarker"}, {"task": "PathMarker"}, {"task": "PathMarker"}]}
     m = mission_from_dict(copy.deepcopy(data), "m.yaml")
     assert [t.name for t in m.tasks] == ["PathMarker", "PathMarker2", "PathMarker3"]
+
+
+def test_the_bottom_targets_searches_see_across_the_bottom_as_far_as_the_course_puts_marker_2():
+    # Marker 2 lies within MARKER2_REACH_M (horizontally) of the point the buoy task backs off
+    # to (the course rules, vortex_sim/world_gen.py); its bottom camera misses objects far off
+    # its axis (docs/perception.md, "Perception presets"), so the front camera must reach it:
+    # from the tasks' depth its 3-D range covers that much of the bottom.
+    from vortex_common.cameras import load_cameras
+    from vortex_sim.world_gen import BOTTOM_M, MARKER2_REACH_M
+    front = load_cameras()["front_range_m"]
+    m = load_mission("robosub_2019")
+    bottom = [t for t in m.tasks if t.target in ("path_marker", "bin")][1:]   # after the buoys
+    assert [t.name for t in bottom] == ["PathMarker2", "Transition", "DropMarkers"]
+    for t in bottom:
+        dz = BOTTOM_M - t.depth_m
+        assert dz > 1.0                          # the hull well above the bins (0.3 m tall)
+        assert (front ** 2 - dz ** 2) ** 0.5 >= MARKER2_REACH_M, t.name
