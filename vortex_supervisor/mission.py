@@ -795,10 +795,15 @@ class MissionManager:
 
     def _enter_SearchForTarget(self, t: Task) -> None:
         o, s = self.o, t.search
-        o.search = {"pattern": s.pattern, "k": 0, "base": float(self._eta[5]), "phase": "turn",
-                    "legs": 0}
+        base = float(self._eta[5])
+        retry = o.attempts.get(t.name, 0)
+        if retry and s.pattern == "scan" and t.kind != "EnterGate":
+            # a retry does not look at the headings that did not show the target: half a step
+            # on (a step wider than the camera's view leaves gaps between its headings)
+            base += math.radians(0.5 * s.step_deg * retry)
+        o.search = {"pattern": s.pattern, "k": 0, "base": base, "phase": "turn", "legs": 0}
         if s.pattern == "scan":
-            self._hold(None)
+            self._hold(None, heading=base)
         else:
             o.search["heading"] = self._direction(t)
             self._hold(None, heading=o.search["heading"])
@@ -954,7 +959,7 @@ class MissionManager:
                 return False
             psi = o.setpoint[2] if o.setpoint is not None else float(self._eta[5])
             sr["wait"] = w = {"id": int(tr.id), "t0": self._t, "psi": psi}
-            self._log(f"{t.name}: a {t.target} seen at ({tr.x:.1f}, {tr.y:.1f}), not yet "
+            self._log(f"{t.name}: {t.target} seen at ({tr.x:.1f}, {tr.y:.1f}), not yet "
                       f"confirmed: stopping to look")
             if o.mode == MANEUVER:
                 o.mode, o.setpoint = DP, None      # the guidance stops on the path

@@ -546,3 +546,25 @@ def test_a_perception_dropout_as_long_as_the_lost_timeout_does_not_lose_the_buoy
         assert "TouchBuoys/Touch" in states and not lost
     else:
         assert lost and "TouchBuoys/Touch" not in states
+
+
+def test_a_retried_scan_looks_between_the_headings_of_the_first():
+    # a 45 deg step and a 40 deg view leave 5 deg gaps: the retry scans half a step on
+    m = small([{"task": "DropMarkers", "depth_m": 1.5, "on_failure": {"retries": 1},
+                "search": {"pattern": "scan", "step_deg": 45.0, "sweep_deg": 360.0,
+                           "dwell_s": 0.5}}])
+    headings = {0: set(), 1: set()}
+
+    def when(mm):
+        if mm.state == "DropMarkers_SearchForTarget" and mm.o.setpoint is not None:
+            headings[mm.o.attempts.get("DropMarkers", 0)].add(round(math.degrees(
+                mm.o.setpoint[2]) % 360.0, 3))
+        return False
+    mm, v, states, _ = run(m, t_end=200.0, camera=Camera([]), stop=when,
+                           vehicle=Vehicle([0.0, 0.0, 1.5, 0.0, 0.0, 0.3]))
+    assert states.count("DropMarkers/SearchForTarget") == 2 and states[-1] == "MissionComplete"
+    first, second = sorted(headings[0]), sorted(headings[1])
+    assert len(first) == len(second) == 8
+    for h in second:                       # each half way between two of the first's
+        gaps = [abs((h - f + 180.0) % 360.0 - 180.0) for f in first]
+        assert min(gaps) == pytest.approx(22.5, abs=1e-6)
