@@ -767,11 +767,25 @@ class MissionManager:
     def _enter_SetDepth(self, t: Task) -> None:
         o = self.o
         if o.attempts.get(t.name, 0) and o.task_start is not None and o.search.get("retry"):
-            # a retry starts again from where the task began, where it saw its target before
+            # a retry starts again from where the task began, where it saw its target before,
+            # when DP's straight way there keeps clear of every object known; else from here
             x, y, psi = o.task_start
-            self._hold(t.depth_m, heading=psi, xy=np.array([x, y]))
-        else:
-            self._hold(t.depth_m)
+            if self._dp_way_clear(np.array([x, y])):
+                self._hold(t.depth_m, heading=psi, xy=np.array([x, y]))
+                return
+            self._log(f"{t.name}: the way back to where the task began passes an object "
+                      f"known; retrying from here")
+            o.search = {}
+        self._hold(t.depth_m)
+
+    def _dp_way_clear(self, goal: np.ndarray) -> bool:
+        """Whether DP's straight way from here to ``goal`` (2,) keeps the clearance of every
+        object known (no nearer than it is now, or than ``goal`` is)."""
+        pts, need = self._known_objects(None)
+        if not len(pts):
+            return True
+        r = needed(self._xy, goal, pts, need)
+        return bool(np.all(segment_distances(self._xy, goal, pts) >= r))
 
     def _scan_offset(self, s, k: int) -> float | None:
         """The k-th heading offset of a scan [rad] (k >= 1), None when the scan is over: a full

@@ -568,3 +568,24 @@ def test_a_retried_scan_looks_between_the_headings_of_the_first():
     for h in second:                       # each half way between two of the first's
         gaps = [abs((h - f + 180.0) % 360.0 - 180.0) for f in first]
         assert min(gaps) == pytest.approx(22.5, abs=1e-6)
+
+
+def test_a_retry_does_not_go_back_through_an_object_known():
+    # the legs go round a board standing on their line; the search fails; DP's straight way
+    # back to where the task began would cross the board: the retry starts where it is
+    board = np.array([2.5, 0.0])
+    m = small([{"task": "Transition", "towards": "octagon", "depth_m": 1.5,
+                "on_failure": {"retries": 1},
+                "search": {"pattern": "advance", "direction": "heading", "leg_m": 2.5,
+                           "legs": 2, "sweep_deg": 0.0}}])
+    log = []
+    mm = MissionManager(m, start_delay_s=0.0, log=log.append)
+    mm, v, states, _ = run(None, t_end=300.0, camera=Camera([("torpedo_board", *board, 1.5,
+                                                              math.pi)]),
+                           mm=mm, vehicle=Vehicle([0.0, 0.0, 1.5, 0.0, 0.0, 0.0]))
+    assert states.count("Transition/SetDepth") == 2 and states[-1] == "MissionComplete"
+    assert any("retrying from here" in line for line in log)
+    track = np.array(v.track)
+    # hull 0.36 + the board's half width 0.61 (the kinematic vehicle cuts the C3 path's
+    # corners: a little less than the 0.5 m clearance)
+    assert np.min(np.hypot(*(track[:, :2] - board).T)) > 0.36 + 0.61
