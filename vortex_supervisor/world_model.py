@@ -113,6 +113,10 @@ class WorldModelParams:
     obstacle_memory_s : an obstacle out of view is carried on this long [s]
     front_range_m, front_half_angle_deg, bottom_radius_m : the camera zones (perception's)
     view_margin_m, view_margin_deg : an object counts as expected only this far inside a zone
+    bottom_expect_deg : ... and, for the bottom camera, within this angle of straight down: a
+        camera's detections thin out off its axis (under ``harsh`` perception an object 45 deg
+        or more off the bottom camera's axis is missed in every frame), so an object seen
+        obliquely is not one that should have been seen [deg]
     min_range_m : nor closer than this (a camera does not see what touches it) [m]
     plausible_margin_m, plausible_margin_deg : a detection farther outside every zone than
         this is implausible (the camera could not have made it)
@@ -140,6 +144,7 @@ class WorldModelParams:
         default_factory=lambda: load_cameras()["front_half_angle_deg"])
     bottom_radius_m: float = field(default_factory=lambda: load_cameras()["bottom_radius_m"])
     view_margin_m: float = 0.4
+    bottom_expect_deg: float = 30.0
     view_margin_deg: float = 3.0
     min_range_m: float = 0.6
     plausible_margin_m: float = 1.0
@@ -160,7 +165,7 @@ class WorldModelParams:
                                       f"confirm_window ({self.confirm_window})")
         for name in ("obstacle_speed_mps", "delete_after_s", "tentative_timeout_s", "dropout_grace_s",
                      "position_sigma_m", "position_sigma_per_m", "q_static", "q_accel", "obstacle_memory_s",
-                     "front_range_m", "front_half_angle_deg", "bottom_radius_m", "view_margin_m",
+                     "front_range_m", "front_half_angle_deg", "bottom_radius_m", "view_margin_m", "bottom_expect_deg",
                      "view_margin_deg", "min_range_m", "plausible_margin_m",
                      "plausible_margin_deg"):
             v = getattr(self, name)
@@ -302,8 +307,9 @@ class WorldModel:
         if cls == OBSTACLE:
             return front
         d = np.asarray(pts, dtype=float)[:, :3] - np.asarray(eta[:3], dtype=float)
-        bottom = (d[:, 2] > pr.view_margin_m) & (
-            np.hypot(d[:, 0], d[:, 1]) <= pr.bottom_radius_m - pr.view_margin_m)
+        h = np.hypot(d[:, 0], d[:, 1])
+        bottom = (d[:, 2] > pr.view_margin_m) & (h <= pr.bottom_radius_m - pr.view_margin_m) & (
+            np.arctan2(h, d[:, 2]) <= math.radians(pr.bottom_expect_deg))
         return front | bottom
 
     def plausible(self, eta: np.ndarray, det: np.ndarray, cls: str) -> tuple[np.ndarray, str]:

@@ -90,6 +90,26 @@ def test_deleted_when_in_view_and_not_seen_but_kept_out_of_view():
     assert len(m2.confirmed("gate")) == 1
 
 
+def test_a_bottom_object_far_off_the_bottom_camera_s_axis_is_not_deleted_unseen():
+    # a path marker 2 m below and 3 m to the side (56 deg off straight down, behind the front
+    # camera): inside the bottom camera's zone, where its detections have thinned out to none;
+    # not seen for 5 s it is kept. Straight below (0.5 m aside, 14 deg) it would be seen: a miss
+    # for 5 s deletes it.
+    below = np.array([0.0, 0.0, 2.8, 0.0, 0.0, math.pi])        # facing away from it
+    for side, kept in ((3.0, True), (0.5, False)):
+        m = WorldModel(WorldModelParams())
+        marker = frame([side, 0.0, 4.8, 0.0])
+        t = feed(m, "path_marker", 0.0, [marker] * 4, eta=below)
+        assert m.confirmed("path_marker")
+        other = {"buoy": [frame([-3.0, 0.5, 2.8, 0.0])]}          # the frames are not blank
+        for _ in range(50):
+            m.update(t, below, {"path_marker": [frame()], **other})
+            t += DT
+        off_axis = math.degrees(math.atan2(side, 4.8 - 2.8))
+        assert (off_axis > WorldModelParams().bottom_expect_deg) == kept
+        assert bool(m.confirmed("path_marker")) == kept, side
+
+
 def test_a_dropout_does_not_delete_what_was_seen():
     m = WorldModel(WorldModelParams(dropout_grace_s=3.0))
     t = feed(m, "gate", 0.0, [frame([3.0, 0.0, 1.5, 0.0])] * 5)
