@@ -83,6 +83,21 @@ PRECISION_WAIT_S = {"EnterGate": 6.0}
 TARGET_SIGMA_M = {"EnterGate": 0.05}
 #: A search along a pinger's bearing waits this long for a bearing of the pinger it selected [s].
 PINGER_WAIT_S = 5.0
+#: A track this close to where an earlier task found its target is that target again, not a
+#: new one [m]. Path markers are the class two tasks look for: seen again from afar (the
+#: position error grows with range) one marker can give two tracks some 0.7 m apart, the one
+#: farther from the first task's estimate than the association radius; the course's two
+#: markers lie more than 4 m apart (the buoys between them).
+USED_RADIUS_M = {"path_marker": 2.0}
+#: A search that sees a tentative track of its target (detected CONFIRM_HITS times, the last
+#: within CONFIRM_RECENT_S) stops for it: a leg is stopped by DP, a scan stays at its heading,
+#: and the vehicle faces the track and waits up to CONFIRM_WAIT_S for the world model's N of M
+#: (once per track). A camera's detection probability falls with range and off its axis: a
+#: vehicle that goes on turning or moving takes a far object out of view before N of its frames
+#: could show it [hits], [s], [s].
+CONFIRM_HITS = 2
+CONFIRM_RECENT_S = 1.0
+CONFIRM_WAIT_S = 5.0
 
 MANEUVER, DP, EVADE = ModeRequest.MANEUVER, ModeRequest.DP, ModeRequest.EVADE
 
@@ -719,7 +734,10 @@ class MissionManager:
         return gap < min(o.plan_gap, 0.0) - REPLAN_TOLERANCE_M
 
     def _unused(self, cls: str) -> list:
-        r = ASSOCIATION_RADIUS_M.get(cls, 0.5)
+        """The confirmed tracks of ``cls`` (the gate: its posts) that are not what an earlier
+        task, or this one, took as its target: farther than the class's association radius
+        from each (path markers: ``USED_RADIUS_M``)."""
+        r = USED_RADIUS_M.get(cls, ASSOCIATION_RADIUS_M.get(cls, 0.5))
         used = [(u[1], u[2]) for u in self.o.used if u[0] == cls]
         tracks = self.map.gate_posts() if cls == "gate" else self.map.confirmed(cls)
         return [tr for tr in tracks
@@ -774,11 +792,25 @@ class MissionManager:
     def _enter_SetDepth(self, t: Task) -> None:
         o = self.o
         if o.attempts.get(t.name, 0) and o.task_start is not None and o.search.get("retry"):
-            # a retry starts again from where the task began, where it saw its target before
+            # a retry starts again from where the task began, where it saw its target before,
+            # when DP's straight way there keeps clear of every object known; else from here
             x, y, psi = o.task_start
-            self._hold(t.depth_m, heading=psi, xy=np.array([x, y]))
-        else:
-            self._hold(t.depth_m)
+            if self._dp_way_clear(np.array([x, y])):
+                self._hold(t.depth_m, heading=psi, xy=np.array([x, y]))
+                return
+            self._log(f"{t.name}: the way back to where the task began passes an object "
+                      f"known; retrying from here")
+            o.search = {}
+        self._hold(t.depth_m)
+
+    def _dp_way_clear(self, goal: np.ndarray) -> bool:
+        """Whether DP's straight way from here to ``goal`` (2,) keeps the clearance of every
+        object known (no nearer than it is now, or than ``goal`` is)."""
+        pts, need = self._known_objects(None)
+        if not len(pts):
+            return True
+        r = needed(self._xy, goal, pts, need)
+        return bool(np.all(segment_distances(self._xy, goal, pts) >= r))
 
     def _scan_offset(self, s, k: int) -> float | None:
         """The k-th heading offset of a scan [rad] (k >= 1), None when the scan is over: a full
@@ -802,10 +834,15 @@ class MissionManager:
 
     def _enter_SearchForTarget(self, t: Task) -> None:
         o, s = self.o, t.search
-        o.search = {"pattern": s.pattern, "k": 0, "base": float(self._eta[5]), "phase": "turn",
-                    "legs": 0}
+        base = float(self._eta[5])
+        retry = o.attempts.get(t.name, 0)
+        if retry and s.pattern == "scan" and t.kind != "EnterGate":
+            # a retry does not look at the headings that did not show the target: half a step
+            # on (a step wider than the camera's view leaves gaps between its headings)
+            base += math.radians(0.5 * s.step_deg * retry)
+        o.search = {"pattern": s.pattern, "k": 0, "base": base, "phase": "turn", "legs": 0}
         if s.pattern == "scan":
-            self._hold(None)
+            self._hold(None, heading=base)
         else:
             o.search["heading"] = self._direction(t)
             self._hold(None, heading=o.search["heading"])
@@ -830,6 +867,8 @@ class MissionManager:
             if sr.get("phase") == "stop" and self._speed >= REST_SPEED:
                 return
             self._fire("target_found")
+            return
+        if self._wait_for_tentative(t):
             return
         if sr["phase"] == "stop":
             if self._speed >= REST_SPEED:
@@ -924,6 +963,78 @@ class MissionManager:
                 return
             self._hold(None, heading=sr["base"] + offset)
             self._dirty = True
+
+    def _tentative(self, t: Task):
+        """The tentative track of the task's target worth stopping for (see CONFIRM_WAIT_S):
+        not confirmed, not what an earlier task used, detected ``CONFIRM_HITS`` times, the last
+        lately, not waited for before; the most detected. None: none (the gate, whose posts
+        a scan confirms by moving closer, is left out)."""
+        if t.kind == "EnterGate":
+            return None
+        cls = t.target
+        r = USED_RADIUS_M.get(cls, ASSOCIATION_RADIUS_M.get(cls, 0.5))
+        used = [(u[1], u[2]) for u in self.o.used if u[0] == cls]
+        waited = self.o.search.get("waited", [])
+        best = None
+        for tr in self.map.tracks.get(cls, []):
+            if tr.confirmed or tr.hits < CONFIRM_HITS or self._t - tr.last_t > CONFIRM_RECENT_S \
+                    or tr.id in waited \
+                    or any(math.hypot(tr.x - x, tr.y - y) <= r for x, y in used):
+                continue
+            if best is None or tr.hits > best.hits:
+                best = tr
+        return best
+
+    def _wait_for_tentative(self, t: Task) -> bool:
+        """Stop the search for a tentative track of its target, face it and wait for it to be
+        confirmed (see CONFIRM_WAIT_S); True while waiting. When the wait ends (the track
+        confirmed, gone, or the time up) the search goes on: a scan from the heading it was
+        at, legs afresh from where the vehicle stopped."""
+        o, sr = self.o, self.o.search
+        w = sr.get("wait")
+        if w is None:
+            tr = self._tentative(t)
+            if tr is None:
+                return False
+            psi = o.setpoint[2] if o.setpoint is not None else float(self._eta[5])
+            sr["wait"] = w = {"id": int(tr.id), "t0": self._t, "psi": psi}
+            self._log(f"{t.name}: {t.target} seen at ({tr.x:.1f}, {tr.y:.1f}), not yet "
+                      f"confirmed: stopping to look")
+            if o.mode == MANEUVER:
+                o.mode, o.setpoint = DP, None      # the guidance stops on the path
+            self._dirty = True
+        tr = self.map.track(w["id"])
+        if tr is None or tr.confirmed or self._t - w["t0"] >= CONFIRM_WAIT_S:
+            sr.pop("wait")
+            sr.setdefault("waited", []).append(w["id"])
+            if sr["pattern"] == "advance" and sr["phase"] in ("legs", "aim"):
+                # on along the legs not yet reached, from where DP stopped the vehicle: turned
+                # to the first chord first (bumpless), as a detour's first leg is
+                if sr["phase"] == "legs":
+                    rest = [q for q in o.targets[o.active:]]
+                    while len(rest) > 1 and math.dist(rest[0], self._xy) < t.acceptance_m:
+                        rest.pop(0)
+                    sr["pending"] = rest
+                sr["phase"] = "aim"
+                self._hold(None, heading=heading_to(self._xy, sr["pending"][0]))
+            elif sr["pattern"] == "advance":
+                sr["phase"] = "turn"
+                self._hold(None, heading=sr.get("heading", w["psi"]))
+            else:
+                sr["dwell_t0"] = None
+                self._hold(None, heading=w["psi"])
+            self._dirty = True
+            return False
+        if o.setpoint is None:
+            if self._speed >= REST_SPEED:
+                return True                         # still stopping
+            self._hold(None)
+        d = tr.xy - self._xy
+        if math.hypot(d[0], d[1]) > MIN_VIEW_RANGE:
+            face = math.atan2(d[1], d[0])
+            if abs(wrap_to_pi(face - o.setpoint[2])) > math.radians(1.0):
+                self._hold(None, heading=face, xy=np.array(o.setpoint[:2]))
+        return True
 
     #: Where a scan that saw only part of its target moves to, from the part's centre [m]; for
     #: the gate, back from the posts seen along its normal [m].
@@ -1034,13 +1145,17 @@ class MissionManager:
         """The target should be in the front camera's view, but the last ``lost_timeout_s`` of
         camera frames (of its class; each frame is a message, empty when nothing was seen) did
         not show it. Counted in frames rather than in time: perception that falls behind (a busy
-        computer) delays frames, it does not lose the target."""
+        computer) delays frames, it does not lose the target. Frames in which no camera saw
+        anything, for less than the world model's dropout grace, are a perception dropout, not
+        misses (a dropout as long as the timeout must not fail the task)."""
         o = self.o
         target = np.array(o.target)
         if math.dist(self._eta[:3], target) < MIN_VIEW_RANGE or not in_front_sector(
                 self._eta, target[None, :], self.zones.front_range_m,
                 self.zones.front_half_angle)[0]:
             o.search["misses"] = 0
+            return False
+        if self.map.in_dropout(self._t):
             return False
         misses = o.search.get("misses", 0)
         for frame in self._frames.get(t.target, []):

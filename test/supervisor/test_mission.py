@@ -479,3 +479,200 @@ def test_a_path_the_vehicle_stops_on_is_planned_again_then_the_task_fails(missio
     assert len(stalls) == MAX_REPLANS + 1, stalls
     assert all("planning again" in x for x in stalls[:-1])
     assert any("task failed" in x and "the path stalled" in x for x in lines), lines[-5:]
+
+
+# ----------------------------------------------------------------------------- harsh perception
+class SparseCamera(Camera):
+    """The independent camera, whose detection probability falls with range: beyond ``far_m``
+    it reports an object in view in a fraction ``p_far`` of the frames (a seeded draw per
+    frame and object); each frame with a detection of ``cls`` is logged (time, pose)."""
+
+    def __init__(self, course, cls, p_far=0.3, far_m=3.0, seed=1):
+        super().__init__(course)
+        self.cls, self.p_far, self.far_m = cls, p_far, far_m
+        self.rng = np.random.default_rng(seed)
+        self.t, self.hits = 0.0, []
+
+    def __call__(self, eta, pinger_hz):
+        p = super().__call__(eta, pinger_hz)
+        for cls, frames in p.objects.items():
+            det = frames[0]
+            keep = [d for d in det
+                    if math.dist(d[:3], eta[:3]) <= self.far_m or self.rng.random() < self.p_far]
+            p.objects[cls] = [np.array(keep).reshape(-1, 4)]
+            if cls == self.cls and keep:
+                self.hits.append((self.t, eta.copy()))
+        self.t += DT
+        return p
+
+
+def transition(legs=4, leg_m=2.0):
+    return small([{"task": "Transition", "towards": "torpedo_board", "depth_m": 1.5,
+                   "on_failure": {"retries": 0},
+                   "search": {"pattern": "advance", "direction": "heading", "leg_m": leg_m,
+                              "legs": legs, "sweep_deg": 0.0}}])
+
+
+def test_a_search_leg_stops_for_a_far_tentative_target_and_lets_it_confirm():
+    # a board 1.5 m off the leg's line, 6 m ahead: seen only from 3-5 m, in 3 frames of 10
+    board = np.array([6.5, 1.5])
+    cam = SparseCamera([("torpedo_board", *board, 1.5, math.pi)], "torpedo_board")
+    log = []
+    mm = MissionManager(transition(), start_delay_s=0.0, log=log.append)
+    found = {}
+
+    def when(m):
+        if "t" not in found and m.map.confirmed("torpedo_board"):
+            found["t"], found["eta"], found["nu"] = m._t, m._eta.copy(), m._nu.copy()
+        return False
+    mm, v, states, _ = run(None, t_end=120.0, camera=cam, mm=mm,
+                           vehicle=Vehicle([0.0, 0.0, 1.5, 0.0, 0.0, 0.0]), stop=when)
+    assert states[-1] == "MissionComplete" and "t" in found
+    assert any("not yet confirmed: stopping to look" in line for line in log)
+    # confirmed from where the vehicle stopped after the first detections: at rest, facing the
+    # board (within the camera's half angle), farther than the range every frame shows it from
+    e = found["eta"]
+    assert np.hypot(*found["nu"][:2]) < 0.08
+    bearing = math.atan2(board[1] - e[1], board[0] - e[0]) - e[5]
+    assert abs(math.atan2(math.sin(bearing), math.cos(bearing))) < math.radians(10.0)
+    assert math.dist(e[:2], board) > 3.0
+    first = cam.hits[0][1]
+    assert math.dist(first[:2], e[:2]) < 1.0     # it stopped near where it first saw it
+
+
+def test_a_tentative_target_that_does_not_confirm_lets_the_legs_go_on_to_their_end():
+    # a ghost: the board reported twice, 4 m ahead, never again; the legs stop, wait, and then
+    # go on to the end of their 4 x 2 m, where the search fails
+    class Ghost(Camera):
+        def __init__(self):
+            super().__init__([])
+            self.n = 0
+
+        def __call__(self, eta, pinger_hz):
+            p = super().__call__(eta, pinger_hz)
+            self.n += 1
+            if self.n in (60, 61):
+                p.objects["torpedo_board"] = [np.array([[eta[0] + 4.0, eta[1], 1.5, 0.0]])]
+            return p
+    log = []
+    mm = MissionManager(transition(), start_delay_s=0.0, log=log.append)
+    mm, v, states, _ = run(None, t_end=200.0, camera=Ghost(), mm=mm,
+                           vehicle=Vehicle([0.0, 0.0, 1.5, 0.0, 0.0, 0.0]))
+    assert any("stopping to look" in line for line in log)
+    assert any("torpedo_board not found after 4 legs" in line for line in log)
+    track = np.array(v.track)
+    assert track[-1, 0] == pytest.approx(8.0, abs=0.35)       # the legs' whole length
+    assert np.all(np.abs(track[:, 1]) < 0.05)                 # along the heading, no sidestep
+
+
+def test_a_second_marker_task_does_not_take_a_split_track_of_the_first_marker():
+    # seen again from afar, marker 1 shows 1.1 m off where the first task located it (a second
+    # track of it); the second task must plan over marker 2, not over that
+    m1, m2 = np.array([3.0, 0.0]), np.array([8.5, 0.0])
+    course = [("path_marker", *m1, 4.8, 0.0), ("path_marker", *m2, 4.8, 0.0)]
+
+    class Split(Camera):
+        def __init__(self):
+            super().__init__(course)
+            self.second = False
+
+        def __call__(self, eta, pinger_hz):
+            p = super().__call__(eta, pinger_hz)
+            if self.second:
+                det = p.objects["path_marker"][0].copy()
+                det[np.hypot(det[:, 0] - m1[0], det[:, 1] - m1[1]) < 0.1, 0] += 1.1
+                p.objects["path_marker"] = [det]
+            return p
+    cam = Split()
+    mission = small([{"task": "PathMarker", "follow_m": 2.0, "depth_m": 1.5},
+                     {"task": "PathMarker", "name": "PathMarker2", "follow_m": 2.0,
+                      "depth_m": 1.5, "on_failure": {"retries": 0}}])
+
+    def when(m):
+        cam.second = m.state.startswith("PathMarker2")
+        return m.state == "PathMarker2_FollowPath"
+    mm, v, states, _ = run(mission, t_end=300.0, camera=cam,
+                           vehicle=Vehicle([0.0, 0.0, 1.5, 0.0, 0.0, 0.0]), stop=when)
+    assert mm.state == "PathMarker2_FollowPath"
+    np.testing.assert_allclose(mm.o.target[:2], m2, atol=0.05)
+
+
+@pytest.mark.parametrize("blank_all", [True, False])
+def test_a_perception_dropout_as_long_as_the_lost_timeout_does_not_lose_the_buoy(
+        mission, blank_all):
+    # 2.5 s without a detection during the buoy's approach, lost_timeout_s 2 s: a dropout of
+    # every camera (within the world model's 3 s grace) is no loss; the buoy alone unseen is
+    m = small([{"task": "TouchBuoys", "buoy": "left", "lost_timeout_s": 2.0,
+                "touch_distance_m": 0.34, "final_acceptance_m": 0.08,
+                "on_failure": {"retries": 0}}])
+    cam = Camera()
+    state = {"n": 0}
+
+    class Dropout(Camera):
+        def __call__(self, eta, pinger_hz):
+            p = cam(eta, pinger_hz)
+            if 0 < state["n"] <= 25:
+                state["n"] += 1
+                for c in p.objects:
+                    if blank_all or c == "buoy":
+                        p.objects[c] = [np.zeros((0, 4))]
+            return p
+
+    def when(mm):
+        if mm.state == "TouchBuoys_FollowPath" and state["n"] == 0:
+            p = np.array(mm.o.target[:2])
+            if math.dist(p, mm._xy) < 3.5:
+                state["n"] = 1               # the dropout starts 3.5 m before the buoy
+        return False
+    mm, v, states, _ = run(m, t_end=200.0, camera=Dropout(),
+                           vehicle=Vehicle([7.6, -0.9, 1.5, 0.0, 0.0, math.radians(45.0)]),
+                           stop=when)
+    assert state["n"] > 20                  # the blank frames came (a lost buoy ends them)
+    lost = "buoy lost" in mm.o.reason
+    if blank_all:
+        assert "TouchBuoys/Touch" in states and not lost
+    else:
+        assert lost and "TouchBuoys/Touch" not in states
+
+
+def test_a_retried_scan_looks_between_the_headings_of_the_first():
+    # a 45 deg step and a 40 deg view leave 5 deg gaps: the retry scans half a step on
+    m = small([{"task": "DropMarkers", "depth_m": 1.5, "on_failure": {"retries": 1},
+                "search": {"pattern": "scan", "step_deg": 45.0, "sweep_deg": 360.0,
+                           "dwell_s": 0.5}}])
+    headings = {0: set(), 1: set()}
+
+    def when(mm):
+        if mm.state == "DropMarkers_SearchForTarget" and mm.o.setpoint is not None:
+            headings[mm.o.attempts.get("DropMarkers", 0)].add(round(math.degrees(
+                mm.o.setpoint[2]) % 360.0, 3))
+        return False
+    mm, v, states, _ = run(m, t_end=200.0, camera=Camera([]), stop=when,
+                           vehicle=Vehicle([0.0, 0.0, 1.5, 0.0, 0.0, 0.3]))
+    assert states.count("DropMarkers/SearchForTarget") == 2 and states[-1] == "MissionComplete"
+    first, second = sorted(headings[0]), sorted(headings[1])
+    assert len(first) == len(second) == 8
+    for h in second:                       # each half way between two of the first's
+        gaps = [abs((h - f + 180.0) % 360.0 - 180.0) for f in first]
+        assert min(gaps) == pytest.approx(22.5, abs=1e-6)
+
+
+def test_a_retry_does_not_go_back_through_an_object_known():
+    # the legs go round a board standing on their line; the search fails; DP's straight way
+    # back to where the task began would cross the board: the retry starts where it is
+    board = np.array([2.5, 0.0])
+    m = small([{"task": "Transition", "towards": "octagon", "depth_m": 1.5,
+                "on_failure": {"retries": 1},
+                "search": {"pattern": "advance", "direction": "heading", "leg_m": 2.5,
+                           "legs": 2, "sweep_deg": 0.0}}])
+    log = []
+    mm = MissionManager(m, start_delay_s=0.0, log=log.append)
+    mm, v, states, _ = run(None, t_end=300.0, camera=Camera([("torpedo_board", *board, 1.5,
+                                                              math.pi)]),
+                           mm=mm, vehicle=Vehicle([0.0, 0.0, 1.5, 0.0, 0.0, 0.0]))
+    assert states.count("Transition/SetDepth") == 2 and states[-1] == "MissionComplete"
+    assert any("retrying from here" in line for line in log)
+    track = np.array(v.track)
+    # hull 0.36 + the board's half width 0.61 (the kinematic vehicle cuts the C3 path's
+    # corners: a little less than the 0.5 m clearance)
+    assert np.min(np.hypot(*(track[:, :2] - board).T)) > 0.36 + 0.61
