@@ -72,9 +72,6 @@ MIN_VIEW_RANGE = 1.0
 #: per task attempt.
 REPLAN_TOLERANCE_M = 0.2
 MAX_REPLANS = 3
-#: A path on which the vehicle has stood still this long short of its end (the guidance could
-#: not go on) is planned again, as a blocked one is (then the task fails: a retry) [s].
-STALL_S = 20.0
 #: A search that found its target waits (holding, looking) up to PRECISION_WAIT_S for the target's
 #: tracks to be located to TARGET_SIGMA_M (standard deviation) before it plans [s], [m] (other
 #: tasks: 3 s, 0.1 m); the gate's small section leaves 0.24 m beside a centred hull, so its
@@ -1119,27 +1116,6 @@ class MissionManager:
             return
         if self._arrived():
             self._fire("arrived")
-            return
-        if self._stalled():
-            if o.replans >= MAX_REPLANS:
-                self._fail(f"{t.name}: the path stalled ({STALL_S:g} s at rest short of its end)")
-                return
-            o.replans += 1
-            self._log(f"{t.name}: the path stalled ({STALL_S:g} s at rest short of its end); "
-                      f"planning again ({o.replans})")
-            o.mode, o.setpoint = DP, None
-            o.search["replan"] = True
-            self._dirty = True
-
-    def _stalled(self) -> bool:
-        """Whether the vehicle has stood still on its path, short of its end, for STALL_S (the
-        clock stands still while the mission is paused)."""
-        o = self.o
-        if self._speed >= REST_SPEED:
-            o.search.pop("still_t", None)
-            return False
-        t0 = o.search.setdefault("still_t", self._t - o.paused_s)
-        return self._t - o.paused_s - t0 >= STALL_S
 
     def _lost(self, t: Task) -> bool:
         """The target should be in the front camera's view, but the last ``lost_timeout_s`` of

@@ -451,36 +451,6 @@ def test_a_vehicle_that_saw_a_diver_swim_laps_waits_at_its_lane_until_it_passed(
     assert d_with > 1.0, d_with
 
 
-def test_a_path_the_vehicle_stops_on_is_planned_again_then_the_task_fails(mission, monkeypatch):
-    """A guidance that stops halfway (here: the vehicle ignores the path once 1.5 m along it,
-    whatever the generation) leaves the vehicle at rest short of the path's end: after
-    STALL_S at rest the mission plans the path again (each plan starts a new generation), at
-    most MAX_REPLANS times, then fails the task to its retry instead of waiting for ever."""
-    import vortex_supervisor.mission as M
-    monkeypatch.setattr(M, "STALL_S", 4.0)          # (20 s on the vehicle: the same logic)
-    MAX_REPLANS, STALL_S = M.MAX_REPLANS, M.STALL_S
-
-    class Stalling(Vehicle):
-        def step(self, cmd, dt):
-            if cmd.mode == "MANEUVER" and cmd.waypoints is not None and \
-                    cmd.generation == self.gen and self.along >= 1.5:
-                self.nu = np.zeros(6)
-                self.track.append(self.eta.copy())
-                return
-            super().step(cmd, dt)
-
-    lines = []
-    mm = MissionManager(mission, start_delay_s=0.0, log=lines.append)
-    run(mission, t_end=60.0 + (MAX_REPLANS + 1) * (STALL_S + 15.0), mm=mm,
-        vehicle=Stalling([0.0, 0.0, 0.3, 0.0, 0.0, 0.0]),
-        stop=lambda m: any("the path stalled" in x and "planning again" not in x
-                           for x in lines))
-    stalls = [x for x in lines if "the path stalled" in x]
-    assert len(stalls) == MAX_REPLANS + 1, stalls
-    assert all("planning again" in x for x in stalls[:-1])
-    assert any("task failed" in x and "the path stalled" in x for x in lines), lines[-5:]
-
-
 # ----------------------------------------------------------------------------- harsh perception
 class SparseCamera(Camera):
     """The independent camera, whose detection probability falls with range: beyond ``far_m``
