@@ -33,17 +33,23 @@ def heading_to(a, b) -> float:
 
 @dataclass(frozen=True)
 class GatePlan:
-    """The gate as the planner sees it: centre of the chosen section, the unit normal pointing
-    the way through (away from the vehicle), the section's width, and the waypoints."""
+    """The gate as the planner sees it: the point of the chosen section the path passes, the unit
+    normal pointing the way through (away from the vehicle), the section's width, the
+    waypoints, the indices of the section's two posts in the posts given, and the clearance
+    ``k`` the line keeps from each of them in units of its standard deviation (inf without
+    standard deviations)."""
 
     centre: np.ndarray
     normal: np.ndarray
     width: float
     waypoints: np.ndarray
+    section_posts: tuple[int, int] = (-1, -1)
+    k: float = math.inf
 
 
 def gate_plan(posts: np.ndarray, yaw: float, section: str, start: np.ndarray,
-              approach_m: float, pass_m: float) -> GatePlan:
+              approach_m: float, pass_m: float, sigmas=None, keep_m: float = 0.0,
+              allowance_m: float = 0.0) -> GatePlan:
     """Waypoints through the ``section`` ("small" or "large") of the gate.
 
     Parameters
@@ -52,10 +58,18 @@ def gate_plan(posts: np.ndarray, yaw: float, section: str, start: np.ndarray,
     yaw : the gate normal's heading as perceived [rad] (its sign does not matter)
     start : (2,) where the path starts (the vehicle's held position) [m]
     approach_m, pass_m : the waypoints lie this far before and after the section centre [m]
+    sigmas : (k,) the posts' position standard deviations per axis [m] (None: the line passes
+        the section's middle)
+    keep_m : centre distance the line must keep from a post: hull and post radius [m]
+    allowance_m : what the vehicle may stray from the line [m]
 
-    Returns the plan with waypoints [centre - approach n, centre, centre + pass n] (3, 2).
+    Returns the plan with waypoints [c - approach n, c, c + pass n] (3, 2), c on the gate line.
     The legs are the outermost posts along the gate; the divider the inner post nearest to a
-    40 / 60 split (extra posts, e.g. a false detection, are ignored).
+    40 / 60 split (extra posts, e.g. a false detection, are ignored). With ``sigmas`` the line
+    lies where its clearance to each of the section's posts p, q (beyond ``keep_m`` and
+    ``allowance_m``) is the same number k of the post's standard deviations,
+    (x - x_p - d) / sigma_p = (x_q - x - d) / sigma_q with d = keep_m + allowance_m: the line
+    that maximises the least of the two in units of sigma.
     """
     posts = np.asarray(posts, dtype=float).reshape(-1, 2)
     if len(posts) < 3:
@@ -67,23 +81,28 @@ def gate_plan(posts: np.ndarray, yaw: float, section: str, start: np.ndarray,
     a = np.array([-n[1], n[0]])                        # along the gate
     proj = posts @ a
     order = np.argsort(proj)
-    lo, hi = posts[order[0]], posts[order[-1]]
     span = float(proj[order[-1]] - proj[order[0]])
     if span < 0.5:
         raise PlanError(f"gate: the posts span only {span:.2f} m")
     inner = order[1:-1]
     frac = (proj[inner] - proj[order[0]]) / span
     k = inner[int(np.argmin(np.minimum(np.abs(frac - 0.4), np.abs(frac - 0.6))))]
-    div = posts[k]
-    gaps = ((lo, div), (div, hi))
-    widths = [float(abs((q - p) @ a)) for p, q in gaps]
-    i = int(np.argmin(widths)) if section == "small" else int(np.argmax(widths))
-    p, q = gaps[i]
-    c = 0.5 * (p + q)
-    # the centre on the gate line (the posts' mean offset along the normal)
-    c = c + n * float((centre_all - c) @ n)
+    gaps = ((int(order[0]), int(k)), (int(k), int(order[-1])))
+    widths = [float(proj[j] - proj[i]) for i, j in gaps]
+    g = int(np.argmin(widths)) if section == "small" else int(np.argmax(widths))
+    i, j = gaps[g]
+    x, kk = 0.5 * (proj[i] + proj[j]), math.inf
+    if sigmas is not None:
+        s = np.asarray(sigmas, dtype=float).reshape(-1)
+        sp, sq = max(float(s[i]), 1e-6), max(float(s[j]), 1e-6)
+        d = float(keep_m) + float(allowance_m)
+        kk = (widths[g] - 2.0 * d) / (sp + sq)
+        x = float(proj[i]) + d + kk * sp
+    # the point on the gate line (the posts' mean offset along the normal)
+    c = x * a + n * float(centre_all @ n)
     wps = np.array([c - approach_m * n, c, c + pass_m * n])
-    return GatePlan(centre=c, normal=n, width=widths[i], waypoints=wps)
+    return GatePlan(centre=c, normal=n, width=widths[g], waypoints=wps, section_posts=(i, j),
+                    k=kk)
 
 
 def path_marker_plan(bend: np.ndarray, yaw2: float, start: np.ndarray, follow_m: float,

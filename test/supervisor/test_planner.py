@@ -46,6 +46,29 @@ def test_gate_with_a_false_post_and_a_turned_gate():
         gate_plan(POSTS[:2], 0.0, "small", np.zeros(2), 1.0, 1.0)
 
 
+def test_gate_line_keeps_the_same_sigmas_from_both_posts():
+    # the small section's leg (y = -1.5) known to 0.02 m, its divider (y = -0.3) to 0.06 m; the
+    # line keeps 0.4 m (hull and post) plus 0.05 m from each. By hand: 1.2 - 2 (0.45) = 0.3 m
+    # to share as 0.02 k + 0.06 k, k = 3.75, the line at y = -1.5 + 0.45 + 0.075 = -0.975
+    sig = np.array([0.05, 0.06, 0.02])
+    plan = gate_plan(POSTS, 0.0, "small", np.zeros(2), 2.0, 1.5, sigmas=sig, keep_m=0.4,
+                     allowance_m=0.05)
+    assert plan.k == pytest.approx(3.75)
+    assert_allclose(plan.centre, [5.0, -0.975], atol=1e-12)
+    assert sorted(plan.section_posts) == [1, 2]
+    # the oracle: of every line across the section (1 mm apart), the one whose least clearance
+    # beyond 0.45 m in units of the nearer post's sigma is largest
+    y = np.arange(-1.5, -0.3, 0.001)
+    score = np.minimum((y + 1.5 - 0.45) / 0.02, (-0.3 - y - 0.45) / 0.06)
+    assert plan.centre[1] == pytest.approx(y[np.argmax(score)], abs=1e-3)
+    assert plan.k == pytest.approx(score.max(), abs=0.06)
+    # equal sigmas: the middle of the section, as without them
+    plan = gate_plan(POSTS, 0.0, "large", np.zeros(2), 2.0, 1.5, sigmas=np.full(3, 0.05),
+                     keep_m=0.4)
+    assert_allclose(plan.centre, [5.0, 0.6], atol=1e-12)
+    assert plan.k == pytest.approx((1.8 - 0.8) / 0.1)
+
+
 def test_path_marker_waypoints_along_the_second_section():
     wps = path_marker_plan(np.array([7.0, -0.4]), math.radians(45.0), np.array([6.0, -0.4]), 2.0)
     assert_allclose(wps, [[7.0, -0.4], [7.0 + math.sqrt(2), -0.4 + math.sqrt(2)]], atol=1e-12)
