@@ -51,13 +51,14 @@ from . import objective as store
 from .geometry import in_front_sector
 from .mission_file import Mission, Task
 from .objective import Objective
-from .planner import (PlanError, SEGMENT_COLUMNS, SegmentRecord, approach_plan, arrived,
+from .planner import (GatePlan, PlanError, SEGMENT_COLUMNS, SegmentRecord, approach_plan,
+                      arrived,
                       buildable, choose,
                       clear_route, gate_plan, heading_to, leg, next_active, path_marker_plan,
                       needed, out_of_the_way, segment_distances, unit)
 from .statecharts import (ABORTING, COMPLETE, FAILED, HOLD, IDLE, SEP, SURFACE, build,
                           mission_states, mission_transitions, state_path)
-from .world_model import (ASSOCIATION_RADIUS_M, OBSTACLE, PingerTracker,
+from .world_model import (ASSOCIATION_RADIUS_M, OBJECT_RADIUS_M, OBSTACLE, PingerTracker,
                           WorldModel, WorldModelParams)
 
 #: The vehicle counts as at rest below this horizontal speed [m/s].
@@ -77,6 +78,23 @@ MAX_REPLANS = 3
 #: posts must be known best.
 PRECISION_WAIT_S = {"EnterGate": 6.0}
 TARGET_SIGMA_M = {"EnterGate": 0.05}
+#: EnterGate looks at the section it will pass from straight in front before it plans the
+#: passage: from GATE_LOOK_M before the section on the gate's normal, facing along it (both
+#: posts of the section near the camera's axis and nearer than the search saw them: a
+#: camera's error grows with range and off-axis angle), where it waits up to GATE_LOOK_WAIT_S
+#: for the section's posts to be located to TARGET_SIGMA_M. When the look point planned from
+#: the better estimates lies more than GATE_LOOK_TOL_M from where it is, it moves there (at
+#: most GATE_LOOKS looks) [m], [s].
+GATE_LOOK_M = 3.0
+GATE_LOOK_WAIT_S = 10.0
+GATE_LOOK_TOL_M = 0.15
+GATE_LOOKS = 3
+#: The passage keeps, beyond the hull's and the post's radius, GATE_ALLOWANCE_M for the
+#: vehicle's tracking error plus GATE_SIGMAS standard deviations of each post's estimate; a
+#: small section that cannot is passed through the large one (the rules allow either; the small
+#: one scores more) [m].
+GATE_ALLOWANCE_M = 0.05
+GATE_SIGMAS = 3.0
 #: A search along a pinger's bearing waits this long for a bearing of the pinger it selected [s].
 PINGER_WAIT_S = 5.0
 
@@ -632,6 +650,11 @@ class MissionManager:
         board) while the task runs: the hull's radius, the object's and ``clearance_m``
         between the two surfaces; the posts of the gate the task passes through: the hull's
         radius and the post's (the section it passes leaves less than ``clearance_m``)."""
+        pts, need, _ = self._known(t)
+        return pts, need
+
+    def _known(self, t: Task | None = None) -> tuple[np.ndarray, np.ndarray, list[int]]:
+        """:meth:`_known_objects` and the objects' track ids."""
         exclude: set[int] = set()
         passing: set[int] = set()
         if t is not None and self.o.target_ids:
@@ -649,7 +672,7 @@ class MissionManager:
                 exclude.update(self.o.target_ids)
         pts, rad, ids = self.map.blocking(exclude)
         margin = np.array([0.0 if i in passing else self.clearance_m for i in ids])
-        return pts, rad + self.hull_radius_m + margin.reshape(len(pts))
+        return pts, rad + self.hull_radius_m + margin.reshape(len(pts)), ids
 
     def _clear(self, start: np.ndarray, targets: np.ndarray, t: Task | None,
                what: str) -> np.ndarray:
@@ -684,7 +707,7 @@ class MissionManager:
         o = self.o
         if o.replans >= MAX_REPLANS or not o.targets:
             return False
-        pts, need = self._known_objects(t)
+        pts, need, ids = self._known(t)
         if not len(pts):
             return False
         legs = np.vstack([self._xy[None, :], np.array(o.targets[o.active:])])
@@ -788,7 +811,13 @@ class MissionManager:
     def _on_SearchForTarget(self, t: Task) -> None:
         o, s, sr = self.o, t.search, self.o.search
         found = self._found(t)
-        if found and not self._precise(t) and o.mode == DP:
+        if t.kind == "EnterGate" and sr.get("look") is not None and not found:
+            # looking at the section from in front: a post whose track splits or flickers for
+            # a moment does not send the vehicle back to its scan
+            if self._t - sr.get("seen_t", self._t) < GATE_LOOK_WAIT_S:
+                return
+            sr.pop("look")
+        if found and t.kind != "EnterGate" and not self._precise(t) and o.mode == DP:
             # seen, but not yet well located: keep looking from here a little longer
             if sr.get("precise_t0") is None:
                 sr["precise_t0"] = self._t
@@ -803,6 +832,8 @@ class MissionManager:
                 self._dirty = True
                 return
             if sr.get("phase") == "stop" and self._speed >= REST_SPEED:
+                return
+            if t.kind == "EnterGate" and self._gate_look(t):
                 return
             self._fire("target_found")
             return
@@ -937,6 +968,84 @@ class MissionManager:
         self._hold(None, heading=heading, xy=goal)
         return True
 
+    def _gate_plan(self, t: Task, start: np.ndarray, section: str | None = None
+                   ) -> tuple[GatePlan, list, str]:
+        """The plan through the gate from the posts' tracks (the line keeping the same number of
+        standard deviations from both posts of the section), the tracks, and the section:
+        ``section``, else the one chosen (``o.search["section"]``), else the mission file's,
+        falling back to the large one when the small one cannot keep GATE_SIGMAS."""
+        p = t.params
+        tracks = self._unused(t.target)
+        posts = np.array([tr.xy for tr in tracks])
+        yaw = math.atan2(sum(tr.s for tr in tracks), sum(tr.c for tr in tracks))
+        sig = [math.sqrt(tr.variance()) for tr in tracks]
+
+        def plan(sec: str) -> GatePlan:
+            return gate_plan(posts, yaw, sec, start, p["approach_m"], p["pass_m"], sigmas=sig,
+                             keep_m=self.hull_radius_m + OBJECT_RADIUS_M["gate"],
+                             allowance_m=GATE_ALLOWANCE_M)
+        chosen = section or self.o.search.get("section")
+        if chosen is not None:
+            return plan(chosen), tracks, chosen
+        small = plan(p["section"])
+        if p["section"] == "small" and small.k < GATE_SIGMAS:
+            large = plan("large")
+            if large.k > small.k:
+                self._log(f"{t.name}: the small section leaves {small.k:.1f} sigma of its "
+                          f"posts beside the hull ({GATE_SIGMAS:g} needed): through the large "
+                          f"one ({large.k:.1f} sigma)")
+                return large, tracks, "large"
+        return small, tracks, p["section"]
+
+    def _gate_look(self, t: Task) -> bool:
+        """Whether the gate's search still looks at the section before planning (see
+        GATE_LOOK_M): it holds at the look point, facing the gate, until the section's posts are
+        located or GATE_LOOK_WAIT_S has passed there; the section (small, else large) is chosen
+        at its end."""
+        sr = self.o.search
+        sr["seen_t"] = self._t
+        if sr.get("look") == "skip":
+            return False
+        try:
+            plan, tracks, section = self._gate_plan(
+                t, self._xy, sr.get("look_section", t.params["section"]))
+        except PlanError:
+            return False                              # GeneratePath says why
+        look = plan.centre - GATE_LOOK_M * plan.normal
+        heading = math.atan2(plan.normal[1], plan.normal[0])
+        cur = sr.get("look")
+        if cur is not None and not self._settled(self._at_setpoint()):
+            return True                               # on the way there, or turning
+        if cur is None or (math.dist(look, cur) > GATE_LOOK_TOL_M
+                           and sr.get("looks", 0) < GATE_LOOKS):
+            pts, need = self._known_objects(None)
+            if len(pts) and float(np.min(segment_distances(self._xy, look, pts)
+                                         - needed(self._xy, look, pts, need))) < 0.0:
+                if cur is None:
+                    sr["look"] = "skip"               # no straight way there: plan from here
+                    return False
+            else:
+                sr["look"], sr["looks"], sr["look_t0"] = look.tolist(), sr.get("looks", 0) + 1, None
+                self._log(f"{t.name}: looking at the {section} section from "
+                          f"({look[0]:.1f}, {look[1]:.1f})")
+                self._hold(None, heading=heading, xy=look)
+                return True
+        if sr.get("look_t0") is None:
+            sr["look_t0"] = self._t
+        i, j = plan.section_posts
+        located = all(tracks[k].variance() <= TARGET_SIGMA_M["EnterGate"] ** 2 for k in (i, j))
+        if not located and self._t - sr["look_t0"] < GATE_LOOK_WAIT_S:
+            return True
+        if "look_section" not in sr:
+            # the section to pass, now that its posts are known as well as they will be
+            _, _, chosen = self._gate_plan(t, self._xy)
+            sr["look_section"] = chosen
+            if chosen != section:
+                sr["looks"] = 0
+                return True                            # look at that one
+        sr["section"] = sr["look_section"]
+        return False
+
     def _enter_GeneratePath(self, t: Task) -> None:
         o = self.o
         start, psi = self._xy.copy(), float(self._eta[5])
@@ -945,8 +1054,16 @@ class MissionManager:
         except PlanError as exc:
             o.search = {"error": str(exc)}
             return
-        targets = self._routed(start, targets, t)
+        section = o.search.get("section")
+        if t.kind == "EnterGate":
+            # the passage itself (approach point, gate, beyond) is straight along the normal:
+            # detours only on the way to its first point
+            targets = np.vstack([self._routed(start, targets[:1], t), targets[1:]])
+        else:
+            targets = self._routed(start, targets, t)
         o.search = {"targets": np.asarray(targets).tolist()}
+        if section is not None:
+            o.search["section"] = section
         self._hold(None, heading=heading_to(start, targets[0]), xy=start)
 
     def _on_GeneratePath(self, t: Task) -> None:
@@ -1010,9 +1127,8 @@ class MissionManager:
         cls = t.target
         tracks = self._unused(cls)
         if t.kind == "EnterGate":
-            posts = np.array([tr.xy for tr in tracks])
-            yaw = math.atan2(sum(tr.s for tr in tracks), sum(tr.c for tr in tracks))
-            plan = gate_plan(posts, yaw, p["section"], start, p["approach_m"], p["pass_m"])
+            plan, tracks, section = self._gate_plan(t, start)
+            o.search["section"] = section
             o.target = [*plan.centre.tolist(), 0.0]
             o.facing = math.atan2(plan.normal[1], plan.normal[0])
             self._use(cls, tracks)

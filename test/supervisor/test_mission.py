@@ -392,3 +392,57 @@ def test_a_vehicle_holding_for_an_obstacle_that_comes_at_it_steps_out_of_its_way
     assert "EVADE" in modes
     assert dist.min() > 0.8, dist.min()
     assert modes[-1] != "EVADE"                           # the diver passed: evasion over
+
+
+def gate_run(mission, camera=None, mm=None, vehicle=None):
+    """EnterGate alone on this test's course (run until PathMarker starts), from (0, 0.8)
+    facing north: 1.7 m east of the small section's centre line."""
+    return run(mission, camera=camera, mm=mm,
+               vehicle=vehicle or Vehicle([0.0, 0.8, 0.3, 0.0, 0.0, 0.0]),
+               stop=lambda m: m.state == "PathMarker_SetDepth")
+
+
+def gate_crossing(track):
+    track = np.array(track)
+    k = int(np.argmax(track[:, 0] >= 4.5))                   # where it crosses the gate line
+    return track[k]
+
+
+def test_the_gate_is_looked_at_from_in_front_and_passed_square(mission):
+    # the small section (y -1.5 .. -0.3) is looked at from 3 m before its middle on the gate's
+    # normal, facing north (by hand: (1.5, -0.9); the line leans towards the post known better,
+    # by a few cm here); the passage from there runs straight along the normal
+    log = []
+    mm, v, states, _ = gate_run(mission, mm=MissionManager(mission, start_delay_s=0.0,
+                                                           log=log.append))
+    looks = [line for line in log if "looking at the small section" in line]
+    x, y = map(float, looks[-1].rpartition("(")[2].rstrip(")").split(","))
+    assert math.hypot(x - 1.5, y + 0.9) < 0.15
+    track = np.array(v.track)
+    held = [k for k in range(1, len(track)) if math.hypot(*(track[k, :2] - [x, y])) < 0.06
+            and np.allclose(track[k - 1, :2], track[k, :2], atol=1e-9)]
+    assert held and abs(math.remainder(track[held[0], 5], 2 * math.pi)) < math.radians(8.0)
+    passage = [r for r in mm.o.segments if r[6] < mm.o.state_t0 and r[0] > x + 0.5]
+    assert passage and np.allclose([p for r in passage for p in (r[1], r[3])], -0.9,
+                                   atol=0.05)
+    assert np.ptp([p for r in passage for p in (r[1], r[3])]) < 1e-6     # along the normal
+    assert gate_crossing(v.track)[1] == pytest.approx(-0.9, abs=0.05)
+    assert abs(math.remainder(gate_crossing(v.track)[5], 2 * math.pi)) < 1e-6   # square to it
+
+
+def test_a_small_section_it_cannot_pass_with_margin_is_left_for_the_large_one(mission):
+    # posts located no better than about 0.1 m: the small section's 1.2 m, less 2 (0.36 + 0.05
+    # + 0.05) m, leaves 0.28 m to share, under 3 sigma of each post; the large one's 1.8 m
+    # leaves 0.88 m. The vehicle passes the large section near its middle (y = 0.6, by hand;
+    # the line leans towards the post known better).
+    from vortex_supervisor.world_model import WorldModelParams
+    loose = WorldModelParams(position_sigma_m=1.0, position_sigma_per_m=0.0, front_range_m=5.0,
+                             front_half_angle_deg=20.0)
+    log = []
+    mm = MissionManager(mission, start_delay_s=0.0, world=loose, log=log.append)
+    mm, v, states, _ = gate_run(mission, mm=mm)
+    assert any("through the large one" in line for line in log)
+    assert gate_crossing(v.track)[1] == pytest.approx(0.6, abs=0.1)
+    # with the posts located (the default model), the small section, as the file says
+    mm, v, _, _ = gate_run(mission)
+    assert gate_crossing(v.track)[1] == pytest.approx(-0.9, abs=0.05)
