@@ -95,6 +95,10 @@ GATE_LOOKS = 3
 #: one scores more) [m].
 GATE_ALLOWANCE_M = 0.05
 GATE_SIGMAS = 3.0
+#: Once the vehicle is this close to the gate line (less than approach_m + this before it) the
+#: passage is committed: the gate's own posts no longer make it stop and re-plan (their tracks
+#: jitter as the camera sees them from ever closer and at ever wider angles) [m].
+GATE_COMMIT_M = 0.3
 #: A search along a pinger's bearing waits this long for a bearing of the pinger it selected [s].
 PINGER_WAIT_S = 5.0
 
@@ -653,6 +657,27 @@ class MissionManager:
         pts, need, _ = self._known(t)
         return pts, need
 
+    def _gate_duplicates(self, mine: list) -> set[int]:
+        """Ids of the confirmed gate tracks that are not among the three posts ``mine`` the
+        passage is planned with but lie on their line, within the association radius of it and
+        of its span: a gate has three posts, and these are tracks of them that split off (a far
+        detection's error is a good part of the 1.2 m between two posts)."""
+        if len(mine) < 3:
+            return set()
+        P = np.array([q.xy for q in mine])
+        c = P.mean(axis=0)
+        a = np.linalg.svd(P - c)[2][0]
+        along = (P - c) @ a
+        r = ASSOCIATION_RADIUS_M["gate"]
+        ids = {q.id for q in mine}
+        out: set[int] = set()
+        for tr in self.map.confirmed("gate"):
+            d = tr.xy - c
+            if tr.id not in ids and abs(float(d @ [-a[1], a[0]])) < r and \
+                    along.min() - r < float(d @ a) < along.max() + r:
+                out.add(tr.id)
+        return out
+
     def _known(self, t: Task | None = None) -> tuple[np.ndarray, np.ndarray, list[int]]:
         """:meth:`_known_objects` and the objects' track ids."""
         exclude: set[int] = set()
@@ -670,6 +695,8 @@ class MissionManager:
                     exclude.add(tr.id)
             if t.kind != "EnterGate":
                 exclude.update(self.o.target_ids)
+            else:
+                exclude |= self._gate_duplicates(mine)
         pts, rad, ids = self.map.blocking(exclude)
         margin = np.array([0.0 if i in passing else self.clearance_m for i in ids])
         return pts, rad + self.hull_radius_m + margin.reshape(len(pts)), ids
@@ -708,6 +735,10 @@ class MissionManager:
         if o.replans >= MAX_REPLANS or not o.targets:
             return False
         pts, need, ids = self._known(t)
+        if t is not None and t.kind == "EnterGate" and self._committed(t):
+            gate = {tr.id for tr in self.map.confirmed("gate")}
+            keep = np.array([i not in gate for i in ids], dtype=bool)
+            pts, need = pts[keep], need[keep]
         if not len(pts):
             return False
         legs = np.vstack([self._xy[None, :], np.array(o.targets[o.active:])])
@@ -715,6 +746,16 @@ class MissionManager:
         gap = min(float(np.min(segment_distances(a, b, pts) - r))
                   for a, b in zip(legs[:-1], legs[1:]))
         return gap < min(o.plan_gap, 0.0) - REPLAN_TOLERANCE_M
+
+    def _committed(self, t: Task) -> bool:
+        """Whether the vehicle is on the gate's passage: nearer the gate line than its approach
+        point by GATE_COMMIT_M (see there)."""
+        o = self.o
+        if o.target is None:
+            return False
+        n = unit(o.facing)
+        return float((self._xy - np.array(o.target[:2])) @ n) > -(
+            t.params["approach_m"] + GATE_COMMIT_M)
 
     def _unused(self, cls: str) -> list:
         r = ASSOCIATION_RADIUS_M.get(cls, 0.5)

@@ -446,3 +446,30 @@ def test_a_small_section_it_cannot_pass_with_margin_is_left_for_the_large_one(mi
     # with the posts located (the default model), the small section, as the file says
     mm, v, _, _ = gate_run(mission)
     assert gate_crossing(v.track)[1] == pytest.approx(-0.9, abs=0.05)
+
+
+def test_a_fourth_gate_track_between_the_posts_is_no_post_to_go_round():
+    # a split-off track of a post (here a steady false post in the small section's middle) is
+    # on the gate's line between its legs: the gate has three posts, the path goes straight
+    m = load_mission("robosub_2019")
+    cam = Camera(COURSE + [("gate", 4.5, -0.9, 1.0, 0.0)])
+    log = []
+    mm = MissionManager(m, start_delay_s=0.0, log=log.append)
+    mm, v, _, _ = gate_run(m, camera=cam, mm=mm)
+    assert not any("detour" in line or "re-plan" in line for line in log), log
+    assert gate_crossing(v.track)[1] == pytest.approx(-0.9, abs=0.05)
+
+
+def test_the_gate_posts_do_not_stop_the_passage_once_it_is_committed(mission):
+    # a post's track that comes 0.4 m nearer the line (y -0.3 -> -0.7: 0.2 m from the line,
+    # 0.21 m inside the hull-and-post distance) stops a vehicle still before its approach point
+    # (x < 4.5 - 2 - 0.3), not one on the passage
+    mm, v, _, _ = run(mission, vehicle=Vehicle([0.0, 0.8, 0.3, 0.0, 0.0, 0.0]),
+                      stop=lambda m: m.state == "EnterGate_FollowPath")
+    task = mission.task("EnterGate")
+    divider = min(mm.map.confirmed("gate"), key=lambda tr: abs(tr.y + 0.3))
+    divider.y = -0.7
+    mm._eta = np.array([1.6, -0.9, 1.5, 0.0, 0.0, 0.0])
+    assert mm._blocked(task)
+    mm._eta = np.array([2.3, -0.9, 1.5, 0.0, 0.0, 0.0])
+    assert not mm._blocked(task)
