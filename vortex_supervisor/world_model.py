@@ -76,6 +76,17 @@ MERGE_FRACTION = 0.6
 #: ... or closer than this [m] (gate posts: at least 1.2 m apart, seen with errors that grow
 #: with range: a post seen from 5 m split into two tracks 0.36 m apart).
 MERGE_M = {"gate": 0.5}
+#: ... or, for these classes, closer than this [m] and (nearly) never detected in one frame: a
+#: camera frame shows an object once, so two tracks that take turns at its detections are one
+#: object (a gate post's detections, seen from 3-5 m with errors of 0.3-0.5 m, feed two or
+#: three tracks 0.5-0.9 m apart), while two objects in view are detected together in most
+#: frames in which either is. Judged over the last TOGETHER_FRAMES hits of each, once both
+#: have TOGETHER_MIN_HITS in the frames they share; together in at most TOGETHER_FRACTION of
+#: the fewer.
+TOGETHER_M = {"gate": 0.9}
+TOGETHER_FRAMES = 30
+TOGETHER_MIN_HITS = 8
+TOGETHER_FRACTION = 0.1
 
 #: The bottom camera sees only what lies at least this much deeper than the vehicle [m].
 BOTTOM_CAMERA_MIN_DZ_M = 0.25
@@ -181,7 +192,8 @@ class Track:
     id; cls; mean (2,) [m] (obstacles: (4,) [x, vx, y, vy]... stored as pos/vel below);
     p : horizontal position variance [m^2] (still objects); P (2, 2) per-axis [pos, vel]
     covariance (obstacles); z [m]; c, s : sums of cos/sin of the detected yaws; hits : frames
-    in which it was detected; window : the last frames in which it was expected or detected
+    in which it was detected; hit_frames : the numbers of the last TOGETHER_FRAMES frames that
+    detected it (:attr:`WorldModel.frames`); window : the last frames in which it was expected or detected
     (1 hit, 0 miss); expected_misses : frames expected since the last hit; first_t, last_t [s];
     confirmed.
     """
@@ -201,6 +213,7 @@ class Track:
     vy: float = 0.0
     P: list = field(default_factory=lambda: [[0.0, 0.0], [0.0, 0.0]])
     hits: int = 1
+    hit_frames: list = field(default_factory=list)
     window: list = field(default_factory=list)
     expected_misses: int = 0
     confirmed: bool = False
@@ -239,6 +252,20 @@ class Track:
         d["P"] = [list(map(float, r)) for r in self.P]
         d["window"] = [int(b) for b in self.window]
         return d
+
+
+def taking_turns(a: Sequence[int], b: Sequence[int]) -> bool:
+    """Whether two tracks detected in the frames ``a`` and ``b`` (their last hits' frame
+    numbers) take turns at one object's detections: over the frames since both were being
+    detected, each has at least TOGETHER_MIN_HITS hits and at most TOGETHER_FRACTION of the
+    fewer are in one frame."""
+    if not a or not b:
+        return False
+    since = max(min(a), min(b))
+    sa = {f for f in a if f >= since}
+    sb = {f for f in b if f >= since}
+    fewer = min(len(sa), len(sb))
+    return fewer >= TOGETHER_MIN_HITS and len(sa & sb) <= TOGETHER_FRACTION * fewer
 
 
 def _in_polygon(xy: np.ndarray, poly: np.ndarray) -> np.ndarray:
@@ -388,6 +415,7 @@ class WorldModel:
         for i, k in assigned:
             tr = tracks[k]
             self._correct(tr, det[i], t, R[i])
+            tr.hit_frames = tr.hit_frames[-(TOGETHER_FRAMES - 1):] + [self.frames]
             hit_tracks.add(k)
         new_ids = set()
         for i in sorted(set(range(len(det))) - {i for i, _ in assigned}):
@@ -436,11 +464,13 @@ class WorldModel:
         if cls == OBSTACLE or len(tracks) < 2:
             return tracks
         limit = MERGE_M.get(cls, MERGE_FRACTION * ASSOCIATION_RADIUS_M.get(cls, 0.5))
+        apart = TOGETHER_M.get(cls, 0.0)
         tracks = sorted(tracks, key=lambda tr: -tr.hits)
         out: list[Track] = []
         for tr in tracks:
             for big in out:
-                if math.hypot(tr.x - big.x, tr.y - big.y) < limit:
+                d = math.hypot(tr.x - big.x, tr.y - big.y)
+                if d < limit or (d < apart and taking_turns(tr.hit_frames, big.hit_frames)):
                     # information-weighted mean of the two estimates
                     w1, w2 = 1.0 / big.p, 1.0 / tr.p
                     big.x = (w1 * big.x + w2 * tr.x) / (w1 + w2)
@@ -449,6 +479,8 @@ class WorldModel:
                     big.c += tr.c
                     big.s += tr.s
                     big.hits += tr.hits
+                    big.hit_frames = sorted(set(big.hit_frames) | set(tr.hit_frames))[
+                        -TOGETHER_FRAMES:]
                     big.last_t = max(big.last_t, tr.last_t)
                     big.confirmed |= tr.confirmed
                     break

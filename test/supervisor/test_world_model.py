@@ -208,6 +208,23 @@ def test_the_gate_is_three_posts_that_form_a_gate():
     assert sorted((round(tr.y, 2)) for tr in posts) == [-1.5, -0.3, 1.5]
 
 
+def test_a_post_whose_detections_feed_two_tracks_in_turn_is_one_track():
+    # a post at (3, 0) whose detections fall 0.35 m to either side in turn, 0.7 m apart (more
+    # than the merge distance and the association radius): two tracks, never detected in one
+    # frame; once each has 8 hits they are one, at the post (the mean, by hand)
+    m = WorldModel()
+    frames = [frame([3.0, 0.35 if k % 2 == 0 else -0.35, 1.5, 0.0]) for k in range(40)]
+    t = feed(m, "gate", 0.0, frames[:6])
+    assert len(m.confirmed("gate")) == 2
+    feed(m, "gate", t, frames[6:])
+    (tr,) = m.tracks["gate"]
+    assert tr.x == pytest.approx(3.0, abs=1e-9) and tr.y == pytest.approx(0.0, abs=0.02)
+    # two posts 0.8 m apart seen together in every frame stay two
+    m = WorldModel()
+    feed(m, "gate", 0.0, [frame([3.0, 0.4, 1.5, 0.0], [3.0, -0.4, 1.5, 0.0])] * 40)
+    assert sorted(round(tr.y, 6) for tr in m.confirmed("gate")) == [-0.4, 0.4]
+
+
 def test_bad_parameters():
     with pytest.raises(WorldModelError, match="confirm_hits"):
         WorldModelParams(confirm_hits=0)
