@@ -94,6 +94,11 @@ BOTTOM_CAMERA_MIN_DZ_M = 0.25
 #: A gate's section is at least this wide [m] (RoboSub's small section is 40 % of 3.05 m).
 GATE_MIN_SECTION_M = 0.9
 
+#: Classes whose detections are assigned by likelihood (Mahalanobis distance plus ln |S|) rather
+#: than Mahalanobis distance alone: the gate's posts, 1.2 m apart and seen with errors of a
+#: good part of that (:meth:`WorldModel._associate`).
+LIKELIHOOD_COST = ("gate",)
+
 #: chi-square 99 % quantile with 2 degrees of freedom: the Mahalanobis gate.
 CHI2_2_99 = 9.21
 
@@ -584,7 +589,10 @@ class WorldModel:
         if not ok.any():
             return []
         big = 1e9
-        cost = np.where(ok, m2, big)
+        # the negative log-likelihood of the pairing (up to a constant): without the ln |S| term
+        # the Mahalanobis distance favours the least certain track, so that a post's detections
+        # feed a track that split off it as readily as the post's own
+        cost = np.where(ok, m2 + 2.0 * np.log(S) if cls in LIKELIHOOD_COST else m2, big)
         rows, cols = linear_sum_assignment(cost)
         return [(int(i), int(k)) for i, k in zip(rows, cols) if ok[i, k]]
 

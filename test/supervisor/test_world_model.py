@@ -225,6 +225,24 @@ def test_a_post_whose_detections_feed_two_tracks_in_turn_is_one_track():
     assert sorted(round(tr.y, 6) for tr in m.confirmed("gate")) == [-0.4, 0.4]
 
 
+def test_gate_detections_go_to_the_track_that_makes_them_likeliest():
+    # a certain track (variance 0.01) at y = 0 and an uncertain one (0.25) at y = 0.85; a
+    # detection at y = 0.3 (variance 0.01) is 2.1 sigma from the first and 1.1 from the second,
+    # but the first's Gaussian density there is the larger: the oracle is the density
+    from scipy.stats import multivariate_normal
+    from vortex_supervisor.world_model import Track
+    m = WorldModel()
+    tracks = [Track(id=1, cls="gate", x=3.0, y=0.0, z=1.5, c=1.0, s=0.0, p=0.01, first_t=0.0,
+                    last_t=0.0, t=0.0, confirmed=True),
+              Track(id=2, cls="gate", x=3.0, y=0.85, z=1.5, c=1.0, s=0.0, p=0.25, first_t=0.0,
+                    last_t=0.0, t=0.0, confirmed=True)]
+    det = frame([3.0, 0.3, 1.5, 0.0])
+    dens = [multivariate_normal([tr.x, tr.y], (tr.p + 0.01) * np.eye(2)).pdf(det[0, :2])
+            for tr in tracks]
+    assert m._associate("gate", tracks, det, np.array([0.01])) == [(0, int(np.argmax(dens)))]
+    assert int(np.argmax(dens)) == 0
+
+
 def test_bad_parameters():
     with pytest.raises(WorldModelError, match="confirm_hits"):
         WorldModelParams(confirm_hits=0)
