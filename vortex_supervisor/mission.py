@@ -73,10 +73,10 @@ MIN_VIEW_RANGE = 1.0
 REPLAN_TOLERANCE_M = 0.2
 MAX_REPLANS = 3
 #: A search that found its target waits (holding, looking) up to PRECISION_WAIT_S for the target's
-#: tracks to be located to TARGET_SIGMA_M (standard deviation) before it plans [s], [m] (other
-#: tasks: 3 s, 0.1 m); the gate's small section leaves 0.24 m beside a centred hull, so its
-#: posts must be known best.
-PRECISION_WAIT_S = {"EnterGate": 6.0}
+#: tracks to be located to TARGET_SIGMA_M (standard deviation) before it plans [s], [m] (tasks
+#: not named: 3 s, 0.1 m); the gate's small section leaves 0.24 m beside a centred hull, so its
+#: posts must be known best (EnterGate waits GATE_LOOK_WAIT_S at its look point instead).
+PRECISION_WAIT_S: dict[str, float] = {}
 TARGET_SIGMA_M = {"EnterGate": 0.05}
 #: EnterGate looks at the section it will pass from straight in front before it plans the
 #: passage: from GATE_LOOK_M before the section on the gate's normal, facing along it (both
@@ -89,6 +89,9 @@ GATE_LOOK_M = 3.0
 GATE_LOOK_WAIT_S = 10.0
 GATE_LOOK_TOL_M = 0.15
 GATE_LOOKS = 3
+#: ... and looks for GATE_LOOK_BUDGET_S at most from its first look, then plans with what it
+#: knows (the task's timeout counts the scan, the looks and the passage) [s].
+GATE_LOOK_BUDGET_S = 40.0
 #: The passage keeps, beyond the hull's and the post's radius, GATE_ALLOWANCE_M for the
 #: vehicle's tracking error plus GATE_SIGMAS standard deviations of each post's estimate; a
 #: small section that cannot is passed through the large one (the rules allow either; the small
@@ -1055,6 +1058,12 @@ class MissionManager:
         look = plan.centre - GATE_LOOK_M * plan.normal
         heading = math.atan2(plan.normal[1], plan.normal[0])
         cur = sr.get("look")
+        spent = cur is not None and self._t - sr["look_start"] >= GATE_LOOK_BUDGET_S
+        if spent:
+            if "look_section" not in sr:
+                sr["look_section"] = self._gate_plan(t, self._xy)[2]
+            sr["section"] = sr["look_section"]
+            return False
         if cur is not None and not self._settled(self._at_setpoint()):
             return True                               # on the way there, or turning
         if cur is None or (math.dist(look, cur) > GATE_LOOK_TOL_M
@@ -1067,6 +1076,7 @@ class MissionManager:
                     return False
             else:
                 sr["look"], sr["looks"], sr["look_t0"] = look.tolist(), sr.get("looks", 0) + 1, None
+                sr.setdefault("look_start", self._t)
                 self._log(f"{t.name}: looking at the {section} section from "
                           f"({look[0]:.1f}, {look[1]:.1f})")
                 self._hold(None, heading=heading, xy=look)

@@ -473,3 +473,24 @@ def test_the_gate_posts_do_not_stop_the_passage_once_it_is_committed(mission):
     assert mm._blocked(task)
     mm._eta = np.array([2.3, -0.9, 1.5, 0.0, 0.0, 0.0])
     assert not mm._blocked(task)
+
+
+def test_the_looks_at_the_gate_end_after_their_time_budget(mission, monkeypatch):
+    # posts that are never located to 0.05 m: the vehicle would wait GATE_LOOK_WAIT_S (10 s) at
+    # its look point; with a 3 s budget for the looks it plans 3 s after the first look began
+    import vortex_supervisor.mission as M
+    from vortex_supervisor.world_model import WorldModelParams
+    loose = WorldModelParams(position_sigma_m=1.0, position_sigma_per_m=0.0, front_range_m=5.0,
+                             front_half_angle_deg=20.0)
+
+    def looked(budget):
+        monkeypatch.setattr(M, "GATE_LOOK_BUDGET_S", budget)
+        lines = []
+        mm = MissionManager(mission, start_delay_s=0.0, world=loose,
+                            log=lambda line: lines.append((mm._t, line)))
+        gate_run(mission, mm=mm)
+        first = min(t for t, line in lines if "looking at the" in line)
+        found = min(t for t, line in lines if "(target_found)" in line)
+        return found - first
+    assert looked(3.0) == pytest.approx(3.0, abs=DT + 1e-9)
+    assert looked(40.0) >= M.GATE_LOOK_WAIT_S
