@@ -228,6 +228,41 @@ def test_the_gate_is_three_posts_that_form_a_gate():
     assert sorted((round(tr.y, 2)) for tr in posts) == [-1.5, -0.3, 1.5]
 
 
+def test_a_post_whose_detections_feed_two_tracks_in_turn_is_one_track():
+    # a post at (3, 0) whose detections fall 0.35 m to either side in turn, 0.7 m apart (more
+    # than the merge distance and the association radius): two tracks, never detected in one
+    # frame; once each has 8 hits they are one, at the post (the mean, by hand)
+    m = WorldModel()
+    frames = [frame([3.0, 0.35 if k % 2 == 0 else -0.35, 1.5, 0.0]) for k in range(40)]
+    t = feed(m, "gate", 0.0, frames[:6])
+    assert len(m.confirmed("gate")) == 2
+    feed(m, "gate", t, frames[6:])
+    (tr,) = m.tracks["gate"]
+    assert tr.x == pytest.approx(3.0, abs=1e-9) and tr.y == pytest.approx(0.0, abs=0.02)
+    # two posts 0.8 m apart seen together in every frame stay two
+    m = WorldModel()
+    feed(m, "gate", 0.0, [frame([3.0, 0.4, 1.5, 0.0], [3.0, -0.4, 1.5, 0.0])] * 40)
+    assert sorted(round(tr.y, 6) for tr in m.confirmed("gate")) == [-0.4, 0.4]
+
+
+def test_gate_detections_go_to_the_track_that_makes_them_likeliest():
+    # a certain track (variance 0.01) at y = 0 and an uncertain one (0.25) at y = 0.85; a
+    # detection at y = 0.3 (variance 0.01) is 2.1 sigma from the first and 1.1 from the second,
+    # but the first's Gaussian density there is the larger: the oracle is the density
+    from scipy.stats import multivariate_normal
+    from vortex_supervisor.world_model import Track
+    m = WorldModel()
+    tracks = [Track(id=1, cls="gate", x=3.0, y=0.0, z=1.5, c=1.0, s=0.0, p=0.01, first_t=0.0,
+                    last_t=0.0, t=0.0, confirmed=True),
+              Track(id=2, cls="gate", x=3.0, y=0.85, z=1.5, c=1.0, s=0.0, p=0.25, first_t=0.0,
+                    last_t=0.0, t=0.0, confirmed=True)]
+    det = frame([3.0, 0.3, 1.5, 0.0])
+    dens = [multivariate_normal([tr.x, tr.y], (tr.p + 0.01) * np.eye(2)).pdf(det[0, :2])
+            for tr in tracks]
+    assert m._associate("gate", tracks, det, np.array([0.01])) == [(0, int(np.argmax(dens)))]
+    assert int(np.argmax(dens)) == 0
+
+
 def test_bad_parameters():
     with pytest.raises(WorldModelError, match="confirm_hits"):
         WorldModelParams(confirm_hits=0)
