@@ -94,6 +94,18 @@ LOCKSTEP_TESTS = {
 }
 
 
+#: Pure tests that share an expensive module or session fixture (a whole in-process run, or a
+#: study's courses, checked by several tests): under ``--dist loadgroup`` each file (or set of
+#: tests) is one group, so that the fixture is made once, not once on each worker.
+SHARED_FILES = {"test_mission_loop.py", "test_closed_loop.py"}
+#: ... and these tests of several files, one group each (group: {file: {test}})
+SHARED_TESTS = {
+    "shipped_study": {
+        "test_mission_study.py": {"test_the_shipped_study_has_at_least_200_runs_of_every_combination"},
+        "test_study.py": {"test_every_shipped_study_loads"}},
+}
+
+
 def _imports_rosutil(module) -> bool:
     """Whether a test module took anything from test/rosutil.py (domains, ROS processes)."""
     return any(getattr(v, "__module__", None) == "rosutil" or getattr(v, "__name__", None)
@@ -137,12 +149,16 @@ def _ros_file(path: Path) -> bool:
 
 def xdist_group(nodeid: str) -> str | None:
     """The worker group of a test under ``--dist loadgroup`` (see LOCKSTEP_FILES): "ros",
-    "lockstep:<file>", or None for a pure test (any worker)."""
+    "lockstep:<file>", "shared:<file or fixture>" (SHARED_FILES, SHARED_TESTS), or None for
+    any other pure test (any worker)."""
     file, _, name = nodeid.partition("::")
     path = REPO / file
-    if not _ros_file(path):
-        return None
     name = name.split("[")[0]
+    if not _ros_file(path):
+        if path.name in SHARED_FILES:
+            return f"shared:{path.name}"
+        return next((f"shared:{group}" for group, tests in SHARED_TESTS.items()
+                     if name in tests.get(path.name, ())), None)
     if ((path.name in LOCKSTEP_FILES and name not in NOT_LOCKSTEP)
             or name in LOCKSTEP_TESTS.get(path.name, ())):
         return f"lockstep:{path.name}"
