@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import importlib
 from dataclasses import dataclass
+from functools import cached_property
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -132,7 +133,7 @@ class Topic:
     subscribers: tuple[str, ...]
     stand_ins: tuple[str, ...] = ()
 
-    @property
+    @cached_property
     def name(self) -> str:
         """The name in the root namespace (``/odometry``): the contract's key for this topic."""
         return self.ros_name if self.ros_name.startswith("/") else "/" + self.ros_name
@@ -149,7 +150,7 @@ class Topic:
             return self.ros_name
         return f"{namespace.rstrip('/')}/{self.ros_name}"
 
-    @property
+    @cached_property
     def publishers(self) -> tuple[str, ...]:
         """The nodes that publish the topic together (most topics have one)."""
         return tuple(p.strip() for p in self.publisher.split(","))
@@ -165,7 +166,7 @@ class Topic:
         pkg, _, cls = self.type_name.split("/")
         return getattr(importlib.import_module(f"{pkg}.msg"), cls)
 
-    @property
+    @cached_property
     def is_state(self) -> bool:
         """Whether late joiners get the last message (transient local)."""
         return self.qos.durability == DurabilityPolicy.TRANSIENT_LOCAL

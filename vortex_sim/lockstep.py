@@ -290,6 +290,7 @@ class Rounds:
         self.restarted: dict[str, int] = {}      # participant -> the round it restarted in
         self.wait_s = 0.0
         self._t0 = 0.0
+        self._counted_topics: dict[str, bool] = {}
         self.pub = node.publisher(C.LOCKSTEP_TICK)
         for p in self.participants:
             node.subscribe(C.LOCKSTEP_REPORTS[p], lambda m, p=p: self.on_report(p, m))
@@ -396,8 +397,12 @@ class Rounds:
     def _counted(self, topic: str) -> bool:
         """Whether every writer of ``topic`` takes part in the rounds (else its count is not
         reported, and the topic is not waited for)."""
-        spec = C.TOPICS_BY_NAME.get(topic)
-        return spec is None or all(w in self.participants for w in spec.publishers)
+        counted = self._counted_topics.get(topic)
+        if counted is None:
+            spec = C.TOPICS_BY_NAME.get(topic)
+            counted = self._counted_topics[topic] = spec is None or all(
+                w in self.participants for w in spec.publishers)
+        return counted
 
     #: counted topics the simulator itself reads (its count is 0 until the first message)
     own_counted = frozenset({C.MISSION_STATE.name})
