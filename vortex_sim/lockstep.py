@@ -25,10 +25,18 @@ report having published. A report is sent after the callback that received or pu
 a message still in flight always shows as a count that does not match. A participant seen
 restarted (a respawned mission manager) makes the counts meaningless: the rest of the run
 waits for the phases only (and says so: that run does not repeat anyway).
+
+A restarted participant rejoins the rounds (:class:`Rounds`): while its process is gone the
+rounds wait for the new one without counting it as a stall (vortex-sil starts it again, or
+ends the run); the new one is waited for in phase 0 only once its readers and writers have
+matched again (its report says how many writers each of its readers has matched), from the
+round after; its phases (latched ticks) from the first one it gets, its sim-time timers from
+the first multiple of their period at or after that round.
 """
 from __future__ import annotations
 
 import json
+import math
 import os
 import struct
 import sys
@@ -56,6 +64,8 @@ RELEASES = frozenset({"guidance"})
 #: (speed, setpoint, path, mode); FIFO within a topic.
 RELEASE_ORDER = (C.SPEED.name, C.DP_SETPOINT.name, C.SEGMENTS.name, C.CONTROL_MODE.name)
 _STAMP = struct.Struct("<iI")
+#: How often a participant looks whether its readers and writers matched a peer [s wall].
+LINK_POLL_S = 0.05
 
 
 def odometry_stamp_ns(msg: Any) -> int:
@@ -113,10 +123,21 @@ class LockstepMember:
         self._ls_done: tuple[int, int] | None = None
         self._ls_pub = None
         self._ls_reports = 0
+        self._ls_readers: dict[str, Any] = {}   # odometry and counted stream -> subscription
+        self._ls_links: tuple[dict, dict] = ({}, {})
         super().__init__(*args, **kwargs)
         self._ls_pub = self.publisher(C.LOCKSTEP_REPORTS[name])
         if self._ls_phases():
-            self.subscribe(C.LOCKSTEP_TICK, self._ls_on_tick)
+            tick = self.subscribe(C.LOCKSTEP_TICK, self._ls_on_tick)
+            if tick is not None:
+                self._ls_readers[C.LOCKSTEP_TICK.name] = tick
+        # what its readers and writers have matched, as of the last report (a node that starts
+        # in a running graph, a respawned one, matches over a second or two: reported when it
+        # changes, so that the rounds can wait for it)
+        self._ls_links = (self._ls_matched(), self._ls_sources())
+        from rclpy.clock import Clock, ClockType
+        self.create_timer(LINK_POLL_S, self._ls_poll_links,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._ls_report()
 
     # ----------------------------------------------------------------- interception
@@ -137,7 +158,10 @@ class LockstepMember:
         elif t.name in COUNTED:
             self._ls_subscribed.add(t.name)
             callback = self._ls_wrap_counted(t.name, callback)
-        return super().subscribe(t, callback, **kwargs)
+        sub = super().subscribe(t, callback, **kwargs)
+        if sub is not None and (t is C.ODOMETRY or (t.name in COUNTED and not t.is_state)):
+            self._ls_readers.setdefault(t.name, sub)   # (None: the process's bus delivers it)
+        return sub
 
     def _ls_wrap_odometry(self, callback: Callable) -> Callable:
         round_ns = self.LOCKSTEP_ROUND_NS
@@ -220,11 +244,11 @@ class LockstepMember:
         if self._ls_pub is None:                # (still in the node's constructor)
             return
         from std_msgs.msg import String
-        report = {"inc": self._ls_inc, "phases": self._ls_phases(),
+        report = {"inc": self._ls_inc, "pid": os.getpid(), "phases": self._ls_phases(),
                   "odometry": self._ls_odometry_ns if self._ls_reads_odometry else None,
                   "done": self._ls_done,
                   "pub": {k: v for k, v in self.published.items() if k in COUNTED},
-                  "matched": self._ls_matched(),
+                  "matched": self._ls_matched(), "sources": self._ls_links[1],
                   "recv": {k: self.received.get(k, 0) for k in sorted(self._ls_subscribed)}}
         self._ls_reports += 1
         self.publish(self._ls_pub, String(data=json.dumps(report, separators=(",", ":"))))
@@ -241,6 +265,18 @@ class LockstepMember:
                 continue                       # composed: the process's bus delivers it
             out[name] = pub.get_subscription_count()
         return out
+
+    def _ls_sources(self) -> dict[str, int]:
+        """Writers matched by each of its readers of odometry, the ticks and a counted stream
+        over DDS (a volatile stream is lost to a reader that has not matched its writer yet)."""
+        return {name: sub.get_publisher_count() for name, sub in self._ls_readers.items()}
+
+    def _ls_poll_links(self) -> None:
+        """(Wall clock.) Report when a reader or writer matched or lost a peer."""
+        links = (self._ls_matched(), self._ls_sources())
+        if links != self._ls_links:
+            self._ls_links = links
+            self._ls_report()
 
     def stats(self) -> dict:
         out = super().stats()
@@ -287,7 +323,14 @@ class Rounds:
         self.last_begun = -1
         self.rounds = 0
         self.degraded: str | None = None
-        self.restarted: dict[str, int] = {}      # participant -> the round it restarted in
+        #: restarted participants that have not rejoined: name -> the round it restarted in
+        self.joining: dict[str, int] = {}
+        #: restarted participants that have: name -> the round they rejoined in
+        self.joined: dict[str, int] = {}
+        #: participants whose process is gone: name -> when that was first seen [s monotonic]
+        self.gone_since: dict[str, float] = {}
+        #: when the last restarted participant reported first [s monotonic]
+        self.restart_wall = -math.inf
         self.wait_s = 0.0
         self._t0 = 0.0
         self.pub = node.publisher(C.LOCKSTEP_TICK)
@@ -320,23 +363,86 @@ class Rounds:
                 self.node.get_logger().warning(
                     f"lockstep rounds: {self.degraded}; from here on the rounds wait for the "
                     "phases only, not for the counts (this run does not repeat)")
-            # it cannot have the odometry of the round under way (sent before it was there)
-            self.restarted[name] = self.active[0] if self.active is not None else self.last_begun
-            if self.active is not None and self.active[1] > PHASE_SYNC:
-                self._tick(*self.active)        # the tick under way, latched for the new one
+            # it cannot have the odometry of the round under way (sent before it was there), nor
+            # what was sent to it before its readers matched: it acts in no phase until it
+            # rejoins, in phase 0 of a round once they have (_rejoin); the stall clock starts
+            # again for its discovery
+            self.joining[name] = self.active[0] if self.active is not None else self.last_begun
+            self.joined.pop(name, None)
+            self.gone_since.pop(name, None)
+            self.restart_wall = time.monotonic()
         self.check()
+
+    def gone(self, now: float) -> dict[str, float]:
+        """The participants whose process has ended (vortex-sil starts a supervisor node again
+        when it dies): name -> since when [s monotonic]. A round waiting for one waits for the
+        new process, not for a stall."""
+        own = os.getpid()
+        for p, r in self.reports.items():
+            pid = r.get("pid")
+            if pid is None or pid == own or _alive(int(pid)):
+                self.gone_since.pop(p, None)
+            else:
+                self.gone_since.setdefault(p, now)
+        return dict(self.gone_since)
+
+    def _rejoin(self, t: int) -> None:
+        """Phase 0 of the round at ``t``: each restarted participant whose readers and writers
+        have matched again rejoins (its odometry is waited for from the next round on)."""
+        for p in [p for p in self.joining if self._unlinked(p) is None]:
+            del self.joining[p]
+            self.joined[p] = t
+            self.node.get_logger().info(f"lockstep rounds: {p} rejoined at t = {t / NS:.2f} s")
+
+    def _unlinked(self, p: str) -> str | None:
+        """What participant ``p`` has not matched yet (None: everything): a reader of a stream
+        with fewer writers than the rounds have, or a writer with fewer readers than the
+        graph has."""
+        r = self.reports[p]
+        for topic, n in r.get("sources", {}).items():
+            want = self._writers(topic)
+            if n < want:
+                return f"its {topic} reader to match its writers ({n} of {want})"
+        wanted = getattr(self.node, "wanted", {})
+        for topic, n in r.get("matched", {}).items():
+            if n < wanted.get(topic, 0):
+                return f"its {topic} writer to match its readers ({n} of {wanted[topic]})"
+        return None
+
+    def _synced(self, p: str, t: int) -> bool:
+        """Whether the round at ``t`` waits for participant ``p``'s odometry. A restarted one: from
+        the round after it rejoined, once it has had an odometry at all (a reader that has
+        matched its writer may still miss what the writer sends before it matched the reader;
+        after the first delivery none is missed)."""
+        if p in self.joining:
+            return False
+        if p not in self.joined:
+            return True
+        return self.joined[p] < t and self.reports[p]["odometry"] >= 0
+
+    def _writers(self, topic: str) -> int:
+        """Writers of ``topic`` a reader must have matched: the simulator for the odometry and
+        the ticks, else the participants among the topic's publishers (a writer outside the rounds is not
+        waited for)."""
+        if topic in (C.ODOMETRY.name, C.LOCKSTEP_TICK.name):
+            return 1
+        spec = C.TOPICS_BY_NAME.get(topic)
+        return 0 if spec is None else sum(1 for w in spec.publishers if w in self.participants)
 
     def _tick(self, t_ns: int, phase: int) -> None:
         from std_msgs.msg import String
         self.node.publish(self.pub, String(data=tick_text(t_ns, phase)))
 
     def _acting(self, phase: int) -> list[str]:
-        return [p for p, r in self.reports.items() if phase in r["phases"]]
+        return [p for p, r in self.reports.items()
+                if phase in r["phases"] and p not in self.joining]
 
     def check(self) -> None:
         """Go on through the phases of the active round as far as the graph is quiet."""
         while self.active is not None:
             t, phase = self.active
+            if phase == PHASE_SYNC and self.joining:
+                self._rejoin(t)
             if self.waiting_for(t, phase) is not None:
                 return
             nxt = phase + 1
@@ -355,17 +461,21 @@ class Rounds:
         if missing:
             return f"the first report of {', '.join(missing)}"
         if phase == PHASE_SYNC:
-            # (the first round only: later a reader may come and go, a respawned one, and the
-            # writer would report again only with the next round's odometry)
+            # (the first round only: later a reader may come and go, a respawned one, and a
+            # writer counts a reader whose process died until its lease runs out; a restarted
+            # participant's own readers and writers are waited for below)
             wanted = getattr(self.node, "wanted", {}) if self.rounds == 0 else {}
             for p, r in self.reports.items():
                 for topic, n in r.get("matched", {}).items():
                     if n < wanted.get(topic, 0):
                         return (f"{p}'s {topic} to match its readers ({n} of "
                                 f"{wanted[topic]})")
+            for p in self.joining:
+                why = self._unlinked(p)
+                if why is not None:
+                    return f"{p} (started again): {why}"
             behind = [p for p, r in self.reports.items()
-                      if r["odometry"] is not None and r["odometry"] < t
-                      and self.restarted.get(p, -1) < t]
+                      if r["odometry"] is not None and r["odometry"] < t and self._synced(p, t)]
             if behind:
                 return f"the odometry at t = {t / NS:.2f} s in {', '.join(behind)}"
         else:
@@ -404,7 +514,25 @@ class Rounds:
 
     def stats(self) -> dict:
         return {"lockstep_rounds": self.rounds, "lockstep_round_wait_s": round(self.wait_s, 3),
-                "lockstep_degraded": self.degraded}
+                "lockstep_degraded": self.degraded,
+                "lockstep_rejoined": {p: t / NS for p, t in self.joined.items()}}
+
+
+def _alive(pid: int) -> bool:
+    """Whether process ``pid`` runs (a zombie, dead and not yet reaped, does not)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+    except (OSError, IndexError):
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return False
+        except PermissionError:
+            pass
+        return True
 
 
 # --------------------------------------------------------------------------------- processes

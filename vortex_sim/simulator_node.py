@@ -394,7 +394,8 @@ class SimulatorNode(VortexNode):
             self.resends += 1                              # no answer yet: the first message
             self.last_send = now                           # may have been lost in discovery
             self.publish_state()
-        if self.waiting and now - self.wait_since > self.p["stall_timeout_s"]:
+        if self.waiting and now - self.wait_since > self.p["stall_timeout_s"] \
+                and not self.waiting_for_respawn(now):
             self.stalled = f"lockstep stalled at t = {self.t_ns / NS:.2f} s"
             why = f"no thruster forces within {self.p['stall_timeout_s']:g} s"
             if self.rounds is not None and self.rounds.active is not None:
@@ -404,6 +405,25 @@ class SimulatorNode(VortexNode):
                 why = f"the round did not end within {self.p['stall_timeout_s']:g} s"
             self.fail(f"{self.stalled}: {why}")
         self.report(now)
+
+    def waiting_for_respawn(self, now: float) -> bool:
+        """Whether a stalled-looking round waits for a participant being started again: its
+        process is gone (vortex-sil respawns a supervisor node that dies, or ends the run), for
+        at most startup_timeout_s; or a new one reported less than stall_timeout_s ago (its
+        discovery is part of its first round)."""
+        r = self.rounds
+        if r is None or r.active is None:
+            return False
+        if now - r.restart_wall <= self.p["stall_timeout_s"]:
+            return True
+        gone = r.gone(now)
+        if any(now - since <= self.p["startup_timeout_s"] for since in gone.values()):
+            return True
+        if gone:
+            self.get_logger().error(
+                f"lockstep rounds: {', '.join(gone)} gone and not started again within "
+                f"{self.p['startup_timeout_s']:g} s")
+        return False
 
     def on_real_time_tick(self) -> None:
         """Real time: one step per timer period with the latest forces."""
