@@ -506,9 +506,27 @@ def leak_msg(leak: bool) -> Bool:
 MISSION_STATE_MAX = 500
 
 
-def mission_state_msg(text: str) -> String:
-    """std_msgs/String of the mission state path."""
-    return String(data=str(text)[:MISSION_STATE_MAX])
+#: How a mission state says the health condition it holds for: ``<path> (holding: <condition>)``.
+HOLDING = " (holding: "
+
+
+def mission_state_text(state: str, hold: str = "") -> str:
+    """The text of a mission state: the state path, and the health condition the mission holds
+    for in it, if any (``EnterGate/FollowPath (holding: odometry_stale)``)."""
+    return f"{state}{HOLDING}{hold})" if hold else str(state)
+
+
+def mission_state_parts(text: str) -> tuple[str, str]:
+    """(state path, health condition held for or "") of a mission state's text."""
+    if text.endswith(")") and HOLDING in text and not text.startswith("Mission"):
+        state, _, hold = text[:-1].rpartition(HOLDING)
+        return state, hold
+    return text, ""
+
+
+def mission_state_msg(text: str, hold: str = "") -> String:
+    """std_msgs/String of the mission state path (:func:`mission_state_text`)."""
+    return String(data=mission_state_text(text, hold)[:MISSION_STATE_MAX])
 
 
 def mission_state_from_msg(m: String) -> str:

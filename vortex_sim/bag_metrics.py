@@ -19,7 +19,8 @@ from vortex_guidance.path import StepwisePath
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.cdr import odometry_from_cdr, reference_from_cdr
 from vortex_msgs_py.convert import (CONTROL_STATE_NAMES, MessageError, forces_from_msg,
-                                    mode_from_msg, reference_index, segments_from_msg)
+                                    mission_state_parts, mode_from_msg, reference_index,
+                                    segments_from_msg)
 
 from .closed_loop import build_path, path_frame_errors, path_metrics
 
@@ -234,11 +235,13 @@ def read_track(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]:
 @dataclass
 class MissionRun:
     """The supervisor's side of a recorded mission: (log time [s], value) of every message of
-    /supervisor/mission_state, /supervisor/risk_state and /supervisor/control_mode, in order."""
+    /supervisor/mission_state, /supervisor/risk_state and /supervisor/control_mode, in order;
+    ``states`` the state paths, ``holds`` the health condition each held for ("" none)."""
 
     states: list[tuple[float, str]]
     risk: list[tuple[float, str]]
     modes: list[tuple[float, str]]
+    holds: list[tuple[float, str]] = field(default_factory=list)
 
     @property
     def outcome(self) -> str:
@@ -289,8 +292,9 @@ def read_mission(path: str | os.PathLike[str]) -> MissionRun:
     for key, msg in _bag_messages(path, set(wanted)):
         m = deserialize_message(msg.data, C.TOPICS_BY_NAME[key].msg_type)
         wanted[key].append((msg.log_time / 1e9, m.data))
-    return MissionRun(states=wanted[C.MISSION_STATE.name], risk=wanted[C.RISK_STATE.name],
-                      modes=wanted[C.CONTROL_MODE.name])
+    texts = [(t, mission_state_parts(s)) for t, s in wanted[C.MISSION_STATE.name]]
+    return MissionRun(states=[(t, s) for t, (s, _h) in texts], risk=wanted[C.RISK_STATE.name],
+                      modes=wanted[C.CONTROL_MODE.name], holds=[(t, h) for t, (_s, h) in texts])
 
 
 def bag_metrics(run: RunSeries, vehicle: VehicleParams | None = None) -> dict[str, float]:

@@ -43,7 +43,8 @@ class MissionLoopResult:
     """A mission run in-process.
 
     t (N,) [s]; eta (N, 6); nu (N, 6); u_d (N,) [m/s]; z_d (N,) commanded depth [m];
-    states [(t, state)] (each change); modes [(t, mode)]; risk [(t, bool)];
+    states [(t, state)] (each change); holds [(t, health condition held for, "" none)] (each
+    change, as the mission state's text shows it); modes [(t, mode)]; risk [(t, bool)];
     obstacles (N, k, 4) true obstacle states; manager : the mission manager at the end.
     """
 
@@ -58,6 +59,7 @@ class MissionLoopResult:
     obstacles: np.ndarray
     manager: MissionManager
     log: list[str] = field(default_factory=list)
+    holds: list[tuple[float, str]] = field(default_factory=list)
 
     @property
     def outcome(self) -> str:
@@ -126,6 +128,7 @@ def run_mission_loop(scenario: Scenario, vehicle: VehicleParams | None = None, *
     n_max = int(math.ceil((scenario.duration - t0) / dt)) + 1
     rows = {k: [] for k in ("t", "eta", "nu", "u_d", "z_d", "obst")}
     states: list[tuple[float, str]] = []
+    holds: list[tuple[float, str]] = []
     modes: list[tuple[float, str]] = []
     risks: list[tuple[float, bool]] = []
     path, gen_seen, n_seen, depth = None, -1, -1, 0.0
@@ -184,6 +187,8 @@ def run_mission_loop(scenario: Scenario, vehicle: VehicleParams | None = None, *
             cmd = mm.step(t, seen[0], seen[1], perceived, risk=handling, health=health)
             if not states or states[-1][1] != cmd.state:
                 states.append((t, cmd.state))
+            if (holds[-1][1] if holds else "") != cmd.hold:
+                holds.append((t, cmd.hold))
             # what the nodes would publish, in the order the mission manager publishes it
             if cmd.speed > 0.0 and cmd.speed != speed:
                 speed = cmd.speed
@@ -234,4 +239,4 @@ def run_mission_loop(scenario: Scenario, vehicle: VehicleParams | None = None, *
                              nu=np.array(rows["nu"]), u_d=np.array(rows["u_d"]),
                              z_d=np.array(rows["z_d"]), states=states, modes=modes, risk=risks,
                              obstacles=np.array(rows["obst"]).reshape(len(rows["t"]), n_obst, 4),
-                             manager=mm, log=log)
+                             manager=mm, log=log, holds=holds)

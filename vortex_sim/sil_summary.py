@@ -194,7 +194,8 @@ def format_mission(mission) -> list[str]:
         if "/" in s and task != "Aborting" and (not tasks or tasks[-1] != task):
             tasks.append(task)
     retries = sum(1 for a, b in zip(mission.states, mission.states[1:])
-                  if a[1].split("/")[0] == b[1].split("/")[0] and b[1].endswith("/SetDepth"))
+                  if a[1] != b[1] and a[1].split("/")[0] == b[1].split("/")[0]
+                  and b[1].endswith("/SetDepth"))
     lines = [f"  mission: {mission.outcome} at t = {t_end:.1f} s ({t_end - started:.1f} s after "
              f"the start); {len(tasks)} tasks entered, {retries} retried"]
     windows = mission.risk_windows()

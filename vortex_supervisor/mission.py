@@ -129,7 +129,9 @@ class Commands:
     ``MissionFailed: <reason>``); mode : MANEUVER or DP (the control-mode manager's input);
     waypoints : (k, 2) the current path's list or None; depth : its depth [m];
     generation : bumps when a new path starts; setpoint : (x, y, psi, z) or None; speed [m/s];
-    pinger_hz : the pinger to listen to (None: leave it); segments : rows of the segment table.
+    pinger_hz : the pinger to listen to (None: leave it); segments : rows of the segment table;
+    hold : the health condition the mission holds for ("" when none: a hold pauses the mission
+    in its state, so the state alone does not show it).
     """
 
     state: str
@@ -141,6 +143,7 @@ class Commands:
     speed: float
     pinger_hz: float | None
     segments: tuple[tuple[float, ...], ...]
+    hold: str = ""
 
 
 class _Model:
@@ -1182,7 +1185,7 @@ class MissionManager:
             return Commands(state=self.state_text(), mode=EVADE, waypoints=wps, depth=o.depth,
                             generation=o.generation, setpoint=tuple(self._evade),
                             speed=o.speed, pinger_hz=o.pinger_hz,
-                            segments=tuple(tuple(r) for r in o.segments))
+                            segments=tuple(tuple(r) for r in o.segments), hold=self.holding)
         # a health hold stops a vehicle under way (DP with no new setpoint: the guidance stops on
         # the path and holds there); the path is planned again when it is over. An abort for
         # health surfaces also during a risk (EVADE: DP whatever the risk; a risk manager that
@@ -1194,7 +1197,13 @@ class MissionManager:
                         generation=o.generation,
                         setpoint=tuple(o.setpoint) if o.setpoint is not None else None,
                         speed=o.speed, pinger_hz=o.pinger_hz,
-                        segments=tuple(tuple(r) for r in o.segments))
+                        segments=tuple(tuple(r) for r in o.segments), hold=self.holding)
+
+    @property
+    def holding(self) -> str:
+        """The health condition the mission holds for (``hold``, ``hold_then_abort`` until the
+        abort, a silent risk manager: its hold as a risk); "" when none."""
+        return (self._health_hold or self._risk_hold).partition(":")[0]
 
 
 __all__ = ["Commands", "MissionManager", "Perceived", "SEGMENT_COLUMNS", "Zones"]

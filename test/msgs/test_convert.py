@@ -407,3 +407,15 @@ def test_the_reference_and_control_state_codecs_fill_each_entry_by_name():
     by_name = dict(zip(V.CONTROL_STATE_NAMES, st.values()))
     assert (by_name["z1_psi"], by_name["z2_u"], by_name["xi_y"], by_name["z_d_dot"]) == (3, 4, 8, 11)
     assert V.ControlState.from_values(np.array(st.values())).values() == st.values()
+
+
+@pytest.mark.parametrize("state, hold, text", [
+    ("EnterGate/FollowPath", "odometry_stale", "EnterGate/FollowPath (holding: odometry_stale)"),
+    ("EnterGate/FollowPath", "", "EnterGate/FollowPath"),
+    # a reason of its own in parentheses is not a hold
+    ("MissionFailed: odometry_stale: no odometry for 11.1 s (held 10 s)", "",
+     "MissionFailed: odometry_stale: no odometry for 11.1 s (held 10 s)")])
+def test_a_mission_state_says_the_health_hold_and_reads_back(state, hold, text):
+    msg = V.mission_state_msg(state, hold)
+    assert msg.data == text
+    assert V.mission_state_parts(V.mission_state_from_msg(msg)) == (state, hold)

@@ -221,6 +221,10 @@ def test_stale_odometry_holds_the_mission_and_the_vehicle(outage):
     assert speed(r)[(r.t > 35.0) & (r.t < 36.0)].max() < 0.05
     assert any("health: odometry_stale: no odometry for 1.1 s -> hold_then_abort" == line
                for line in r.log)
+    # the mission state's text says the hold, from its start (1 s of no odometry) to its end
+    (t0, held), (t1, over) = [h for h in r.holds if 29.0 < h[0] < 38.0]
+    assert held == "odometry_stale" and over == ""
+    assert 30.9 <= t0 <= 31.3 and 36.0 <= t1 <= 36.3, r.holds
     # and it goes on once the odometry is back (the stopped path planned again)
     after = [s for t, s in r.states if t >= 36.0]
     assert after[:2] == ["EnterGate/GeneratePath", "EnterGate/FollowPath"]

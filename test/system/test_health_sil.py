@@ -173,6 +173,9 @@ def test_a_stopped_risk_manager_makes_the_vehicle_hold_and_the_obstacle_stays_cl
     mm = [r for r in node_statuses(stopped.bag, "mission_manager")
           if "risk_manager_silent" in r[2]]
     assert mm, node_statuses(stopped.bag, "mission_manager")[-3:]
+    # and in the mission state's text while it held (the recorded /supervisor/mission_state)
+    held = [t for t, h in stopped.mission.holds if h == "risk_manager_silent"]
+    assert held and a < held[0] < b, stopped.mission.holds
     assert not any(s.startswith("MissionFailed") for s in stopped.states)
     # back, it did not trust what it had not seen: a risk handling from its first frame, left
     # as any other (the ROV that crossed meanwhile beyond keep_clear_m)
