@@ -506,27 +506,40 @@ def leak_msg(leak: bool) -> Bool:
 MISSION_STATE_MAX = 500
 
 
-#: How a mission state says the health condition it holds for: ``<path> (holding: <condition>)``.
-HOLDING = " (holding: "
+#: How a mission state's text says why the mission holds or aborts in that state:
+#: ``<path> (holding: <condition>)``, ``<path> (aborting: <reason>)``.
+HOLDING, ABORTING_FOR = "holding", "aborting"
 
 
-def mission_state_text(state: str, hold: str = "") -> str:
+def mission_state_text(state: str, hold: str = "", aborting: str = "") -> str:
     """The text of a mission state: the state path, and the health condition the mission holds
-    for in it, if any (``EnterGate/FollowPath (holding: odometry_stale)``)."""
-    return f"{state}{HOLDING}{hold})" if hold else str(state)
+    for in it (``EnterGate/FollowPath (holding: odometry_stale)``) or, in an abort, its reason
+    (``Aborting/Hold (aborting: EnterGate: timed out after 2 s)``)."""
+    if hold:
+        return f"{state} ({HOLDING}: {hold})"
+    if aborting:
+        return f"{state} ({ABORTING_FOR}: {aborting})"
+    return str(state)
 
 
-def mission_state_parts(text: str) -> tuple[str, str]:
-    """(state path, health condition held for or "") of a mission state's text."""
-    if text.endswith(")") and HOLDING in text and not text.startswith("Mission"):
-        state, _, hold = text[:-1].rpartition(HOLDING)
-        return state, hold
-    return text, ""
+def mission_state_parts(text: str) -> tuple[str, str, str]:
+    """(state path, health condition held for, abort reason; "" when none) of a mission state's
+    text (:func:`mission_state_text`; a state path has no blank, MissionFailed's reason is its
+    own)."""
+    state, sep, note = text.partition(" (")
+    if not sep or not text.endswith(")") or state.startswith("Mission"):
+        return text, "", ""
+    kind, _, what = note[:-1].partition(": ")
+    if kind == HOLDING:
+        return state, what, ""
+    if kind == ABORTING_FOR:
+        return state, "", what
+    return text, "", ""
 
 
-def mission_state_msg(text: str, hold: str = "") -> String:
-    """std_msgs/String of the mission state path (:func:`mission_state_text`)."""
-    return String(data=mission_state_text(text, hold)[:MISSION_STATE_MAX])
+def mission_state_msg(text: str, hold: str = "", aborting: str = "") -> String:
+    """std_msgs/String of the mission state (:func:`mission_state_text`)."""
+    return String(data=mission_state_text(text, hold, aborting)[:MISSION_STATE_MAX])
 
 
 def mission_state_from_msg(m: String) -> str:

@@ -236,12 +236,14 @@ def read_track(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]:
 class MissionRun:
     """The supervisor's side of a recorded mission: (log time [s], value) of every message of
     /supervisor/mission_state, /supervisor/risk_state and /supervisor/control_mode, in order;
-    ``states`` the state paths, ``holds`` the health condition each held for ("" none)."""
+    ``states`` the state paths, ``holds`` the health condition each held for and ``aborting``
+    the abort's reason in each ("" none; :func:`~vortex_msgs_py.convert.mission_state_text`)."""
 
     states: list[tuple[float, str]]
     risk: list[tuple[float, str]]
     modes: list[tuple[float, str]]
     holds: list[tuple[float, str]] = field(default_factory=list)
+    aborting: list[tuple[float, str]] = field(default_factory=list)
 
     @property
     def outcome(self) -> str:
@@ -293,8 +295,9 @@ def read_mission(path: str | os.PathLike[str]) -> MissionRun:
         m = deserialize_message(msg.data, C.TOPICS_BY_NAME[key].msg_type)
         wanted[key].append((msg.log_time / 1e9, m.data))
     texts = [(t, mission_state_parts(s)) for t, s in wanted[C.MISSION_STATE.name]]
-    return MissionRun(states=[(t, s) for t, (s, _h) in texts], risk=wanted[C.RISK_STATE.name],
-                      modes=wanted[C.CONTROL_MODE.name], holds=[(t, h) for t, (_s, h) in texts])
+    return MissionRun(states=[(t, p[0]) for t, p in texts], risk=wanted[C.RISK_STATE.name],
+                      modes=wanted[C.CONTROL_MODE.name], holds=[(t, p[1]) for t, p in texts],
+                      aborting=[(t, p[2]) for t, p in texts])
 
 
 def bag_metrics(run: RunSeries, vehicle: VehicleParams | None = None) -> dict[str, float]:

@@ -131,7 +131,8 @@ class Commands:
     generation : bumps when a new path starts; setpoint : (x, y, psi, z) or None; speed [m/s];
     pinger_hz : the pinger to listen to (None: leave it); segments : rows of the segment table;
     hold : the health condition the mission holds for ("" when none: a hold pauses the mission
-    in its state, so the state alone does not show it).
+    in its state, so the state alone does not show it); aborting : in an abort, its reason (what
+    MissionFailed will say).
     """
 
     state: str
@@ -144,6 +145,7 @@ class Commands:
     pinger_hz: float | None
     segments: tuple[tuple[float, ...], ...]
     hold: str = ""
+    aborting: str = ""
 
 
 class _Model:
@@ -1185,7 +1187,8 @@ class MissionManager:
             return Commands(state=self.state_text(), mode=EVADE, waypoints=wps, depth=o.depth,
                             generation=o.generation, setpoint=tuple(self._evade),
                             speed=o.speed, pinger_hz=o.pinger_hz,
-                            segments=tuple(tuple(r) for r in o.segments), hold=self.holding)
+                            segments=tuple(tuple(r) for r in o.segments), hold=self.holding,
+                        aborting=self.aborting_for)
         # a health hold stops a vehicle under way (DP with no new setpoint: the guidance stops on
         # the path and holds there); the path is planned again when it is over. An abort for
         # health surfaces also during a risk (EVADE: DP whatever the risk; a risk manager that
@@ -1197,7 +1200,13 @@ class MissionManager:
                         generation=o.generation,
                         setpoint=tuple(o.setpoint) if o.setpoint is not None else None,
                         speed=o.speed, pinger_hz=o.pinger_hz,
-                        segments=tuple(tuple(r) for r in o.segments), hold=self.holding)
+                        segments=tuple(tuple(r) for r in o.segments), hold=self.holding,
+                        aborting=self.aborting_for)
+
+    @property
+    def aborting_for(self) -> str:
+        """In an abort (Aborting/...), its reason; "" otherwise."""
+        return (self.o.reason or "aborted") if self.state.startswith(ABORTING) else ""
 
     @property
     def holding(self) -> str:

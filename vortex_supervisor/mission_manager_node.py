@@ -412,8 +412,9 @@ class MissionManagerNode(VortexNode):
         if self._changed("segments", len(cmd.segments)) or self._changed(
                 "reached", sum(1 for r in cmd.segments if not math.isnan(r[7]))):
             self.publish(self.pub[C.SEGMENT_TABLE.name], table_msg(cmd.segments, SEGMENT_COLUMNS))
-        if self._changed("state", (cmd.state, cmd.hold)):
-            self.publish(self.pub[C.MISSION_STATE.name], mission_state_msg(cmd.state, cmd.hold))
+        if self._changed("state", (cmd.state, cmd.hold, cmd.aborting)):
+            self.publish(self.pub[C.MISSION_STATE.name],
+                         mission_state_msg(cmd.state, cmd.hold, cmd.aborting))
 
     def stats(self) -> dict:
         out = super().stats()

@@ -409,13 +409,16 @@ def test_the_reference_and_control_state_codecs_fill_each_entry_by_name():
     assert V.ControlState.from_values(np.array(st.values())).values() == st.values()
 
 
-@pytest.mark.parametrize("state, hold, text", [
-    ("EnterGate/FollowPath", "odometry_stale", "EnterGate/FollowPath (holding: odometry_stale)"),
-    ("EnterGate/FollowPath", "", "EnterGate/FollowPath"),
+@pytest.mark.parametrize("state, hold, aborting, text", [
+    ("EnterGate/FollowPath", "odometry_stale", "",
+     "EnterGate/FollowPath (holding: odometry_stale)"),
+    ("EnterGate/FollowPath", "", "", "EnterGate/FollowPath"),
+    ("Aborting/Hold", "", "odometry_stale: no odometry for 11.1 s (held 10 s)",
+     "Aborting/Hold (aborting: odometry_stale: no odometry for 11.1 s (held 10 s))"),
     # a reason of its own in parentheses is not a hold
-    ("MissionFailed: odometry_stale: no odometry for 11.1 s (held 10 s)", "",
+    ("MissionFailed: odometry_stale: no odometry for 11.1 s (held 10 s)", "", "",
      "MissionFailed: odometry_stale: no odometry for 11.1 s (held 10 s)")])
-def test_a_mission_state_says_the_health_hold_and_reads_back(state, hold, text):
-    msg = V.mission_state_msg(state, hold)
+def test_a_mission_state_says_a_hold_or_an_abort_and_reads_back(state, hold, aborting, text):
+    msg = V.mission_state_msg(state, hold, aborting)
     assert msg.data == text
-    assert V.mission_state_parts(V.mission_state_from_msg(msg)) == (state, hold)
+    assert V.mission_state_parts(V.mission_state_from_msg(msg)) == (state, hold, aborting)

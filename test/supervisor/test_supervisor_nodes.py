@@ -189,10 +189,12 @@ def test_mission_manager_abort_holds_then_surfaces(ros, mission_node):
     reply = call(ros, probe, C.SERVICE_ABORT)
     assert reply.success
     t = 0.4
-    while probe.last(C.MISSION_STATE) != "Aborting/Surface" and t < 10.0:
+    # the published state says why it aborts (the reason MissionFailed will give)
+    surfacing = "Aborting/Surface (aborting: aborted by operator)"
+    while probe.last(C.MISSION_STATE) != surfacing and t < 10.0:
         tick(ros, probe, t)
         t += 0.5
-    assert probe.last(C.MISSION_STATE) == "Aborting/Surface"
+    assert probe.last(C.MISSION_STATE) == surfacing
     assert V.setpoint_from_msg(probe.got[C.DP_SETPOINT.name][-1])[3] == 0.0   # to the surface
     probe.send(C.ODOMETRY, V.odometry_msg(int(t * NS), (0.0, 0.0, 0.05, 0, 0, 0), (0.0,) * 6))
     probe.send(C.CLOCK, V.clock_msg(int((t + 0.2) * NS)))
@@ -244,7 +246,8 @@ def test_mission_manager_takes_the_health_inputs_and_surfaces_for_a_leak(ros, mi
     probe.send(C.LEAK, V.leak_msg(True))
     ros.spin_for(0.1)
     alive(0.8)
-    assert ros.spin_until(lambda: probe.last(C.MISSION_STATE) == "Aborting/Surface")
+    assert ros.spin_until(lambda: probe.last(C.MISSION_STATE) ==
+                          "Aborting/Surface (aborting: leak: water in the hull (leak sensor))")
     level, message, values = mm.diagnose()
     assert level == V.DIAG_ERROR and "health: leak: water in the hull (leak sensor) -> surface" \
         in message
