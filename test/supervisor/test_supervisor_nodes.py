@@ -174,11 +174,17 @@ def test_mission_manager_publishes_dp_at_once_and_starts_on_the_service(ros, mis
     assert not call(ros, probe, C.SERVICE_START).success      # only once
     for k in range(6, 10):
         tick(ros, probe, k * 0.1)
-    assert ros.spin_until(lambda: probe.last(C.MISSION_STATE) == "EnterGate/SetDepth")
+    assert ros.spin_until(lambda: state_of(probe) == "EnterGate/SetDepth")
     sp = V.setpoint_from_msg(probe.got[C.DP_SETPOINT.name][-1])
     assert sp[3] == 1.5                                       # the task's depth
     assert probe.last(C.SPEED) == pytest.approx(0.4)
     assert (mm.stats()["mission_history"][0]) == "EnterGate/SetDepth"
+
+
+def state_of(probe) -> str:
+    """The state path of the last mission state (without the hold it may say: with no
+    perception or heartbeat fed, a started mission holds for them)."""
+    return V.mission_state_parts(probe.last(C.MISSION_STATE) or "")[0]
 
 
 def test_mission_manager_abort_holds_then_surfaces(ros, mission_node):
@@ -215,7 +221,7 @@ def test_mission_manager_counts_bad_perception_and_goes_on(ros, mission_node):
     assert call(ros, probe, C.SERVICE_START).success
     for k in range(1, 5):
         tick(ros, probe, k * 0.1)
-    assert ros.spin_until(lambda: probe.last(C.MISSION_STATE) == "EnterGate/SetDepth")
+    assert ros.spin_until(lambda: state_of(probe) == "EnterGate/SetDepth")
 
 
 def test_mission_manager_takes_the_health_inputs_and_surfaces_for_a_leak(ros, mission_node):
@@ -230,7 +236,7 @@ def test_mission_manager_takes_the_health_inputs_and_surfaces_for_a_leak(ros, mi
     call(ros, probe, C.SERVICE_START)
     for k in range(1, 6):
         alive(0.1 * k)
-    assert ros.spin_until(lambda: probe.last(C.MISSION_STATE) == "EnterGate/SetDepth")
+    assert ros.spin_until(lambda: state_of(probe) == "EnterGate/SetDepth")
     assert mm.core.conditions == {}
     assert mm.battery == (pytest.approx(80.0), pytest.approx(16.0))
     # one thruster lost: the rest reach the mission's needs, it goes on (reported)
