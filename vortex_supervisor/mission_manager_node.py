@@ -117,6 +117,7 @@ class MissionManagerNode(VortexNode):
         # (level, reason) for /diagnostics: ERROR when the mission is not persisted or ends for
         # it, WARN when an old store was set aside
         self.store_problem: tuple[int, str] | None = None
+        self.store_reported = False
         if opening.problem:
             log.error(opening.problem)
             self.store_problem = (DIAG_ERROR if opening.abort_reason or not opening.persisted
@@ -369,9 +370,15 @@ class MissionManagerNode(VortexNode):
                    f"({exc.strerror or exc}): the mission is not persisted")
             self.get_logger().error(why)
             self.store_problem = (DIAG_ERROR, why)
+            self.store_reported = False
             self.core.store_path = None
             cmd = self.core.commands()
         self.publish_commands(cmd)
+        if self.store_problem and not self.store_reported:
+            # at once, not at the next second of wall time: a mission manager that dies again
+            # within that second (a store damaged again) would never have said it
+            self.store_reported = True
+            self.publish_diagnostics()
         if self.core.responses != self.reported_health:
             # a condition that changes what the vehicle does is reported at once, as
             # diagnostic_updater's force_update (not a second later: SIL runs at 10x and more)
