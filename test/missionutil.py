@@ -1,9 +1,17 @@
 """Independent checks of a mission's outcome against the world's ground truth, shared by the
 in-process (test_mission_loop.py) and SIL (test_supervisor_sil.py) tests: through which gate
-section the vehicle went, which buoy it touched, how it behaved near the obstacles."""
+section the vehicle went, which buoy it touched, how it behaved near the obstacles. And what
+the SIL tests do to a running mission from outside once its objective store says a state:
+stop, damage, kill (:func:`when_store_says`)."""
 from __future__ import annotations
 
+import json
 import math
+import os
+import signal
+import time
+from pathlib import Path
+from typing import Any, Callable
 
 import numpy as np
 
@@ -78,3 +86,49 @@ def in_zone(eta: np.ndarray, obstacles: np.ndarray, distance: float = 2.0,
         if r <= distance and abs(math.degrees(math.atan2(by, bx))) <= half_angle_deg:
             return True
     return False
+
+
+# ----------------------------------------------------------------------------- from outside
+def when_store_says(predicate: Callable[[dict], bool], act: Callable[[Path, int], Any],
+                    timeout_s: float = 300.0, poll_s: float = 0.05):
+    """A ``kill_when`` of a SIL mission run (test_supervisor_sil.Mission): once the run's
+    objective store (its JSON, read as written) satisfies ``predicate``, ``act(store path,
+    domain)``; returns what ``act`` returns (None: the store never said it, or the run ended)."""
+    def when(proc, tmp: Path, domain: int):
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline and proc.poll() is None:
+            for store in tmp.glob("vortex-sil-*/objective.json"):
+                try:
+                    objective = json.loads(store.read_text())
+                except (OSError, ValueError):
+                    continue                    # (being replaced, or damaged by the test)
+                if isinstance(objective, dict) and predicate(objective):
+                    return act(store, domain)
+            time.sleep(poll_s)
+        return None
+    return when
+
+
+def state_is(state: str) -> Callable[[dict], bool]:
+    """A :func:`when_store_says` predicate: the store's state is ``state``."""
+    return lambda objective: objective.get("state") == state
+
+
+def node_pids(domain: int, executable: str) -> list[int]:
+    """The pids of the run's processes of node ``executable`` (e.g. vortex-mission-manager)."""
+    from rosutil import processes_in_domain
+    return [pid for pid, cmd in processes_in_domain(domain) if executable in cmd]
+
+
+def send(pids: list[int], sig: int) -> None:
+    for pid in pids:
+        os.kill(pid, sig)
+
+
+def signal_node(executable: str, sig: int = signal.SIGKILL) -> Callable[[Path, int], list[int]]:
+    """A :func:`when_store_says` act: send ``sig`` to the node's processes; returns their pids."""
+    def act(_store: Path, domain: int) -> list[int]:
+        pids = node_pids(domain, executable)
+        send(pids, sig)
+        return pids
+    return act

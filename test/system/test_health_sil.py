@@ -6,7 +6,6 @@ responses to each condition are in test_health.py."""
 from __future__ import annotations
 
 import json
-import os
 import re
 import signal
 import time
@@ -17,8 +16,8 @@ import pytest
 from mcap.reader import make_reader
 from rclpy.serialization import deserialize_message
 
-from missionutil import approaches
-from rosutil import domain_for, processes_in_domain
+from missionutil import approaches, node_pids, send, when_store_says
+from rosutil import domain_for
 from test_supervisor_sil import SCENARIOS, Mission
 from vortex_common.control_modes import ControlMode
 from vortex_msgs_py import contract as C
@@ -98,27 +97,16 @@ def stop_risk_manager_when(state: str, after_s: float):
     store says ``state`` with a path segment added at ``after_s`` of sim time or later (the
     store's own sim-time mark: where the run is in sim time, whatever the machine's speed),
     then SIGCONT; returns the pids stopped."""
-    def stop(proc, tmp: Path, domain: int):
-        deadline = time.monotonic() + 400
-        while time.monotonic() < deadline and proc.poll() is None:
-            for store in tmp.glob("vortex-sil-*/objective.json"):
-                try:
-                    o = json.loads(store.read_text())
-                except (OSError, ValueError):
-                    continue
-                if o.get("state") == state and any(row[6] >= after_s
-                                                   for row in o.get("segments", [])):
-                    pids = [p for p, cmd in processes_in_domain(domain)
-                            if "vortex-risk-manager" in cmd]
-                    for pid in pids:
-                        os.kill(pid, signal.SIGSTOP)
-                    time.sleep(STOP_S)
-                    for pid in pids:
-                        os.kill(pid, signal.SIGCONT)
-                    return pids
-            time.sleep(0.02)
-        return None
-    return stop
+    def due(o) -> bool:
+        return o.get("state") == state and any(row[6] >= after_s for row in o.get("segments", []))
+
+    def stop(_store: Path, domain: int) -> list[int]:
+        pids = node_pids(domain, "vortex-risk-manager")
+        send(pids, signal.SIGSTOP)
+        time.sleep(STOP_S)
+        send(pids, signal.SIGCONT)
+        return pids
+    return when_store_says(due, stop, timeout_s=400.0, poll_s=0.02)
 
 
 @pytest.fixture(scope="module")

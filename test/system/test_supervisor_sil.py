@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import json
 import os
-import signal
 import subprocess
 import sys
 import time
@@ -16,7 +15,8 @@ import numpy as np
 import pytest
 import yaml
 
-from missionutil import approaches, in_zone, left_buoy, passed_through
+from missionutil import (approaches, in_zone, left_buoy, passed_through, signal_node,
+                         state_is, when_store_says)
 from rosutil import domain_for, processes_in_domain
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.convert import pose_array_from_msg
@@ -220,33 +220,14 @@ def test_an_obstacle_makes_it_slow_down_and_hold_and_the_mission_completes(tmp_p
     assert run.states == expected_states(run.scenario)  # the mission went on where it stopped
 
 
-def kill_mission_manager_during(state: str):
-    """A ``kill_when``: SIGKILL the mission manager once its objective store says ``state``."""
-    def kill(proc, tmp: Path, domain: int):
-        deadline = time.monotonic() + 300
-        while time.monotonic() < deadline and proc.poll() is None:
-            for store in tmp.glob("vortex-sil-*/objective.json"):
-                try:
-                    now = json.loads(store.read_text())["state"]
-                except (OSError, ValueError, KeyError):
-                    continue
-                if now == state:
-                    for pid, cmd in processes_in_domain(domain):
-                        if "vortex-mission-manager" in cmd:
-                            os.kill(pid, signal.SIGKILL)
-                            return pid
-            time.sleep(0.05)
-        return None
-    return kill
-
-
 def test_a_killed_mission_manager_is_respawned_and_resumes(tmp_path):
     from rosutil import leaked_shm, shm_files
     before = shm_files()
     run = Mission(SCENARIOS / "mission_short.yaml", tmp_path, domain_for("supervisor::respawn"),
                   "--processes", *CHECKED,
-                  kill_when=kill_mission_manager_during("TouchBuoys_FollowPath"))
-    assert run.killed is not None
+                  kill_when=when_store_says(state_is("TouchBuoys_FollowPath"),
+                                            signal_node("vortex-mission-manager")))
+    assert run.killed, run.stdout[-2000:]
     check_complete(run)
     assert "respawned: mission_manager (exit code -9)" in run.stdout
     # what the killed process left in /dev/shm is gone with the run (issue 21, item 5: its
