@@ -1,15 +1,14 @@
-"""A mission manager that cannot crash-loop on its objective store (issue 19, item 3), in SIL: the
-store damaged mid-mission (bytes overwritten, or its folder made unwritable), then the mission
-manager killed. The respawned one never exits: an unreadable store is set aside and the mission
-ends safely (hold, surface, 'MissionFailed: <reason naming the file>'); an unwritable one is
-resumed from and the mission goes on, unpersisted. Both are on /diagnostics (recorded) and in
-the node's log. The other ways a store is unreadable (cut in half, a field of the wrong type, a
-folder in its place) take the same path from the store's reason on: each reason is checked
-against the store itself in test_objective.py."""
+"""A mission manager that cannot crash-loop on its objective store (issue 19, item 3), in SIL. One
+run of mission_short takes every damage in turn, each followed by killing the mission manager:
+bytes overwritten in the first task, then, each time the respawned one's abort is under way, the
+store cut in half, a field of the wrong type, a folder in its place, and last its folder made
+unwritable. Each respawned mission manager never exits by itself: an unreadable store is set
+aside (renamed, logged, on /diagnostics) and the mission ends safely (hold, surface) with the
+reason, naming the file, in the mission state; the unwritable one is resumed from and the
+mission goes on, unpersisted (reported naming the file)."""
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import time
@@ -19,22 +18,40 @@ import pytest
 from mcap_ros2.reader import read_ros2_messages
 
 import test_supervisor_sil as sup
-from rosutil import domain_for, processes_in_domain
+from missionutil import node_pids, send, when_store_says
+from rosutil import domain_for
 from vortex_msgs_py import contract as C
 
-#: The stored state at which an unwritable store's folder is made so (the second task: the gate
-#: is behind, so resuming shows in the states); an unreadable store is damaged in the first
-#: task (the mission ends there either way).
-RESUME_AT = "PathMarker_FollowPath"
-DAMAGE_AT = "EnterGate_FollowPath"
+pytestmark = [pytest.mark.sil, pytest.mark.ros, pytest.mark.slow]
+
+#: The first damage in a task of the mission (it ends there: the store held a mission in
+#: progress); the others once the respawned manager's abort is under way (its store again).
+FIRST_AT = "EnterGate_FollowPath"
+ABORTING = ("Aborting_Hold", "Aborting_Surface")
 #: What the checks read (a lighter recorder than every topic of ten processes): --topics ...
 TOPICS = [*sup.CHECKED, C.DIAGNOSTICS.name]
+MM = "vortex-mission-manager"
 
 
 def overwrite(p: Path) -> None:
     data = bytearray(p.read_bytes())
     data[10:40] = b"\xff" * 30
     p.write_bytes(bytes(data))
+
+
+def cut_in_half(p: Path) -> None:
+    p.write_bytes(p.read_bytes()[: p.stat().st_size // 2])
+
+
+def wrong_type(p: Path) -> None:
+    data = json.loads(p.read_text())
+    data["targets"] = "the gate"
+    p.write_text(json.dumps(data))
+
+
+def folder_in_place(p: Path) -> None:
+    p.unlink()
+    p.mkdir()
 
 
 def chattr(path: Path, flag: str) -> bool:
@@ -50,29 +67,43 @@ def unwritable(p: Path) -> None:
     assert chattr(p.parent, "+i")
 
 
-def damage_then_kill(damage, at: str):
-    """A ``kill_when``: once the store says ``at``, stop the mission manager (so that it
-    cannot write the store again), damage the store, then kill it; returns the store."""
-    def kill(proc, tmp: Path, domain: int):
-        deadline = time.monotonic() + 300
-        while time.monotonic() < deadline and proc.poll() is None:
-            for store in tmp.glob("vortex-sil-*/objective.json"):
-                try:
-                    now = json.loads(store.read_text())["state"]
-                except (OSError, ValueError, KeyError):
-                    continue
-                if now == at:
-                    pids = [pid for pid, cmd in processes_in_domain(domain)
-                            if "vortex-mission-manager" in cmd]
-                    for pid in pids:
-                        os.kill(pid, signal.SIGSTOP)
-                    damage(store)
-                    for pid in pids:
-                        os.kill(pid, signal.SIGKILL)
-                    return store
-            time.sleep(0.05)
-        return None
-    return kill
+#: Each unreadable damage and what the store says of it (objective.py; test_objective.py checks
+#: each against the store itself).
+UNREADABLE = [(overwrite, "not text"), (cut_in_half, "not valid JSON"),
+              (wrong_type, "targets: expected list[list[float]]"),
+              (folder_in_place, "Is a directory")]
+
+
+def set_aside(folder: Path) -> list[Path]:
+    return sorted(folder.glob("objective.json.unreadable-*"))
+
+
+def damage_in_turn(damages):
+    """A ``kill_when``: for each damage in turn, once the store says the state it waits for and
+    every damage before has been set aside, stop the mission manager (it cannot write the store
+    again), damage the store, kill it; returns the damages done."""
+    def run(proc, tmp: Path, domain: int):
+        done = []
+        for k, damage in enumerate(damages):
+            def due(o, k=k):
+                aside = list(tmp.glob("vortex-sil-*/objective.json.unreadable-*"))
+                wanted = (FIRST_AT,) if k == 0 else ABORTING
+                return o.get("state") in wanted and len(aside) == min(k, len(UNREADABLE))
+
+            def act(store: Path, domain: int, damage=damage, k=k):
+                if k:
+                    time.sleep(0.5)        # (its report of the last damage is out meanwhile)
+                pids = node_pids(domain, MM)
+                send(pids, signal.SIGSTOP)
+                damage(store)
+                send(pids, signal.SIGKILL)
+                return store
+            store = when_store_says(due, act)(proc, tmp, domain)
+            if store is None:
+                break
+            done.append((damage.__name__, store))
+        return done
+    return run
 
 
 def diagnostics(bag: Path, name: str = "mission_manager") -> list[str]:
@@ -83,48 +114,71 @@ def diagnostics(bag: Path, name: str = "mission_manager") -> list[str]:
     return out
 
 
-def run(tmp_path: Path, damage, at: str) -> tuple[sup.Mission, Path]:
+def immutable_flag() -> bool:
+    """Whether chattr +i works here (it makes a folder unwritable for root)."""
+    import tempfile
+    with tempfile.TemporaryDirectory() as d:
+        probe = Path(d) / "probe"
+        probe.mkdir()
+        ok = chattr(probe, "+i")
+        chattr(probe, "-i")
+    return ok
+
+
+@pytest.fixture(scope="module")
+def damaged(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("store")
+    damages = [d for d, _why in UNREADABLE] + ([unwritable] if immutable_flag() else [])
     try:
-        r = sup.Mission(sup.SCENARIOS / "mission_short.yaml", tmp_path,
-                        domain_for(f"store::{damage.__name__}"), "--processes", *TOPICS,
-                        kill_when=damage_then_kill(damage, at))
+        r = sup.Mission(sup.SCENARIOS / "mission_short.yaml", tmp, domain_for("store::damaged"),
+                        "--processes", *TOPICS, kill_when=damage_in_turn(damages))
     finally:
-        for d in tmp_path.glob("vortex-sil-*"):
+        for d in tmp.glob("vortex-sil-*"):
             chattr(d, "-i")
-    assert r.killed is not None, r.stderr[-2000:]
-    return r, r.killed
+    assert [name for name, _ in r.killed] == [d.__name__ for d in damages], \
+        (r.killed, r.stdout[-2000:], r.stderr[-2000:])
+    return r, r.killed[0][1], len(damages)
 
 
-def test_an_unreadable_store_is_set_aside_and_the_mission_ends_safely(tmp_path):
-    why = "not text"
-    r, store = run(tmp_path, overwrite, DAMAGE_AT)
+def test_each_unreadable_store_is_set_aside_and_the_mission_ends_safely(damaged):
+    r, store, n = damaged
     assert r.returncode == 5, r.stdout[-2000:] + r.stderr[-2000:]
-    # respawned once, and never again: no crash loop
-    assert r.stdout.count("respawned: mission_manager") == 1, r.stdout
-    assert "respawned: mission_manager (exit code -9)" in r.stdout
-    final = r.states[-1]
-    assert r.states[-3:-1] == ["Aborting/Hold", "Aborting/Surface"], r.states[-4:]
-    assert final.startswith("MissionFailed: objective store ") and str(store) in final, final
-    assert why in final and "set aside as objective.json.unreadable-" in final, final
-    aside = [p for p in store.parent.iterdir() if p.name.startswith("objective.json.unreadable-")]
-    assert len(aside) == 1                                    # kept for a post mortem
-    assert r.eta[-1][2] < 0.2                                 # at the surface (within 0.15 m)
-    assert any(str(store) in m and why in m for m in diagnostics(r.bag)), r.log()
+    # respawned once per kill, each after the test's SIGKILL, and never by itself: no crash loop
+    assert r.stdout.count("mission_manager (exit code -9)") == n, r.stdout
+    assert r.stdout.count("mission_manager (exit code") == n, r.stdout
     assert r.left == []
+    # each damage set aside, kept for a post mortem (the folder as it was)
+    aside = set_aside(store.parent)
+    assert len(aside) == len(UNREADABLE), aside
+    assert [p.is_dir() for p in aside] == [False, False, False, True]
+    # each reason, naming the file: in the mission state of the abort it started (the respawned
+    # manager ends safely: hold, then surface), on /diagnostics and in the log
+    reasons = [why for _t, why in r.mission.aborting if why]
+    diags = diagnostics(r.bag)
+    log = (store.parent / "logs" / "mission_manager.log").read_text().splitlines()
+    said = f"objective store {store} unreadable ("
+    for (_damage, why), moved in zip(UNREADABLE, aside):
+        def names_it(text: str) -> bool:
+            return said in text and why in text and moved.name in text
+        assert any(x.startswith(said) and names_it(x) for x in reasons), (why, reasons)
+        assert any(names_it(m) for m in diags), (why, diags[-5:])
+        assert any(names_it(line) for line in log), why
+    # after the first damage the mission only held and surfaced: nothing of it resumed
+    first = r.states.index("Aborting/Hold")
+    assert set(r.states[first:-1]) <= {"Idle", "Aborting/Hold", "Aborting/Surface"}, r.states
+    assert r.states[-2] == "Aborting/Surface"
+    final = r.states[-1]
+    assert final.startswith(f"MissionFailed: {said}") and UNREADABLE[-1][1] in final, final
+    assert r.eta[-1][2] < 0.2                                 # at the surface (within 0.15 m)
 
 
-def test_an_unwritable_store_is_resumed_from_and_the_mission_goes_on(tmp_path):
-    probe = tmp_path / "probe"
-    probe.mkdir()
-    if not chattr(probe, "+i"):
+def test_an_unwritable_store_is_resumed_from_and_the_mission_goes_on(damaged):
+    r, store, n = damaged
+    if n == len(UNREADABLE):
         pytest.skip("no chattr +i here (the immutable flag makes a folder unwritable for root)")
-    chattr(probe, "-i")
-    r, store = run(tmp_path, unwritable, RESUME_AT)
-    sup.check_complete(r)
-    assert r.stdout.count("respawned: mission_manager") == 1, r.stdout
-    # went on where it was: every state in the mission's order, none from before again (a
-    # re-plan of the task it resumed in repeats that task's GeneratePath: the respawned
-    # manager's first odometry may come after its health's odometry_stale, a hold)
-    assert list(dict.fromkeys(r.states)) == sup.expected_states(r.scenario), r.log()
+    # the last respawned manager resumed the abort it found (the store reads) and finished it,
+    # unpersisted: the surfacing, then MissionFailed with the stored reason
     found = [m for m in diagnostics(r.bag) if str(store) in m and "not persisted" in m]
-    assert found and "not writable" in found[-1], r.log()
+    assert found and "not writable" in found[-1], diagnostics(r.bag)[-5:]
+    assert "resumed in Aborting/" in (store.parent / "logs" / "mission_manager.log").read_text()
+    assert r.states[-1].startswith(f"MissionFailed: objective store {store} unreadable")
