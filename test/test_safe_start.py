@@ -135,7 +135,8 @@ def test_the_robot_mission_waits_for_the_start_switch_and_counts_down(ros, tmp_p
     assert set(bench.states) == {"Idle"}, bench.states
     run_to(41.0, 39.0)
     assert ros.spin_until(lambda: bench.states[-1] != "Idle", 5.0)
-    assert bench.states[-1] == f"{mm.mission.tasks[0].name}/SetDepth"
+    # (the state path: fed no perception, the started mission may say a hold for it)
+    assert V.mission_state_parts(bench.states[-1])[0] == f"{mm.mission.tasks[0].name}/SetDepth"
 
 
 # ----------------------------------------------------------------------------- the core
