@@ -177,6 +177,7 @@ class MissionManagerNode(VortexNode):
         self.arrived: dict[str, float] = {}     # stream -> wall time of its last message [s]
         self.reported_health: dict[str, str] = {}
         self.heartbeat_ns: int | None = None
+        self.first_tick_ns: int | None = None   # node clock of the first tick with a pose
         self.leak: bool | None = None
         self.battery: tuple[float | None, float | None] = (None, None)
         self.subscribe(C.BATTERY, self.on_battery, sensor=True)
@@ -271,7 +272,12 @@ class MissionManagerNode(VortexNode):
 
         def age(t_ns, stream):
             if t_ns is None:
-                return math.inf
+                # never heard: silent for as long as this node has ticked (a mission manager
+                # respawned mid-mission does not hold at its first tick for a heartbeat that
+                # has not reached it yet)
+                t_ns = self.first_tick_ns
+                if t_ns is None:
+                    return math.inf
             if wall - self.arrived.get(stream, -math.inf) < self.p["quiet_wall_s"]:
                 return 0.0                   # heard lately in wall time: late, not silent
             return max(0.0, (now_ns - t_ns) / 1e9)
@@ -351,6 +357,8 @@ class MissionManagerNode(VortexNode):
             self.get_logger().info("countdown over: the mission starts")
         if odo is None:
             return                   # nothing to act from yet (no pose, no clock of its own)
+        if self.first_tick_ns is None:
+            self.first_tick_ns = now
         # stale odometry: the core still steps, on the last pose, so that the mission file's
         # response to it (hold, then abort) acts; it sees how old the pose is in the health
         health = self.health_inputs(now)
@@ -374,9 +382,10 @@ class MissionManagerNode(VortexNode):
             self.core.store_path = None
             cmd = self.core.commands()
         self.publish_commands(cmd)
-        if self.store_problem and not self.store_reported:
-            # at once, not at the next second of wall time: a mission manager that dies again
-            # within that second (a store damaged again) would never have said it
+        if (self.store_problem and not self.store_reported
+                and self._pub_diag.get_subscription_count() > 0):
+            # at once once heard, not at the next second of wall time: a mission manager that
+            # dies again within that second (a store damaged again) would never have said it
             self.store_reported = True
             self.publish_diagnostics()
         if self.core.responses != self.reported_health:
