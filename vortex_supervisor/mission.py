@@ -1188,7 +1188,7 @@ class MissionManager:
                             generation=o.generation, setpoint=tuple(self._evade),
                             speed=o.speed, pinger_hz=o.pinger_hz,
                             segments=tuple(tuple(r) for r in o.segments), hold=self.holding,
-                        aborting=self.aborting_for)
+                            aborting=self.aborting_for)
         # a health hold stops a vehicle under way (DP with no new setpoint: the guidance stops on
         # the path and holds there); the path is planned again when it is over. An abort for
         # health surfaces also during a risk (EVADE: DP whatever the risk; a risk manager that
