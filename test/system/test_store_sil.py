@@ -25,9 +25,13 @@ from vortex_msgs_py import contract as C
 pytestmark = [pytest.mark.sil, pytest.mark.ros, pytest.mark.slow]
 
 #: The first damage in a task of the mission (it ends there: the store held a mission in
-#: progress); the others once the respawned manager's abort is under way (its store again).
+#: progress); the others once the respawned manager's abort holds (its store again; the hold
+#: lasts the mission's abort_hold_s, 3 s, the surfacing may be over at once near the surface).
 FIRST_AT = "EnterGate_FollowPath"
-ABORTING = ("Aborting_Hold", "Aborting_Surface")
+ABORTING = ("Aborting_Hold",)
+#: How long a respawned manager runs in its hold before the next damage [s wall]: its report
+#: of the damage before goes out on /diagnostics meanwhile (once the recorder hears it).
+REPORT_S = 0.3
 #: What the checks read (a lighter recorder than every topic of ten processes): --topics ...
 TOPICS = [*sup.CHECKED, C.DIAGNOSTICS.name]
 MM = "vortex-mission-manager"
@@ -92,7 +96,7 @@ def damage_in_turn(damages):
 
             def act(store: Path, domain: int, damage=damage, k=k):
                 if k:
-                    time.sleep(0.5)        # (its report of the last damage is out meanwhile)
+                    time.sleep(REPORT_S)
                 pids = node_pids(domain, MM)
                 send(pids, signal.SIGSTOP)
                 damage(store)
