@@ -184,7 +184,10 @@ class Commands:
     ``MissionFailed: <reason>``); mode : MANEUVER or DP (the control-mode manager's input);
     waypoints : (k, 2) the current path's list or None; depth : its depth [m];
     generation : bumps when a new path starts; setpoint : (x, y, psi, z) or None; speed [m/s];
-    pinger_hz : the pinger to listen to (None: leave it); segments : rows of the segment table.
+    pinger_hz : the pinger to listen to (None: leave it); segments : rows of the segment table;
+    hold : the health condition the mission holds for ("" when none: a hold pauses the mission
+    in its state, so the state alone does not show it); aborting : in an abort, its reason (what
+    MissionFailed will say).
     """
 
     state: str
@@ -196,6 +199,8 @@ class Commands:
     speed: float
     pinger_hz: float | None
     segments: tuple[tuple[float, ...], ...]
+    hold: str = ""
+    aborting: str = ""
 
 
 class _Model:
@@ -1629,7 +1634,8 @@ class MissionManager:
             return Commands(state=self.state_text(), mode=EVADE, waypoints=wps, depth=o.depth,
                             generation=o.generation, setpoint=tuple(hold),
                             speed=o.speed, pinger_hz=o.pinger_hz,
-                            segments=tuple(tuple(r) for r in o.segments))
+                            segments=tuple(tuple(r) for r in o.segments), hold=self.holding,
+                            aborting=self.aborting_for)
         # a health hold stops a vehicle under way (DP with no new setpoint: the guidance stops on
         # the path and holds there); the path is planned again when it is over. An abort for
         # health surfaces also during a risk (EVADE: DP whatever the risk; a risk manager that
@@ -1641,7 +1647,19 @@ class MissionManager:
                         generation=o.generation,
                         setpoint=tuple(o.setpoint) if o.setpoint is not None else None,
                         speed=o.speed, pinger_hz=o.pinger_hz,
-                        segments=tuple(tuple(r) for r in o.segments))
+                        segments=tuple(tuple(r) for r in o.segments), hold=self.holding,
+                        aborting=self.aborting_for)
+
+    @property
+    def aborting_for(self) -> str:
+        """In an abort (Aborting/...), its reason; "" otherwise."""
+        return (self.o.reason or "aborted") if self.state.startswith(ABORTING) else ""
+
+    @property
+    def holding(self) -> str:
+        """The health condition the mission holds for (``hold``, ``hold_then_abort`` until the
+        abort, a silent risk manager: its hold as a risk); "" when none."""
+        return (self._health_hold or self._risk_hold).partition(":")[0]
 
 
 __all__ = ["Commands", "MissionManager", "Perceived", "SEGMENT_COLUMNS", "Zones"]

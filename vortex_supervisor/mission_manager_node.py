@@ -117,6 +117,7 @@ class MissionManagerNode(VortexNode):
         # (level, reason) for /diagnostics: ERROR when the mission is not persisted or ends for
         # it, WARN when an old store was set aside
         self.store_problem: tuple[int, str] | None = None
+        self.store_reported = False
         if opening.problem:
             log.error(opening.problem)
             self.store_problem = (DIAG_ERROR if opening.abort_reason or not opening.persisted
@@ -176,6 +177,7 @@ class MissionManagerNode(VortexNode):
         self.arrived: dict[str, float] = {}     # stream -> wall time of its last message [s]
         self.reported_health: dict[str, str] = {}
         self.heartbeat_ns: int | None = None
+        self.first_tick_ns: int | None = None   # node clock of the first tick with a pose
         self.leak: bool | None = None
         self.battery: tuple[float | None, float | None] = (None, None)
         self.subscribe(C.BATTERY, self.on_battery, sensor=True)
@@ -270,7 +272,12 @@ class MissionManagerNode(VortexNode):
 
         def age(t_ns, stream):
             if t_ns is None:
-                return math.inf
+                # never heard: silent for as long as this node has ticked (a mission manager
+                # respawned mid-mission does not hold at its first tick for a heartbeat that
+                # has not reached it yet)
+                t_ns = self.first_tick_ns
+                if t_ns is None:
+                    return math.inf
             if wall - self.arrived.get(stream, -math.inf) < self.p["quiet_wall_s"]:
                 return 0.0                   # heard lately in wall time: late, not silent
             return max(0.0, (now_ns - t_ns) / 1e9)
@@ -350,6 +357,8 @@ class MissionManagerNode(VortexNode):
             self.get_logger().info("countdown over: the mission starts")
         if odo is None:
             return                   # nothing to act from yet (no pose, no clock of its own)
+        if self.first_tick_ns is None:
+            self.first_tick_ns = now
         # stale odometry: the core still steps, on the last pose, so that the mission file's
         # response to it (hold, then abort) acts; it sees how old the pose is in the health
         health = self.health_inputs(now)
@@ -369,9 +378,16 @@ class MissionManagerNode(VortexNode):
                    f"({exc.strerror or exc}): the mission is not persisted")
             self.get_logger().error(why)
             self.store_problem = (DIAG_ERROR, why)
+            self.store_reported = False
             self.core.store_path = None
             cmd = self.core.commands()
         self.publish_commands(cmd)
+        if (self.store_problem and not self.store_reported
+                and self._pub_diag.get_subscription_count() > 0):
+            # at once once heard, not at the next second of wall time: a mission manager that
+            # dies again within that second (a store damaged again) would never have said it
+            self.store_reported = True
+            self.publish_diagnostics()
         if self.core.responses != self.reported_health:
             # a condition that changes what the vehicle does is reported at once, as
             # diagnostic_updater's force_update (not a second later: SIL runs at 10x and more)
@@ -412,8 +428,9 @@ class MissionManagerNode(VortexNode):
         if self._changed("segments", len(cmd.segments)) or self._changed(
                 "reached", sum(1 for r in cmd.segments if not math.isnan(r[7]))):
             self.publish(self.pub[C.SEGMENT_TABLE.name], table_msg(cmd.segments, SEGMENT_COLUMNS))
-        if self._changed("state", cmd.state):
-            self.publish(self.pub[C.MISSION_STATE.name], mission_state_msg(cmd.state))
+        if self._changed("state", (cmd.state, cmd.hold, cmd.aborting)):
+            self.publish(self.pub[C.MISSION_STATE.name],
+                         mission_state_msg(cmd.state, cmd.hold, cmd.aborting))
 
     def stats(self) -> dict:
         out = super().stats()
