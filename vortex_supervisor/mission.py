@@ -144,7 +144,8 @@ LOOK_TOLERANCE_DEG = 10.0
 YIELD_MAX_S = 90.0
 #: Allowed across, the vehicle goes straight over in DP, to the first point of its way
 #: DASH_MARGIN_M past the band, facing the side it looked at last (no turn, no path to start
-#: from rest first); at most DASH_MAX_S, then its path is planned again from there [m], [s].
+#: from rest first); at most DASH_MAX_S, then on along what was left of its path from there
+#: (off a path, as after an evasion) [m], [s].
 DASH_MARGIN_M = 0.3
 DASH_MAX_S = 30.0
 
