@@ -213,11 +213,17 @@ def document_section(rows: Sequence[Mapping[str, Any]], study: str, out: str,
                  f"{p['complete']} | {p['collided']} | {goal} {'(met)' if met else '(not met)'} | "
                  f"{med} | {p['median_risk']:.0f} |")
     L.append("")
-    serial = sum(r["mission"]["wall_s"] for r in rows)
-    sim = sum(r["mission"]["sim_s"] for r in rows)
-    L += list(timing) + [f"- the runs' own wall times add up to {serial / 60:.1f} min for "
-                         f"{sim / 3600:.1f} h of sim time ({sim / serial:.0f}x real time a run; "
-                         "one after the other, as `--jobs 1` runs them, under the same load)", ""]
+    # (a run that raised has no sim time: it counts in neither sum)
+    timed = [r["mission"] for r in rows if math.isfinite(r["mission"]["sim_s"])
+             and math.isfinite(r["mission"]["wall_s"])]
+    serial = sum(m["wall_s"] for m in timed)
+    sim = sum(m["sim_s"] for m in timed)
+    L += list(timing)
+    if serial > 0.0:
+        L.append(f"- the runs' own wall times add up to {serial / 60:.1f} min for "
+                 f"{sim / 3600:.1f} h of sim time ({sim / serial:.0f}x real time a run; "
+                 "one after the other, as `--jobs 1` runs them, under the same load)")
+    L.append("")
     # what the failures were: runs with a collision per class of object, runs that did not end
     # by the task they were in, per preset
     presets = [p["preset"] for p in s]
