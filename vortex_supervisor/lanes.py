@@ -23,8 +23,9 @@ obstacle is (:meth:`Lanes.verdict`):
   :data:`LOOKED_VALID_S` and saw nothing (the obstacle is farther than the camera sees).
 
 Once it sets out across, it is not stopped again for that lane for :data:`PASS_S` unless it
-sees the obstacle coming. Otherwise the mission manager stops short of the band and looks: first the side the
-obstacle is not believed on, then the side it went to (the last look is the freshest).
+sees the obstacle coming. Otherwise the mission manager stops short of the band and looks:
+first the side the obstacle is not believed on, then the side it went to (the last look is
+the freshest).
 """
 from __future__ import annotations
 
@@ -43,7 +44,7 @@ LANE_MATCH_M = 1.0
 LANE_MATCH_DEG = 30.0
 #: The band of a lane reaches this far beyond the stretch the obstacle was seen on [m].
 LANE_EXTENSION_M = 4.0
-#: A passing seen (the obstacle beyond the crossing, going away) lets the vehicle cross for this
+#: An obstacle last seen going away from the crossing counts (carried on at its speed) for this
 #: long after the sighting [s]; a look both ways that saw nothing, for this long [s].
 PASSED_VALID_S = 6.0
 LOOKED_VALID_S = 12.0
@@ -97,12 +98,6 @@ class Lane:
     def point(self, s: float) -> np.ndarray:
         """(2,) the point of the line at arc length ``s``."""
         return self.origin + s * self.direction
-
-    def to_dict(self) -> dict:
-        return {"id": self.id, "origin": [float(v) for v in self.origin],
-                "direction": [float(v) for v in self.direction], "lo": self.lo, "hi": self.hi,
-                "speed": self.speed, "last_t": self.last_t, "last_s": self.last_s,
-                "going": self.going}
 
 
 @dataclass(frozen=True)
