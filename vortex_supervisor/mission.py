@@ -1242,8 +1242,15 @@ class MissionManager:
         try:
             targets = self._plan(t, start, psi)
         except PlanError as exc:
-            o.search = {"error": str(exc)}
-            return
+            rest = (o.targets[o.active:] if t.kind == "EnterGate" and o.search.get("replan")
+                    else [])
+            if not rest:
+                o.search = {"error": str(exc)}
+                return
+            # stopped on the passage (a hold, a re-plan) with posts out of view that close:
+            # on along the passage planned before, from here
+            self._log(f"{t.name}: {exc}; on along the passage planned before")
+            targets = np.array(rest, dtype=float)
         section = o.search.get("section")
         if t.kind == "EnterGate":
             # the passage itself (approach point, gate, beyond) is straight along the normal:
