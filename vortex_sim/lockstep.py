@@ -66,6 +66,8 @@ RELEASE_ORDER = (C.SPEED.name, C.DP_SETPOINT.name, C.SEGMENTS.name, C.CONTROL_MO
 _STAMP = struct.Struct("<iI")
 #: How often a participant looks whether its readers and writers matched a peer [s wall].
 LINK_POLL_S = 0.05
+#: How often the rounds ask the graph for writers outside them on a topic [s wall].
+OUTSIDE_POLL_S = 0.5
 
 
 def odometry_stamp_ns(msg: Any) -> int:
@@ -334,6 +336,7 @@ class Rounds:
         self.wait_s = 0.0
         self._t0 = 0.0
         self._counted_topics: dict[str, bool] = {}
+        self._asked: dict[str, float] = {}      # topic -> when the graph was asked [s monotonic]
         self.pub = node.publisher(C.LOCKSTEP_TICK)
         for p in self.participants:
             node.subscribe(C.LOCKSTEP_REPORTS[p], lambda m, p=p: self.on_report(p, m))
@@ -373,6 +376,18 @@ class Rounds:
             self.gone_since.pop(name, None)
             self.restart_wall = time.monotonic()
         self.check()
+
+    def _outside_writers(self, topic: str) -> list[str]:
+        """The nodes outside the rounds that write ``topic`` (a test injecting perception, an
+        operator's tool), from the graph, asked at most every OUTSIDE_POLL_S per topic (a
+        reader's count is ahead of its writer's report for a moment in every round)."""
+        info = getattr(self.node, "get_publishers_info_by_topic", None)
+        now = time.monotonic()
+        if info is None or now - self._asked.get(topic, -math.inf) < OUTSIDE_POLL_S:
+            return []
+        self._asked[topic] = now
+        ours = set(self.participants) | {self.node.get_name()}
+        return sorted({w.node_name for w in info(topic)} - ours)
 
     def gone(self, now: float) -> dict[str, float]:
         """The participants whose process has ended (vortex-sil starts a supervisor node again
@@ -500,6 +515,17 @@ class Rounds:
             for topic, n in recv.items():
                 if not self._counted(topic):
                     continue            # a writer outside the rounds (vortex-sil --outside-rounds)
+                if n > published[topic] and self.degraded is None:
+                    # more than the participants published: heard from a writer outside the
+                    # rounds, whose messages the counts never account for
+                    outside = self._outside_writers(topic)
+                    if outside:
+                        self.degraded = (f"{', '.join(outside)} (outside the rounds) published "
+                                         f"on {topic}, which {p} reads")
+                        self.node.get_logger().warning(
+                            f"lockstep rounds: {self.degraded}; from here on the rounds wait for "
+                            "the phases only, not for the counts (this run does not repeat)")
+                        return None
                 if n != published[topic]:
                     return f"{p} has {n} of the {published[topic]} messages on {topic}"
         return None

@@ -87,10 +87,11 @@ def check_complete(run: Mission) -> None:
 
 
 def inject_detections(proc, tmp: Path, domain: int) -> int:
-    """A ``kill_when`` that injects from outside, into a mission run: gate detections 50 km
-    away until 10.5 s of sim time (before the start), then for 5 s of wall time 1000 random
-    poses per message at 100 Hz on the gate and buoy topics; returns how many far ones it
-    sent."""
+    """A ``kill_when`` that injects from outside, into a mission run: once the mission
+    manager's readers have matched its writers (what is sent before is lost: the topics are
+    volatile), gate detections 50 km away until 10.5 s of sim time (before the start), then for
+    5 s of wall time 1000 random poses per message at 100 Hz on the gate and buoy topics;
+    returns how many far ones it sent."""
     from geometry_msgs.msg import PoseArray
     from test_faults import Injector
     from vortex_msgs_py.convert import pose_array_msg
@@ -101,6 +102,13 @@ def inject_detections(proc, tmp: Path, domain: int) -> int:
     sent = 0
     try:
         inj.wait_for_sim_time(500_000_000, timeout=90)
+
+        def matched() -> bool:
+            return all(any(w.node_name == "mission_manager"
+                           for w in inj.node.get_subscriptions_info_by_topic(p.topic_name))
+                       for p in pub.values())
+        assert inj.spin_until(matched, 30.0), "the mission manager's readers did not match"
+        assert inj.now_ns() < 9_000_000_000, "matched too late for the far detections"
         far = np.array([[50_000.0, 0.5, 1.0, 0.0], [50_000.0, -1.0, 1.0, 0.0]])
         while inj.now_ns() < 10_500_000_000 and proc.poll() is None:
             pub["gate"].publish(pose_array_msg(inj.now_ns(), far))
@@ -124,20 +132,21 @@ def inject_detections(proc, tmp: Path, domain: int) -> int:
 @pytest.fixture(scope="module")
 def injected(tmp_path_factory):
     """The full mission of mission_heads with detections injected from outside (see
-    :func:`inject_detections`; the start delayed to 12 s for the far ones), composed, recorded
-    with /diagnostics."""
+    :func:`inject_detections`; the start delayed to 12 s for the far ones), every node its own
+    process (composed, the mission manager hears the perception topics from the process's own
+    bus only), recorded with /diagnostics."""
     tmp = tmp_path_factory.mktemp("injected")
     sc = yaml.safe_load((REPO / "config" / "scenarios" / "mission_heads.yaml").read_text())
     sc.update(name="injected", world="robosub_2019", mission="robosub_2019",
               mission_start_delay_s=12.0)
     (tmp / "injected.yaml").write_text(yaml.safe_dump(sc))
-    return Mission(tmp / "injected.yaml", tmp, domain_for("supervisor::injected"), "--composed",
+    return Mission(tmp / "injected.yaml", tmp, domain_for("supervisor::injected"),
                    *CHECKED, C.DIAGNOSTICS.name, kill_when=inject_detections)
 
 
 @pytest.fixture(scope="module", params=[
-    # the RoboSub mission of mission_heads, composed, with detections injected (every node as
-    # its own process: the respawn test's run, on the short mission)
+    # the RoboSub mission of mission_heads with detections injected (every node its own
+    # process, as deployed)
     "injected",
     # noisy perception (0.15 m, 5 deg, 20 % misses, 2 % ghosts per frame and class, a dropout)
     # on both layouts and both coin flips: the world model's case
@@ -290,21 +299,33 @@ def test_a_mission_that_fails_exits_5_naming_the_state(tmp_path):
 def test_implausible_and_flooded_detections_are_refused_counted_and_the_mission_completes(
         injected):
     """The mission_heads run of :func:`full`, with detections injected from outside. The world
-    model refuses them (counted, on /diagnostics), the mission completes without collision
-    (and passes the checks of every full mission above)."""
+    model refuses them (counted, on /diagnostics, with the reason), the mission completes
+    without collision (and passes the checks of every full mission above)."""
     sent = injected.killed
     assert sent > 10
     check_complete(injected)
-    # the mission manager's diagnostics counted the refused detections
+    # the mission manager's diagnostics: its last values (the counts only grow)
     from mcap.reader import make_reader
     from rclpy.serialization import deserialize_message
-    refused = 0
+    values: dict[str, int] = {}
     with open(injected.bag, "rb") as fh:
         for _s, _c, msg in make_reader(fh).iter_messages(topics=[C.DIAGNOSTICS.name]):
             arr = deserialize_message(msg.data, C.DIAGNOSTICS.msg_type)
             for st in arr.status:
                 if "mission_manager" in st.name:
                     for kv in st.values:
-                        if kv.key == "detections refused":
-                            refused = max(refused, int(kv.value))
-    assert refused >= sent, refused
+                        if kv.key == "frames beyond the rate" or kv.key.startswith("refused"):
+                            values[kv.key] = max(values.get(kv.key, 0), int(kv.value))
+    # every far message (two detections) was looked at and refused whole, or dropped unread
+    # as one frame more than a tick takes (a flood is not more news)
+    far = values.get("refused: gate: outside the camera's zone", 0) // 2
+    assert far > 0 and far + values.get("frames beyond the rate", 0) >= sent, (sent, values)
+    # the flood: 1000 poses a message, refused whole on both topics
+    for cls in ("gate", "buoy"):
+        assert values.get(f"refused: {cls}: more than 16 detections in one message", 0) >= 1000, \
+            values
+    # the injector is a writer outside the lockstep rounds: the run says it does not repeat
+    stats = sorted(injected.tmp.glob("vortex-sil-*/stats/simulator.json"))
+    assert stats, "no simulator stats"
+    degraded = json.loads(stats[-1].read_text()).get("lockstep_degraded") or ""
+    assert "injector (outside the rounds) published on /perception/" in degraded, degraded
