@@ -10,6 +10,7 @@ import math
 import os
 import signal
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
@@ -86,6 +87,36 @@ def in_zone(eta: np.ndarray, obstacles: np.ndarray, distance: float = 2.0,
         if r <= distance and abs(math.degrees(math.atan2(by, bx))) <= half_angle_deg:
             return True
     return False
+
+
+@dataclass
+class GaveWay:
+    """How the vehicle met an obstacle's straight lane (:func:`gave_way`)."""
+    crossed_t: float        # when the vehicle's centre crossed the obstacle's line [s]
+    behind_m: float         # how far the obstacle was past the crossing point then [m]
+    held_s: float           # the longest hold (speed < 0.05 m/s) in the 40 s before [s]
+
+
+def gave_way(obstacle, t: np.ndarray, eta: np.ndarray, nu: np.ndarray) -> GaveWay | None:
+    """Where the vehicle's track (t (n,), eta (n, 6), nu (n, 6)) first crossed the line of a
+    one-leg ``obstacle`` (two waypoints, no loop), from the truth alone: when, how far the
+    obstacle was past that point along its way (negative: not there yet), and how long the
+    vehicle held still before. None if the track never crossed the leg."""
+    a, b = obstacle.waypoints[0], obstacle.waypoints[-1]
+    u = (b - a) / np.linalg.norm(b - a)
+    side = (eta[:, 0] - a[0]) * u[1] - (eta[:, 1] - a[1]) * u[0]
+    along = (eta[:, :2] - a) @ u
+    for k in np.flatnonzero(np.sign(side[1:]) != np.sign(side[:-1])):
+        if 0.0 <= along[k] <= np.linalg.norm(b - a):
+            s_obstacle = float((obstacle.state(t[k])[:2] - a) @ u)
+            before = (t >= t[k] - 40.0) & (t <= t[k])
+            still = np.hypot(nu[:, 0], nu[:, 1]) < 0.05
+            longest = run = 0.0
+            for j in np.flatnonzero(before):
+                run = run + (t[j] - t[j - 1]) if still[j] and j > 0 and still[j - 1] else 0.0
+                longest = max(longest, run)
+            return GaveWay(float(t[k]), s_obstacle - float(along[k]), longest)
+    return None
 
 
 # ----------------------------------------------------------------------------- from outside

@@ -1,8 +1,11 @@
 # The mission on layout A with a moving obstacle (a small ROV, 0.25 m) that crosses the vehicle's
 # way slowly (0.08 m/s) on the leg from the torpedo board towards the octagon's pinger, in front
-# of the vehicle: the risk manager holds it (RISK_DP) until the obstacle is clear of the zone and
-# away, then the mission goes on. Timed for the in-process loop's arrival there (about 245 s);
-# anything from 4 s earlier to 8 s later gives the same encounter.
+# of the vehicle: the mission manager sees it cross, gives way at its lane until it has passed,
+# then goes on (docs/mission.md, "Obstacle lanes"). Timed for the in-process loop: the ROV starts
+# 5.2 s before the vehicle begins Transition3 (253.0 s), as in the leg alone
+# (test/scenarios/octagon_leg_obstacle.yaml). When the tasks before take longer or shorter,
+# time it again: start_s = the time of Transition3/SetDepth - 5.2 s (test_mission_loop.py
+# checks that the vehicle still gives way).
 name: mission_obstacle
 description: RoboSub 2019 mission, layout A, heads, an obstacle crossing on the way to the octagon
 world: robosub_2019
@@ -12,7 +15,7 @@ obstacles:
     depth_m: 1.5
     waypoints_m: [[26.50, -2.13], [29.64, 2.99]]   # across the legs towards the octagon, through (28.1, 0.4)
     speed_mps: 0.08
-    start_s: 225.5
+    start_s: 247.8
     loop: false
 mission: robosub_2019
 mission_start_delay_s: 2.0

@@ -8,7 +8,7 @@ import pytest
 
 
 from conftest import REPO
-from missionutil import approaches, in_zone, left_buoy, passed_through
+from missionutil import approaches, gave_way, in_zone, left_buoy, passed_through
 from vortex_common.config import ConfigError
 from vortex_sim.mission_loop import run_mission_loop
 from vortex_sim.scenario import load_scenario
@@ -57,32 +57,36 @@ def test_the_loop_is_deterministic():
 
 @pytest.fixture(scope="module")
 def obstacle():
-    """The mission with an obstacle crossing, run once for the checks and the figure."""
+    """The whole mission with an obstacle crossing the leg to the octagon, run once for the
+    checks and the figure."""
     sc = load_scenario("mission_obstacle")
     return sc, run_mission_loop(sc)
 
 
-@pytest.mark.xfail(reason="mission_obstacle is timed for the mission before this stop: the harsh searches at 3.5 m (e26d3e9) bring the vehicle to the crossing about 40 s later and the ROV no longer meets it; the scenario must be re-timed (a sweep of start_s 238-266 s found no encounter)", strict=False)
-def test_an_obstacle_crossing_makes_it_stop_and_hold_then_the_mission_completes(obstacle):
-    sc, r = obstacle
-    assert r.outcome == "MissionComplete"
-    handled = [(t, h) for t, h in r.risk if h]
-    assert len(handled) == 1
-    inside = np.array([in_zone(r.eta[k], r.obstacles[k]) for k in range(len(r.t))])
-    assert inside.any()
-    # speed below 0.05 m/s while the obstacle is in the zone, once the RISK_DP ramp (at most
-    # 1.6 u / risk_deceleration = 0.8 s from 0.4 m/s) has brought it down
-    speed = np.hypot(r.nu[:, 0], r.nu[:, 1])
-    first = int(np.argmax(inside))
-    settled = inside.copy()
-    settled[:first + int(1.5 / sc.tuning.dt)] = False
-    assert settled.any() and speed[settled].max() < 0.05
+def check_gave_way(sc, r) -> None:
+    """The vehicle met the ROV's lane as it crossed and gave way: it held still before the
+    lane, crossed it behind the ROV (which had passed the crossing point by more than its
+    radius and the hull's), kept more than 1 m from it, and the mission completed."""
+    assert r.outcome == "MissionComplete", r.log[-8:]
+    w = gave_way(sc.world.obstacles[0], r.t, r.eta, r.nu)
+    assert w is not None, "the vehicle never crossed the ROV's leg"
+    assert w.behind_m > 1.0 and w.held_s >= 5.0, w
     a = approaches(sc.world, r.t, r.eta)
-    assert a["rov"].distance > 1.0 and not a["rov"].collision
-    # it went on along the same path after the risk: MANEUVER again, no new task state
-    modes = [m for _, m in r.modes]
-    i = modes.index("RISK_DP")
-    assert modes[i + 1] == "MANEUVER"
+    assert a["rov"].distance > 1.0 and not a["rov"].collision, a["rov"]
+    assert any("giving way at an obstacle's lane: mission paused" in line for line in r.log)
+
+
+def test_an_obstacle_crossing_ahead_makes_it_give_way_then_the_leg_completes():
+    """The leg towards the octagon alone (test/scenarios/octagon_leg_obstacle.yaml): the ROV
+    crosses it while the vehicle comes, whatever the tasks before take."""
+    sc = load_scenario(SCENARIOS / "octagon_leg_obstacle.yaml")
+    check_gave_way(sc, run_mission_loop(sc))
+
+
+def test_on_the_whole_mission_it_gives_way_to_the_obstacle_and_completes(obstacle):
+    """mission_obstacle is timed so that the ROV crosses the leg to the octagon as the vehicle
+    comes (its comment says how to time it again when the tasks before take longer)."""
+    check_gave_way(*obstacle)
 
 
 def test_restarted_mission_manager_resumes_from_its_store(tmp_path):

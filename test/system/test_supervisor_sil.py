@@ -15,11 +15,10 @@ import numpy as np
 import pytest
 import yaml
 
-from missionutil import (approaches, in_zone, left_buoy, passed_through, signal_node,
+from missionutil import (approaches, gave_way, left_buoy, passed_through, signal_node,
                          state_is, when_store_says)
 from rosutil import domain_for, processes_in_domain
 from vortex_msgs_py import contract as C
-from vortex_msgs_py.convert import pose_array_from_msg
 from vortex_sim.bag_metrics import read_mission, read_odometry
 from vortex_sim.scenario import load_scenario
 from conftest import REPO
@@ -191,42 +190,24 @@ def test_it_passes_the_small_gate_section_and_touches_the_left_buoy(full):
     assert [n for n, x in a.items() if x.touched] == [chosen]
 
 
-@pytest.mark.xfail(reason="mission_obstacle is timed for the mission before this stop: the harsh searches at 3.5 m (e26d3e9) bring the vehicle to the crossing about 40 s later and the ROV no longer meets it; the scenario must be re-timed (a sweep of start_s 238-266 s found no encounter)", strict=False)
-def test_an_obstacle_makes_it_slow_down_and_hold_and_the_mission_completes(tmp_path):
-    run = Mission("mission_obstacle", tmp_path, domain_for("supervisor::obstacle"), "--composed",
-                  *CHECKED)
+def test_an_obstacle_crossing_ahead_makes_it_give_way_and_the_leg_completes(tmp_path):
+    """The leg towards the octagon with the ROV crossing it (octagon_leg_obstacle.yaml), in SIL:
+    the vehicle holds before the ROV's lane, crosses it behind the ROV, keeps clear, and the
+    mission completes; judged from the bag against the world's truth."""
+    run = Mission(SCENARIOS / "octagon_leg_obstacle.yaml", tmp_path,
+                  domain_for("supervisor::obstacle"), "--composed", *CHECKED)
     check_complete(run)
-    windows = run.mission.risk_windows()
-    assert len(windows) == 1
-    # the true obstacle positions at the camera rate, matched to the poses by stamp
-    from mcap.reader import make_reader
-    from rclpy.serialization import deserialize_message
-    truth = {}
-    with open(run.bag, "rb") as fh:
-        for _s, _c, msg in make_reader(fh).iter_messages(topics=[C.WORLD_OBSTACLES.name]):
-            t_ns, poses = pose_array_from_msg(deserialize_message(msg.data,
-                                                                  C.WORLD_OBSTACLES.msg_type))
-            truth[t_ns] = poses
-    stamps = np.round(run.t * 1e9).astype(np.int64)
-    k = np.array([i for i, s in enumerate(stamps) if int(s) in truth])
-    inside = np.array([in_zone(run.eta[i], truth[int(stamps[i])]) for i in k])
-    assert inside.any()
-    # the risk is this obstacle's: it began as the obstacle came into the zone (the risk
-    # manager judges the camera frames, at most a frame after the obstacle came in)
-    (w0, w1), = windows
-    first_inside = run.t[k[int(np.argmax(inside))]]
-    assert abs(w0 - first_inside) <= 0.5, (w0, first_inside)
-    # slow down and hold: moving before, still from 1.5 s after the risk began (the RISK_DP
-    # ramp) until it ended. (Judged over the risk window, not over the frames the diver was in
-    # the zone: how long it stays there depends on where it crosses, which varies by some
-    # steps from run to run, and made this test fail now and then.)
-    speed = np.hypot(run.nu[:, 0], run.nu[:, 1])
-    before = (run.t >= w0 - 1.0) & (run.t < w0)
-    held = (run.t >= w0 + 1.5) & (run.t < w1)
-    assert speed[before].min() > 0.2, speed[before].min()
-    assert held.sum() >= 100 and speed[held].max() < 0.05, (held.sum(), speed[held].max())
+    w = gave_way(run.scenario.world.obstacles[0], run.t, run.eta, run.nu)
+    assert w is not None, "the vehicle never crossed the ROV's leg"
+    assert w.behind_m > 1.0 and w.held_s >= 5.0, w
+    # it held on the mission's DP setpoint (giving way), not for a risk: nothing came into
+    # the danger zone
+    assert run.mission.risk_windows() == []
+    in_effect = [m for t, m in run.mission.modes if t <= w.crossed_t - 40.0][-1:] + \
+        [m for t, m in run.mission.modes if w.crossed_t - 40.0 < t <= w.crossed_t]
+    assert "DP" in in_effect and "RISK_DP" not in in_effect, run.mission.modes
     a = approaches(run.scenario.world, run.t, run.eta)
-    assert a["rov"].distance > 1.0
+    assert a["rov"].distance > 1.0 and not a["rov"].collision, a["rov"]
     assert run.states == expected_states(run.scenario)  # the mission went on where it stopped
 
 
