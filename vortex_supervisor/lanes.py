@@ -25,7 +25,9 @@ obstacle is (:meth:`Lanes.verdict`):
 Once it sets out across, it is not stopped again for that lane for :data:`PASS_S` unless it
 sees the obstacle coming. Otherwise the mission manager stops short of the band and looks:
 first the side the obstacle is not believed on, then the side it went to (the last look is
-the freshest).
+the freshest). A vehicle that comes to hold still inside a band (a task's stop, a path that
+begins there) on which it may not cross by these rules gets out of it first, to the nearer
+edge (:meth:`Lanes.inside`): a lap coming back would meet it there, from the side.
 """
 from __future__ import annotations
 
@@ -42,8 +44,16 @@ MIN_SPAN_M = 0.5
 #: lane's direction (either way) [m], [deg]; else it starts a lane of its own.
 LANE_MATCH_M = 1.0
 LANE_MATCH_DEG = 30.0
-#: The band of a lane reaches this far beyond the stretch the obstacle was seen on [m].
+#: The band of a lane reaches this far beyond the stretch the obstacle was seen on [m], or
+#: TURN_MARGIN_M beyond where it was seen to turn back.
 LANE_EXTENSION_M = 4.0
+TURN_MARGIN_M = 1.0
+#: A reversal of the obstacle's direction counts as a turn at the lane's end once it was seen
+#: going the new way over this much [m] (a noisy velocity's sign is no turn), within
+#: TURN_WITHIN_S of the sighting before it [s] (the turn point is estimated from the two; had
+#: it turned three times meanwhile, the estimate lies beyond the true end: on the safe side).
+TURN_CONFIRM_M = 0.5
+TURN_WITHIN_S = 60.0
 #: An obstacle last seen going away from the crossing counts (carried on at its speed) for this
 #: long after the sighting [s]; a look both ways that saw nothing, for this long [s].
 PASSED_VALID_S = 6.0
@@ -85,6 +95,28 @@ class Lane:
     looked: dict = field(default_factory=dict)     # side (+1/-1) -> time it was seen empty [s]
     cleared_t: float = -math.inf                   # the vehicle set out to cross at [s]
     last_speed: float = 0.0                        # the speed at the last sighting [m/s]
+    left: int = 0                                  # times the vehicle got out of its band
+    #: where the obstacle was seen to turn back at each end (arc lengths; None: not seen), and
+    #: a reversal not yet confirmed: (new direction, arc length where it was first seen so,
+    #: the turn point estimated)
+    turn_lo: float | None = None
+    turn_hi: float | None = None
+    reversal: tuple | None = None
+
+    def ends(self) -> tuple[float, float]:
+        """The stretch the obstacle may be on (arc lengths [m]): out to a turn point seen plus
+        TURN_MARGIN_M, else the stretch seen plus LANE_EXTENSION_M (a lap goes on past where
+        it was seen)."""
+        lo = self.lo - LANE_EXTENSION_M if self.turn_lo is None else \
+            min(self.lo, self.turn_lo) - TURN_MARGIN_M
+        hi = self.hi + LANE_EXTENSION_M if self.turn_hi is None else \
+            max(self.hi, self.turn_hi) + TURN_MARGIN_M
+        return lo, hi
+
+    @property
+    def bounded(self) -> bool:
+        """Whether the obstacle was seen to turn back at both ends (it swims laps between)."""
+        return self.turn_lo is not None and self.turn_hi is not None
 
     def s(self, xy: np.ndarray) -> np.ndarray:
         """Arc length along the lane of the points ``xy`` (..., 2) [m]."""
@@ -149,11 +181,35 @@ class Lanes:
                     s = float(lane.s(p))
                     lane.lo, lane.hi = min(lane.lo, s), max(lane.hi, s)
             s = float(lane.s(xy))
+            going = 1 if float(u @ lane.direction) >= 0.0 else -1
+            self._turns(lane, t, s, going, speed)
             lane.lo, lane.hi = min(lane.lo, s), max(lane.hi, s)
             lane.speed, lane.last_speed = max(lane.speed, speed), speed
             lane.last_t, lane.last_s, lane.track = t, s, tr.id
-            lane.going = 1 if float(u @ lane.direction) >= 0.0 else -1
+            lane.going = going
             lane.looked.clear()
+
+    @staticmethod
+    def _turns(lane: Lane, t: float, s: float, going: int, speed: float) -> None:
+        """A sighting at arc length ``s`` going ``going`` (+1 / -1) at ``t``: a reversal from the
+        last sighting (within TURN_WITHIN_S) starts a turn estimate, where the obstacle, at
+        the mean speed, went out to and came back from: s_turn = (s_last + s + g v dt) / 2 (g the
+        old direction), no nearer than either sighting; once it has gone TURN_CONFIRM_M the new
+        way the turn counts for that end."""
+        r = lane.reversal
+        if r is not None and r[0] != going:
+            lane.reversal = r = None                 # back the old way: no turn after all
+        if r is None and going != lane.going and t - lane.last_t <= TURN_WITHIN_S:
+            v = 0.5 * (speed + lane.last_speed)
+            est = 0.5 * (lane.last_s + s + lane.going * v * (t - lane.last_t))
+            est = max(est, lane.last_s, s) if lane.going > 0 else min(est, lane.last_s, s)
+            lane.reversal = r = (going, s, est)
+        if r is not None and going * (s - r[1]) >= TURN_CONFIRM_M:
+            if going < 0:
+                lane.turn_hi = r[2] if lane.turn_hi is None else max(lane.turn_hi, r[2])
+            else:
+                lane.turn_lo = r[2] if lane.turn_lo is None else min(lane.turn_lo, r[2])
+            lane.reversal = None
 
     def _lane_of(self, track_id: int, xy: np.ndarray, u: np.ndarray) -> Lane | None:
         cos_max = math.cos(math.radians(LANE_MATCH_DEG))
@@ -175,7 +231,7 @@ class Lanes:
         best: Crossing | None = None
         for lane in self.lanes:
             w = lane.radius + clearance_m
-            lo, hi = lane.lo - LANE_EXTENSION_M, lane.hi + LANE_EXTENSION_M
+            lo, hi = lane.ends()
             inside = lambda p: abs(float(lane.offset(p))) < w and lo <= float(lane.s(p)) <= hi  # noqa: E731
             if inside(path[0]):
                 continue
@@ -196,13 +252,27 @@ class Lanes:
                 done += float(np.hypot(*(b - a)))
         return best
 
+    def inside(self, xy: np.ndarray, clearance_m: float) -> list[Crossing]:
+        """The lane bands (half width as :meth:`crossing`) the point ``xy`` (2,) is in, each as
+        a crossing at that point (``ahead_m`` 0)."""
+        xy = np.asarray(xy, dtype=float)
+        out = []
+        for lane in self.lanes:
+            w = lane.radius + clearance_m
+            s = float(lane.s(xy))
+            lo, hi = lane.ends()
+            if abs(float(lane.offset(xy))) < w and lo <= s <= hi:
+                out.append(Crossing(lane, s, w, 0.0, xy.copy()))
+        return out
+
     @staticmethod
-    def verdict(c: Crossing, t: float) -> tuple[bool, str]:
+    def verdict(c: Crossing, t: float, holding: bool = False) -> tuple[bool, str]:
         """(may cross now, why) for the crossing ``c`` at time ``t`` (module docstring). Where
         the obstacle is out of view it is carried on along the lane at the speed last seen for
         at most PASSED_VALID_S: an obstacle seen going away from the crossing has passed once
         it is beyond the band so carried on (the camera, turned to one side of the lane, sees
-        it only near the crossing)."""
+        it only near the crossing). ``holding``: whether the vehicle may stay where ``c`` is
+        (in the band): having set out across within PASS_S does not count then."""
         lane = c.lane
         age = t - lane.last_t
         rel = lane.last_s - c.s                 # where it was last seen, from the crossing
@@ -213,7 +283,7 @@ class Lanes:
                     abs(rel) - c.half_width) > 2.0 * CROSSING_S * lane.speed:
                 return True, "the obstacle comes but is far"
             return False, "the obstacle is coming"
-        if t - lane.cleared_t <= PASS_S:
+        if t - lane.cleared_t <= PASS_S and not holding:
             return True, "crossing"
         if age <= PASSED_VALID_S and lane.going * (rel + lane.going * lane.last_speed * age) \
                 > c.half_width and lane.going * rel > -c.half_width:

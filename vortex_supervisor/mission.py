@@ -148,6 +148,13 @@ YIELD_MAX_S = 90.0
 #: (off a path, as after an evasion) [m], [s].
 DASH_MARGIN_M = 0.3
 DASH_MAX_S = 30.0
+#: A vehicle slower than this [m/s] (or in DP) inside a lane band it may not cross now gets out
+#: of it (:meth:`MissionManager._leave_lane`), at most LEAVE_MAX times per lane.
+LEAVE_BELOW_MPS = 0.1
+LEAVE_MAX = 3
+#: A lane whose ends were seen stands for a chain of circles this far apart to the paths
+#: planned (:meth:`MissionManager._lane_chains`) [m].
+LANE_CHAIN_STEP_M = 0.5
 
 
 @dataclass(frozen=True)
@@ -753,6 +760,9 @@ class MissionManager:
         every known object (:func:`~.planner.clear_route`); the path's least margin goes to
         ``o.plan_gap`` and a path that cannot keep clear is logged."""
         pts, need = self._known_objects(t)
+        lp, ln = self._lane_chains()
+        if len(lp):
+            pts, need = np.vstack([pts.reshape(-1, 2), lp]), np.concatenate([need, ln])
         if t is None:                      # a search leg: its end only sets the direction
             targets = out_of_the_way(targets, pts, need)
         wps, gap = clear_route(start, targets, self.lam, pts, need)
@@ -764,6 +774,23 @@ class MissionManager:
             self._log(f"{what}: no way keeps {self.clearance_m:g} m clear of every object known "
                       f"(short by {-gap:.2f} m)")
         return wps
+
+    def _lane_chains(self) -> tuple[np.ndarray, np.ndarray]:
+        """(k, 2) centres and (k,) centre distances to keep [m] that stand for the obstacle lanes
+        whose both ends were seen (the obstacle swims laps between its turns): circles
+        LANE_CHAIN_STEP_M apart along the stretch it may be on, each the obstacle's radius, the
+        hull's and the clearance wide, so that a path goes round the lane's end rather than
+        across it (and a path that must cross it gives way there, :mod:`.lanes`)."""
+        pts, need = [], []
+        for lane in self.lanes.lanes:
+            if not lane.bounded:
+                continue
+            lo, hi = lane.ends()
+            n = max(2, int(math.ceil((hi - lo) / LANE_CHAIN_STEP_M)) + 1)
+            for s in np.linspace(lo, hi, n):
+                pts.append(lane.point(float(s)))
+                need.append(lane.radius + self.hull_radius_m + self.clearance_m)
+        return np.array(pts, dtype=float).reshape(-1, 2), np.array(need, dtype=float)
 
     def _around(self, start: np.ndarray, end: np.ndarray, t: Task | None = None) -> np.ndarray:
         """(q, 2): the leg from ``start`` to ``end`` with the detours it needs (``end`` last)."""
@@ -1497,6 +1524,7 @@ class MissionManager:
             way = self._way_ahead()
             c = self.lanes.crossing(way, clearance) if way is not None else None
             if c is None or c.ahead_m > STOP_AHEAD_M:
+                self._leave_lane(clearance)
                 return
             ok, why = self.lanes.verdict(c, self._t)
             if ok:
@@ -1528,7 +1556,8 @@ class MissionManager:
             if math.dist(self._xy, sp[:2]) <= 2 * POSITION_TOLERANCE or \
                     self._t - y["dash"] > DASH_MAX_S:
                 self._yield = None
-                self._log(f"obstacle lane {lane.id}: across")
+                self._log(f"obstacle lane {lane.id}: " + ("out of its band" if y.get("leave")
+                                                          else "across"))
                 self._go_on(y["rest"])
             return
         ok, why = self.lanes.verdict(c, self._t)
@@ -1537,6 +1566,22 @@ class MissionManager:
                 why = f"waited {YIELD_MAX_S:g} s"
             lane.cleared_t = self._t
             end, rest = self._beyond(c)
+            cmd = self._split(self.state)[1]
+            if end is None and cmd == "SearchForTarget":
+                # a search leg that ends in the band: across to its far edge all the same (the
+                # search goes on from there) rather than slowly along the leg into the lane
+                end, rest = self._lane_exit(c, far=True), []
+            if end is None and cmd == "FollowPath" and self.o.mode == MANEUVER:
+                # a path that ends in the band (or just past it): on along what is left of it
+                # at once, not planned again (the time the obstacle is away is short)
+                way = self._way_ahead()
+                rest = [] if way is None else [[float(q[0]), float(q[1])] for q in way[1:]
+                                               if math.dist(q, self._xy) > 0.5]
+                if rest:
+                    self._yield = None
+                    self._log(f"obstacle lane {lane.id}: {why}: on along the path")
+                    self._go_on(rest)
+                    return
             if end is None:
                 self._yield = None
                 self._log(f"obstacle lane {lane.id}: {why}: crossing")
@@ -1567,6 +1612,62 @@ class MissionManager:
                         y["i"] = 0              # both seen empty: the verdict lets it go
             else:
                 y["facing_t"] = None
+
+    def _leave_lane(self, clearance: float) -> None:
+        """Holding still (DP, or slower than LEAVE_BELOW_MPS) inside the band of a lane whose
+        obstacle was seen to turn back (it swims laps; one seen to cross only is let be) and
+        which it may not be in now (:meth:`.lanes.Lanes.verdict` at its own place, holding:
+        having set out across the lane does not count once it stops in the band): out of the
+        band first, across the lane's line to the nearer edge (the other one if the way there is not clear
+        of the objects known), in DP, facing along the lane where the obstacle was last seen;
+        then the mission goes on as after an evasion (planned again from there, a path that
+        enters the band stops short of it and looks). At most LEAVE_MAX times per lane (a task
+        whose target is in the band)."""
+        if self.o.mode != DP and self._speed > LEAVE_BELOW_MPS:
+            return
+        for c in self.lanes.inside(self._xy, clearance):
+            lane = c.lane
+            if lane.turn_lo is None and lane.turn_hi is None:
+                continue                  # not seen to turn back: it crossed, as far as known
+            ok, why = self.lanes.verdict(c, self._t, holding=True)
+            if ok or lane.left >= LEAVE_MAX:
+                continue
+            goal = self._lane_exit(c)
+            if goal is None:
+                continue
+            lane.left += 1
+            lane.cleared_t = -math.inf          # back across it: after a look
+            z = self.o.depth if self.o.setpoint is None else self.o.setpoint[3]
+            side = 1 if lane.last_s >= c.s else -1
+            psi = heading_to(goal, lane.point(c.s + side * LOOK_AHEAD_M))
+            self._yield = {"crossing": c, "sides": self.lanes.look_sides(c), "i": 0,
+                           "t0": self._t, "facing_t": None, "dash": self._t, "rest": [],
+                           "leave": True,
+                           "setpoint": [float(goal[0]), float(goal[1]), float(psi), float(z)]}
+            self._log(f"holding in obstacle lane {lane.id}'s band ({why}): out of it to "
+                      f"({goal[0]:.1f}, {goal[1]:.1f})")
+            return
+
+    def _lane_exit(self, c: Crossing, far: bool = False) -> np.ndarray | None:
+        """(2,) the point DASH_MARGIN_M (and the tolerance) beyond the edge of the band of ``c`` straight across
+        the lane's line from the vehicle, on its own side, else the other (``far``: the other
+        side only), whichever the straight move keeps clear of the objects known; None if
+        none does."""
+        lane = c.lane
+        n = np.array([-lane.direction[1], lane.direction[0]])
+        off = float(lane.offset(self._xy))
+        own = 1.0 if off >= 0.0 else -1.0
+        task = self._split(self.state)[0]
+        pts, need = self._known_objects(self.mission.task(task) if task != ABORTING else None)
+        # beyond the edge by more than the tolerance it is reached within (else it stops in
+        # the band still)
+        beyond = c.half_width + DASH_MARGIN_M + 2 * POSITION_TOLERANCE
+        for side in ((-own,) if far else (own, -own)):
+            goal = self._xy + n * (side * beyond - off)
+            if not len(pts) or float(np.min(segment_distances(self._xy, goal, pts)
+                                            - need)) >= 0.0:
+                return goal
+        return None
 
     def _go_on(self, rest: list) -> None:
         """After a crossing in DP: on along what is left of the path beyond it (``rest``) from
