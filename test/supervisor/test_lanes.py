@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from vortex_supervisor.lanes import (CROSSING_S, LANE_EXTENSION_M, LOOKED_VALID_S, PASS_S,
+                                     TURN_MARGIN_M,
                                      PASSED_VALID_S, Lanes)
 
 
@@ -139,3 +140,50 @@ def test_the_last_look_is_at_the_side_the_obstacle_was_seen_on():
     c = lanes.crossing(path, clearance)
     assert lanes.look_sides(c)[1] == (1 if lane.going > 0 else -1)
     assert math.isfinite(c.s)
+
+
+def test_a_turn_seen_either_side_of_a_reversal_bounds_the_lane_where_it_turned():
+    """Out along x = 0 north to y = 3 (seen), out of view for 6 s, seen again at y = 2 going
+    south: it went out to s_turn and back, (s_turn - 3) + (s_turn - 2) = 0.3 * 6, so
+    s_turn = 3.4; counted once it went 0.5 m the new way. Until the far end is seen too, the
+    band reaches LANE_EXTENSION_M beyond the stretch seen there."""
+    lanes = Lanes(radius_m=0.4)
+    swim(lanes, 1, (0.0, 0.0), (0.0, 0.3), 0.0, 10.0)          # y 0 -> 3
+    lane = lanes.lanes[0]
+    assert lane.direction[1] == pytest.approx(1.0) and lane.turn_hi is None
+    swim(lanes, 1, (0.0, 2.0), (0.0, -0.3), 16.0, 17.0)        # y 2 -> 1.7: not yet 0.5 m
+    assert lane.turn_hi is None and lane.reversal is not None
+    swim(lanes, 1, (0.0, 1.7), (0.0, -0.3), 17.1, 19.0)        # on to 1.13
+    assert lane.turn_hi == pytest.approx(3.4, abs=0.02)
+    assert not lane.bounded
+    lo, hi = lane.ends()
+    assert hi == pytest.approx(3.4 + TURN_MARGIN_M, abs=0.02)
+    assert lo == pytest.approx(lane.lo - LANE_EXTENSION_M)
+    # out of view again, back north from y = 0.5 after 10 s: it turned at (1.13 + 0.5 - 3) / 2
+    swim(lanes, 1, (0.0, 0.5), (0.0, 0.3), 29.0, 31.0)
+    assert lane.turn_lo == pytest.approx((1.13 + 0.5 - 0.3 * 10.0) / 2.0, abs=0.03)
+    assert lane.bounded
+
+
+def test_a_reversal_that_goes_back_the_old_way_is_no_turn():
+    lanes = Lanes(radius_m=0.4)
+    swim(lanes, 1, (0.0, 0.0), (0.0, 0.3), 0.0, 10.0)
+    lane = lanes.lanes[0]
+    swim(lanes, 1, (0.0, 3.0), (0.0, -0.3), 10.1, 10.5)        # a noisy velocity: 0.12 m
+    swim(lanes, 1, (0.0, 2.9), (0.0, 0.3), 10.6, 14.0)         # and north again
+    assert lane.turn_hi is None and lane.reversal is None
+
+
+def test_inside_a_band_and_holding_there_is_not_crossing():
+    """The band of a lane along y (x = 0, seen y -2..2): half width 0.4 + 0.86; a point at
+    x = 1.0 is in it, x = 1.3 is not. Having set out across it (PASS_S) lets a vehicle cross,
+    not hold in the band."""
+    lanes, lane = lane_along_y(last_s=-1.0, going=-1, t=0.0)
+    assert [c.lane.id for c in lanes.inside(np.array([1.0, 0.0]), 0.86)] == [lane.id]
+    assert lanes.inside(np.array([1.3, 0.0]), 0.86) == []
+    assert lanes.inside(np.array([0.0, 2.0 + LANE_EXTENSION_M + 0.1]), 0.86) == []
+    c, = lanes.inside(np.array([1.0, 0.0]), 0.86)
+    lane.cleared_t = 20.0
+    t = 30.0                                                    # out of view for 30 s
+    assert Lanes.verdict(c, t) == (True, "crossing")
+    assert Lanes.verdict(c, t, holding=True) == (False, "the obstacle is out of view")

@@ -451,6 +451,58 @@ def test_a_vehicle_that_saw_a_diver_swim_laps_waits_at_its_lane_until_it_passed(
     assert d_with > 1.0, d_with
 
 
+def test_a_vehicle_holding_in_the_band_of_a_lap_gets_out_to_the_nearer_edge(mission):
+    """A lane on x = 1 (along y, seen y -3..3, the diver seen to turn at both ends, last seen
+    30 s ago): a vehicle that holds at the origin in SetDepth (DP) is 1 m off its line, inside
+    its band (0.4 + hull 0.36 + 0.5 = 1.26 m). It steps out to the nearer edge, across the
+    line from it: to x = 1 - (1.26 + 0.3 + 0.3) = -0.86, and is out of the band within 10 s."""
+    from vortex_supervisor.lanes import Lane
+    mm = MissionManager(mission, start_delay_s=1e6)
+    mm.start()
+    lane = Lane(id=1, origin=np.array([1.0, 0.0]), direction=np.array([0.0, 1.0]), lo=-3.0,
+                hi=3.0, speed=0.3, radius=0.4, last_t=-30.0, last_s=2.0, going=1, track=5,
+                turn_lo=-3.2, turn_hi=3.1)
+    mm.lanes.lanes.append(lane)
+    goals = []
+
+    def stop(m):
+        c = m.commands()
+        if c.mode == "EVADE" and m._yield is not None and m._yield.get("leave"):
+            goals.append(tuple(m._yield["setpoint"][:2]))
+        return False
+    _, veh, _, _ = run(mission, t_end=12.0, camera=Camera(), mm=mm,
+                       vehicle=Vehicle([0.0, 0.0, 0.3, 0.0, 0.0, 0.0]), stop=stop)
+    assert goals, "it never stepped out"
+    assert goals[0] == pytest.approx((1.0 - (1.26 + 0.3 + 0.3), 0.0), abs=1e-6)
+    track = np.array(veh.track)
+    out = np.abs(track[:, 0] - 1.0) >= 1.26
+    assert out[int(10.0 / DT):].all()                   # out of the band from 10 s on
+    assert lane.left == 1
+
+
+def test_a_leg_across_a_lap_seen_to_turn_at_both_ends_goes_round_its_end(mission):
+    """A lane on x = 2 between turns at y = -3 and 3 (it reaches 1 m beyond them): the leg from
+    the origin to (4, 0) goes round one end; every straight leg of the route keeps the band's
+    half width (0.4 + 0.36 + 0.5 = 1.26 m) from the stretch x = 2, y -4..4 (sampled: an oracle
+    of its own). A lane not seen to turn does not change the leg."""
+    from vortex_supervisor.lanes import Lane
+    mm = MissionManager(mission, start_delay_s=1e6)
+    lane = Lane(id=1, origin=np.array([2.0, 0.0]), direction=np.array([0.0, 1.0]), lo=-2.5,
+                hi=2.5, speed=0.3, radius=0.4, last_t=0.0, last_s=0.0, going=1, track=5)
+    mm.lanes.lanes.append(lane)
+    mm._eta = np.zeros(6)
+    straight = mm._around(np.zeros(2), np.array([4.0, 0.0]))
+    assert np.allclose(straight, [[4.0, 0.0]])
+    lane.turn_lo, lane.turn_hi = -3.0, 3.0
+    wps = np.vstack([np.zeros((1, 2)), mm._around(np.zeros(2), np.array([4.0, 0.0]))])
+    assert len(wps) > 2 and np.allclose(wps[-1], [4.0, 0.0])
+    stretch = np.column_stack([np.full(801, 2.0), np.linspace(-4.0, 4.0, 801)])
+    for a, b in zip(wps[:-1], wps[1:]):
+        pts = a + np.linspace(0.0, 1.0, 200)[:, None] * (b - a)
+        d = np.hypot(*(pts[:, None, :] - stretch[None, :, :]).transpose(2, 0, 1)).min()
+        assert d >= 1.26 - 1e-3, (a, b, d)
+
+
 # ----------------------------------------------------------------------------- harsh perception
 class SparseCamera(Camera):
     """The independent camera, whose detection probability falls with range: beyond ``far_m``
