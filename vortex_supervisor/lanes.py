@@ -226,30 +226,24 @@ class Lanes:
         """The first lane band the polyline ``path`` (m, 2) (from the vehicle) enters, with a
         band's half width = the lane's obstacle radius + ``clearance_m`` (the hull's radius and
         the margin); None when it enters none. A path that starts inside a band is not
-        stopped for it (the vehicle gets out rather than waits in it)."""
+        stopped for it (the vehicle gets out rather than waits in it). The path is looked at
+        every SAMPLE_M along each leg (both ends included)."""
         path = np.asarray(path, dtype=float).reshape(-1, 2)
+        if not self.lanes or len(path) < 2:
+            return None
+        pts, ahead = path_samples(path)
         best: Crossing | None = None
         for lane in self.lanes:
             w = lane.radius + clearance_m
             lo, hi = lane.ends()
-            inside = lambda p: abs(float(lane.offset(p))) < w and lo <= float(lane.s(p)) <= hi  # noqa: E731
-            if inside(path[0]):
+            s = (pts - lane.origin) @ lane.direction
+            off = (pts - lane.origin) @ np.array([-lane.direction[1], lane.direction[0]])
+            inside = (np.abs(off) < w) & (lo <= s) & (s <= hi)
+            if inside[0] or not inside.any():
                 continue
-            done = 0.0
-            for a, b in zip(path[:-1], path[1:]):
-                n = max(2, int(math.ceil(float(np.hypot(*(b - a))) / 0.1)) + 1)
-                hit = None
-                for f in np.linspace(0.0, 1.0, n):
-                    if inside(a + f * (b - a)):
-                        hit = f
-                        break
-                if hit is not None:
-                    p = a + hit * (b - a)
-                    ahead = done + hit * float(np.hypot(*(b - a)))
-                    if best is None or ahead < best.ahead_m:
-                        best = Crossing(lane, float(lane.s(p)), w, ahead, p)
-                    break
-                done += float(np.hypot(*(b - a)))
+            k = int(np.argmax(inside))
+            if best is None or ahead[k] < best.ahead_m:
+                best = Crossing(lane, float(s[k]), w, float(ahead[k]), pts[k].copy())
         return best
 
     def inside(self, xy: np.ndarray, clearance_m: float) -> list[Crossing]:
@@ -302,4 +296,23 @@ class Lanes:
         return -side, side
 
 
-__all__ = ["Crossing", "Lane", "Lanes"]
+#: The spacing at which :meth:`Lanes.crossing` looks along a path [m].
+SAMPLE_M = 0.1
+
+
+def path_samples(path: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(N, 2) points along the polyline ``path`` (m, 2), each leg from its start to its end
+    at most SAMPLE_M apart (a leg's end is the next one's start: both kept, in order), and
+    (N,) how far along the path each lies [m]."""
+    out, ahead, done = [], [], 0.0
+    for a, b in zip(path[:-1], path[1:]):
+        length = float(np.hypot(*(b - a)))
+        n = max(2, int(math.ceil(length / SAMPLE_M)) + 1)
+        f = np.linspace(0.0, 1.0, n)
+        out.append(a + f[:, None] * (b - a))
+        ahead.append(done + f * length)
+        done += length
+    return np.vstack(out), np.concatenate(ahead)
+
+
+__all__ = ["Crossing", "Lane", "Lanes", "path_samples"]

@@ -58,7 +58,7 @@ from .planner import (GatePlan, PlanError, SEGMENT_COLUMNS, SegmentRecord, appro
                       needed, out_of_the_way, segment_distances, unit)
 from .statecharts import (ABORTING, COMPLETE, FAILED, HOLD, IDLE, SEP, SURFACE, build,
                           mission_states, mission_transitions, state_path)
-from .lanes import Crossing, Lanes
+from .lanes import Crossing, Lanes, path_samples
 from .world_model import (ASSOCIATION_RADIUS_M, OBJECT_RADIUS_M, OBSTACLE, PingerTracker,
                           WorldModel, WorldModelParams)
 
@@ -1688,24 +1688,22 @@ class MissionManager:
         if way is None:
             return None, []
         lane, w = c.lane, c.half_width + DASH_MARGIN_M
-        entered = False
+        pts, ahead = path_samples(way)
+        inside = np.abs((pts - lane.origin) @ np.array([-lane.direction[1],
+                                                        lane.direction[0]])) < w
+        entered = np.maximum.accumulate(inside)
+        out = np.flatnonzero(entered & ~inside)
+        if not len(out):
+            return None, []
+        p = pts[out[0]]
         task = self._split(self.state)[0]
-        for k, (a, b) in enumerate(zip(way[:-1], way[1:])):
-            n = max(2, int(math.ceil(math.dist(a, b) / 0.1)) + 1)
-            for f in np.linspace(0.0, 1.0, n):
-                p = a + f * (b - a)
-                inside = abs(float(lane.offset(p))) < w
-                entered |= inside
-                if entered and not inside:
-                    pts, need = self._known_objects(
-                        self.mission.task(task) if task != ABORTING else None)
-                    rest = way[k + 1:] if f < 1.0 else way[k + 2:]
-                    if len(pts) and float(np.min(segment_distances(self._xy, p, pts)
-                                                 - need)) < 0.0:
-                        return None, []
-                    return p, [[float(q[0]), float(q[1])] for q in rest
-                               if math.dist(q, p) > 0.5]    # (a point at p: no C3 path)
-        return None, []
+        objs, need = self._known_objects(self.mission.task(task) if task != ABORTING else None)
+        if len(objs) and float(np.min(segment_distances(self._xy, p, objs) - need)) < 0.0:
+            return None, []
+        # what is left of the way: its points beyond p (a point at p: no C3 path)
+        legs = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(way, axis=0).T))])
+        rest = way[legs > ahead[out[0]] + 1e-9]
+        return p, [[float(q[0]), float(q[1])] for q in rest if math.dist(q, p) > 0.5]
 
     def _resume_after_evasion(self) -> None:
         """The evasion's DP ended the path the vehicle was on: plan it again from here (a path
