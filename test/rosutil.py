@@ -11,8 +11,8 @@ from typing import Callable
 import rclpy
 from rclpy.signals import SignalHandlerOptions
 
-from vortex_msgs_py.node import make_executor
 from vortex_msgs_py.operator import SIL_OPERATOR
+from vortex_msgs_py.runtime import make_executor
 
 #: Parameter overrides of a node built in a test without an operator: released and AUTONOMOUS
 #: from the start, as vortex-sil sets them (the nodes' defaults are the robot's safe start).

@@ -913,7 +913,8 @@ def test_a_node_that_hangs_while_stopping_ends_at_the_next_signal(request, tmp_p
     script = tmp_path / "hung.py"
     script.write_text(
         "import sys, time\n"
-        "from vortex_msgs_py.node import VortexNode, run_node\n"
+        "from vortex_msgs_py.node import VortexNode\n"
+        "from vortex_msgs_py.runtime import run_node\n"
         "class Hung(VortexNode):\n"
         "    PARAMS = ()\n"
         "    def __init__(self, **kw):\n"

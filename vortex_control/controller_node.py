@@ -11,9 +11,10 @@ from vortex_msgs_py.cdr import (control_state_encoder, odometry_from_cdr, refere
                                 wrench_encoder)
 from vortex_msgs_py.convert import (DIAG_WARN, ControlState, OdometryState, Reference,
                                     health_from_msg)
-from vortex_msgs_py.node import FRAME_PARAMS, PAIRING, PAIRING_EXACT, VortexNode, run_node
+from vortex_msgs_py.node import FRAME_PARAMS, PAIRING, PAIRING_EXACT, VortexNode
 from vortex_msgs_py.operator import OPERATOR_PARAMS, OperatorState
 from vortex_msgs_py.parameters import Param
+from vortex_msgs_py.runtime import run_node
 
 from .allocation import AllocationSettings, ThrustAllocator
 from .backstepping import PathReference

@@ -13,10 +13,10 @@ from vortex_common.latency import StampRing
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.cdr import forces_encoder, odometry_from_cdr, wrench_from_cdr
 from vortex_msgs_py.convert import DIAG_ERROR, DIAG_WARN, health_from_msg, health_msg
-from vortex_msgs_py.node import (FRAME_PARAMS, INPUT_ERRORS, PAIRING, PAIRING_EXACT, VortexNode,
-                                 run_node)
+from vortex_msgs_py.node import FRAME_PARAMS, INPUT_ERRORS, PAIRING, PAIRING_EXACT, VortexNode
 from vortex_msgs_py.operator import OPERATOR_PARAMS, OperatorState
 from vortex_msgs_py.parameters import Param
+from vortex_msgs_py.runtime import run_node
 
 from .allocation import ThrustAllocator
 from .thruster_health import FaultTolerantAllocator

@@ -10,9 +10,10 @@ from std_msgs.msg import MultiArrayDimension, UInt16MultiArray
 
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.cdr import forces_from_cdr
-from vortex_msgs_py.node import VortexNode, run_node
+from vortex_msgs_py.node import VortexNode
 from vortex_msgs_py.operator import OPERATOR_PARAMS
 from vortex_msgs_py.parameters import Param
+from vortex_msgs_py.runtime import run_node
 
 from .thruster_interface import PwmMap, ThrustCurve, load_interface, load_thrust_table
 from .vehicle import load_vehicle

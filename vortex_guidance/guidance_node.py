@@ -10,9 +10,10 @@ from vortex_msgs_py.cdr import odometry_from_cdr, reference_encoder, reference_p
 from vortex_msgs_py.convert import (MessageError, OdometryState, Reference, mode_from_msg,
                                     path_status_msg, segments_from_msg, setpoint_from_msg,
                                     speed_from_msg)
-from vortex_msgs_py.node import FRAME_PARAMS, PAIRING, PAIRING_EXACT, VortexNode, run_node
+from vortex_msgs_py.node import FRAME_PARAMS, PAIRING, PAIRING_EXACT, VortexNode
 from vortex_msgs_py.operator import OPERATOR_PARAMS, OperatorState
 from vortex_msgs_py.parameters import Param
+from vortex_msgs_py.runtime import run_node
 
 from .modes import DpParams, ModeGuidance
 from .path import PathError, PathFeed, extends, segment_coefficients

@@ -6,8 +6,9 @@ import numpy as np
 
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.convert import PathSegments, path_msg, segments_msg, waypoints_from_msg
-from vortex_msgs_py.node import FRAME_PARAMS, VortexNode, run_node
+from vortex_msgs_py.node import FRAME_PARAMS, VortexNode
 from vortex_msgs_py.parameters import Param
+from vortex_msgs_py.runtime import run_node
 
 from .path import PathError, check_waypoints, extends, sample_positions
 

@@ -8,8 +8,9 @@ from typing import Any
 
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.bag import message_definition
-from vortex_msgs_py.node import VortexNode, run_node
+from vortex_msgs_py.node import VortexNode
 from vortex_msgs_py.parameters import Param
+from vortex_msgs_py.runtime import run_node
 
 from .recorder_node import TopicsParam
 

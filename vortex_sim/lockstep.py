@@ -571,7 +571,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """``python -m vortex_sim.lockstep <executable> <round_ns> --ros-args ...``: the node of
     console script ``<executable>`` as a lockstep participant (what vortex-sil starts)."""
     from vortex_msgs_py.graph import NODES
-    from vortex_msgs_py.node import run_node
+    from vortex_msgs_py.runtime import run_node
     argv = list(sys.argv if argv is None else argv)
     if len(argv) < 3:
         print("usage: python -m vortex_sim.lockstep <executable> <round_ns> [--ros-args ...]",

@@ -14,8 +14,9 @@ from vortex_msgs_py import contract as C
 from vortex_msgs_py.cdr import odometry_from_cdr
 from vortex_msgs_py.convert import (bearing_msg, frequency_from_msg, marker_array_msg,
                                     pose_array_msg)
-from vortex_msgs_py.node import FRAME_PARAMS, VortexNode, run_node
+from vortex_msgs_py.node import FRAME_PARAMS, VortexNode
 from vortex_msgs_py.parameters import Param, ParameterError
+from vortex_msgs_py.runtime import run_node
 
 from .perception import REALISM_NUMBERS, Perception, Realism, parse_dropouts
 from .scenario import load_scenario

@@ -29,8 +29,9 @@ from rcl_interfaces.msg import ParameterDescriptor
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.bag import BagWriter, leading_time_ns
 from vortex_msgs_py.convert import clock_msg
-from vortex_msgs_py.node import VortexNode, run_node
+from vortex_msgs_py.node import VortexNode
 from vortex_msgs_py.parameters import Param, ParameterError
+from vortex_msgs_py.runtime import run_node
 
 #: Drain on shutdown until no message arrived for this long [s wall] ...
 DRAIN_QUIET_S = 0.3

@@ -38,7 +38,8 @@ from vortex_common.cliutil import ArgumentParser, run_cli
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.bag import BagError, TopicInfo, info, read_raw
 from vortex_msgs_py.convert import clock_msg
-from vortex_msgs_py.node import StopFlag, VortexNode, ros_defaults
+from vortex_msgs_py.node import VortexNode
+from vortex_msgs_py.runtime import StopFlag, ros_defaults
 
 PROG = "vortex-replay"
 NS = 1_000_000_000

@@ -32,8 +32,8 @@ from vortex_common.cliutil import ArgumentParser, run_cli
 from vortex_common.config import config_path, load_yaml, ros_parameters
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.graph import NODES, ROUTE, SUPERVISOR, NodeSpec
-from vortex_msgs_py.node import PARENT_PID_VAR, StopFlag
 from vortex_msgs_py.operator import SIL_OPERATOR
+from vortex_msgs_py.runtime import PARENT_PID_VAR, StopFlag
 
 from .lockstep import member_class, round_period_ns
 from .perception import PerceptionSettings
@@ -363,7 +363,7 @@ def node_command(spec: NodeSpec, round_ns: int = 0) -> list[str]:
     if found:
         return [found]
     module, _, cls = spec.target.partition(":")
-    return [sys.executable, "-c", f"import sys; from vortex_msgs_py.node import run_node; "
+    return [sys.executable, "-c", f"import sys; from vortex_msgs_py.runtime import run_node; "
             f"from {module} import {cls}; sys.exit(run_node({cls}, {spec.executable!r}))"]
 
 
@@ -647,7 +647,7 @@ def run_composed(nodes: Sequence[NodeSpec], params_file: Path, env: dict[str, st
     from rclpy.signals import SignalHandlerOptions
 
     from vortex_msgs_py.bus import LocalBus
-    from vortex_msgs_py.node import make_executor, spin_nodes
+    from vortex_msgs_py.runtime import make_executor, spin_nodes
 
     os.environ.update({k: env[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID",
                                            "ROS_LOG_DIR", "VORTEX_STATS_DIR",

@@ -24,8 +24,9 @@ from vortex_msgs_py import contract as C
 from vortex_msgs_py.cdr import OdometryEncoder, forces_from_cdr
 from vortex_msgs_py.convert import (battery_msg, clock_msg, health_msg, leak_msg,
                                     mission_state_from_msg, stamp_ns)
-from vortex_msgs_py.node import FRAME_PARAMS, VortexNode, run_node
+from vortex_msgs_py.node import FRAME_PARAMS, VortexNode
 from vortex_msgs_py.parameters import Param, ParameterError
+from vortex_msgs_py.runtime import run_node
 
 from .faults import FaultSchedule, describe
 from .model import PlantParams, VehicleModel

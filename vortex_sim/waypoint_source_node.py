@@ -8,8 +8,9 @@ from __future__ import annotations
 from vortex_common.control_modes import ControlMode
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.convert import mode_msg, path_msg, path_status_from_msg
-from vortex_msgs_py.node import FRAME_PARAMS, VortexNode, run_node
+from vortex_msgs_py.node import FRAME_PARAMS, VortexNode
 from vortex_msgs_py.parameters import Param
+from vortex_msgs_py.runtime import run_node
 from .scenario import load_scenario
 
 WAYPOINT_SOURCE_PARAMS = (

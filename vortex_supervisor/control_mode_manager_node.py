@@ -8,8 +8,9 @@ import time
 
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.convert import DIAG_ERROR, mode_msg, mode_request_from_msg, risk_state_from_msg, stamp_ns
-from vortex_msgs_py.node import VortexNode, run_node
+from vortex_msgs_py.node import VortexNode
 from vortex_msgs_py.parameters import Param
+from vortex_msgs_py.runtime import run_node
 
 from .control_mode import ControlModeManager
 

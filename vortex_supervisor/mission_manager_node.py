@@ -20,9 +20,10 @@ from vortex_msgs_py.convert import (DIAG_ERROR, DIAG_WARN, battery_from_msg, bea
                                     mode_request_msg, path_msg, pose_array_from_msg,
                                     risk_state_from_msg, segments_from_msg, setpoint_msg,
                                     speed_msg, stamp_ns, table_msg, world_model_msg)
-from vortex_msgs_py.node import FRAME_PARAMS, VortexNode, run_node
+from vortex_msgs_py.node import FRAME_PARAMS, VortexNode
 from vortex_msgs_py.operator import OPERATOR_PARAMS, OperatorState
 from vortex_msgs_py.parameters import Param
+from vortex_msgs_py.runtime import run_node
 
 from . import health as H
 from . import objective as store

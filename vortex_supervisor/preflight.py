@@ -214,7 +214,7 @@ def spin_check(probe: Probe, executor, j: int, m: int, force_n: float, seconds: 
 
 
 def run_checks(args, context, confirm: Callable[[str], bool]) -> list[Result]:
-    from vortex_msgs_py.node import make_executor
+    from vortex_msgs_py.runtime import make_executor
     executor = make_executor(context=context)
     ns = args.namespace
     probe = Probe(context, ns, args.dry_run, [C.ODOMETRY, C.REFERENCE, C.PERCEPTION_OBSTACLES])
@@ -292,7 +292,7 @@ def main_args(argv: Sequence[str] | None) -> int:
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    from vortex_msgs_py.node import ros_defaults
+    from vortex_msgs_py.runtime import ros_defaults
     ros_defaults()
     context = rclpy.Context()
     rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)

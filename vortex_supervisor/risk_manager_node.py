@@ -5,8 +5,9 @@ from __future__ import annotations
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.cdr import odometry_from_cdr
 from vortex_msgs_py.convert import clock_msg, pose_array_from_msg, risk_state_msg
-from vortex_msgs_py.node import FRAME_PARAMS, VortexNode, run_node
+from vortex_msgs_py.node import FRAME_PARAMS, VortexNode
 from vortex_msgs_py.parameters import Param
+from vortex_msgs_py.runtime import run_node
 
 from .risk import RiskManager, RiskParams
 
