@@ -18,7 +18,7 @@ from vortex_msgs_py.runtime import run_node
 
 from .allocation import AllocationSettings, ThrustAllocator
 from .backstepping import PathReference
-from .cycle import ControlCycle
+from .cycle import ControlCycle, CycleTuning
 from .thruster_health import FaultTolerantAllocator
 from .thrust_allocator_node import ALLOCATION_SETTING_PARAMS
 from .vehicle import load_vehicle
@@ -119,11 +119,15 @@ class ControllerNode(VortexNode):
         self.m = vehicle.thrusters.count
         return self.fta
 
-    def retune(self, values: dict, changed: dict) -> None:
-        """Live tuning: the backstepping gains (their constructor checks the set), the level
-        hold and the depth PID are swapped in; the states (xi, the depth reference model and its
-        integral, the lead filter) carry on."""
-        self.cycle.retune(values)
+    def validate_tuning(self, values: dict, changed: dict) -> CycleTuning:
+        """Live tuning: the backstepping gains, the level hold and the depth PID of the new set,
+        built (their constructors check it)."""
+        return self.cycle.tuning(values)
+
+    def apply_tuning(self, values: dict, changed: dict, staged: CycleTuning) -> None:
+        """... swapped in; the states (xi, the depth reference model and its integral, the lead
+        filter) carry on."""
+        self.cycle.retune(staged)
 
     def diagnostics(self) -> list[tuple[int, str]]:
         if self.operator.pause_reason:

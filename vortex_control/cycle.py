@@ -32,6 +32,16 @@ class CycleOutput:
     zd: tuple[float, float, float]
 
 
+@dataclass(frozen=True)
+class CycleTuning:
+    """The live-tunable gains of a cycle (:meth:`ControlCycle.tuning`), checked and not yet
+    swapped in."""
+
+    gains: BacksteppingGains
+    level: LevelParams
+    depth: DepthParams
+
+
 class ControlCycle:
     """The control law of every DOF, one call per control period.
 
@@ -86,12 +96,17 @@ class ControlCycle:
                                p["depth_Ki"], p["depth_Kd"], level, p["lag_compensation_s"],
                                p["lag_filter_s"], p["control_period_s"], allocator=allocator)
 
-    def retune(self, p: Mapping[str, Any]) -> None:
-        """Swap in the gains of ``p`` (the backstepping gains, the level hold, the depth PID;
-        their constructors check the set); the states (xi, the depth reference model and its
-        integral, the lead filter) carry on."""
+    def tuning(self, p: Mapping[str, Any]) -> CycleTuning:
+        """The gains of ``p`` (the backstepping gains, the level hold, the depth PID), built and
+        so checked by their constructors, for :meth:`retune`; the cycle is left as it is."""
         gains, level = cycle_gains(p)
         depth = replace(self.depth_params, Kp=p["depth_Kp"], Ki=p["depth_Ki"], Kd=p["depth_Kd"])
+        return CycleTuning(gains, level, depth)
+
+    def retune(self, tuning: CycleTuning) -> None:
+        """Swap in the gains of ``tuning`` (:meth:`tuning`); the states (xi, the depth reference
+        model and its integral, the lead filter) carry on."""
+        gains, level, depth = tuning.gains, tuning.level, tuning.depth
         self.controller.gains = gains
         self.level = level
         self.depth_params = depth

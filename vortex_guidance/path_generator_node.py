@@ -47,7 +47,7 @@ class PathGeneratorNode(VortexNode):
         self.pub_path = self.publisher(C.PATH)
         self.subscribe(C.WAYPOINTS, self.on_waypoints)
 
-    def retune(self, values: dict, changed: dict) -> None:
+    def validate_tuning(self, values: dict, changed: dict) -> None:
         """Live tuning of lambda: checked on the current waypoints by the core (a lambda their
         path cannot take is refused); it shapes the next new path (a path that grows keeps the
         lambda it was built with, so that its segments stay one path)."""

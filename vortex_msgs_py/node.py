@@ -16,8 +16,6 @@ from collections import Counter, deque
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-from rcl_interfaces.msg import SetParametersResult
-from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.qos import QoSPolicyKind, QoSProfile
 from rclpy.qos_overriding_options import QoSOverridingOptions
@@ -26,6 +24,7 @@ from .bus import LocalBus
 from .contract import (CLOCK, DIAGNOSTICS, FRAME_BODY, FRAME_WORLD, QOS_LATEST, QOS_SENSOR,
                        Frames, Topic, reader_qos)
 from .convert import DIAG_LEVEL_NAMES, DIAG_OK, DIAG_WARN, node_status_msg
+from .param_handler import ParameterHandler
 from .parameters import Param, ParameterError, check_params_files, command_line_overrides
 
 #: Minimum wall time between two log lines about the same kind of rejected input [s].
@@ -78,10 +77,11 @@ class VortexNode(Node):
 
     ``params`` are declared with their descriptions and ranges; the values are checked by
     :meth:`Param.check` and available as ``self.p[name]``. The tunable ones (``Param.tunable``)
-    may be set on the running node: the whole new set is checked (types, ranges) and handed to
-    :meth:`retune`, which validates it through the core and swaps it in; the executor runs one
-    callback at a time, so the change lands between two control steps. A refusal names the
-    reason; the others are read-only (restart the node to change them). Any ``**kwargs`` go to
+    may be set on the running node, as nav2 does it (:class:`~.param_handler.ParameterHandler`):
+    the whole new set is checked (types, ranges) and validated through the core
+    (:meth:`validate_tuning`) in the on-set callback, a refusal naming the reason and changing
+    nothing, and swapped in (:meth:`apply_tuning`) in the post-set callback; the others are
+    read-only (restart the node to change them). Any ``**kwargs`` go to
     :class:`rclpy.node.Node`.
 
     Health: every :data:`DIAGNOSTICS_PERIOD_S` the node publishes its status on /diagnostics
@@ -114,7 +114,6 @@ class VortexNode(Node):
         self.bus = bus
         if bus is not None:
             bus.attach(self)
-        self.p: dict[str, Any] = {}
         self.published: Counter[str] = Counter()
         self.received: Counter[str] = Counter()
         self.rejected: Counter[str] = Counter()
@@ -128,15 +127,8 @@ class VortexNode(Node):
         self.exit_code = 0
         self.answered = 0          # steps (distinct stamps) this node answered
         self.last_answered_ns: int | None = None
-        for prm in params:
-            try:
-                value = self.declare_parameter(prm.name, prm.default, prm.descriptor()).value
-            except ParameterException as exc:
-                raise ParameterError(f"{prm.name}: {exc}") from None
-            self.p[prm.name] = prm.check(value)
-        self._rows = {prm.name: prm for prm in params}
-        self.retunes = 0
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.param_handler = ParameterHandler(self, params, self.validate_tuning, self.apply_tuning)
+        self.p = self.param_handler.values
         for key in ("world_frame", "body_frame"):
             if key in self.p and not str(self.p[key]).strip():
                 raise ParameterError(f"{key}: must not be empty")
@@ -309,35 +301,21 @@ class VortexNode(Node):
         return ok
 
     # --------------------------------------------------------------- live tuning
-    def _on_set_parameters(self, changes) -> SetParametersResult:
-        new: dict[str, Any] = {}
-        for prm in changes:
-            row = self._rows.get(prm.name)
-            if row is None:
-                continue          # rclpy's own (use_sim_time) and the QoS overrides: rclpy's say
-            if not row.tunable:
-                return SetParametersResult(successful=False, reason=(
-                    f"{prm.name}: read-only (structural; restart the node to change it)"))
-            try:
-                new[prm.name] = row.check(prm.value, strict=True)
-            except ParameterError as exc:
-                return SetParametersResult(successful=False, reason=str(exc))
-        if not new:
-            return SetParametersResult(successful=True)
-        try:
-            self.retune({**self.p, **new}, new)
-        except ValueError as exc:            # the core refused the set (its message says why)
-            return SetParametersResult(successful=False, reason=f"refused: {exc}")
-        self.p.update(new)
-        self.retunes += 1
-        self.get_logger().info("retuned: " + ", ".join(f"{k} = {v}" for k, v in new.items()))
-        return SetParametersResult(successful=True)
+    @property
+    def retunes(self) -> int:
+        """How many sets of tunable parameters were applied since the start."""
+        return self.param_handler.retunes
 
-    def retune(self, values: dict[str, Any], changed: dict[str, Any]) -> None:
-        """Swap in the tuning ``values`` (every parameter, ``changed`` the new ones): build the
-        core objects from them (their constructors validate) and replace the old ones; raise a
-        ValueError to refuse. A node with tunable parameters overrides it."""
+    def validate_tuning(self, values: dict[str, Any], changed: dict[str, Any]) -> Any:
+        """Check the tuning ``values`` (every parameter, ``changed`` the new ones) before any of
+        it is applied: build the core objects from them (their constructors validate) and
+        return them for :meth:`apply_tuning`, or raise a ValueError to refuse. A node with
+        tunable parameters overrides it (and :meth:`apply_tuning`)."""
         raise ParameterError(f"{', '.join(changed)}: this node cannot be retuned")
+
+    def apply_tuning(self, values: dict[str, Any], changed: dict[str, Any], staged: Any) -> None:
+        """Swap in what :meth:`validate_tuning` built (``staged``) for the accepted ``values``;
+        ``self.p`` holds them afterwards. The base has nothing to swap."""
 
     # --------------------------------------------------------------- health
     def diagnostics(self) -> list[tuple[int, str]]:

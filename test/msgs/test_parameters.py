@@ -271,3 +271,48 @@ def test_command_line_rules_are_read_as_rcl_reads_them():
                                              ("guidance", "mu", "0.1")]
     assert command_line_overrides(argv, "controller", CONTROLLER_PARAMS) == {
         "kappa": 0.9, "K1": [1.0, 2.0, 3.0]}
+
+
+def test_live_tuning_validates_on_set_and_applies_after_as_nav2_does(ros):
+    """The parameter handler (nav2's shape): a new set is validated in the on-set callback and
+    applied in the post-set one, which rclpy calls only once every on-set callback of the node
+    took the set. A set another callback refuses, one out of range and one the core refuses
+    each change nothing: not the values, not the core, not the node's parameter."""
+    from rcl_interfaces.msg import SetParametersResult
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from vortex_msgs_py.param_handler import ParameterHandler
+    node = ros.add(Node("tuned", context=ros.context))
+    veto = []
+    # registered first, so rclpy calls it after the handler's own on-set callback
+    node.add_on_set_parameters_callback(
+        lambda _ps: SetParametersResult(successful=not veto, reason="vetoed"))
+    built, applied = [], []
+
+    def validate(values, changed):
+        if values["gain"] == 4.0:
+            raise ValueError("the core takes no 4")
+        built.append(dict(changed))
+        return ("built", values["gain"])
+
+    rows = (Param("gain", 1.0, "a gain", low=0.0, tunable=True), Param("file", "a", "a file"))
+    h = ParameterHandler(node, rows, validate, lambda v, c, staged: applied.append(staged))
+
+    def unchanged():
+        return (h.values["gain"] == 1.0 and node.get_parameter("gain").value == 1.0
+                and h.retunes == 0 and applied == [])
+
+    veto.append(True)
+    res = node.set_parameters([Parameter("gain", value=2.0)])[0]
+    assert not res.successful and res.reason == "vetoed"
+    assert built == [{"gain": 2.0}] and unchanged()         # validated, refused, not applied
+    veto.clear()
+    res = node.set_parameters([Parameter("gain", value=-1.0)])[0]     # (the descriptor's range)
+    assert not res.successful and "gain" in res.reason and unchanged()
+    res = node.set_parameters([Parameter("gain", value=4.0)])[0]
+    assert not res.successful and res.reason == "refused: the core takes no 4" and unchanged()
+    res = node.set_parameters([Parameter("file", value="b")])[0]
+    assert not res.successful and "read-only" in res.reason and node.get_parameter("file").value == "a"
+    res = node.set_parameters([Parameter("gain", value=3.0)])[0]
+    assert res.successful and applied == [("built", 3.0)]
+    assert h.values["gain"] == 3.0 == node.get_parameter("gain").value and h.retunes == 1

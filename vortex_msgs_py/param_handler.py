@@ -1,0 +1,89 @@
+"""A node's parameters and their live tuning, in the shape of nav2's ``ParameterHandler``
+(``nav2_regulated_pure_pursuit_controller/parameter_handler.cpp``): the rows are declared with
+their descriptors, a new set is validated in the on-set-parameters callback (a refusal names the
+reason and changes nothing) and applied in the post-set callback, which rclpy calls only once
+every on-set callback has accepted the set and the values are stored."""
+from __future__ import annotations
+
+from typing import Any, Callable, Sequence
+
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.exceptions import ParameterException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from .parameters import Param, ParameterError
+
+#: ``validate(values, changed) -> staged``: build what the new set needs (the core objects:
+#: their constructors validate) without touching the running ones; raise a ValueError to refuse.
+Validate = Callable[[dict[str, Any], dict[str, Any]], Any]
+#: ``apply(values, changed, staged)``: swap in what ``validate`` built; must not fail.
+Apply = Callable[[dict[str, Any], dict[str, Any], Any], None]
+
+
+class ParameterHandler:
+    """The parameters ``params`` of ``node``: declared with their descriptions and ranges, the
+    values checked by :meth:`Param.check` and kept in :attr:`values`.
+
+    The tunable ones (``Param.tunable``) may be set on the running node. The on-set callback
+    checks the whole new set (types, ranges; a structural parameter is read-only) and hands it
+    to ``validate``; the post-set callback hands what that built to ``apply`` and stores the
+    values. rclpy calls the post-set callbacks only when every on-set callback of the node
+    accepted the set, so a refused value, by this handler or another, changes nothing. The
+    executor runs one callback at a time: the change lands between two control steps.
+    """
+
+    def __init__(self, node: Node, params: Sequence[Param], validate: Validate,
+                 apply: Apply) -> None:
+        self.node = node
+        self.rows = {prm.name: prm for prm in params}
+        self.values: dict[str, Any] = {}
+        for prm in params:
+            try:
+                value = node.declare_parameter(prm.name, prm.default, prm.descriptor()).value
+            except ParameterException as exc:
+                raise ParameterError(f"{prm.name}: {exc}") from None
+            self.values[prm.name] = prm.check(value)
+        self.retunes = 0
+        self._validate, self._apply = validate, apply
+        #: (changed values, what validate built) of the set the on-set callback accepted last
+        self._pending: tuple[dict[str, Any], Any] | None = None
+        node.add_on_set_parameters_callback(self.validate_parameter_updates)
+        node.add_post_set_parameters_callback(self.update_parameters)
+
+    def validate_parameter_updates(self, changes: list[Parameter]) -> SetParametersResult:
+        """The on-set callback: accept or refuse the set ``changes``, with the reason."""
+        self._pending = None
+        new: dict[str, Any] = {}
+        for prm in changes:
+            row = self.rows.get(prm.name)
+            if row is None:
+                continue          # rclpy's own (use_sim_time) and the QoS overrides: rclpy's say
+            if not row.tunable:
+                return SetParametersResult(successful=False, reason=(
+                    f"{prm.name}: read-only (structural; restart the node to change it)"))
+            try:
+                new[prm.name] = row.check(prm.value, strict=True)
+            except ParameterError as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+        if not new:
+            return SetParametersResult(successful=True)
+        try:
+            staged = self._validate({**self.values, **new}, new)
+        except ValueError as exc:            # the core refused the set (its message says why)
+            return SetParametersResult(successful=False, reason=f"refused: {exc}")
+        self._pending = (new, staged)
+        return SetParametersResult(successful=True)
+
+    def update_parameters(self, changes: list[Parameter]) -> None:
+        """The post-set callback: apply the set the on-set callback accepted."""
+        pending, self._pending = self._pending, None
+        if pending is None:
+            return
+        new, staged = pending
+        if set(new) - {prm.name for prm in changes}:     # not the set that was validated
+            return
+        self._apply({**self.values, **new}, new, staged)
+        self.values.update(new)
+        self.retunes += 1
+        self.node.get_logger().info("retuned: " + ", ".join(f"{k} = {v}" for k, v in new.items()))
