@@ -11,6 +11,7 @@ from vortex_msgs_py.cdr import (control_state_encoder, odometry_from_cdr, refere
                                 wrench_encoder)
 from vortex_msgs_py.convert import (DIAG_WARN, ControlState, OdometryState, Reference,
                                     health_from_msg)
+from vortex_msgs_py.diagnostics import Status
 from vortex_msgs_py.node import FRAME_PARAMS, PAIRING, PAIRING_EXACT, VortexNode
 from vortex_msgs_py.operator import OPERATOR_PARAMS, OperatorState
 from vortex_msgs_py.parameters import Param
@@ -90,6 +91,7 @@ class ControllerNode(VortexNode):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("controller", self.PARAMS, **kwargs)
+        self.updater.add("commanding", self.check_commanding)
         p = self.p
         vehicle = load_vehicle(p["vehicle_file"])
         self.cycle = ControlCycle.from_params(p, vehicle, self.model_allocator(vehicle, p))
@@ -129,10 +131,10 @@ class ControllerNode(VortexNode):
         filter) carry on."""
         self.cycle.retune(staged)
 
-    def diagnostics(self) -> list[tuple[int, str]]:
+    def check_commanding(self, stat: Status) -> None:
+        """/diagnostics: not commanding (the kill switch, the operation mode)."""
         if self.operator.pause_reason:
-            return [(DIAG_WARN, f"not commanding: {self.operator.pause_reason}")]
-        return []
+            stat.merge_summary(DIAG_WARN, f"not commanding: {self.operator.pause_reason}")
 
     def on_health(self, msg) -> None:
         rep = self.decode("thruster health", health_from_msg, msg, self.m)

@@ -13,6 +13,7 @@ from vortex_common.latency import StampRing
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.cdr import forces_encoder, odometry_from_cdr, wrench_from_cdr
 from vortex_msgs_py.convert import DIAG_ERROR, DIAG_WARN, health_from_msg, health_msg
+from vortex_msgs_py.diagnostics import Status
 from vortex_msgs_py.node import FRAME_PARAMS, INPUT_ERRORS, PAIRING, PAIRING_EXACT, VortexNode
 from vortex_msgs_py.operator import OPERATOR_PARAMS, OperatorState
 from vortex_msgs_py.parameters import Param
@@ -86,6 +87,7 @@ class ThrustAllocatorNode(VortexNode):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("thrust_allocator", self.PARAMS, **kwargs)
+        self.updater.add("allocation", self.check_allocation)
         p = self.p
         vehicle = load_vehicle(p["vehicle_file"])
         self.fta = FaultTolerantAllocator.from_params(p, vehicle, source=self.get_name())
@@ -228,33 +230,33 @@ class ThrustAllocatorNode(VortexNode):
     #: controller wants is mostly out of reach (a strong current, a derated thruster, gains).
     SATURATION_WARN = 0.5
 
-    def diagnostics(self) -> list[tuple[int, str]]:
-        out = []
+    def check_allocation(self, stat: Status) -> None:
+        """/diagnostics: the kill switch and operation mode, the watchdog, the saturation share
+        of the period, failed thrusters; their values."""
         if self.operator.stop_reason:
-            out.append((DIAG_WARN, f"thrusters off: {self.operator.stop_reason} (zero forces)"))
+            stat.merge_summary(DIAG_WARN, f"thrusters off: {self.operator.stop_reason} "
+                                          "(zero forces)")
         elif self.holding:
             age = (self.now_ns() - (self.last_wrench_ns or 0)) / 1e9
-            out.append((DIAG_ERROR, f"watchdog holding: no valid wrench for {age:.1f} s, "
-                                    "commanding zero thrust"))
+            stat.merge_summary(DIAG_ERROR, f"watchdog holding: no valid wrench for {age:.1f} s, "
+                                           "commanding zero thrust")
         if self._allocated and self._saturated / self._allocated > self.SATURATION_WARN:
-            out.append((DIAG_WARN, f"saturated in {100 * self._saturated / self._allocated:.0f} "
-                                   "% of the allocations of the last period"))
+            stat.merge_summary(DIAG_WARN, f"saturated in "
+                                          f"{100 * self._saturated / self._allocated:.0f} "
+                                          "% of the allocations of the last period")
         failed = [j for j, h in enumerate(self.fta.health) if h == 0.0]
         if failed:
-            out.append((DIAG_WARN, "allocating without failed thruster(s) "
-                                   + ", ".join(map(str, failed))))
-        return out
-
-    def diagnostic_values(self) -> list[tuple[str, object]]:
+            stat.merge_summary(DIAG_WARN, "allocating without failed thruster(s) "
+                                          + ", ".join(map(str, failed)))
         share = self._saturated / self._allocated if self._allocated else 0.0
-        out = [("saturated share of the period", f"{share:.3f}"),
-               ("allocations in the period", self._allocated),
-               ("watchdog holding", self.holding), ("watchdog trips", self.trips),
-               ("kill switch", self.operator.killed),
-               ("operation mode", C.OPERATION_MODES[self.operator.mode]),
-               ("thruster health", " ".join(f"{h:g}" for h in self.fta.health))]
+        stat.add("saturated share of the period", f"{share:.3f}")
+        stat.add("allocations in the period", self._allocated)
+        stat.add("watchdog holding", self.holding)
+        stat.add("watchdog trips", self.trips)
+        stat.add("kill switch", self.operator.killed)
+        stat.add("operation mode", C.OPERATION_MODES[self.operator.mode])
+        stat.add("thruster health", " ".join(f"{h:g}" for h in self.fta.health))
         self._allocated = self._saturated = 0
-        return out
 
     def stats(self) -> dict:
         out = super().stats()

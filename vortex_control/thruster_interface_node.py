@@ -10,6 +10,7 @@ from std_msgs.msg import MultiArrayDimension, UInt16MultiArray
 
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.cdr import forces_from_cdr
+from vortex_msgs_py.diagnostics import Status
 from vortex_msgs_py.node import VortexNode
 from vortex_msgs_py.operator import OPERATOR_PARAMS
 from vortex_msgs_py.parameters import Param
@@ -56,6 +57,7 @@ class ThrusterInterfaceNode(VortexNode):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("thruster_interface", self.PARAMS, **kwargs)
+        self.updater.add("kill switch and watchdog", self.check_output)
         p = self.p
         m = load_vehicle(p["vehicle_file"]).thrusters.count
         self.m = m
@@ -134,13 +136,13 @@ class ThrusterInterfaceNode(VortexNode):
         while time.monotonic() < end:
             executor.spin_once(timeout_sec=0.02)
 
-    def diagnostics(self) -> list[tuple[int, str]]:
+    def check_output(self, stat: Status) -> None:
+        """/diagnostics: the kill switch, the watchdog."""
         from vortex_msgs_py.convert import DIAG_ERROR, DIAG_WARN
         if self.killed:
-            return [(DIAG_WARN, "thrusters off: kill switch (neutral pulses)")]
-        if self.holding and self.received[C.FORCES.name]:
-            return [(DIAG_ERROR, "watchdog holding: no valid forces, neutral pulses")]
-        return []
+            stat.merge_summary(DIAG_WARN, "thrusters off: kill switch (neutral pulses)")
+        elif self.holding and self.received[C.FORCES.name]:
+            stat.merge_summary(DIAG_ERROR, "watchdog holding: no valid forces, neutral pulses")
 
     def stats(self) -> dict:
         out = super().stats()

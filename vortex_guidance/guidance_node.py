@@ -10,6 +10,7 @@ from vortex_msgs_py.cdr import odometry_from_cdr, reference_encoder, reference_p
 from vortex_msgs_py.convert import (MessageError, OdometryState, Reference, mode_from_msg,
                                     path_status_msg, segments_from_msg, setpoint_from_msg,
                                     speed_from_msg)
+from vortex_msgs_py.diagnostics import Status
 from vortex_msgs_py.node import FRAME_PARAMS, PAIRING, PAIRING_EXACT, VortexNode
 from vortex_msgs_py.operator import OPERATOR_PARAMS, OperatorState
 from vortex_msgs_py.parameters import Param
@@ -71,6 +72,7 @@ class GuidanceNode(VortexNode):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("guidance", self.PARAMS, **kwargs)
+        self.updater.add("reference", self.check_reference)
         p = self.p
         try:
             self.speed_params = SpeedParams(u_max=p["u_max"], a_max=p["a_max"],
@@ -159,11 +161,12 @@ class GuidanceNode(VortexNode):
         if mode is not None:
             self.guidance.set_mode(mode)
 
-    def diagnostics(self) -> list[tuple[int, str]]:
+    def check_reference(self, stat: Status) -> None:
+        """/diagnostics: the reference held (the kill switch, the operation mode)."""
         from vortex_msgs_py.convert import DIAG_WARN
         if self.operator.pause_reason:
-            return [(DIAG_WARN, f"reference held on the path: {self.operator.pause_reason}")]
-        return []
+            stat.merge_summary(DIAG_WARN,
+                               f"reference held on the path: {self.operator.pause_reason}")
 
     def on_setpoint(self, msg) -> None:
         sp = self.decode("DP setpoint", setpoint_from_msg, msg, frames=self.frame_ids)

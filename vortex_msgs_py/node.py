@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 import os
 import time
-from collections import Counter, deque
+from collections import Counter
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -21,18 +21,15 @@ from rclpy.qos import QoSPolicyKind, QoSProfile
 from rclpy.qos_overriding_options import QoSOverridingOptions
 
 from .bus import LocalBus
-from .contract import (CLOCK, DIAGNOSTICS, FRAME_BODY, FRAME_WORLD, QOS_LATEST, QOS_SENSOR,
-                       Frames, Topic, reader_qos)
-from .convert import DIAG_LEVEL_NAMES, DIAG_OK, DIAG_WARN, node_status_msg
+from .contract import (CLOCK, FRAME_BODY, FRAME_WORLD, QOS_LATEST, QOS_SENSOR, Frames, Topic,
+                       reader_qos)
+from .diagnostics import (DIAGNOSTICS_PERIOD_S, CallbackTimes, Rejections, StaleInputs, Updater,
+                          counters_task)
 from .param_handler import ParameterHandler
 from .parameters import Param, ParameterError, check_params_files, command_line_overrides
 
 #: Minimum wall time between two log lines about the same kind of rejected input [s].
 REJECT_LOG_PERIOD_S = 1.0
-#: How often every node reports on /diagnostics [s, wall time: also while a sim clock stands].
-DIAGNOSTICS_PERIOD_S = 1.0
-#: A stream input not heard for this long is stale: WARN on /diagnostics [s, wall time].
-STALE_INPUT_S = 1.0
 #: A node clock that goes back by more than this is a jump (a simulator or a replayed bag
 #: restarted): what the node remembers of the input's order is dropped [ns].
 CLOCK_JUMP_BACK_NS = 100_000_000
@@ -84,12 +81,13 @@ class VortexNode(Node):
     read-only (restart the node to change them). Any ``**kwargs`` go to
     :class:`rclpy.node.Node`.
 
-    Health: every :data:`DIAGNOSTICS_PERIOD_S` the node publishes its status on /diagnostics
-    (:meth:`diagnose`): WARN for a stream input not heard for :data:`STALE_INPUT_S` (or never)
-    and for input rejected since the last report (with the last reason), whatever the node's
-    :meth:`diagnostics` hook adds (the allocator: ERROR while its watchdog holds), the counters,
-    and the time its callbacks took (p50/p99/max of the period). ``DIAGNOSTICS = False`` in a
-    class turns it off (the recorder, which records them).
+    Health, shaped like ``diagnostic_updater`` (:class:`~.diagnostics.Updater`, ``self.updater``):
+    every :data:`~.diagnostics.DIAGNOSTICS_PERIOD_S` the node publishes one status on
+    /diagnostics composed of its tasks: WARN for a stream input not heard for a second (or
+    never) and for input rejected since the last report (with the last reason), the time its
+    callbacks took (p50/p99/max of the period), the counters, and whatever tasks the node adds
+    (the allocator: ERROR while its watchdog holds). ``DIAGNOSTICS = False`` in a class turns
+    the publishing off (the recorder, which records them).
     """
 
     DIAGNOSTICS = True
@@ -135,20 +133,17 @@ class VortexNode(Node):
         #: what the codecs write and check (contract.Frames)
         self.frame_ids = Frames(self.p.get("world_frame", FRAME_WORLD),
                              self.p.get("body_frame", FRAME_BODY))
-        # health (/diagnostics): when each stream input was last heard [monotonic s], what was
-        # reported already, the callbacks' durations of this period [ns]
-        self._started = time.perf_counter_ns() / 1e9
-        self._heard: dict[str, float | None] = {}
-        self._reported_rejects: Counter[str] = Counter()
+        # health (/diagnostics), shaped like diagnostic_updater: every node's tasks first, a
+        # node adds its own (self.updater.add)
         self._last_reason: dict[str, str] = {}
-        self._callback_ns: deque[int] = deque(maxlen=8192)
+        self._stale = StaleInputs()
+        self._callback_times = CallbackTimes()
         self._cpu_first_input_s: float | None = None   # process CPU at the first input [s]
-        self.last_status: tuple[int, str] | None = None
-        if self.DIAGNOSTICS:
-            from rclpy.clock import Clock, ClockType
-            self._pub_diag = self.publisher(DIAGNOSTICS)
-            self.create_timer(DIAGNOSTICS_PERIOD_S, self.publish_diagnostics,
-                              clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.updater = Updater(self, DIAGNOSTICS_PERIOD_S if self.DIAGNOSTICS else None)
+        self.updater.add("inputs", self._stale)
+        self.updater.add("rejected input", Rejections(self.rejected, self._last_reason))
+        self.updater.add("callback times", self._callback_times)
+        self.updater.add("counters", counters_task(self.published, self.received, self.rejected))
 
     # --------------------------------------------------------------- topics
     def publisher(self, t: Topic):
@@ -223,8 +218,9 @@ class VortexNode(Node):
         name = t.name
         watched = not (every or t.is_state or t is CLOCK)   # stale when not heard
         if watched:
-            self._heard.setdefault(name, None)
-        heard, durations, clock = self._heard, self._callback_ns, time.perf_counter_ns
+            self._stale.heard.setdefault(name, None)
+        heard, durations = self._stale.heard, self._callback_times.durations
+        clock = time.perf_counter_ns
 
         def counted(msg: Any) -> None:
             if self._cpu_first_input_s is None:
@@ -318,67 +314,10 @@ class VortexNode(Node):
         ``self.p`` holds them afterwards. The base has nothing to swap."""
 
     # --------------------------------------------------------------- health
-    def diagnostics(self) -> list[tuple[int, str]]:
-        """The node's own findings for /diagnostics: (level, reason) pairs (DIAG_OK/WARN/ERROR
-        of vortex_msgs_py.convert). Override it; the base has none."""
-        return []
-
-    def diagnostic_values(self) -> list[tuple[str, Any]]:
-        """The node's own key/value pairs for /diagnostics. Override it; the base has none."""
-        return []
-
-    def diagnose(self) -> tuple[int, str, list[tuple[str, Any]]]:
-        """(level, message, values) of the node now: the worst finding's level, every
-        finding's reason (worst first; "OK" when none), and the values. Resets the period's
-        rejection count and callback times."""
-        now = time.perf_counter_ns() / 1e9
-        findings: list[tuple[int, str]] = []
-        for name, last in self._heard.items():
-            age = now - (last if last is not None else self._started)
-            if last is None and age > STALE_INPUT_S:
-                findings.append((DIAG_WARN, f"stale input: no {name} yet ({age:.1f} s)"))
-            elif last is not None and age > STALE_INPUT_S:
-                findings.append((DIAG_WARN, f"stale input: no {name} for {age:.1f} s"))
-        new = {k: n - self._reported_rejects[k] for k, n in self.rejected.items()
-               if n > self._reported_rejects[k]}
-        self._reported_rejects = Counter(self.rejected)
-        for kind, n in sorted(new.items()):
-            findings.append((DIAG_WARN, f"rejected {n} {kind} in the last "
-                             f"{DIAGNOSTICS_PERIOD_S:g} s: {self._last_reason.get(kind, '')}"))
-        findings += self.diagnostics()
-        findings.sort(key=lambda f: -f[0])
-        level = findings[0][0] if findings else DIAG_OK
-        message = "; ".join(m for _, m in findings) if findings else "OK"
-        times = sorted(self._callback_ns)
-        self._callback_ns.clear()
-        values: list[tuple[str, Any]] = [("level", DIAG_LEVEL_NAMES[level])]
-        if times:
-            pick = lambda q: times[min(len(times) - 1, int(q * len(times)))] / 1e3  # noqa: E731
-            values += [("callbacks in the period", len(times)),
-                       ("callback time p50 [us]", f"{pick(0.5):.1f}"),
-                       ("callback time p99 [us]", f"{pick(0.99):.1f}"),
-                       ("callback time max [us]", f"{times[-1] / 1e3:.1f}")]
-        values += [(f"published {k}", v) for k, v in sorted(self.published.items())]
-        values += [(f"received {k}", v) for k, v in sorted(self.received.items())]
-        values += [(f"rejected {k}", v) for k, v in sorted(self.rejected.items())]
-        values += self.diagnostic_values()
-        return level, message, values
-
     def diagnostics_stamp_ns(self) -> int:
         """The stamp of this node's /diagnostics: its clock (sim time in SIL, where the
         recorder orders what it writes by the stamps)."""
         return self.now_ns()
-
-    def publish_diagnostics(self) -> None:
-        """One status on /diagnostics (:meth:`diagnose`), stamped :meth:`diagnostics_stamp_ns`."""
-        level, message, values = self.diagnose()
-        self.last_status = (level, message)
-        try:
-            self.publish(self._pub_diag, node_status_msg(self.diagnostics_stamp_ns(),
-                                                         self.get_fully_qualified_name(),
-                                                         level, message, values))
-        except RuntimeError:          # (rclpy's RCLError) the context is going away
-            pass
 
     # --------------------------------------------------------------- stats
     def stats(self) -> dict[str, Any]:

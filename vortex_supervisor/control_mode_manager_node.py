@@ -8,6 +8,7 @@ import time
 
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.convert import DIAG_ERROR, mode_msg, mode_request_from_msg, risk_state_from_msg, stamp_ns
+from vortex_msgs_py.diagnostics import Status
 from vortex_msgs_py.node import VortexNode
 from vortex_msgs_py.parameters import Param
 from vortex_msgs_py.runtime import run_node
@@ -38,6 +39,7 @@ class ControlModeManagerNode(VortexNode):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("control_mode_manager", self.PARAMS, **kwargs)
+        self.updater.add("risk manager", self.check_risk_manager)
         self.core = ControlModeManager(log=self.get_logger().info,
                                        risk_timeout_s=self.p["risk_timeout_s"],
                                        min_quiet_wall_s=self.p["risk_quiet_wall_s"])
@@ -60,13 +62,13 @@ class ControlModeManagerNode(VortexNode):
         quiet = math.inf if self.beat_wall is None else time.monotonic() - self.beat_wall
         self._publish(self.core.watch(self.now_ns() / 1e9, quiet))
         if self.core.risk_silent != silent:
-            self.publish_diagnostics()          # at once, not at the next second of wall time
+            self.updater.force_update()         # at once, not at the next second of wall time
 
-    def diagnostics(self) -> list[tuple[int, str]]:
+    def check_risk_manager(self, stat: Status) -> None:
+        """/diagnostics: the risk manager silent."""
         if self.core.risk_silent:
-            return [(DIAG_ERROR, f"risk manager silent for more than "
-                     f"{self.core.risk_timeout_s:g} s: counted as a risk (RISK_DP)")]
-        return []
+            stat.merge_summary(DIAG_ERROR, f"risk manager silent for more than "
+                               f"{self.core.risk_timeout_s:g} s: counted as a risk (RISK_DP)")
 
     def on_request(self, msg) -> None:
         mode = self.decode("mode request", mode_request_from_msg, msg)

@@ -20,6 +20,7 @@ from vortex_msgs_py.convert import (DIAG_ERROR, DIAG_WARN, battery_from_msg, bea
                                     mode_request_msg, path_msg, pose_array_from_msg,
                                     risk_state_from_msg, segments_from_msg, setpoint_msg,
                                     speed_msg, stamp_ns, table_msg, world_model_msg)
+from vortex_msgs_py.diagnostics import Status
 from vortex_msgs_py.node import FRAME_PARAMS, VortexNode
 from vortex_msgs_py.operator import OPERATOR_PARAMS, OperatorState
 from vortex_msgs_py.parameters import Param
@@ -104,6 +105,7 @@ class MissionManagerNode(VortexNode):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("mission_manager", self.PARAMS, **kwargs)
+        self.updater.add("mission", self.check_mission)
         p = self.p
         self.mission = load_mission(p["mission_file"])
         log = self.get_logger()
@@ -296,28 +298,29 @@ class MissionManagerNode(VortexNode):
         if seg is not None:
             self.core.lam = seg.lam
 
-    def diagnostics(self) -> list[tuple[int, str]]:
-        out = [self.store_problem] if self.store_problem else []
+    def check_mission(self, stat: Status) -> None:
+        """/diagnostics: the objective store, the health conditions and their responses, a
+        pause, the start countdown; the mission's state, tracks and refused detections."""
+        if self.store_problem:
+            stat.merge_summary(*self.store_problem)
         for c, why in self.core.conditions.items():
             r = self.core.responses.get(c, "")
             level = DIAG_WARN if r in (H.REPORT, H.HOLD, H.CONTINUE_IF_CAPABLE) else DIAG_ERROR
-            out.append((level, f"health: {c}: {why} -> {r}"))
+            stat.merge_summary(level, f"health: {c}: {why} -> {r}")
         if self.operator.pause_reason:
-            out.append((DIAG_WARN, f"mission paused: {self.operator.pause_reason}"))
+            stat.merge_summary(DIAG_WARN, f"mission paused: {self.operator.pause_reason}")
         if self.countdown.counting:
-            out.append((DIAG_WARN, "start countdown: the mission starts in "
-                        f"{self.countdown.left_s(self.now_ns() / 1e9):.1f} s"))
-        return out
-
-    def diagnostic_values(self) -> list[tuple[str, object]]:
+            stat.merge_summary(DIAG_WARN, "start countdown: the mission starts in "
+                               f"{self.countdown.left_s(self.now_ns() / 1e9):.1f} s")
         m = self.core.map
         refused = sum(m.rejected.values()) + self.core.pingers.refused
-        out = [("mission state", self.core.state_text()),
-               ("health conditions", ", ".join(self.core.conditions) or "none"),
-               ("tracks confirmed", sum(len(m.confirmed(c)) for c in m.tracks)),
-               ("detections refused", refused), ("frames beyond the rate", self.flooded)]
-        out += [(f"refused: {why}", n) for why, n in sorted(m.rejected.items())]
-        return out
+        stat.add("mission state", self.core.state_text())
+        stat.add("health conditions", ", ".join(self.core.conditions) or "none")
+        stat.add("tracks confirmed", sum(len(m.confirmed(c)) for c in m.tracks))
+        stat.add("detections refused", refused)
+        stat.add("frames beyond the rate", self.flooded)
+        for why, n in sorted(m.rejected.items()):
+            stat.add(f"refused: {why}", n)
 
     def request_start(self, source: str) -> tuple[bool, str]:
         """A start asked for by ``source`` (the service, the switch): at once, or after the
@@ -388,12 +391,12 @@ class MissionManagerNode(VortexNode):
             # at once once heard, not at the next second of wall time: a mission manager that
             # dies again within that second (a store damaged again) would never have said it
             self.store_reported = True
-            self.publish_diagnostics()
+            self.updater.force_update()
         if self.core.responses != self.reported_health:
             # a condition that changes what the vehicle does is reported at once, as
             # diagnostic_updater's force_update (not a second later: SIL runs at 10x and more)
             self.reported_health = dict(self.core.responses)
-            self.publish_diagnostics()
+            self.updater.force_update()
         if now - self.world_sent_ns >= WORLD_MODEL_PERIOD_NS:
             self.world_sent_ns = now
             self.publish(self.pub_world, world_model_msg(now, self.core.map,

@@ -96,7 +96,7 @@ def test_control_mode_manager_counts_a_silent_risk_manager_as_a_risk(ros):
     for k in range(6, 25):                      # silent from 0.5 s: stale after 1.5 s
         at(0.1 * k, beat=False)
     assert ros.spin_until(lambda: probe.last(C.CONTROL_MODE) == "RISK_DP")
-    assert cm.diagnose()[1].startswith("risk manager silent for more than 1 s")
+    assert cm.updater.run()[1].startswith("risk manager silent for more than 1 s")
     at(2.5)
     assert ros.spin_until(lambda: probe.last(C.CONTROL_MODE) == "MANEUVER")
     assert [m.data for m in probe.got[C.CONTROL_MODE.name]] == ["MANEUVER", "RISK_DP",
@@ -247,14 +247,14 @@ def test_mission_manager_takes_the_health_inputs_and_surfaces_for_a_leak(ros, mi
     assert ros.spin_until(lambda: mm.reach is not None)
     alive(0.7)
     assert mm.core.responses == {"thruster_lost": "report"}, mm.core.conditions
-    assert "thruster 3 failed" in mm.diagnose()[1]
+    assert "thruster 3 failed" in mm.updater.run()[1]
     # a leak: at once to the surface, MissionFailed naming it
     probe.send(C.LEAK, V.leak_msg(True))
     ros.spin_for(0.1)
     alive(0.8)
     assert ros.spin_until(lambda: probe.last(C.MISSION_STATE) ==
                           "Aborting/Surface (aborting: leak: water in the hull (leak sensor))")
-    level, message, values = mm.diagnose()
+    level, message, values = mm.updater.run()
     assert level == V.DIAG_ERROR and "health: leak: water in the hull (leak sensor) -> surface" \
         in message
     assert dict(values)["health conditions"] == "leak, thruster_lost"
