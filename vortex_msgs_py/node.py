@@ -9,11 +9,8 @@ A node subclasses :class:`VortexNode`, lists its parameters as
 """
 from __future__ import annotations
 
-import json
-import os
 import time
 from collections import Counter
-from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from rclpy.node import Node
@@ -138,7 +135,6 @@ class VortexNode(Node):
         self._last_reason: dict[str, str] = {}
         self._stale = StaleInputs()
         self._callback_times = CallbackTimes()
-        self._cpu_first_input_s: float | None = None   # process CPU at the first input [s]
         self.updater = Updater(self, DIAGNOSTICS_PERIOD_S if self.DIAGNOSTICS else None)
         self.updater.add("inputs", self._stale)
         self.updater.add("rejected input", Rejections(self.rejected, self._last_reason))
@@ -223,8 +219,6 @@ class VortexNode(Node):
         clock = time.perf_counter_ns
 
         def counted(msg: Any) -> None:
-            if self._cpu_first_input_s is None:
-                self._cpu_first_input_s = time.process_time()
             self.received[name] += 1
             t0 = clock()
             if watched:
@@ -321,23 +315,10 @@ class VortexNode(Node):
 
     # --------------------------------------------------------------- stats
     def stats(self) -> dict[str, Any]:
-        """Counters of this node: published, received and rejected per topic/kind; and the CPU
-        time its process has used so far, user + system [s] (``process_cpu_s``: the node's own
-        when it runs alone in its process, the whole process's when composed), and the part of
-        it since the node's first input arrived (``process_cpu_since_first_input_s``: without
-        the start-up)."""
-        cpu = time.process_time()
+        """Counters of this node: published, received and rejected per topic/kind, the steps
+        answered, the clock's jumps back. A node adds its own; vortex-sil writes them to the
+        run's stats file (vortex_sim.attach)."""
         return {"node": self.get_name(), "published": dict(self.published),
                 "received": dict(self.received), "rejected": dict(self.rejected),
                 "answered": self.answered, "last_answered_ns": self.last_answered_ns,
-                "clock_jumps": self.clock_jumps,
-                "process_cpu_s": round(cpu, 4),
-                "process_cpu_since_first_input_s": None if self._cpu_first_input_s is None else
-                round(cpu - self._cpu_first_input_s, 4)}
-
-    def write_stats(self) -> None:
-        """Write :meth:`stats` to ``$VORTEX_STATS_DIR/<node>.json`` if that variable is set."""
-        d = os.environ.get("VORTEX_STATS_DIR")
-        if d:
-            path = Path(d) / f"{self.get_name()}.json"
-            path.write_text(json.dumps(self.stats(), indent=1))
+                "clock_jumps": self.clock_jumps}

@@ -150,8 +150,11 @@ def parent_watch(logger=None) -> Callable[[], bool] | None:
 
 
 def run_node(factory: Callable[..., VortexNode], name: str,
-             args: Sequence[str] | None = None) -> int:
-    """The ``main()`` of a node console script: init, construct, spin, clean up.
+             args: Sequence[str] | None = None,
+             on_exit: Callable[[VortexNode], None] | None = None) -> int:
+    """The ``main()`` of a node console script: init, construct, spin, clean up;
+    ``on_exit(node)`` once it stopped, before it is destroyed (vortex-sil's stats file:
+    vortex_sim.attach).
 
     A refused parameter or configuration is one line ``<name>: error: ...`` and exit code 2:
     also a params file that cannot be read, and a params-file section for this node with an
@@ -199,7 +202,8 @@ def run_node(factory: Callable[..., VortexNode], name: str,
     finally:
         if node is not None:
             node.flush()
-            node.write_stats()
+            if on_exit is not None:
+                on_exit(node)
             node.destroy_node()
         rclpy.try_shutdown()
     return code

@@ -1,9 +1,10 @@
 """Lockstep rounds of a mission SIL run: the supervisor and the perception emulator in step with
 the simulator, so that a run repeats bit for bit whatever the machine's load.
 
-SIL only: vortex-sil attaches this to the nodes from outside (:func:`member_class`, and
-``python -m vortex_sim.lockstep`` for a node's process), in lockstep mode only; the nodes' own
-files know nothing of it, and the robot's graph never has it.
+SIL only: vortex-sil attaches this to the nodes from outside (:func:`member_class`, through
+vortex_sim.attach: ``python -m vortex_sim.attach <executable> <round_ns>`` for a node's
+process), in lockstep mode only; the nodes' own files know nothing of it, and the robot's
+graph never has it.
 
 A round is held at each odometry whose stamp t is a multiple of the round period (the camera
 period and the mission manager's tick, on the step grid). Before the chain may answer that
@@ -39,7 +40,6 @@ import json
 import math
 import os
 import struct
-import sys
 import time
 import uuid
 from collections import Counter
@@ -564,28 +564,3 @@ def _alive(pid: int) -> bool:
         except PermissionError:
             pass
         return True
-
-
-# --------------------------------------------------------------------------------- processes
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m vortex_sim.lockstep <executable> <round_ns> --ros-args ...``: the node of
-    console script ``<executable>`` as a lockstep participant (what vortex-sil starts)."""
-    from vortex_msgs_py.graph import NODES
-    from vortex_msgs_py.runtime import run_node
-    argv = list(sys.argv if argv is None else argv)
-    if len(argv) < 3:
-        print("usage: python -m vortex_sim.lockstep <executable> <round_ns> [--ros-args ...]",
-              file=sys.stderr)
-        return 2
-    executable, round_ns = argv[1], int(argv[2])
-    spec = next((n for n in NODES if n.executable == executable), None)
-    if spec is None:
-        print(f"vortex_sim.lockstep: error: no node has the executable '{executable}'",
-              file=sys.stderr)
-        return 2
-    cls = member_class(spec.node_class(), spec.name, round_ns)
-    return run_node(cls, executable, [executable, *argv[3:]])
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -41,6 +41,8 @@ from vortex_msgs_py.convert import clock_msg
 from vortex_msgs_py.node import VortexNode
 from vortex_msgs_py.runtime import StopFlag, ros_defaults
 
+from .attach import write_stats
+
 PROG = "vortex-replay"
 NS = 1_000_000_000
 #: QoS of a topic the contract does not know.
@@ -231,7 +233,7 @@ def _main(argv: Sequence[str] | None) -> int:
         node.wait_for_subscribers(a.wait, stop)
         elapsed = node.run(stop)
         counts = dict(node.published)
-        node.write_stats()
+        write_stats(node)
     finally:
         if node is not None:
             node.destroy_node()

@@ -35,7 +35,8 @@ from vortex_msgs_py.graph import NODES, ROUTE, SUPERVISOR, NodeSpec
 from vortex_msgs_py.operator import SIL_OPERATOR
 from vortex_msgs_py.runtime import PARENT_PID_VAR, StopFlag
 
-from .lockstep import member_class, round_period_ns
+from .attach import sil_class, write_stats
+from .lockstep import round_period_ns
 from .perception import PerceptionSettings
 from .scenario import Scenario, load_scenario, node_parameters
 from .sil_summary import (PROG, SilResult, approaches_json, blame_stall, format_summary,
@@ -349,22 +350,12 @@ def check_faults(scenario: Scenario, vehicle_file: str) -> None:
 
 # ----------------------------------------------------------------------------- processes
 def node_command(spec: NodeSpec, round_ns: int = 0) -> list[str]:
-    """The command of a node's console script: beside this interpreter or this script (a venv
-    or a colcon install), else on PATH, else ``python -c`` running its class. With
-    ``round_ns`` (a lockstep participant): ``python -m vortex_sim.lockstep <executable>
-    <round_ns>``, the same node with the rounds attached."""
-    if round_ns:
-        return [sys.executable, "-m", "vortex_sim.lockstep", spec.executable, str(round_ns)]
-    for d in (Path(sys.argv[0]).resolve().parent, Path(sys.executable).parent):
-        exe = d / spec.executable
-        if exe.is_file() and os.access(exe, os.X_OK):
-            return [str(exe)]
-    found = shutil.which(spec.executable)
-    if found:
-        return [found]
-    module, _, cls = spec.target.partition(":")
-    return [sys.executable, "-c", f"import sys; from vortex_msgs_py.runtime import run_node; "
-            f"from {module} import {cls}; sys.exit(run_node({cls}, {spec.executable!r}))"]
+    """The command of a node's process: ``python -m vortex_sim.attach <executable>``, the node
+    of that console script with the SIL's bookkeeping attached (its stats file); with
+    ``round_ns`` (a lockstep participant) ``... <executable> <round_ns>``, with the rounds
+    attached too."""
+    return [sys.executable, "-m", "vortex_sim.attach", spec.executable,
+            *([str(round_ns)] if round_ns else [])]
 
 
 def _tail(path: Path, lines: int = 8) -> str:
@@ -662,9 +653,7 @@ def run_composed(nodes: Sequence[NodeSpec], params_file: Path, env: dict[str, st
     try:
         for spec in nodes:
             try:
-                cls = spec.node_class()
-                if spec.name in rounds:
-                    cls = member_class(cls, spec.name, rounds[spec.name])
+                cls = sil_class(spec.node_class(), spec.name, rounds.get(spec.name, 0))
                 built.append(cls(context=context, bus=bus,
                                  namespace=env.get(NAMESPACE_VAR, "/")))
             except ValueError as exc:
@@ -692,7 +681,7 @@ def run_composed(nodes: Sequence[NodeSpec], params_file: Path, env: dict[str, st
             n.flush()
         for n in built:
             stats[n.get_name()] = n.stats()
-            n.write_stats()
+            write_stats(n)
             n.destroy_node()
         rclpy.try_shutdown(context=context)
     return code, failed, reason, stats

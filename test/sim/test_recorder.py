@@ -94,7 +94,8 @@ def _script(name: str, module: str) -> list[str]:
 
 
 def start_recorder(procs, env, tmp_path, output: Path, *params: str) -> subprocess.Popen:
-    args = [*_script("vortex-recorder", "vortex_sim.recorder"), "--ros-args",
+    """The recorder as vortex-sil starts it (vortex_sim.attach: it writes its stats file)."""
+    args = [sys.executable, "-m", "vortex_sim.attach", "vortex-recorder", "--ros-args",
             "-p", f"output:={output}"]
     for p in params:
         args += ["-p", p]
