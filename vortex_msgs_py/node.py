@@ -22,8 +22,8 @@ from .contract import (CLOCK, FRAME_BODY, FRAME_WORLD, QOS_LATEST, QOS_SENSOR, F
                        reader_qos)
 from .diagnostics import (DIAGNOSTICS_PERIOD_S, CallbackTimes, Rejections, StaleInputs, Updater,
                           counters_task)
-from .param_handler import ParameterHandler
-from .parameters import Param, ParameterError, check_params_files, command_line_overrides
+from .param_handler import ParameterHandler, with_command_line
+from .parameters import Param, ParameterError
 
 #: Minimum wall time between two log lines about the same kind of rejected input [s].
 REJECT_LOG_PERIOD_S = 1.0
@@ -92,20 +92,7 @@ class VortexNode(Node):
     def __init__(self, name: str, params: Sequence[Param], bus: LocalBus | None = None,
                  params_files: Sequence[tuple[str, Any]] = (), command_line: Sequence[str] = (),
                  **kwargs: Any) -> None:
-        # A `-p name:=value` of the command line (``command_line``: the process's arguments,
-        # run_node passes them; and ``cli_args``) wins over every params file, as users of a
-        # ROS 2 node expect: rclpy would apply a file's section for this node after it
-        # (parameters.command_line_overrides), so the node hands them to rclpy as overrides.
-        cli = command_line_overrides(list(command_line) + list(kwargs.get("cli_args") or []),
-                                     name, params)
-        if cli:
-            from rclpy.parameter import Parameter
-            given = list(kwargs.pop("parameter_overrides", None) or [])
-            kwargs["parameter_overrides"] = [Parameter(k, value=v) for k, v in cli.items()] + given
-        super().__init__(name, **kwargs)
-        # The params files the node was started with (run_node passes them), checked before
-        # rclpy applies them: a wrong name or type in any file of a stack is refused by name.
-        check_params_files(params_files, self.get_fully_qualified_name(), params)
+        super().__init__(name, **with_command_line(kwargs, name, params, command_line))
         self.bus = bus
         if bus is not None:
             bus.attach(self)
@@ -122,7 +109,8 @@ class VortexNode(Node):
         self.exit_code = 0
         self.answered = 0          # steps (distinct stamps) this node answered
         self.last_answered_ns: int | None = None
-        self.param_handler = ParameterHandler(self, params, self.validate_tuning, self.apply_tuning)
+        self.param_handler = ParameterHandler(self, params, self.validate_tuning, self.apply_tuning,
+                                              params_files)
         self.p = self.param_handler.values
         for key in ("world_frame", "body_frame"):
             if key in self.p and not str(self.p[key]).strip():
@@ -150,8 +138,8 @@ class VortexNode(Node):
         return pub
 
     def publish(self, pub, msg: Any) -> None:
-        """Publish a message (or its CDR bytes) and count it (the counts go to the stats file
-        the recorder loss check reads)."""
+        """Publish a message (or its CDR bytes) and count it (the counts: /diagnostics, the
+        node's stats, which the SIL's loss check reads, and the lockstep rounds)."""
         pub.publish(msg)
         name = self._pub_names.get(pub)
         if name is None:                       # a publisher not made by publisher()

@@ -12,7 +12,7 @@ from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from .parameters import Param, ParameterError
+from .parameters import Param, ParameterError, check_params_files, command_line_overrides
 
 #: ``validate(values, changed) -> staged``: build what the new set needs (the core objects:
 #: their constructors validate) without touching the running ones; raise a ValueError to refuse.
@@ -21,9 +21,27 @@ Validate = Callable[[dict[str, Any], dict[str, Any]], Any]
 Apply = Callable[[dict[str, Any], dict[str, Any], Any], None]
 
 
+def with_command_line(kwargs: dict[str, Any], name: str, params: Sequence[Param],
+                      command_line: Sequence[str]) -> dict[str, Any]:
+    """The ``rclpy.node.Node`` keyword arguments ``kwargs`` of node ``name`` with the
+    ``-p name:=value`` rules of its command line (``command_line``: the process's arguments,
+    run_node passes them; and ``cli_args``) as parameter overrides. They win over every params
+    file, as users of a ROS 2 node expect; rclpy would apply a file's section for this node
+    after them (parameters.command_line_overrides)."""
+    cli = command_line_overrides(list(command_line) + list(kwargs.get("cli_args") or []),
+                                 name, params)
+    if not cli:
+        return kwargs
+    kwargs = dict(kwargs)
+    given = list(kwargs.pop("parameter_overrides", None) or [])
+    kwargs["parameter_overrides"] = [Parameter(k, value=v) for k, v in cli.items()] + given
+    return kwargs
+
+
 class ParameterHandler:
-    """The parameters ``params`` of ``node``: declared with their descriptions and ranges, the
-    values checked by :meth:`Param.check` and kept in :attr:`values`.
+    """The parameters ``params`` of ``node``: ``params_files`` (path, parsed) checked against
+    them, declared with their descriptions and ranges, the values checked by :meth:`Param.check`
+    and kept in :attr:`values`.
 
     The tunable ones (``Param.tunable``) may be set on the running node. The on-set callback
     checks the whole new set (types, ranges; a structural parameter is read-only) and hands it
@@ -34,7 +52,11 @@ class ParameterHandler:
     """
 
     def __init__(self, node: Node, params: Sequence[Param], validate: Validate,
-                 apply: Apply) -> None:
+                 apply: Apply, params_files: Sequence[tuple[str, Any]] = ()) -> None:
+        # The params files the node was started with (run_node passes them), checked before
+        # the rows are declared (rclpy applies them then): a wrong name or type in any file of
+        # a stack is refused by name.
+        check_params_files(params_files, node.get_fully_qualified_name(), params)
         self.node = node
         self.rows = {prm.name: prm for prm in params}
         self.values: dict[str, Any] = {}
