@@ -89,6 +89,10 @@ class Updater:
         """Run ``task`` in every update, after the tasks added before it."""
         self.tasks.append((name, task))
 
+    def readers(self) -> int:
+        """How many subscriptions /diagnostics has matched (0 when not published)."""
+        return 0 if self._pub is None else self._pub.get_subscription_count()
+
     def run(self) -> tuple[int, str, list[tuple[str, Any]]]:
         """(level, message, values) of the node now: every task run, their statuses composed."""
         stat = Status()

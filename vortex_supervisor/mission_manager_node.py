@@ -387,7 +387,7 @@ class MissionManagerNode(VortexNode):
             cmd = self.core.commands()
         self.publish_commands(cmd)
         if (self.store_problem and not self.store_reported
-                and self._pub_diag.get_subscription_count() > 0):
+                and self.updater.readers() > 0):
             # at once once heard, not at the next second of wall time: a mission manager that
             # dies again within that second (a store damaged again) would never have said it
             self.store_reported = True

@@ -53,8 +53,10 @@ def start_sil(args, env, **kw) -> subprocess.Popen:
 
 
 def pids(domain: int, script: str) -> list[int]:
+    """The processes of node console script ``script`` in ``domain``: started by it, or as
+    vortex-sil starts a node (``python -m vortex_sim.attach <script>``)."""
     return [p for p, c in processes_in_domain(domain) if f"bin/{script} " in c + " "
-            or c.split(" ")[0].endswith(script)]
+            or f"vortex_sim.attach {script} " in c + " " or c.split(" ")[0].endswith(script)]
 
 
 def wait_for_recording(domain: int, bag: Path, timeout: float = 90.0) -> None:
