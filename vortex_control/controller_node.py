@@ -11,13 +11,15 @@ from vortex_msgs_py.cdr import (control_state_encoder, odometry_from_cdr, refere
                                 wrench_encoder)
 from vortex_msgs_py.convert import (DIAG_WARN, ControlState, OdometryState, Reference,
                                     health_from_msg)
-from vortex_msgs_py.node import FRAME_PARAMS, PAIRING, PAIRING_EXACT, VortexNode, run_node
+from vortex_msgs_py.diagnostics import Status
+from vortex_msgs_py.node import FRAME_PARAMS, PAIRING, PAIRING_EXACT, VortexNode
 from vortex_msgs_py.operator import OPERATOR_PARAMS, OperatorState
 from vortex_msgs_py.parameters import Param
+from vortex_msgs_py.runtime import run_node
 
 from .allocation import AllocationSettings, ThrustAllocator
 from .backstepping import PathReference
-from .cycle import ControlCycle
+from .cycle import ControlCycle, CycleTuning
 from .thruster_health import FaultTolerantAllocator
 from .thrust_allocator_node import ALLOCATION_SETTING_PARAMS
 from .vehicle import load_vehicle
@@ -89,6 +91,7 @@ class ControllerNode(VortexNode):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("controller", self.PARAMS, **kwargs)
+        self.updater.add("commanding", self.check_commanding)
         p = self.p
         vehicle = load_vehicle(p["vehicle_file"])
         self.cycle = ControlCycle.from_params(p, vehicle, self.model_allocator(vehicle, p))
@@ -118,16 +121,20 @@ class ControllerNode(VortexNode):
         self.m = vehicle.thrusters.count
         return self.fta
 
-    def retune(self, values: dict, changed: dict) -> None:
-        """Live tuning: the backstepping gains (their constructor checks the set), the level
-        hold and the depth PID are swapped in; the states (xi, the depth reference model and its
-        integral, the lead filter) carry on."""
-        self.cycle.retune(values)
+    def validate_tuning(self, values: dict, changed: dict) -> CycleTuning:
+        """Live tuning: the backstepping gains, the level hold and the depth PID of the new set,
+        built (their constructors check it)."""
+        return self.cycle.tuning(values)
 
-    def diagnostics(self) -> list[tuple[int, str]]:
+    def apply_tuning(self, values: dict, changed: dict, staged: CycleTuning) -> None:
+        """... swapped in; the states (xi, the depth reference model and its integral, the lead
+        filter) carry on."""
+        self.cycle.retune(staged)
+
+    def check_commanding(self, stat: Status) -> None:
+        """/diagnostics: not commanding (the kill switch, the operation mode)."""
         if self.operator.pause_reason:
-            return [(DIAG_WARN, f"not commanding: {self.operator.pause_reason}")]
-        return []
+            stat.merge_summary(DIAG_WARN, f"not commanding: {self.operator.pause_reason}")
 
     def on_health(self, msg) -> None:
         rep = self.decode("thruster health", health_from_msg, msg, self.m)

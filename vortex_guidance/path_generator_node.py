@@ -6,8 +6,9 @@ import numpy as np
 
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.convert import PathSegments, path_msg, segments_msg, waypoints_from_msg
-from vortex_msgs_py.node import FRAME_PARAMS, VortexNode, run_node
+from vortex_msgs_py.node import FRAME_PARAMS, VortexNode
 from vortex_msgs_py.parameters import Param
+from vortex_msgs_py.runtime import run_node
 
 from .path import PathError, check_waypoints, extends, sample_positions
 
@@ -46,7 +47,7 @@ class PathGeneratorNode(VortexNode):
         self.pub_path = self.publisher(C.PATH)
         self.subscribe(C.WAYPOINTS, self.on_waypoints)
 
-    def retune(self, values: dict, changed: dict) -> None:
+    def validate_tuning(self, values: dict, changed: dict) -> None:
         """Live tuning of lambda: checked on the current waypoints by the core (a lambda their
         path cannot take is refused); it shapes the next new path (a path that grows keeps the
         lambda it was built with, so that its segments stay one path)."""

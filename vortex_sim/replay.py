@@ -38,7 +38,10 @@ from vortex_common.cliutil import ArgumentParser, run_cli
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.bag import BagError, TopicInfo, info, read_raw
 from vortex_msgs_py.convert import clock_msg
-from vortex_msgs_py.node import StopFlag, VortexNode, ros_defaults
+from vortex_msgs_py.node import VortexNode
+from vortex_msgs_py.runtime import StopFlag, ros_defaults
+
+from .attach import write_stats
 
 PROG = "vortex-replay"
 NS = 1_000_000_000
@@ -230,7 +233,7 @@ def _main(argv: Sequence[str] | None) -> int:
         node.wait_for_subscribers(a.wait, stop)
         elapsed = node.run(stop)
         counts = dict(node.published)
-        node.write_stats()
+        write_stats(node)
     finally:
         if node is not None:
             node.destroy_node()
