@@ -55,7 +55,7 @@ from .planner import (GatePlan, PlanError, SEGMENT_COLUMNS, SegmentRecord, appro
                       arrived,
                       buildable, choose,
                       clear_route, gate_plan, heading_to, leg, next_active, path_marker_plan,
-                      needed, out_of_the_way, segment_distances, unit)
+                      needed, out_of_the_way, segment_distances, still_ahead, unit)
 from .statecharts import (ABORTING, COMPLETE, FAILED, HOLD, IDLE, SEP, SURFACE, build,
                           mission_states, mission_transitions, state_path)
 from .lanes import Crossing, Lanes
@@ -1241,6 +1241,9 @@ class MissionManager:
         start, psi = self._xy.copy(), float(self._eta[5])
         try:
             targets = self._plan(t, start, psi)
+            # planned again on the way: on from here, not back to the points gone by
+            targets = still_ahead(start, targets, POSITION_TOLERANCE if t.kind == "EnterGate"
+                                  else t.acceptance_m)
         except PlanError as exc:
             rest = (o.targets[o.active:] if t.kind == "EnterGate" and o.search.get("replan")
                     else [])

@@ -119,6 +119,30 @@ def path_marker_plan(bend: np.ndarray, yaw2: float, start: np.ndarray, follow_m:
     return np.array([bend, end])
 
 
+def still_ahead(start, waypoints, off_m: float) -> np.ndarray:
+    """``waypoints`` (m, 2) less the leading ones the vehicle at ``start`` (2,) has already
+    passed: w_k (not the last) is passed when ``start`` lies beyond it on the leg to w_{k+1}
+    (its projection on that leg is past w_k) within ``off_m`` [m] of the leg's line. A plan
+    made again on the way (after a stop, a hold, an evasion) goes on from where the vehicle
+    is instead of back to a point it went by (the path marker's bend, the gate's approach
+    point): back there and round again is a turn on the spot, twice."""
+    wp = np.asarray(waypoints, dtype=float).reshape(-1, 2)
+    p = np.asarray(start, dtype=float).reshape(2)
+    k = 0
+    while k < len(wp) - 1:
+        ab = wp[k + 1] - wp[k]
+        L = float(np.hypot(ab[0], ab[1]))
+        if L < 1e-9:
+            k += 1
+            continue
+        u = ab / L
+        d = p - wp[k]
+        if float(d @ u) <= 0.0 or abs(float(d[0] * u[1] - d[1] * u[0])) > off_m:
+            break
+        k += 1
+    return wp[k:]
+
+
 def choose(points: np.ndarray, which: str, start: np.ndarray) -> int:
     """Index of the point ``which`` ("left", "right", "nearest") as seen from ``start`` looking
     at the points' centroid (left = port: counter-clockwise seen from above, in NED)."""

@@ -748,3 +748,47 @@ def test_the_looks_at_the_gate_end_after_their_time_budget(mission, monkeypatch)
         return found - first
     assert looked(3.0) == pytest.approx(3.0, abs=DT + 1e-9)
     assert looked(40.0) >= M.GATE_LOOK_WAIT_S
+
+
+def test_a_path_planned_again_on_the_marker_goes_on_not_back_to_its_bend():
+    # marker at (3, 0), second section east: the plan is over the bend, then 3 m east. Once the
+    # vehicle is 0.8 m along the second section, a board shows up ahead beside the section:
+    # the path is blocked, the vehicle stops and plans again, round the board to the end. It
+    # has passed the bend: the new path goes on from where it stopped, never back to the bend.
+    bend = np.array([3.0, 0.0])
+    board = np.array([3.35, 2.0])
+    course = [("path_marker", *bend, 4.8, math.pi / 2)]
+
+    class Board(Camera):
+        def __init__(self):
+            super().__init__(course)
+            self.show = False
+
+        def __call__(self, eta, pinger_hz):
+            p = super().__call__(eta, pinger_hz)
+            if self.show:
+                p.objects["torpedo_board"] = [np.array([[*board, 1.5, math.pi]])]
+            return p
+    cam = Board()
+    mission = small([{"task": "PathMarker", "follow_m": 3.0, "depth_m": 1.5,
+                      "on_failure": {"retries": 0}}])
+    log, at = [], {}
+    mm = MissionManager(mission, start_delay_s=0.0, log=log.append)
+
+    def when(m):
+        if not cam.show and m.state == "PathMarker_FollowPath" and m._eta[1] >= 0.8:
+            cam.show, at["xy"] = True, m._eta[:2].copy()
+            at["k"] = len(v.track)
+        return False
+    v = Vehicle([0.0, 0.0, 1.5, 0.0, 0.0, 0.0])
+    mm, v, states, _ = run(None, t_end=200.0, camera=cam, mm=mm, vehicle=v, stop=when)
+    assert states[-1] == "MissionComplete"
+    assert any("stopping to re-plan" in line for line in log)
+    after = np.array(v.track)[at["k"]:, :2]
+    # from where the board showed up on, no nearer the bend than there (less a stop's creep)
+    d0 = float(np.hypot(*(at["xy"] - bend)))
+    assert np.min(np.hypot(*(after - bend).T)) > d0 - 0.05
+    # and round the board: hull 0.36 + its half width 0.61 (the kinematic vehicle cuts the
+    # C3 path's corners, see test_a_retry_does_not_go_back_through_an_object_known)
+    assert np.min(np.hypot(*(after - board).T)) > 0.36 + 0.61
+    np.testing.assert_allclose(v.eta[:2], [3.0, 3.0], atol=0.31)

@@ -9,7 +9,7 @@ from numpy.testing import assert_allclose
 
 from vortex_supervisor.planner import (PlanError, approach_plan, arrived, choose, detour,
                                        gate_plan, heading_to, inside, leg, next_active,
-                                       path_marker_plan)
+                                       path_marker_plan, still_ahead)
 
 # A gate 3 m wide across the north axis at x = 5: legs at y = -1.5 and +1.5, the divider 40 %
 # from the western leg (y = -1.5 + 1.2 = -0.3). Looking north from the dock, the small section
@@ -75,6 +75,28 @@ def test_path_marker_waypoints_along_the_second_section():
     # already over the bend: straight along the second section
     wps = path_marker_plan(np.array([7.0, -0.4]), 0.0, np.array([6.8, -0.4]), 2.0)
     assert_allclose(wps, [[9.0, -0.4]])
+
+
+def test_a_plan_made_again_on_the_way_leaves_out_the_points_gone_by():
+    # a bend at (0, 0), then 2 m north-east along the second section
+    r = 1.0 / math.sqrt(2.0)
+    wps = np.array([[0.0, 0.0], [2.0 * r, 2.0 * r]])
+    # 0.5 m along the second section, 0.1 m beside it: the bend is behind, on to the end
+    here = np.array([0.5 * r + 0.1 * r, 0.5 * r - 0.1 * r])
+    assert_allclose(still_ahead(here, wps, 0.8), wps[1:])
+    # ... but 1 m beside it (more than the tolerance) the bend is still to be passed
+    here = np.array([0.5 * r + 1.0 * r, 0.5 * r - 1.0 * r])
+    assert_allclose(still_ahead(here, wps, 0.8), wps)
+    # before the bend (behind it on the second section's line): nothing passed
+    assert_allclose(still_ahead(np.array([-0.3, -0.3]), wps, 0.8), wps)
+    # the last point is never left out, even when passed
+    assert_allclose(still_ahead(np.array([3.0, 3.0]), wps, 0.8), wps[1:])
+    # the gate's passage [approach, centre, beyond] along +x: 1.2 m past the approach point
+    # on the line goes on to the centre; past the centre, to the point beyond
+    gate = np.array([[-2.0, 0.0], [0.0, 0.0], [2.0, 0.0]])
+    assert_allclose(still_ahead(np.array([-0.8, 0.05]), gate, 0.15), gate[1:])
+    assert_allclose(still_ahead(np.array([0.4, -0.05]), gate, 0.15), gate[2:])
+    assert_allclose(still_ahead(np.array([-0.8, 0.3]), gate, 0.15), gate)
 
 
 def test_choose_left_right_nearest():
