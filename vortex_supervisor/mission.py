@@ -614,7 +614,21 @@ class MissionManager:
     def _start_path(self, targets: np.ndarray, t: Task, mode: str = MANEUVER) -> None:
         o = self.o
         start = np.array(o.setpoint[:2]) if o.setpoint is not None else self._xy
-        targets, dropped = buildable(start, targets, self.lam)
+        kept, dropped = buildable(start, targets, self.lam)
+        if not len(kept):
+            # the target is nearer than a C3 path can be built to (its tangents of length
+            # lambda would reverse): DP takes the vehicle there, no path is published
+            last = np.asarray(targets, dtype=float).reshape(-1, 2)[-1]
+            self._log(f"{t.name}: ({last[0]:.2f}, {last[1]:.2f}) is "
+                      f"{math.dist(start, last):.2f} m away, too near for a path: DP there")
+            psi = o.setpoint[2] if o.setpoint is not None else float(self._eta[5])
+            o.departure = [float(start[0]), float(start[1])]
+            o.targets = [[float(last[0]), float(last[1])]]
+            o.active = o.published = 0
+            o.acceptance, o.final_acceptance = t.acceptance_m, t.final_acceptance_m
+            self._hold(None, heading=psi, xy=last)
+            return
+        targets = kept
         if dropped:
             self._log(f"{t.name}: {dropped} waypoint(s) left out: no C3 path through them "
                       f"from here")
@@ -641,6 +655,8 @@ class MissionManager:
         """Activate the next targets whose circles the vehicle entered; keep the published list
         two targets ahead of the active one (extending an open-ended plan with ``extend()``)."""
         o = self.o
+        if not o.published:
+            return                    # a DP move to a target too near for a path
         new = next_active(self._xy, o.departure, o.targets, o.active, o.acceptance)
         for k in range(o.active, new):
             self._reached(k)
@@ -652,9 +668,10 @@ class MissionManager:
             if nxt is None:
                 break
             nxt = np.asarray(nxt, dtype=float).reshape(-1, 2)
-            for k, p in enumerate(nxt):
-                if k < len(nxt) - 1 and not self._extends_buildably(p):
-                    continue        # a detour point the C3 path cannot take from here
+            for p in nxt:
+                if not self._extends_buildably(p):
+                    continue        # a point the C3 path cannot take from here (the guidance
+                    #                 would end the path before it, short of the plan)
                 o.targets.append([float(p[0]), float(p[1])])
         while o.published < min(o.active + 2, len(o.targets)):
             o.published += 1
@@ -689,7 +706,8 @@ class MissionManager:
                 and self._speed < REST_SPEED:
             self._reached(last)
             a = o.departure if last == 0 else o.targets[last - 1]
-            o.path_heading = heading_to(a, o.targets[last])
+            if o.published:            # (a DP move too short for a path: the last path's)
+                o.path_heading = heading_to(a, o.targets[last])
             return True
         return False
 
@@ -1637,7 +1655,7 @@ class MissionManager:
     def commands(self) -> Commands:
         o = self.o
         wps = None
-        if o.departure is not None and o.targets:
+        if o.departure is not None and o.targets and o.published:
             wps = np.vstack([np.array(o.departure)[None, :], np.array(o.targets[:o.published])])
         hold = self._evade if self._evade is not None else (
             self._yield["setpoint"] if self._yield is not None else None)

@@ -330,24 +330,30 @@ def path_clearance(waypoints, lam: float, centres, need, per_segment: int = 24,
 
 
 def buildable(start, targets, lam: float) -> tuple[np.ndarray, int]:
-    """``targets`` (m, 2) less the intermediate waypoints the path generator could not build a
-    C3 path through from ``start`` (2,) (sec. 6.1.2: a waypoint a few centimetres past the
-    previous one, then a long turn, makes the tangent vanish for this lambda), and how many
-    were dropped. The last target is always kept (a single segment is a straight line)."""
+    """``targets`` (m, 2) less the waypoints the path generator could not build a C3 path
+    through from ``start`` (2,) (sec. 6.1.2: a waypoint a few centimetres past the previous
+    one, then a long turn, makes the tangent vanish for this lambda), and how many were
+    dropped. The check is the path generator's own (:func:`~vortex_guidance.path.
+    check_waypoints`, what its incremental ``add_waypoint`` refuses), so a list kept here is
+    a list the guidance takes. Intermediate waypoints go first; the last target is kept
+    unless even the single segment to it cannot be built (it is nearer ``start`` than the
+    tangents of length lambda allow a straight segment: the result is then empty, every
+    target dropped)."""
     from vortex_guidance.path import PathError, check_waypoints
     pts = [np.asarray(start, dtype=float).reshape(2)] + [
         np.asarray(q, dtype=float) for q in np.asarray(targets, dtype=float).reshape(-1, 2)]
-    dropped = 0
-    while len(pts) > 2:
+    n = len(pts) - 1
+    while len(pts) >= 2:
         try:
             check_waypoints(np.array(pts), lam)
             break
         except PathError as exc:
+            if len(pts) == 2:
+                return np.zeros((0, 2)), n
             k = exc.index if exc.index is not None else len(pts) - 2
             k = min(max(int(k), 1), len(pts) - 2)     # neither the start nor the last target
             del pts[k]
-            dropped += 1
-    return np.array(pts[1:]).reshape(-1, 2), dropped
+    return np.array(pts[1:]).reshape(-1, 2), n - (len(pts) - 1)
 
 
 def out_of_the_way(points, centres, need, margin: float = 0.1) -> np.ndarray:
@@ -395,6 +401,15 @@ def clear_route(start, targets, lam: float, centres, need) -> tuple[np.ndarray, 
             best, best_gap = wps, gap
         if gap >= -0.02:
             break
+    if best_gap == -math.inf and len(c):
+        # every list refused (a target nearer than a C3 path can be built to: DP moves
+        # there straight): the margin of the straight legs
+        legs = np.vstack([a0[None, :], best])
+        R = needed(a0, best[-1], c, need)
+        for q in tg:
+            R = np.minimum(R, np.hypot(*(c - q).T) - 1e-3)
+        best_gap = min(float(np.min(segment_distances(p, q, c) - R))
+                       for p, q in zip(legs[:-1], legs[1:]))
     return best, best_gap
 
 

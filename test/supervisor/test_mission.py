@@ -792,3 +792,28 @@ def test_a_path_planned_again_on_the_marker_goes_on_not_back_to_its_bend():
     # C3 path's corners, see test_a_retry_does_not_go_back_through_an_object_known)
     assert np.min(np.hypot(*(after - board).T)) > 0.36 + 0.61
     np.testing.assert_allclose(v.eta[:2], [3.0, 3.0], atol=0.31)
+
+
+def test_a_target_too_near_for_a_path_is_reached_in_dp_and_no_list_is_refused():
+    # the vehicle plans the hover over a bin from 0.1 m beside it: no C3 path of lambda 0.35
+    # is that short (see test_planner's single-segment case), so no waypoint list may be
+    # published the path generator would refuse; DP takes it there and the markers drop
+    from vortex_guidance.path import check_waypoints
+    bins = [("bin", 0.0, 0.0, 4.6, 0.0), ("bin", 0.0, 0.7, 4.6, 0.0)]
+    m = small([{"task": "DropMarkers", "bin": "nearest", "depth_m": 1.5,
+                "on_failure": {"retries": 0}}])
+    log, lists = [], []
+    mm = MissionManager(m, start_delay_s=0.0, log=log.append)
+
+    def when(mm):
+        c = mm.commands()
+        if c.waypoints is not None:
+            lists.append(c.waypoints)
+        return False
+    mm, v, states, _ = run(None, t_end=120.0, camera=Camera(bins), mm=mm, stop=when,
+                           vehicle=Vehicle([0.1, -0.05, 1.5, 0.0, 0.0, 0.0]))
+    for w in lists:
+        check_waypoints(w, mm.lam)                 # PathError if the guidance would refuse it
+    assert states[-1] == "MissionComplete" and "DropMarkers/Drop" in states
+    assert any("too near for a path: DP there" in line for line in log)
+    assert np.hypot(*v.eta[:2]) <= 0.3

@@ -168,3 +168,19 @@ def test_buildable_leaves_out_a_waypoint_the_c3_path_cannot_take():
     kept, dropped = buildable(np.zeros(2), fine, 0.35)
     assert dropped == 0
     np.testing.assert_array_equal(kept, fine)
+
+
+def test_buildable_refuses_a_single_segment_too_short_for_lambda():
+    # A straight segment of length d (both tangents along it, p'' = p''' = 0 at its ends) is
+    # p(theta) = lambda theta + (d - lambda) h(theta), h = 35 t^4 - 84 t^5 + 70 t^6 - 20 t^7,
+    # h' = 140 t^3 (1 - t)^3 <= 140 / 64: p' keeps its sign only for d >= lambda (1 - 64/140).
+    from vortex_supervisor.planner import buildable
+    lam = 0.35
+    d_min = lam * (1.0 - 64.0 / 140.0)                       # 0.19 m
+    kept, dropped = buildable(np.zeros(2), np.array([[d_min - 0.01, 0.0]]), lam)
+    assert kept.shape == (0, 2) and dropped == 1              # not even the last target
+    kept, dropped = buildable(np.zeros(2), np.array([[d_min + 0.01, 0.0]]), lam)
+    assert_allclose(kept, [[d_min + 0.01, 0.0]]) and dropped == 0
+    # a last leg of 0.1 m after a point 1 m out: that point goes, the 1.1 m segment builds
+    kept, dropped = buildable(np.zeros(2), np.array([[1.0, 0.0], [1.1, 0.0]]), lam)
+    assert_allclose(kept, [[1.1, 0.0]]) and dropped == 1
