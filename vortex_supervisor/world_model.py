@@ -140,7 +140,10 @@ class WorldModelParams:
         camera's detections thin out off its axis (under ``harsh`` perception an object 45 deg
         or more off the bottom camera's axis is missed in every frame), so an object seen
         obliquely is not one that should have been seen [deg]
-    min_range_m : nor closer than this (a camera does not see what touches it) [m]
+    min_range_m : nor closer than this (a camera does not see what touches it) [m]; a
+        front-camera detection of a course object closer than this is implausible: a track
+        there is never expected, so N of M could not refute it (false detections drawn
+        uniformly in range crowd there, where a frame's zone is small)
     plausible_margin_m, plausible_margin_deg : a detection farther outside every zone than
         this is implausible (the camera could not have made it)
     max_detections : a message with more detections of one class is refused whole
@@ -364,6 +367,7 @@ class WorldModel:
         front = (rng <= pr.front_range_m + pr.plausible_margin_m) & (
             np.abs(bearing) <= self._half + math.radians(pr.plausible_margin_deg))
         if cls != OBSTACLE:
+            front &= rng >= pr.min_range_m
             d = safe[:, :3] - np.asarray(eta[:3], dtype=float)
             front |= (d[:, 2] > BOTTOM_CAMERA_MIN_DZ_M) & (
                 np.hypot(d[:, 0], d[:, 1]) <= pr.bottom_radius_m + pr.plausible_margin_m)

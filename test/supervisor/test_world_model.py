@@ -216,6 +216,25 @@ def test_implausible_detections_and_floods_are_refused_and_counted():
     assert m.rejected["buoy: outside the operating area"] == 1
 
 
+def test_a_ghost_closer_than_the_camera_sees_is_refused_and_never_an_object():
+    # a false board detection 0.3 m ahead of the vehicle in every third frame: never expected
+    # there (closer than min_range_m), so N of M could not refute it; it must be refused
+    m = WorldModel(WorldModelParams(confirm_hits=3, confirm_window=6, min_range_m=0.6))
+    near = frame([0.3, 0.05, 1.4, 0.0])
+    t = feed(m, "torpedo_board", 0.0, [near, frame(), frame()] * 20)
+    assert m.tracks["torpedo_board"] == []
+    assert m.rejected["torpedo_board: outside the camera's zone"] == 20
+    # the same at 1.5 m is seen (and confirmed: it is there)
+    feed(m, "torpedo_board", t, [frame([1.5, 0.05, 1.4, 0.0])] * 3)
+    assert len(m.confirmed("torpedo_board")) == 1
+    # a bin 0.4 m below the vehicle (0.41 m away) is the bottom camera's: plausible
+    feed(m, "bin", t, [frame([0.1, 0.0, 1.9, 0.0])] * 3)
+    assert len(m.confirmed("bin")) == 1
+    # an obstacle that close is a diver about to touch: kept for the risk manager
+    feed(m, OBSTACLE, t, [frame([0.5, 0.0, 1.5, 0.0])] * 4)
+    assert m.tracks[OBSTACLE]
+
+
 def test_the_gate_is_three_posts_that_form_a_gate():
     m = WorldModel()
     legs = [[4.0, -1.5], [4.0, -0.3], [4.0, 1.5]]
