@@ -105,6 +105,17 @@ GATE_SIGMAS = 3.0
 GATE_COMMIT_M = 0.3
 #: A search along a pinger's bearing waits this long for a bearing of the pinger it selected [s].
 PINGER_WAIT_S = 5.0
+#: A target whose class has a pinger of that name (the torpedo board, the octagon) is where
+#: that pinger is: while the pinger is selected and heard, a track of the class is the target
+#: only within PINGER_BAND_M of the pinger's bearing line from the vehicle and at most
+#: PINGER_BEHIND_M behind the vehicle along it, the band widening by PINGER_BAND_SLOPE per
+#: metre along the line for the bearing's error. The rules put the board's pinger within
+#: 2 m of it (the band: that and the track's error), so a board farther than that from the
+#: vehicle lies ahead along the bearing. A false detection confirmed elsewhere (false
+#: detections cluster near the camera, wherever the vehicle waited) is no target [m], [m/m].
+PINGER_BAND_M = 2.5
+PINGER_BEHIND_M = 1.0
+PINGER_BAND_SLOPE = 0.25
 #: A track this close to where an earlier task found its target is that target again, not a
 #: new one [m]. Path markers are the class two tasks look for: seen again from afar (the
 #: position error grows with range) one marker can give two tracks some 0.7 m apart, the one
@@ -829,7 +840,25 @@ class MissionManager:
         used = [(u[1], u[2]) for u in self.o.used if u[0] == cls]
         tracks = self.map.gate_posts() if cls == "gate" else self.map.confirmed(cls)
         return [tr for tr in tracks
-                if all(math.hypot(tr.x - x, tr.y - y) > r for x, y in used)]
+                if all(math.hypot(tr.x - x, tr.y - y) > r for x, y in used)
+                and self._by_its_pinger(cls, tr.xy)]
+
+    def _by_its_pinger(self, cls: str, xy: np.ndarray) -> bool:
+        """Whether a track of ``cls`` at ``xy`` (2,) can be the object of the pinger of that
+        name (see PINGER_BAND_M); True when the class has no pinger, it is not the one
+        selected, or no bearing of it was heard since it was selected."""
+        o = self.o
+        hz = self.mission.pingers.get(cls)
+        if hz is None or o.pinger_hz is None or hz != o.pinger_hz:
+            return True
+        h = self._direction_from(self._xy, None)
+        if h is None:
+            return True
+        d = np.asarray(xy, dtype=float) - self._xy
+        along = float(d @ unit(h))
+        across = abs(float(d[0] * math.sin(h) - d[1] * math.cos(h)))
+        return along > -PINGER_BEHIND_M and across <= PINGER_BAND_M + PINGER_BAND_SLOPE * max(
+            along, 0.0)
 
     def _found(self, t: Task) -> bool:
         cls = t.target
@@ -1075,7 +1104,8 @@ class MissionManager:
         for tr in self.map.tracks.get(cls, []):
             if tr.confirmed or tr.hits < CONFIRM_HITS or self._t - tr.last_t > CONFIRM_RECENT_S \
                     or tr.id in waited \
-                    or any(math.hypot(tr.x - x, tr.y - y) <= r for x, y in used):
+                    or any(math.hypot(tr.x - x, tr.y - y) <= r for x, y in used) \
+                    or not self._by_its_pinger(cls, tr.xy):
                 continue
             if best is None or tr.hits > best.hits:
                 best = tr

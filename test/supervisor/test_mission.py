@@ -817,3 +817,37 @@ def test_a_target_too_near_for_a_path_is_reached_in_dp_and_no_list_is_refused():
     assert states[-1] == "MissionComplete" and "DropMarkers/Drop" in states
     assert any("too near for a path: DP there" in line for line in log)
     assert np.hypot(*v.eta[:2]) <= 0.3
+
+
+def test_a_board_confirmed_away_from_its_pinger_is_not_the_target():
+    # a false board 2 m behind the start (seen, and confirmed, while the vehicle dives facing
+    # it); the real board 8 m ahead with its pinger 1 m behind it. Heading for the pinger, the
+    # search must not take the false one (behind the vehicle, off the pinger's bearing): it
+    # goes on along the bearing, finds the real board and shoots at it from its stand-off
+    ghost, board, pinger = np.array([-2.0, 0.3]), np.array([8.0, 1.0]), np.array([9.0, 1.0, 4.8])
+
+    class Pinged(Camera):
+        def __call__(self, eta, pinger_hz):
+            p = super().__call__(eta, pinger_hz)
+            if pinger_hz == 25000.0:
+                d = pinger - eta[:3]
+                c, s = math.cos(eta[5]), math.sin(eta[5])
+                b = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], d[2]])
+                p.pinger, p.pinger_hz = b / np.linalg.norm(b), pinger_hz
+            return p
+    cam = Pinged([("torpedo_board", *ghost, 1.5, 0.0), ("torpedo_board", *board, 1.5, math.pi)])
+    m = small([{"task": "Transition", "name": "Transition2", "towards": "torpedo_board",
+                "pinger": "torpedo_board", "depth_m": 1.5, "on_failure": {"retries": 0},
+                "search": {"pattern": "advance", "direction": "pinger", "leg_m": 2.0,
+                           "legs": 6, "sweep_deg": 0.0}},
+               {"task": "ShootTorpedoes", "standoff_m": 2.0, "aim_s": 1.0, "depth_m": 1.5,
+                "on_failure": {"retries": 0}}],
+              pingers={"torpedo_board": 25000.0})
+    mm, v, states, _ = run(m, t_end=300.0, camera=cam,
+                           vehicle=Vehicle([0.0, 0.0, 1.0, 0.0, 0.0, math.pi]))
+    assert mm.map.confirmed("torpedo_board")                 # the false board was confirmed
+    assert any(math.dist(tr.xy, ghost) < 0.3 for tr in mm.map.confirmed("torpedo_board"))
+    assert states[-1] == "MissionComplete" and "ShootTorpedoes/Fire" in states
+    np.testing.assert_allclose(mm.o.target[:2], board, atol=0.3)
+    # fired from 2 m in front of the real board (its face towards the vehicle: -x)
+    np.testing.assert_allclose(v.eta[:2], board - [2.0, 0.0], atol=0.35)
