@@ -103,6 +103,11 @@ GATE_SIGMAS = 3.0
 #: passage is committed: the gate's own posts no longer make it stop and re-plan (their tracks
 #: jitter as the camera sees them from ever closer and at ever wider angles) [m].
 GATE_COMMIT_M = 0.3
+#: A retry of a scan that saw nothing of its target scans from this far on from where the
+#: task began, along the last path marker's second section (else the last path's heading):
+#: the camera's detections thin out with range (a target just beyond the scan's reach stays
+#: there however often it is scanned for from the same place) [m].
+RETRY_ADVANCE_M = 2.0
 #: A search along a pinger's bearing waits this long for a bearing of the pinger it selected [s].
 PINGER_WAIT_S = 5.0
 #: A target whose class has a pinger of that name (the torpedo board, the octagon) is where
@@ -558,6 +563,10 @@ class MissionManager:
         o.paused_s = 0.0
         o.speed = t.speed_mps
         o.depth = t.depth_m
+        # a scan that ended without its target (the attempt failed in it)
+        unseen = retry and o.search.get("pattern") == "scan" and not o.search.get("closer") \
+            and len(o.history) >= 2 and \
+            o.history[-2] == f"{t.name}/SearchForTarget"
         o.search = {}
         o.target = None
         if retry:
@@ -575,7 +584,7 @@ class MissionManager:
             o.pinger_hz = hz
         if retry:
             self.map.clear(t.target)        # search afresh: what was seen may be what failed
-            o.search = {"retry": True}
+            o.search = {"retry": True, "unseen": unseen}
 
     def _task_time(self) -> float:
         return self._t - self.o.task_t0 - self.o.paused_s
@@ -912,6 +921,16 @@ class MissionManager:
             # a retry starts again from where the task began, where it saw its target before,
             # when DP's straight way there keeps clear of every object known; else from here
             x, y, psi = o.task_start
+            h = o.marker_heading if o.marker_heading is not None else o.path_heading
+            if o.search.get("unseen") and h is not None:
+                # the scan from there saw nothing of its target: on along the way the course
+                # leads, so that the next scan sees farther ahead
+                ahead = leg(np.array([x, y]), h, RETRY_ADVANCE_M)
+                if self._dp_way_clear(ahead):
+                    self._log(f"{t.name}: nothing seen from where the task began; scanning "
+                              f"again from ({ahead[0]:.1f}, {ahead[1]:.1f})")
+                    self._hold(t.depth_m, heading=psi, xy=ahead)
+                    return
             if self._dp_way_clear(np.array([x, y])):
                 self._hold(t.depth_m, heading=psi, xy=np.array([x, y]))
                 return

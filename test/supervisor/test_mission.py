@@ -851,3 +851,26 @@ def test_a_board_confirmed_away_from_its_pinger_is_not_the_target():
     np.testing.assert_allclose(mm.o.target[:2], board, atol=0.3)
     # fired from 2 m in front of the real board (its face towards the vehicle: -x)
     np.testing.assert_allclose(v.eta[:2], board - [2.0, 0.0], atol=0.35)
+
+
+def test_a_retried_scan_that_saw_nothing_looks_again_from_farther_on():
+    # the marker at (2, 0) points north; passed along it, the vehicle stops at (3, 0), 6.3 m
+    # from the buoys: beyond the camera's 5 m, the buoy scan sees nothing. Its retry scans
+    # from 2 m on along the marker (4.3 m from them): it sees them and touches the left one
+    buoys = [("buoy", 9.2, -1.0, 1.5, math.pi), ("buoy", 9.2, 1.0, 1.5, math.pi)]
+    course = [("path_marker", 2.0, 0.0, 4.8, 0.0)] + buoys
+    m = small([{"task": "PathMarker", "follow_m": 1.0, "depth_m": 1.5,
+                "on_failure": {"retries": 0}},
+               {"task": "TouchBuoys", "buoy": "left", "approach_m": 2.0,
+                "touch_distance_m": 0.34, "back_off_m": 1.0, "depth_m": 1.5,
+                "final_acceptance_m": 0.08, "on_failure": {"retries": 1, "then": "skip"},
+                "search": {"pattern": "scan", "step_deg": 30.0, "sweep_deg": 120.0,
+                           "dwell_s": 1.0}}])
+    mm, v, states, _ = run(m, t_end=400.0, camera=Camera(course),
+                           vehicle=Vehicle([0.0, 0.0, 1.5, 0.0, 0.0, 0.0]))
+    assert states[-1] == "MissionComplete"
+    assert states.count("TouchBuoys/SearchForTarget") == 2      # the first scan failed
+    assert "TouchBuoys/Touch" in states
+    track = np.array(v.track)
+    # touched the left (west, -y) buoy: the hull's centre 0.34 m from its centre
+    assert np.min(np.hypot(track[:, 0] - 9.2, track[:, 1] + 1.0)) < 0.34 + 0.1
