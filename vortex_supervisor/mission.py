@@ -55,7 +55,7 @@ from .planner import (GatePlan, PlanError, SEGMENT_COLUMNS, SegmentRecord, appro
                       arrived,
                       buildable, choose,
                       clear_route, gate_plan, heading_to, leg, next_active, path_marker_plan,
-                      needed, out_of_the_way, segment_distances, unit)
+                      needed, out_of_the_way, segment_distances, still_ahead, unit)
 from .statecharts import (ABORTING, COMPLETE, FAILED, HOLD, IDLE, SEP, SURFACE, build,
                           mission_states, mission_transitions, state_path)
 from .lanes import Crossing, Lanes, path_samples
@@ -103,8 +103,24 @@ GATE_SIGMAS = 3.0
 #: passage is committed: the gate's own posts no longer make it stop and re-plan (their tracks
 #: jitter as the camera sees them from ever closer and at ever wider angles) [m].
 GATE_COMMIT_M = 0.3
+#: A retry of a scan that saw nothing of its target scans from this far on from where the
+#: task began, along the last path marker's second section (else the last path's heading):
+#: the camera's detections thin out with range (a target just beyond the scan's reach stays
+#: there however often it is scanned for from the same place) [m].
+RETRY_ADVANCE_M = 2.0
 #: A search along a pinger's bearing waits this long for a bearing of the pinger it selected [s].
 PINGER_WAIT_S = 5.0
+#: A target whose class has a pinger of that name (the torpedo board, the octagon) is where
+#: that pinger is: while the pinger is selected and heard, a track of the class is the target
+#: only within PINGER_BAND_M of the pinger's bearing line from the vehicle and at most
+#: PINGER_BEHIND_M behind the vehicle along it, the band widening by PINGER_BAND_SLOPE per
+#: metre along the line for the bearing's error. The rules put the board's pinger within
+#: 2 m of it (the band: that and the track's error), so a board farther than that from the
+#: vehicle lies ahead along the bearing. A false detection confirmed elsewhere (false
+#: detections cluster near the camera, wherever the vehicle waited) is no target [m], [m/m].
+PINGER_BAND_M = 2.5
+PINGER_BEHIND_M = 1.0
+PINGER_BAND_SLOPE = 0.25
 #: A track this close to where an earlier task found its target is that target again, not a
 #: new one [m]. Path markers are the class two tasks look for: seen again from afar (the
 #: position error grows with range) one marker can give two tracks some 0.7 m apart, the one
@@ -554,6 +570,10 @@ class MissionManager:
         o.paused_s = 0.0
         o.speed = t.speed_mps
         o.depth = t.depth_m
+        # a scan that ended without its target (the attempt failed in it)
+        unseen = retry and o.search.get("pattern") == "scan" and not o.search.get("closer") \
+            and len(o.history) >= 2 and \
+            o.history[-2] == f"{t.name}/SearchForTarget"
         o.search = {}
         o.target = None
         if retry:
@@ -571,7 +591,7 @@ class MissionManager:
             o.pinger_hz = hz
         if retry:
             self.map.clear(t.target)        # search afresh: what was seen may be what failed
-            o.search = {"retry": True}
+            o.search = {"retry": True, "unseen": unseen}
 
     def _task_time(self) -> float:
         return self._t - self.o.task_t0 - self.o.paused_s
@@ -621,7 +641,21 @@ class MissionManager:
     def _start_path(self, targets: np.ndarray, t: Task, mode: str = MANEUVER) -> None:
         o = self.o
         start = np.array(o.setpoint[:2]) if o.setpoint is not None else self._xy
-        targets, dropped = buildable(start, targets, self.lam)
+        kept, dropped = buildable(start, targets, self.lam)
+        if not len(kept):
+            # the target is nearer than a C3 path can be built to (its tangents of length
+            # lambda would reverse): DP takes the vehicle there, no path is published
+            last = np.asarray(targets, dtype=float).reshape(-1, 2)[-1]
+            self._log(f"{t.name}: ({last[0]:.2f}, {last[1]:.2f}) is "
+                      f"{math.dist(start, last):.2f} m away, too near for a path: DP there")
+            psi = o.setpoint[2] if o.setpoint is not None else float(self._eta[5])
+            o.departure = [float(start[0]), float(start[1])]
+            o.targets = [[float(last[0]), float(last[1])]]
+            o.active = o.published = 0
+            o.acceptance, o.final_acceptance = t.acceptance_m, t.final_acceptance_m
+            self._hold(None, heading=psi, xy=last)
+            return
+        targets = kept
         if dropped:
             self._log(f"{t.name}: {dropped} waypoint(s) left out: no C3 path through them "
                       f"from here")
@@ -648,6 +682,8 @@ class MissionManager:
         """Activate the next targets whose circles the vehicle entered; keep the published list
         two targets ahead of the active one (extending an open-ended plan with ``extend()``)."""
         o = self.o
+        if not o.published:
+            return                    # a DP move to a target too near for a path
         new = next_active(self._xy, o.departure, o.targets, o.active, o.acceptance)
         for k in range(o.active, new):
             self._reached(k)
@@ -659,9 +695,10 @@ class MissionManager:
             if nxt is None:
                 break
             nxt = np.asarray(nxt, dtype=float).reshape(-1, 2)
-            for k, p in enumerate(nxt):
-                if k < len(nxt) - 1 and not self._extends_buildably(p):
-                    continue        # a detour point the C3 path cannot take from here
+            for p in nxt:
+                if not self._extends_buildably(p):
+                    continue        # a point the C3 path cannot take from here (the guidance
+                    #                 would end the path before it, short of the plan)
                 o.targets.append([float(p[0]), float(p[1])])
         while o.published < min(o.active + 2, len(o.targets)):
             o.published += 1
@@ -696,7 +733,8 @@ class MissionManager:
                 and self._speed < REST_SPEED:
             self._reached(last)
             a = o.departure if last == 0 else o.targets[last - 1]
-            o.path_heading = heading_to(a, o.targets[last])
+            if o.published:            # (a DP move too short for a path: the last path's)
+                o.path_heading = heading_to(a, o.targets[last])
             return True
         return False
 
@@ -838,7 +876,25 @@ class MissionManager:
         used = [(u[1], u[2]) for u in self.o.used if u[0] == cls]
         tracks = self.map.gate_posts() if cls == "gate" else self.map.confirmed(cls)
         return [tr for tr in tracks
-                if all(math.hypot(tr.x - x, tr.y - y) > r for x, y in used)]
+                if all(math.hypot(tr.x - x, tr.y - y) > r for x, y in used)
+                and self._by_its_pinger(cls, tr.xy)]
+
+    def _by_its_pinger(self, cls: str, xy: np.ndarray) -> bool:
+        """Whether a track of ``cls`` at ``xy`` (2,) can be the object of the pinger of that
+        name (see PINGER_BAND_M); True when the class has no pinger, it is not the one
+        selected, or no bearing of it was heard since it was selected."""
+        o = self.o
+        hz = self.mission.pingers.get(cls)
+        if hz is None or o.pinger_hz is None or hz != o.pinger_hz:
+            return True
+        h = self._direction_from(self._xy, None)
+        if h is None:
+            return True
+        d = np.asarray(xy, dtype=float) - self._xy
+        along = float(d @ unit(h))
+        across = abs(float(d[0] * math.sin(h) - d[1] * math.cos(h)))
+        return along > -PINGER_BEHIND_M and across <= PINGER_BAND_M + PINGER_BAND_SLOPE * max(
+            along, 0.0)
 
     def _found(self, t: Task) -> bool:
         cls = t.target
@@ -892,6 +948,16 @@ class MissionManager:
             # a retry starts again from where the task began, where it saw its target before,
             # when DP's straight way there keeps clear of every object known; else from here
             x, y, psi = o.task_start
+            h = o.marker_heading if o.marker_heading is not None else o.path_heading
+            if o.search.get("unseen") and h is not None:
+                # the scan from there saw nothing of its target: on along the way the course
+                # leads, so that the next scan sees farther ahead
+                ahead = leg(np.array([x, y]), h, RETRY_ADVANCE_M)
+                if self._dp_way_clear(ahead):
+                    self._log(f"{t.name}: nothing seen from where the task began; scanning "
+                              f"again from ({ahead[0]:.1f}, {ahead[1]:.1f})")
+                    self._hold(t.depth_m, heading=psi, xy=ahead)
+                    return
             if self._dp_way_clear(np.array([x, y])):
                 self._hold(t.depth_m, heading=psi, xy=np.array([x, y]))
                 return
@@ -1084,7 +1150,8 @@ class MissionManager:
         for tr in self.map.tracks.get(cls, []):
             if tr.confirmed or tr.hits < CONFIRM_HITS or self._t - tr.last_t > CONFIRM_RECENT_S \
                     or tr.id in waited \
-                    or any(math.hypot(tr.x - x, tr.y - y) <= r for x, y in used):
+                    or any(math.hypot(tr.x - x, tr.y - y) <= r for x, y in used) \
+                    or not self._by_its_pinger(cls, tr.xy):
                 continue
             if best is None or tr.hits > best.hits:
                 best = tr
@@ -1268,6 +1335,9 @@ class MissionManager:
         start, psi = self._xy.copy(), float(self._eta[5])
         try:
             targets = self._plan(t, start, psi)
+            # planned again on the way: on from here, not back to the points gone by
+            targets = still_ahead(start, targets, POSITION_TOLERANCE if t.kind == "EnterGate"
+                                  else t.acceptance_m)
         except PlanError as exc:
             rest = (o.targets[o.active:] if t.kind == "EnterGate" and o.search.get("replan")
                     else [])
@@ -1733,7 +1803,7 @@ class MissionManager:
     def commands(self) -> Commands:
         o = self.o
         wps = None
-        if o.departure is not None and o.targets:
+        if o.departure is not None and o.targets and o.published:
             wps = np.vstack([np.array(o.departure)[None, :], np.array(o.targets[:o.published])])
         hold = self._evade if self._evade is not None else (
             self._yield["setpoint"] if self._yield is not None else None)

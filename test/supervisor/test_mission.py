@@ -800,3 +800,129 @@ def test_the_looks_at_the_gate_end_after_their_time_budget(mission, monkeypatch)
         return found - first
     assert looked(3.0) == pytest.approx(3.0, abs=DT + 1e-9)
     assert looked(40.0) >= M.GATE_LOOK_WAIT_S
+
+
+def test_a_path_planned_again_on_the_marker_goes_on_not_back_to_its_bend():
+    # marker at (3, 0), second section east: the plan is over the bend, then 3 m east. Once the
+    # vehicle is 0.8 m along the second section, a board shows up ahead beside the section:
+    # the path is blocked, the vehicle stops and plans again, round the board to the end. It
+    # has passed the bend: the new path goes on from where it stopped, never back to the bend.
+    bend = np.array([3.0, 0.0])
+    board = np.array([3.35, 2.0])
+    course = [("path_marker", *bend, 4.8, math.pi / 2)]
+
+    class Board(Camera):
+        def __init__(self):
+            super().__init__(course)
+            self.show = False
+
+        def __call__(self, eta, pinger_hz):
+            p = super().__call__(eta, pinger_hz)
+            if self.show:
+                p.objects["torpedo_board"] = [np.array([[*board, 1.5, math.pi]])]
+            return p
+    cam = Board()
+    mission = small([{"task": "PathMarker", "follow_m": 3.0, "depth_m": 1.5,
+                      "on_failure": {"retries": 0}}])
+    log, at = [], {}
+    mm = MissionManager(mission, start_delay_s=0.0, log=log.append)
+
+    def when(m):
+        if not cam.show and m.state == "PathMarker_FollowPath" and m._eta[1] >= 0.8:
+            cam.show, at["xy"] = True, m._eta[:2].copy()
+            at["k"] = len(v.track)
+        return False
+    v = Vehicle([0.0, 0.0, 1.5, 0.0, 0.0, 0.0])
+    mm, v, states, _ = run(None, t_end=200.0, camera=cam, mm=mm, vehicle=v, stop=when)
+    assert states[-1] == "MissionComplete"
+    assert any("stopping to re-plan" in line for line in log)
+    after = np.array(v.track)[at["k"]:, :2]
+    # from where the board showed up on, no nearer the bend than there (less a stop's creep)
+    d0 = float(np.hypot(*(at["xy"] - bend)))
+    assert np.min(np.hypot(*(after - bend).T)) > d0 - 0.05
+    # and round the board: hull 0.36 + its half width 0.61 (the kinematic vehicle cuts the
+    # C3 path's corners, see test_a_retry_does_not_go_back_through_an_object_known)
+    assert np.min(np.hypot(*(after - board).T)) > 0.36 + 0.61
+    np.testing.assert_allclose(v.eta[:2], [3.0, 3.0], atol=0.31)
+
+
+def test_a_target_too_near_for_a_path_is_reached_in_dp_and_no_list_is_refused():
+    # the vehicle plans the hover over a bin from 0.1 m beside it: no C3 path of lambda 0.35
+    # is that short (see test_planner's single-segment case), so no waypoint list may be
+    # published the path generator would refuse; DP takes it there and the markers drop
+    from vortex_guidance.path import check_waypoints
+    bins = [("bin", 0.0, 0.0, 4.6, 0.0), ("bin", 0.0, 0.7, 4.6, 0.0)]
+    m = small([{"task": "DropMarkers", "bin": "nearest", "depth_m": 1.5,
+                "on_failure": {"retries": 0}}])
+    log, lists = [], []
+    mm = MissionManager(m, start_delay_s=0.0, log=log.append)
+
+    def when(mm):
+        c = mm.commands()
+        if c.waypoints is not None:
+            lists.append(c.waypoints)
+        return False
+    mm, v, states, _ = run(None, t_end=120.0, camera=Camera(bins), mm=mm, stop=when,
+                           vehicle=Vehicle([0.1, -0.05, 1.5, 0.0, 0.0, 0.0]))
+    for w in lists:
+        check_waypoints(w, mm.lam)                 # PathError if the guidance would refuse it
+    assert states[-1] == "MissionComplete" and "DropMarkers/Drop" in states
+    assert any("too near for a path: DP there" in line for line in log)
+    assert np.hypot(*v.eta[:2]) <= 0.3
+
+
+def test_a_board_confirmed_away_from_its_pinger_is_not_the_target():
+    # a false board 2 m behind the start (seen, and confirmed, while the vehicle dives facing
+    # it); the real board 8 m ahead with its pinger 1 m behind it. Heading for the pinger, the
+    # search must not take the false one (behind the vehicle, off the pinger's bearing): it
+    # goes on along the bearing, finds the real board and shoots at it from its stand-off
+    ghost, board, pinger = np.array([-2.0, 0.3]), np.array([8.0, 1.0]), np.array([9.0, 1.0, 4.8])
+
+    class Pinged(Camera):
+        def __call__(self, eta, pinger_hz):
+            p = super().__call__(eta, pinger_hz)
+            if pinger_hz == 25000.0:
+                d = pinger - eta[:3]
+                c, s = math.cos(eta[5]), math.sin(eta[5])
+                b = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], d[2]])
+                p.pinger, p.pinger_hz = b / np.linalg.norm(b), pinger_hz
+            return p
+    cam = Pinged([("torpedo_board", *ghost, 1.5, 0.0), ("torpedo_board", *board, 1.5, math.pi)])
+    m = small([{"task": "Transition", "name": "Transition2", "towards": "torpedo_board",
+                "pinger": "torpedo_board", "depth_m": 1.5, "on_failure": {"retries": 0},
+                "search": {"pattern": "advance", "direction": "pinger", "leg_m": 2.0,
+                           "legs": 6, "sweep_deg": 0.0}},
+               {"task": "ShootTorpedoes", "standoff_m": 2.0, "aim_s": 1.0, "depth_m": 1.5,
+                "on_failure": {"retries": 0}}],
+              pingers={"torpedo_board": 25000.0})
+    mm, v, states, _ = run(m, t_end=300.0, camera=cam,
+                           vehicle=Vehicle([0.0, 0.0, 1.0, 0.0, 0.0, math.pi]))
+    assert mm.map.confirmed("torpedo_board")                 # the false board was confirmed
+    assert any(math.dist(tr.xy, ghost) < 0.3 for tr in mm.map.confirmed("torpedo_board"))
+    assert states[-1] == "MissionComplete" and "ShootTorpedoes/Fire" in states
+    np.testing.assert_allclose(mm.o.target[:2], board, atol=0.3)
+    # fired from 2 m in front of the real board (its face towards the vehicle: -x)
+    np.testing.assert_allclose(v.eta[:2], board - [2.0, 0.0], atol=0.35)
+
+
+def test_a_retried_scan_that_saw_nothing_looks_again_from_farther_on():
+    # the marker at (2, 0) points north; passed along it, the vehicle stops at (3, 0), 6.3 m
+    # from the buoys: beyond the camera's 5 m, the buoy scan sees nothing. Its retry scans
+    # from 2 m on along the marker (4.3 m from them): it sees them and touches the left one
+    buoys = [("buoy", 9.2, -1.0, 1.5, math.pi), ("buoy", 9.2, 1.0, 1.5, math.pi)]
+    course = [("path_marker", 2.0, 0.0, 4.8, 0.0)] + buoys
+    m = small([{"task": "PathMarker", "follow_m": 1.0, "depth_m": 1.5,
+                "on_failure": {"retries": 0}},
+               {"task": "TouchBuoys", "buoy": "left", "approach_m": 2.0,
+                "touch_distance_m": 0.34, "back_off_m": 1.0, "depth_m": 1.5,
+                "final_acceptance_m": 0.08, "on_failure": {"retries": 1, "then": "skip"},
+                "search": {"pattern": "scan", "step_deg": 30.0, "sweep_deg": 120.0,
+                           "dwell_s": 1.0}}])
+    mm, v, states, _ = run(m, t_end=400.0, camera=Camera(course),
+                           vehicle=Vehicle([0.0, 0.0, 1.5, 0.0, 0.0, 0.0]))
+    assert states[-1] == "MissionComplete"
+    assert states.count("TouchBuoys/SearchForTarget") == 2      # the first scan failed
+    assert "TouchBuoys/Touch" in states
+    track = np.array(v.track)
+    # touched the left (west, -y) buoy: the hull's centre 0.34 m from its centre
+    assert np.min(np.hypot(track[:, 0] - 9.2, track[:, 1] + 1.0)) < 0.34 + 0.1
