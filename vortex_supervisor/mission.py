@@ -1684,21 +1684,19 @@ class MissionManager:
                 y["facing_t"] = None
 
     def _leave_lane(self, clearance: float) -> None:
-        """Holding still (DP, or slower than LEAVE_BELOW_MPS) inside the band of a lane whose
-        obstacle was seen to turn back (it swims laps; one seen to cross only is let be) and
-        which it may not be in now (:meth:`.lanes.Lanes.verdict` at its own place, holding:
-        having set out across the lane does not count once it stops in the band): out of the
-        band first, across the lane's line to the nearer edge (the other one if the way there is not clear
-        of the objects known), in DP, facing along the lane where the obstacle was last seen;
-        then the mission goes on as after an evasion (planned again from there, a path that
-        enters the band stops short of it and looks). At most LEAVE_MAX times per lane (a task
-        whose target is in the band)."""
+        """Holding still (DP, or slower than LEAVE_BELOW_MPS) inside the band of a lane it may
+        not be in now (:meth:`.lanes.Lanes.verdict` at its own place, holding: having set out
+        across the lane does not count once it stops in the band; an obstacle not yet seen to
+        turn back may swim laps all the same): out of the band first, across the lane's line
+        to the nearer edge (the other one if the way there is not clear of the objects known),
+        in DP, facing along the lane where the obstacle was last seen; then the mission goes
+        on as after an evasion (planned again from there, a path that enters the band stops
+        short of it and looks). At most LEAVE_MAX times per lane (a task whose target is in
+        the band)."""
         if self.o.mode != DP and self._speed > LEAVE_BELOW_MPS:
             return
         for c in self.lanes.inside(self._xy, clearance):
             lane = c.lane
-            if lane.turn_lo is None and lane.turn_hi is None:
-                continue                  # not seen to turn back: it crossed, as far as known
             ok, why = self.lanes.verdict(c, self._t, holding=True)
             if ok or lane.left >= LEAVE_MAX:
                 continue

@@ -391,7 +391,9 @@ def test_a_vehicle_holding_for_an_obstacle_that_comes_at_it_steps_out_of_its_way
     dist = np.hypot(*(track[:, :2] - diver).T)
     assert "EVADE" in modes
     assert dist.min() > 0.8, dist.min()
-    assert modes[-1] != "EVADE"                           # the diver passed: evasion over
+    # the diver passed: the evasion is over (the vehicle may still keep out of the diver's
+    # lane, which it does not know to be clear: docs/mission.md, "Obstacle lanes")
+    assert mm2._evade is None
 
 
 class Lapping(Camera):
