@@ -143,6 +143,11 @@ def format_priority(levels: Sequence[Sequence[int]] | None) -> str:
     return " > ".join(",".join(DOF_NAMES[k] for k in level) for level in levels)
 
 
+#: Allocators built by :meth:`ThrustAllocator.from_settings`, by their inputs (oldest first).
+_BUILT: dict[tuple, "ThrustAllocator"] = {}
+_BUILT_MAX = 16
+
+
 @dataclass(frozen=True)
 class AllocationSettings:
     """What the allocator minimises: the thrust_allocator node's tuning (config/tuning.yaml).
@@ -596,10 +601,28 @@ class ThrustAllocator:
     @classmethod
     def from_settings(cls, thrusters: ThrusterParams,
                       settings: AllocationSettings) -> "ThrustAllocator":
-        """The allocator of the vehicle's thrusters with the tuning ``settings``."""
-        return cls.from_params(thrusters, dof_weights=settings.dof_weights,
-                               thruster_weights=settings.thruster_weights,
-                               priority=settings.priority)
+        """The allocator of the vehicle's thrusters with the tuning ``settings``.
+
+        The tables take a while to build (bench/README.md) and an allocator does not change
+        once built (:meth:`with_health` and :meth:`with_disabled` make copies), so the one of
+        equal inputs is built once per process and shared: a study runs hundreds of loops."""
+        try:
+            arrays = [np.asarray(a, dtype=float) for a in (thrusters.T, thrusters.f_min,
+                                                           thrusters.f_max)]
+            key: tuple | None = (cls, settings, *((a.shape, a.tobytes()) for a in arrays))
+            built = _BUILT.get(key)
+        except (AttributeError, TypeError, ValueError):     # from_params says what is wrong
+            key = built = None
+        if built is None:
+            built = cls.from_params(thrusters, dof_weights=settings.dof_weights,
+                                    thruster_weights=settings.thruster_weights,
+                                    priority=settings.priority)
+            if key is None:
+                return built
+            if len(_BUILT) >= _BUILT_MAX:
+                _BUILT.pop(next(iter(_BUILT)))
+            _BUILT[key] = built
+        return built
 
     def _copy(self) -> "ThrustAllocator":
         new = object.__new__(type(self))
