@@ -35,6 +35,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.linalg import _umath_linalg
 
+try:                                    # np.einsum without its Python wrapper (same kernel)
+    from numpy._core.multiarray import c_einsum as _einsum
+except ImportError:                     # numpy < 2
+    _einsum = np.einsum
+
 from vortex_common.model import restoring_coefficients, restoring_terms_of
 
 from .vehicle import VehicleParams
@@ -200,25 +205,26 @@ class FailureDetector:
             return []
         dt = t - last[0]
         # the thruster lag f_dot = (sat(u) - f) / T over the step, exactly, and its mean force
-        f0 = self.f_hat
         f_ss = np.minimum(np.maximum(self.u, self._lo), self._hi)
         if self._tc > 0.0:
             a = math.exp(-dt / self._tc)
-            self.f_hat = f_ss + (f0 - f_ss) * a
-            f_mean = f_ss + (f0 - f_ss) * (self._tc / dt) * (1.0 - a)
+            f_gap = self.f_hat - f_ss
+            self.f_hat = f_ss + f_gap * a
+            f_mean = f_ss + f_gap * (self._tc / dt) * (1.0 - a)
         else:
             self.f_hat = f_mean = f_ss
         # (4.9b) integrated over the step (trapezoid for D nu + g):
         # M (nu_1 - nu_0) = int (T f + b - D nu - g) dt
-        self._acc_lhs += dt * (self._D @ (0.5 * (nu + last[1])) + 0.5 * (g + last[2])
-                               - self._T @ f_mean)
+        g_sum = g + last[2]
+        self._acc_lhs += dt * (self._D.dot(0.5 * (nu + last[1])) + 0.5 * g_sum
+                               - self._T.dot(f_mean))
         self._acc_f += dt * f_mean
-        self._acc_g += dt * 0.5 * (g + last[2])
+        self._acc_g += (dt * 0.5) * g_sum
         t0, nu0 = self._window_start
         span = t - t0
         if span < self.params.window_s - 1e-9:
             return []
-        r = (self._M @ (nu - nu0) + self._acc_lhs) / span       # mean residual wrench
+        r = (self._M.dot(nu - nu0) + self._acc_lhs) / span       # mean residual wrench
         phi = self._acc_f / span                                  # mean modelled forces
         g_mean = self._acc_g / span
         self._acc_lhs = np.zeros(6)
@@ -241,29 +247,30 @@ class FailureDetector:
                 self._w[span] = w
         T = self._T
         XL = self._XL.copy()
-        XL[:, 6] = T @ phi - g
+        XL[:, 6] = T.dot(phi) - g
         th0 = np.empty(7)
         th0[:6] = self.bias
         th0[6] = self.gain_error
-        e = r - XL @ th0                                # what H0 does not explain
+        e = r - XL.dot(th0)                                # what H0 does not explain
         if not self._suspect:
             lam_b = math.exp(-span / p.bias_memory_s)
             XLw = XL * w[:, None]
-            self._AL = lam_b * self._AL + XLw.T @ XL
-            self._yL = lam_b * self._yL + XLw.T @ r
+            XLwT = XLw.T
+            self._AL = lam_b * self._AL + XLwT.dot(XL)
+            self._yL = lam_b * self._yL + XLwT.dot(r)
             thL = _solve(self._AL + LONG_PRIOR, self._yL)
             self.bias, self.gain_error = thL[:6], float(thL[6])
         # regressors (m, 6, 2) of H_j: [T_j phi_j, T_j]
         X = self._X.copy()
         X[:, :, 0] = (T * phi).T
         Xw = X * w[None, :, None]
-        self._A = lam * self._A + np.einsum("jki,jkl->jil", Xw, X)
-        self._y = lam * self._y + np.einsum("jki,k->ji", Xw, e)
-        self._rho = lam * self._rho + float(e @ (w * e))
+        self._A = lam * self._A + _einsum("jki,jkl->jil", Xw, X)
+        self._y = lam * self._y + _einsum("jki,k->ji", Xw, e)
+        self._rho = lam * self._rho + float(e.dot(w * e))
         self._s2 = lam * self._s2 + phi ** 2
         self._weight = lam * self._weight + 1.0
         theta = _solve_stacked(self._A + self._prior, self._y[:, :, None])[:, :, 0]   # (m, 2)
-        self.statistic = np.maximum(np.einsum("ji,ji->j", self._y, theta), 0.0)
+        self.statistic = np.maximum(_einsum("ji,ji->j", self._y, theta), 0.0)
         # chi-square per degree of freedom of what H_j leaves (~1 if it explains the residual)
         self.misfit = np.maximum(self._rho - self.statistic, 0.0) / (6.0 * self._weight)
         # how it follows its command, relative to the others: 1 + alpha_j / (1 + gamma). (A push
