@@ -292,12 +292,19 @@ class Perception:
         if eta.shape != (6,) or not np.all(np.isfinite(eta)):
             raise ValueError(f"eta: expected 6 finite values, got {eta!r}")
         t = t_ns / NS
-        objects = {}
-        for cls in CLASSES:
-            truth = self.truth(cls, t, eta)
-            objects[cls] = truth[in_view(eta, truth[:, :3], self.zones)]
+        truths = [self.truth(cls, t, eta) for cls in CLASSES]
         states = self.world.obstacle_states(t)
-        obstacles = states[in_front_zone(eta, states[:, :3], self.zones)]
+        # the zones of every point at once (each row's test is on that row alone)
+        points = np.concatenate([a[:, :3] for a in truths] + [states[:, :3]])
+        front = in_front_zone(eta, points, self.zones)
+        seen = front[:len(points) - len(states)] | in_bottom_zone(
+            eta, points[:len(points) - len(states)], self.zones)
+        objects = {}
+        k = 0
+        for cls, truth in zip(CLASSES, truths):
+            objects[cls] = truth[seen[k:k + len(truth)]]
+            k += len(truth)
+        obstacles = states[front[k:]]
         rz = self.realism
         if rz is None:
             return Observation(int(t_ns), eta, objects, obstacles, self._pingers)
