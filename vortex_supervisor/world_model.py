@@ -290,16 +290,23 @@ def taking_turns(a: Sequence[int], b: Sequence[int]) -> bool:
     return fewer >= TOGETHER_MIN_HITS and len(sa & sb) <= TOGETHER_FRACTION * fewer
 
 
-def _in_polygon(xy: np.ndarray, poly: np.ndarray) -> np.ndarray:
-    """(n,) bool: points (n, 2) inside the polygon (k, 2) (even-odd rule)."""
-    x, y = xy[:, 0], xy[:, 1]
-    inside = np.zeros(len(xy), dtype=bool)
-    for (x1, y1), (x2, y2) in zip(poly, np.roll(poly, -1, axis=0)):
-        crosses = (y1 > y) != (y2 > y)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            xc = x1 + (y - y1) * (x2 - x1) / (y2 - y1)
-        inside ^= crosses & (x < xc)
-    return inside
+def _edges(poly: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The polygon's (k, 2) edges as rows (1, k): x1, y1 (each vertex), y2 (the next one's,
+    the last back to the first's) and x2 - x1, y2 - y1."""
+    nxt = np.roll(poly, -1, axis=0)
+    return (poly[None, :, 0], poly[None, :, 1], nxt[None, :, 1],
+            (nxt[:, 0] - poly[:, 0])[None, :], (nxt[:, 1] - poly[:, 1])[None, :])
+
+
+def _in_polygon(xy: np.ndarray, poly: np.ndarray | tuple[np.ndarray, ...]) -> np.ndarray:
+    """(n,) bool: points (n, 2) inside the polygon (k, 2), or of its :func:`_edges` (even-odd
+    rule: the parity of the edges a ray to +x crosses, every point and edge at once)."""
+    x1, y1, y2, dx, dy = _edges(poly) if isinstance(poly, np.ndarray) else poly
+    x, y = xy[:, 0:1], xy[:, 1:2]
+    crosses = (y1 > y) != (y2 > y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xc = x1 + (y - y1) * dx / dy
+    return np.logical_xor.reduce(crosses & (x < xc), axis=1)
 
 
 def _distance_to_polygon(xy: np.ndarray, poly: np.ndarray) -> np.ndarray:
@@ -336,6 +343,7 @@ class WorldModel:
         self.next_id = 1
         self._blank_since: float | None = None
         self._area = np.asarray(params.area, dtype=float).reshape(-1, 2)
+        self._area_edges = _edges(self._area)
         self._half = math.radians(params.front_half_angle_deg)
 
     # ------------------------------------------------------------------ zones
@@ -375,7 +383,7 @@ class WorldModel:
             why = "outside the camera's zone"
         ok &= front
         if len(self._area) and ok.any():
-            inside = _in_polygon(safe[:, :2], self._area)
+            inside = _in_polygon(safe[:, :2], self._area_edges)
             if not inside.all():
                 out = ~inside
                 inside[out] = _distance_to_polygon(safe[out, :2], self._area) \
