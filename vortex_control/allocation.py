@@ -742,6 +742,21 @@ class ThrustAllocator:
         the BLAS kernel the CPU selects. (Scaling each level on its own keeps a 30 N m yaw wish
         beside a 1e50 N surge wish.)
         """
+        tau, f, iterations = self._forces(tau)
+        achieved = self._T.dot(f)
+        # with rank T = 6, T T^+ = I: the pseudo-inverse solution is exact
+        saturated = (iterations > 0 or not self._full_range) and self._is_saturated(tau, achieved)
+        f.setflags(write=False)
+        achieved.setflags(write=False)
+        return AllocationResult(f=f, tau=achieved, saturated=saturated, iterations=iterations)
+
+    def attainable(self, tau: np.ndarray) -> np.ndarray:
+        """(6,) the achieved wrench of :meth:`allocate` for ``tau`` [N, N m] (the same forces,
+        without the result's bookkeeping: the lead filter asks for it every period)."""
+        return self._T.dot(self._forces(tau)[1])
+
+    def _forces(self, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+        """(tau as checked and scaled, f, iterations) of :meth:`allocate`."""
         try:
             tau = np.asarray(tau, dtype=float)
         except (TypeError, ValueError):
@@ -763,16 +778,7 @@ class ThrustAllocator:
         else:
             f = g if self._unit_s else np.clip(g * self._s, self._lo_f, self._hi_f)
             iterations = 0
-        achieved = self._T.dot(f)
-        # with rank T = 6, T T^+ = I: the pseudo-inverse solution is exact
-        saturated = (iterations > 0 or not self._full_range) and self._is_saturated(tau, achieved)
-        f.setflags(write=False)
-        achieved.setflags(write=False)
-        return AllocationResult(f=f, tau=achieved, saturated=saturated, iterations=iterations)
-
-    def attainable(self, tau: np.ndarray) -> np.ndarray:
-        """(6,) the achieved wrench of :meth:`allocate` for ``tau`` [N, N m]."""
-        return self.allocate(tau).tau
+        return tau, f, iterations
 
     def allocate_unbounded(self, tau: np.ndarray) -> AllocationResult:
         """The allocation of sec. 3.3 without force bounds (disabled thrusters 0): with unit

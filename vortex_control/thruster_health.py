@@ -138,7 +138,7 @@ class FaultTolerantAllocator:
     def attainable(self, tau: np.ndarray) -> np.ndarray:
         """(6,) the wrench the current allocation achieves for ``tau`` (a look ahead, as the
         lead filter's: the detector is not told, the command that follows tells it)."""
-        return self.allocator.allocate(tau).tau
+        return self.allocator.attainable(tau)
 
     def allocate(self, tau: np.ndarray):
         """:meth:`ThrustAllocator.allocate` with the current health; the detector is told."""
