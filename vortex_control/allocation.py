@@ -143,6 +143,11 @@ def format_priority(levels: Sequence[Sequence[int]] | None) -> str:
     return " > ".join(",".join(DOF_NAMES[k] for k in level) for level in levels)
 
 
+#: Allocators built by :meth:`ThrustAllocator.from_settings`, by their inputs (oldest first).
+_BUILT: dict[tuple, "ThrustAllocator"] = {}
+_BUILT_MAX = 16
+
+
 @dataclass(frozen=True)
 class AllocationSettings:
     """What the allocator minimises: the thrust_allocator node's tuning (config/tuning.yaml).
@@ -596,10 +601,28 @@ class ThrustAllocator:
     @classmethod
     def from_settings(cls, thrusters: ThrusterParams,
                       settings: AllocationSettings) -> "ThrustAllocator":
-        """The allocator of the vehicle's thrusters with the tuning ``settings``."""
-        return cls.from_params(thrusters, dof_weights=settings.dof_weights,
-                               thruster_weights=settings.thruster_weights,
-                               priority=settings.priority)
+        """The allocator of the vehicle's thrusters with the tuning ``settings``.
+
+        The tables take a while to build (bench/README.md) and an allocator does not change
+        once built (:meth:`with_health` and :meth:`with_disabled` make copies), so the one of
+        equal inputs is built once per process and shared: a study runs hundreds of loops."""
+        try:
+            arrays = [np.asarray(a, dtype=float) for a in (thrusters.T, thrusters.f_min,
+                                                           thrusters.f_max)]
+            key: tuple | None = (cls, settings, *((a.shape, a.tobytes()) for a in arrays))
+            built = _BUILT.get(key)
+        except (AttributeError, TypeError, ValueError):     # from_params says what is wrong
+            key = built = None
+        if built is None:
+            built = cls.from_params(thrusters, dof_weights=settings.dof_weights,
+                                    thruster_weights=settings.thruster_weights,
+                                    priority=settings.priority)
+            if key is None:
+                return built
+            if len(_BUILT) >= _BUILT_MAX:
+                _BUILT.pop(next(iter(_BUILT)))
+            _BUILT[key] = built
+        return built
 
     def _copy(self) -> "ThrustAllocator":
         new = object.__new__(type(self))
@@ -719,6 +742,21 @@ class ThrustAllocator:
         the BLAS kernel the CPU selects. (Scaling each level on its own keeps a 30 N m yaw wish
         beside a 1e50 N surge wish.)
         """
+        tau, f, iterations = self._forces(tau)
+        achieved = self._T.dot(f)
+        # with rank T = 6, T T^+ = I: the pseudo-inverse solution is exact
+        saturated = (iterations > 0 or not self._full_range) and self._is_saturated(tau, achieved)
+        f.setflags(write=False)
+        achieved.setflags(write=False)
+        return AllocationResult(f=f, tau=achieved, saturated=saturated, iterations=iterations)
+
+    def attainable(self, tau: np.ndarray) -> np.ndarray:
+        """(6,) the achieved wrench of :meth:`allocate` for ``tau`` [N, N m] (the same forces,
+        without the result's bookkeeping: the lead filter asks for it every period)."""
+        return self._T.dot(self._forces(tau)[1])
+
+    def _forces(self, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+        """(tau as checked and scaled, f, iterations) of :meth:`allocate`."""
         try:
             tau = np.asarray(tau, dtype=float)
         except (TypeError, ValueError):
@@ -740,16 +778,7 @@ class ThrustAllocator:
         else:
             f = g if self._unit_s else np.clip(g * self._s, self._lo_f, self._hi_f)
             iterations = 0
-        achieved = self._T.dot(f)
-        # with rank T = 6, T T^+ = I: the pseudo-inverse solution is exact
-        saturated = (iterations > 0 or not self._full_range) and self._is_saturated(tau, achieved)
-        f.setflags(write=False)
-        achieved.setflags(write=False)
-        return AllocationResult(f=f, tau=achieved, saturated=saturated, iterations=iterations)
-
-    def attainable(self, tau: np.ndarray) -> np.ndarray:
-        """(6,) the achieved wrench of :meth:`allocate` for ``tau`` [N, N m]."""
-        return self.allocate(tau).tau
+        return tau, f, iterations
 
     def allocate_unbounded(self, tau: np.ndarray) -> AllocationResult:
         """The allocation of sec. 3.3 without force bounds (disabled thrusters 0): with unit
