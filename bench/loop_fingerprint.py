@@ -75,6 +75,12 @@ def main() -> None:
     missing = [k for k in out if k not in ref.files]
     print(f"compared {len(ref.files)} arrays: " + (f"DIFFER: {differ}" if differ else "all identical")
           + (f"; not in the file: {missing}" if missing else ""))
+    for k in differ:                    # by how much (numeric arrays of the same shape)
+        if k in out and ref[k].shape == out[k].shape and ref[k].dtype.kind in "fb":
+            a, b = ref[k].astype(float), out[k].astype(float)
+            scale = max(float(np.nanmax(np.abs(a))) if a.size else 0.0, 1e-300)
+            print(f"  {k}: largest difference {float(np.nanmax(np.abs(a - b))):.3g} "
+                  f"({float(np.nanmax(np.abs(a - b))) / scale:.2g} of its largest value)")
     sys.exit(1 if differ else 0)
 
 

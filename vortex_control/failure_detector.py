@@ -150,13 +150,18 @@ class FailureDetector:
         self._XL = np.hstack([np.eye(6), np.zeros((6, 1))])
         self._X = np.stack([np.zeros((m, 6)), self._T.T], axis=2)
         self._w: dict[float, np.ndarray] = {}           # residual weights by window span
+        # the step's arithmetic runs on Python floats (numpy's cost per call on 6- and
+        # 8-vectors is most of a step): D's nonzeros row by row, the bounds as lists
+        self._D_rows = [[(k, d) for k, d in enumerate(row) if d != 0.0]
+                        for row in self._D.tolist()]
+        self._lo_l, self._hi_l = self._lo.tolist(), self._hi.tolist()
         self.reset()
 
     def reset(self) -> None:
         """Forget everything (fits, failures)."""
         m = self.m
-        self.f_hat = np.zeros(m)                        # modelled actual forces [N]
-        self.u = np.zeros(m)                            # command being applied
+        self._f_hat = [0.0] * m                         # modelled actual forces [N]
+        self._u = [0.0] * m                             # command being applied
         self.usable = np.ones(m)                        # health the command was made with
         self.failed: list[int] = []
         self._AL = np.zeros((7, 7))                     # long memory: sum X_L' W X_L, X_L = [I, T phi - g]
@@ -175,61 +180,77 @@ class FailureDetector:
         self._pending: tuple[int, float] | None = None  # (j, since) while confirming
         self._last: tuple[float, np.ndarray, np.ndarray] | None = None
         self._window_start: tuple[float, np.ndarray] | None = None
-        self._acc_lhs = np.zeros(6)
-        self._acc_f = np.zeros(m)
-        self._acc_g = np.zeros(6)
+        self._acc_lhs = [0.0] * 6
+        self._acc_f = [0.0] * m
+        self._acc_g = [0.0] * 6
+
+    @property
+    def f_hat(self) -> np.ndarray:
+        """(m,) the modelled actual forces [N] (the commands through the lag)."""
+        return np.array(self._f_hat)
+
+    @property
+    def u(self) -> np.ndarray:
+        """(m,) the command being applied [N]."""
+        return np.array(self._u)
 
     # ------------------------------------------------------------------ inputs
     def command(self, f: np.ndarray, health: np.ndarray | None = None) -> None:
         """The forces [N] just commanded (held until the next command), and the health factors
         the allocator used for them (a thruster known to have failed is not judged)."""
-        self.u = np.asarray(f, dtype=float).copy()
+        self._u = np.asarray(f, dtype=float).tolist()
         if health is not None:
             self.usable = np.asarray(health, dtype=float).copy()
 
     def update(self, t: float, eta: np.ndarray, nu: np.ndarray) -> list[int]:
         """Take the odometry of time ``t`` [s]; returns the thrusters newly found failed."""
         eta = np.asarray(eta, dtype=float)
-        nu = np.asarray(nu, dtype=float)
-        g = np.array(restoring_terms_of(eta, self._g_coeffs))
+        nu = np.asarray(nu, dtype=float).tolist()
+        g = restoring_terms_of(eta, self._g_coeffs)
         last = self._last
         if last is not None and not t > last[0]:
             return []                                   # a repeat or an older stamp: ignore
         self._last = (t, nu, g)
+        m = self.m
         if last is None or t - last[0] > MAX_GAP_S:
             # the first odometry, or after a gap (lost messages, a pause): start a new window
             self._window_start = (t, nu)
-            self._acc_lhs = np.zeros(6)
-            self._acc_f = np.zeros(self.m)
-            self._acc_g = np.zeros(6)
+            self._acc_lhs = [0.0] * 6
+            self._acc_f = [0.0] * m
+            self._acc_g = [0.0] * 6
             return []
         dt = t - last[0]
         # the thruster lag f_dot = (sat(u) - f) / T over the step, exactly, and its mean force
-        f_ss = np.minimum(np.maximum(self.u, self._lo), self._hi)
+        f_ss = [min(max(u, lo), hi) for u, lo, hi in zip(self._u, self._lo_l, self._hi_l)]
         if self._tc > 0.0:
             a = math.exp(-dt / self._tc)
-            f_gap = self.f_hat - f_ss
-            self.f_hat = f_ss + f_gap * a
-            f_mean = f_ss + f_gap * (self._tc / dt) * (1.0 - a)
+            mean_gain, b = self._tc / dt, 1.0 - a
+            f_gap = [f - fs for f, fs in zip(self._f_hat, f_ss)]
+            self._f_hat = [fs + fg * a for fs, fg in zip(f_ss, f_gap)]
+            f_mean = [fs + fg * mean_gain * b for fs, fg in zip(f_ss, f_gap)]
         else:
-            self.f_hat = f_mean = f_ss
+            self._f_hat = f_mean = f_ss
         # (4.9b) integrated over the step (trapezoid for D nu + g):
         # M (nu_1 - nu_0) = int (T f + b - D nu - g) dt
-        g_sum = g + last[2]
-        self._acc_lhs += dt * (self._D.dot(0.5 * (nu + last[1])) + 0.5 * g_sum
-                               - self._T.dot(f_mean))
-        self._acc_f += dt * f_mean
-        self._acc_g += (dt * 0.5) * g_sum
+        g_sum = [a + b for a, b in zip(g, last[2])]
+        nu_mid = [0.5 * (a + b) for a, b in zip(nu, last[1])]
+        Tf = self._T.dot(np.array(f_mean)).tolist()
+        half_dt = dt * 0.5
+        self._acc_lhs = [acc + dt * (sum(d * nu_mid[k] for k, d in row) + 0.5 * gs - tf)
+                         for acc, row, gs, tf in zip(self._acc_lhs, self._D_rows, g_sum, Tf)]
+        self._acc_f = [acc + dt * f for acc, f in zip(self._acc_f, f_mean)]
+        self._acc_g = [acc + half_dt * gs for acc, gs in zip(self._acc_g, g_sum)]
         t0, nu0 = self._window_start
         span = t - t0
         if span < self.params.window_s - 1e-9:
             return []
-        r = (self._M.dot(nu - nu0) + self._acc_lhs) / span       # mean residual wrench
-        phi = self._acc_f / span                                  # mean modelled forces
-        g_mean = self._acc_g / span
-        self._acc_lhs = np.zeros(6)
-        self._acc_f = np.zeros(self.m)
-        self._acc_g = np.zeros(6)
+        dnu = np.array([a - b for a, b in zip(nu, nu0)])
+        r = (self._M.dot(dnu) + self._acc_lhs) / span            # mean residual wrench
+        phi = np.array(self._acc_f) / span                        # mean modelled forces
+        g_mean = np.array(self._acc_g) / span
+        self._acc_lhs = [0.0] * 6
+        self._acc_f = [0.0] * m
+        self._acc_g = [0.0] * 6
         self._window_start = (t, nu)
         self._test(r, phi, g_mean, span)
         return self._decide(t)
