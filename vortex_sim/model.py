@@ -159,7 +159,11 @@ def settled_dynamics(t: float, x: np.ndarray, f_ss: np.ndarray, params: PlantPar
 
     The integrator holds u over a step, so the saturation is applied once per step, not per stage.
     """
-    state = x.tolist()
+    return _x_dot(t, x.tolist(), f_ss.tolist(), params)
+
+
+def _x_dot(t: float, state: list[float], f_ss: list[float], params: PlantParams) -> np.ndarray:
+    """:func:`settled_dynamics` of the state and settled forces as lists of floats."""
     nu = state[6:12]
     phi, theta, psi = state[3:6]
     cf, sf = math.cos(phi), math.sin(phi)
@@ -170,7 +174,7 @@ def settled_dynamics(t: float, x: np.ndarray, f_ss: np.ndarray, params: PlantPar
     # M nu_dot + D nu + g(eta) = T f + b and the lag f_dot = (f_ss - f) / T_thr are linear in
     # them and the state: one product with the precomputed K_lin.
     slow = math.sin(params.bias_omega * t)
-    return params.K_lin @ np.array(eta_dot + state[12:] + nu + g + f_ss.tolist() + [1.0, slow])
+    return params.K_lin.dot(np.array(eta_dot + state[12:] + nu + g + f_ss + [1.0, slow]))
 
 
 def rk4_step(f: Callable[[float, np.ndarray, np.ndarray, PlantParams], np.ndarray], t: float,
@@ -180,6 +184,20 @@ def rk4_step(f: Callable[[float, np.ndarray, np.ndarray, PlantParams], np.ndarra
     k2 = f(t + 0.5 * dt, x + 0.5 * dt * k1, u, params)
     k3 = f(t + 0.5 * dt, x + 0.5 * dt * k2, u, params)
     k4 = f(t + dt, x + dt * k3, u, params)
+    return x + (dt / 6.0) * (k1 + k4 + 2.0 * (k2 + k3))
+
+
+def _rk4_settled(t: float, x: np.ndarray, f_ss: np.ndarray, dt: float,
+                 params: PlantParams) -> np.ndarray:
+    """:func:`rk4_step` of :func:`settled_dynamics`, the same operations in the same order, with
+    the stages' states as lists of floats (a 20-vector costs numpy more per call than its
+    arithmetic)."""
+    state, f = x.tolist(), f_ss.tolist()
+    half = 0.5 * dt
+    k1 = _x_dot(t, state, f, params)
+    k2 = _x_dot(t + half, [a + half * b for a, b in zip(state, k1.tolist())], f, params)
+    k3 = _x_dot(t + half, [a + half * b for a, b in zip(state, k2.tolist())], f, params)
+    k4 = _x_dot(t + dt, [a + dt * b for a, b in zip(state, k3.tolist())], f, params)
     return x + (dt / 6.0) * (k1 + k4 + 2.0 * (k2 + k3))
 
 
@@ -260,7 +278,7 @@ class VehicleModel:
         f_ss = commanded_force(u, self.params)
         if self._faulty:
             f_ss = self._faulted(f_ss)
-        x = rk4_step(settled_dynamics, self.t, self.x, f_ss, dt, self.params)
+        x = _rk4_settled(self.t, self.x, f_ss, dt, self.params)
         if self.params.time_constant <= 0.0:
             x[12:] = f_ss
         self.x = x
