@@ -220,26 +220,41 @@ class FailureDetector:
             self._acc_g = [0.0] * 6
             return []
         dt = t - last[0]
-        # the thruster lag f_dot = (sat(u) - f) / T over the step, exactly, and its mean force
-        f_ss = [min(max(u, lo), hi) for u, lo, hi in zip(self._u, self._lo_l, self._hi_l)]
+        # the thruster lag f_dot = (sat(u) - f) / T over the step, exactly, and its mean force;
+        # one pass over the thrusters, one over the DOFs (each numpy call on an 8-vector costs
+        # as much as a thruster's whole arithmetic)
+        f_hat, f_mean, acc_f = [], [], []
         if self._tc > 0.0:
             a = math.exp(-dt / self._tc)
             mean_gain, b = self._tc / dt, 1.0 - a
-            f_gap = [f - fs for f, fs in zip(self._f_hat, f_ss)]
-            self._f_hat = [fs + fg * a for fs, fg in zip(f_ss, f_gap)]
-            f_mean = [fs + fg * mean_gain * b for fs, fg in zip(f_ss, f_gap)]
+            for u, lo, hi, f, acc in zip(self._u, self._lo_l, self._hi_l, self._f_hat, self._acc_f):
+                fs = min(max(u, lo), hi)
+                fg = f - fs
+                fm = fs + fg * mean_gain * b
+                f_hat.append(fs + fg * a)
+                f_mean.append(fm)
+                acc_f.append(acc + dt * fm)
         else:
-            self._f_hat = f_mean = f_ss
+            for u, lo, hi, acc in zip(self._u, self._lo_l, self._hi_l, self._acc_f):
+                fs = min(max(u, lo), hi)
+                f_hat.append(fs)
+                f_mean.append(fs)
+                acc_f.append(acc + dt * fs)
+        self._f_hat, self._acc_f = f_hat, acc_f
         # (4.9b) integrated over the step (trapezoid for D nu + g):
         # M (nu_1 - nu_0) = int (T f + b - D nu - g) dt
-        g_sum = [a + b for a, b in zip(g, last[2])]
         nu_mid = [0.5 * (a + b) for a, b in zip(nu, last[1])]
-        Tf = self._T.dot(np.array(f_mean)).tolist()
         half_dt = dt * 0.5
-        self._acc_lhs = [acc + dt * (sum(d * nu_mid[k] for k, d in row) + 0.5 * gs - tf)
-                         for acc, row, gs, tf in zip(self._acc_lhs, self._D_rows, g_sum, Tf)]
-        self._acc_f = [acc + dt * f for acc, f in zip(self._acc_f, f_mean)]
-        self._acc_g = [acc + half_dt * gs for acc, gs in zip(self._acc_g, g_sum)]
+        acc_lhs, acc_g = [], []
+        for acc, acc_gi, row, gi, gl, tf in zip(self._acc_lhs, self._acc_g, self._D_rows, g,
+                                               last[2], self._T.dot(np.array(f_mean)).tolist()):
+            gs = gi + gl
+            dnu = 0.0
+            for k, d in row:
+                dnu += d * nu_mid[k]
+            acc_lhs.append(acc + dt * (dnu + 0.5 * gs - tf))
+            acc_g.append(acc_gi + half_dt * gs)
+        self._acc_lhs, self._acc_g = acc_lhs, acc_g
         t0, nu0 = self._window_start
         span = t - t0
         if span < self.params.window_s - 1e-9:
