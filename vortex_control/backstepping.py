@@ -246,4 +246,7 @@ class BacksteppingController:
     def integrate(self, out: ControlOutput, dt: float) -> None:
         """xi <- xi + dt z2 (6.21), held within +-xi_max (anti-windup)."""
         if self.gains.has_integral:
-            self.xi = np.clip(self.xi + dt * out.xi_dot, -self.gains.xi_max, self.gains.xi_max)
+            # (on floats: np.clip costs more than the three clamps)
+            self.xi = np.array([min(max(x + dt * z, -b), b) for x, z, b in
+                                zip(self.xi.tolist(), out.xi_dot.tolist(),
+                                    self.gains.xi_max.tolist())])

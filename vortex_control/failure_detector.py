@@ -40,7 +40,7 @@ try:                                    # np.einsum without its Python wrapper (
 except ImportError:                     # numpy < 2
     _einsum = np.einsum
 
-from vortex_common.model import restoring_coefficients, restoring_terms_of
+from vortex_common.model import restoring_coefficients, restoring_terms
 
 from .vehicle import VehicleParams
 
@@ -204,9 +204,10 @@ class FailureDetector:
 
     def update(self, t: float, eta: np.ndarray, nu: np.ndarray) -> list[int]:
         """Take the odometry of time ``t`` [s]; returns the thrusters newly found failed."""
-        eta = np.asarray(eta, dtype=float)
+        phi, theta = np.asarray(eta, dtype=float)[3:5].tolist()
         nu = np.asarray(nu, dtype=float).tolist()
-        g = restoring_terms_of(eta, self._g_coeffs)
+        g = restoring_terms(math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta),
+                            self._g_coeffs)
         last = self._last
         if last is not None and not t > last[0]:
             return []                                   # a repeat or an older stamp: ignore
