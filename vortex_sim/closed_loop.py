@@ -143,12 +143,14 @@ def run_closed_loop(scenario: Scenario, vehicle: VehicleParams | None = None, *,
     cycle = ControlCycle.from_params(params["controller"], vehicle,
                                      allocator if saturate else None)
     n_max = int(math.ceil(scenario.duration / dt)) + 1
-    X = np.zeros((n_max, plant.n_states))                 # plant state [eta, nu, f]
-    rec = {k: np.zeros((n_max, w)) for k, w in (("eta_d", 3), ("eta_d_s", 3), ("tau", 6),
-                                                  ("f_cmd", m), ("z1", 3), ("z2", 3), ("xi", 3))}
-    rec1 = {k: np.zeros(n_max) for k in ("s", "u_d", "z_d")}
-    saturated = np.zeros(n_max, dtype=bool)
-    health = np.ones((n_max, m))                          # the factors the allocator used
+    # each step's values appended to lists, stacked after the run (a row written into a
+    # preallocated array costs more than the list append, and the recorded arrays are new
+    # ones each step: none of them is changed afterwards)
+    X: list[np.ndarray] = []                              # plant state [eta, nu, f]
+    rec: dict[str, list] = {k: [] for k in ("eta_d", "eta_d_s", "tau", "f_cmd", "z1", "z2",
+                                            "xi", "s", "u_d", "z_d", "saturated", "health")}
+    (rec_eta_d, rec_eta_d_s, rec_tau, rec_f_cmd, rec_z1, rec_z2, rec_xi, rec_s, rec_u_d,
+     rec_z_d, rec_saturated, rec_health) = rec.values()
     t_finish = None
     sub_dt = dt / tn.substeps
     next_report = 10.0
@@ -168,19 +170,19 @@ def run_closed_loop(scenario: Scenario, vehicle: VehicleParams | None = None, *,
         c = cycle.step(x[:6], x[6:12], g.ref, g.z_d)
         out, tau, zd = c.control, c.tau, c.zd
         alloc = allocate(tau)
-        health[k] = allocator.health
-        X[k] = x
-        rec["eta_d"][k] = g.ref.eta_d
-        rec["eta_d_s"][k] = g.ref.eta_d_s
-        rec["tau"][k] = tau
-        rec["f_cmd"][k] = alloc.f
-        rec["z1"][k] = out.z1
-        rec["z2"][k] = out.z2
-        rec["xi"][k] = cycle.xi
-        rec1["s"][k] = g.s
-        rec1["u_d"][k] = g.u_d
-        rec1["z_d"][k] = zd[0]
-        saturated[k] = alloc.saturated
+        rec_health.append(allocator.health)                # (the factors the allocator used)
+        X.append(x)
+        rec_eta_d.append(g.ref.eta_d)
+        rec_eta_d_s.append(g.ref.eta_d_s)
+        rec_tau.append(tau)
+        rec_f_cmd.append(alloc.f)
+        rec_z1.append(out.z1)
+        rec_z2.append(out.z2)
+        rec_xi.append(cycle.xi)
+        rec_s.append(g.s)
+        rec_u_d.append(g.u_d)
+        rec_z_d.append(zd[0])
+        rec_saturated.append(alloc.saturated)
         if g.finished and t_finish is None:
             t_finish = t
         if t_finish is not None and t >= t_finish + scenario.settle:
@@ -194,17 +196,18 @@ def run_closed_loop(scenario: Scenario, vehicle: VehicleParams | None = None, *,
             next_report += 10.0
     n = k + 1
     feed.complete()                  # the metrics look at the whole path
-    data = {key: v[:n].copy() for key, v in rec.items()}
-    data.update({key: v[:n].copy() for key, v in rec1.items()})
-    data.update(t=dt * np.arange(n), eta=X[:n, :6].copy(), nu=X[:n, 6:12].copy(), f=X[:n, 12:].copy())
+    data = {key: np.array(v, dtype=float) for key, v in rec.items()}
+    saturated, health = data.pop("saturated").astype(bool), data.pop("health")
+    Xa = np.array(X)
+    data.update(t=dt * np.arange(n), eta=Xa[:, :6].copy(), nu=Xa[:, 6:12].copy(), f=Xa[:, 12:].copy())
     data["tau_achieved"] = data["f_cmd"] @ vehicle.thrusters.T.T
     tangent = data.pop("eta_d_s")[:, :2]
     along, cross = path_frame_errors(data["eta_d"][:, :2], tangent, data["eta"][:, :2])
     heading_error = wrap_to_pi(data["eta"][:, 5] - data["eta_d"][:, 2])
     data["V2"] = lyapunov_V2(data.pop("z1"), data.pop("z2"), data.pop("xi"), M3, tn.gains.Ki)
-    result = ClosedLoopResult(saturated=saturated[:n].copy(), along=along, cross=cross,
+    result = ClosedLoopResult(saturated=saturated, along=along, cross=cross,
                               heading_error=heading_error, t_finish=t_finish, path=path,
-                              scenario=scenario, health=health[:n].copy(), detected=detected,
+                              scenario=scenario, health=health, detected=detected,
                               **data)
     result.metrics = summarize(result, vehicle.thrusters)
     return result
