@@ -156,7 +156,7 @@ def control_law(eta: np.ndarray, nu: np.ndarray, xi: np.ndarray, ref: PathRefere
     a dozen numpy calls on 3-vectors cost more than the arithmetic. Each line keeps the name
     and equation of the matrix form in its comment.
     """
-    psi = float(eta[2])
+    x, y, psi = eta.tolist()
     u, v, r = nu.tolist()
     c, s = math.cos(psi), math.sin(psi)
     xd, yd, psid = ref.eta_d.tolist()
@@ -164,7 +164,7 @@ def control_law(eta: np.ndarray, nu: np.ndarray, xi: np.ndarray, ref: PathRefere
     xss, yss, psiss = ref.eta_d_s2.tolist()
     v_s, v_s_s, v_s_t, s_dot = ref.v_s, ref.v_s_s, ref.v_s_t, ref.s_dot
     k1, k2, k3 = gains.k1_tilde          # diag(K1 + kappa I)
-    ex, ey = float(eta[0]) - xd, float(eta[1]) - yd
+    ex, ey = x - xd, y - yd
     # (6.15) z1 = R^T (eta - eta_d), heading error wrapped onto the circle
     z1x, z1y, z1p = c * ex + s * ey, -s * ex + c * ey, wrap_to_pi(psi - psid)
     # R^T eta_d^s and R^T eta_d^{s^2}

@@ -128,7 +128,8 @@ class ControlCycle:
         z_dot = -math.sin(theta) * u + math.cos(theta) * (math.sin(phi) * v + math.cos(phi) * w)
         tau_z, zd = self.depth.step(z_cmd, z, z_dot)
         tau_k, tau_m = level_hold(phi, theta, p, q, self.level)
-        tau = self.lead.step(np.array([out.tau[0], out.tau[1], tau_z, tau_k, tau_m, out.tau[2]]))
+        tau_x, tau_y, tau_n = out.tau.tolist()
+        tau = self.lead.step(np.array([tau_x, tau_y, tau_z, tau_k, tau_m, tau_n]))
         return CycleOutput(tau=tau, control=out, zd=zd)
 
     def integrate(self, out: CycleOutput, dt: float) -> None:
