@@ -424,6 +424,10 @@ class StepwisePath:
         self._taylor: list[list[np.ndarray]] = []        # (13,) Taylor coeffs of |p'|^2 per edge
         self._cheb: list[list[tuple | None]] = []        # per interval: (width, Chebyshev coeffs)
         self._seg_len0 = [0.0]                           # arc length at each waypoint
+        # the last length_at_segment (i, theta, length): the guidance asks for the same point
+        # twice a step (how much path is left, the speed profile), and a built segment never
+        # changes
+        self._last_length: tuple[int, float, float] = (-1, 0.0, 0.0)
         self._psi_end: float | None = None               # unwrapped heading at the path's end
         self._last_T1: np.ndarray | None = None          # unit chord of the last segment
 
@@ -719,6 +723,9 @@ class StepwisePath:
     def length_at_segment(self, i: int, theta: float) -> float:
         """Arc length [m] from the path start to p_{d,i}(theta)."""
         i, theta = self._segment(i, theta)
+        last = self._last_length
+        if last[0] == i and last[1] == theta:
+            return last[2]
         j = bisect.bisect_right(self._edges[i], theta) - 1
         j = j if j >= 0 else 0
         h = theta - self._edges[i][j]
@@ -735,7 +742,9 @@ class StepwisePath:
             partial = coef[0] + 0.5 * x2 * b1 - b2
         else:
             partial = float(_partial_lengths(np.array([h]), self._taylor[i][j])[0])
-        return self._seg_len0[i] + self._cum_in[i][j] + partial
+        length = self._seg_len0[i] + self._cum_in[i][j] + partial
+        self._last_length = (i, theta, length)
+        return length
 
     def length_at(self, s: float) -> float:
         """Arc length [m] from the path start to p_d(s), s clamped to [0, n]."""
