@@ -1,6 +1,7 @@
 """Side by side: the in-process loops of two checkouts of this repository, in interleaved rounds.
 
 Run:  .venv/bin/python bench/bench_compare.py TREE [TREE ...] [--rounds N] [--mission]
+      .venv/bin/python bench/bench_compare.py TREE [TREE ...] --core [--rounds N] [--calls N]
 
 Each TREE is a directory holding a checkout (for instance ``git worktree add --detach
 /tmp/loop-old 0287adc``); the first is the reference, and this checkout is added last unless
@@ -10,7 +11,10 @@ the median of the control cycle of ``bench_core.py`` as that tree defines it, an
 tree has one, the real-time factor of the in-process mission loop on ``mission_heads``. On a
 shared machine the absolute numbers move from minute to minute; the ratio within a round is
 what compares, and the CPU time of the child (``process_time``, printed beside the wall time)
-moves less with the load than the wall time does. Prints numbers; asserts nothing.
+moves less with the load than the wall time does. ``--core`` instead runs each tree's own
+``bench/bench_core.py`` once per round (same interleaving) and prints its rows side by side:
+the median over the rounds of each row's median, and of the closed loops' real-time factors.
+Prints numbers; asserts nothing.
 """
 from __future__ import annotations
 
@@ -112,6 +116,48 @@ def measure(tree: Path, runs: int, calls: int, mission: bool) -> dict:
     return json.loads(p.stdout.strip().splitlines()[-1])
 
 
+def core_rows(tree: Path, calls: int) -> dict[str, float]:
+    """The medians [us] of the rows of ``tree``'s bench_core.py, and its closed loops' real-time
+    factors (rows ``closed loop NAME [x]``)."""
+    env = dict(os.environ, PYTHONPATH=str(tree))
+    p = subprocess.run([sys.executable, str(tree / "bench" / "bench_core.py"), "--calls", str(calls)],
+                       cwd=tree, env=env, capture_output=True, text=True)
+    if p.returncode != 0:
+        raise SystemExit(f"{tree}: bench_core.py failed:\n{p.stderr}")
+    rows: dict[str, float] = {}
+    for line in p.stdout.splitlines():
+        if line.startswith("closed loop ") and "real time" in line:
+            name, rest = line.split(":", 1)
+            rows[f"{name} [x real time]"] = float(rest.split("=")[1].split("x")[0])
+        elif len(line) > 52 and not line.startswith("per call"):
+            try:
+                rows[line[:42].strip()] = float(line[42:52])
+            except ValueError:
+                pass
+    return rows
+
+
+def compare_cores(trees: list[Path], names: list[str], rounds: int, calls: int) -> None:
+    """bench_core.py of each tree, interleaved rounds, the rows side by side."""
+    res: dict[str, list[dict[str, float]]] = {k: [] for k in names}
+    for i in range(rounds):
+        for k in (names if i % 2 == 0 else names[::-1]):
+            res[k].append(core_rows(trees[names.index(k)], calls))
+        print(f"round {i + 1} done", flush=True)
+    order: list[str] = []
+    for k in names:
+        for r in res[k]:
+            order += [name for name in r if name not in order]
+    width = max(len(n) for n in order)
+    print(f"{'median over the rounds [us]':<{width}}" + "".join(f"{k:>10}" for k in names))
+    for name in order:
+        cells = []
+        for k in names:
+            v = [r[name] for r in res[k] if name in r]
+            cells.append(f"{np.median(v):>10.1f}" if v else f"{'-':>10}")
+        print(f"{name:<{width}}" + "".join(cells))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("trees", type=Path, nargs="+",
@@ -121,6 +167,8 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=3, help="closed-loop runs per child (best counts)")
     ap.add_argument("--calls", type=int, default=3000, help="control cycles per child")
     ap.add_argument("--mission", action="store_true", help="also the mission loop (mission_heads)")
+    ap.add_argument("--core", action="store_true",
+                    help="each tree's bench_core.py instead, its rows side by side")
     args = ap.parse_args()
     here = Path(__file__).resolve().parents[1]
     trees = [t.resolve() for t in args.trees]
@@ -129,6 +177,9 @@ def main() -> None:
     names = [chr(ord("A") + i) for i in range(len(trees))]
     for k, v in zip(names, trees):
         print(f"{k}: {v}")
+    if args.core:
+        compare_cores(trees, names, args.rounds, args.calls)
+        return
     res: dict[str, list[dict]] = {k: [] for k in names}
     for i in range(args.rounds):
         order = names if i % 2 == 0 else names[::-1]
