@@ -40,7 +40,7 @@ try:                                    # np.einsum without its Python wrapper (
 except ImportError:                     # numpy < 2
     _einsum = np.einsum
 
-from vortex_common.model import restoring_coefficients, restoring_terms_of
+from vortex_common.model import restoring_coefficients, restoring_terms
 
 from .vehicle import VehicleParams
 
@@ -150,13 +150,18 @@ class FailureDetector:
         self._XL = np.hstack([np.eye(6), np.zeros((6, 1))])
         self._X = np.stack([np.zeros((m, 6)), self._T.T], axis=2)
         self._w: dict[float, np.ndarray] = {}           # residual weights by window span
+        # the step's arithmetic runs on Python floats (numpy's cost per call on 6- and
+        # 8-vectors is most of a step): D's nonzeros row by row, the bounds as lists
+        self._D_rows = [[(k, d) for k, d in enumerate(row) if d != 0.0]
+                        for row in self._D.tolist()]
+        self._lo_l, self._hi_l = self._lo.tolist(), self._hi.tolist()
         self.reset()
 
     def reset(self) -> None:
         """Forget everything (fits, failures)."""
         m = self.m
-        self.f_hat = np.zeros(m)                        # modelled actual forces [N]
-        self.u = np.zeros(m)                            # command being applied
+        self._f_hat = [0.0] * m                         # modelled actual forces [N]
+        self._u = [0.0] * m                             # command being applied
         self.usable = np.ones(m)                        # health the command was made with
         self.failed: list[int] = []
         self._AL = np.zeros((7, 7))                     # long memory: sum X_L' W X_L, X_L = [I, T phi - g]
@@ -175,61 +180,93 @@ class FailureDetector:
         self._pending: tuple[int, float] | None = None  # (j, since) while confirming
         self._last: tuple[float, np.ndarray, np.ndarray] | None = None
         self._window_start: tuple[float, np.ndarray] | None = None
-        self._acc_lhs = np.zeros(6)
-        self._acc_f = np.zeros(m)
-        self._acc_g = np.zeros(6)
+        self._acc_lhs = [0.0] * 6
+        self._acc_f = [0.0] * m
+        self._acc_g = [0.0] * 6
+
+    @property
+    def f_hat(self) -> np.ndarray:
+        """(m,) the modelled actual forces [N] (the commands through the lag)."""
+        return np.array(self._f_hat)
+
+    @property
+    def u(self) -> np.ndarray:
+        """(m,) the command being applied [N]."""
+        return np.array(self._u)
 
     # ------------------------------------------------------------------ inputs
     def command(self, f: np.ndarray, health: np.ndarray | None = None) -> None:
         """The forces [N] just commanded (held until the next command), and the health factors
         the allocator used for them (a thruster known to have failed is not judged)."""
-        self.u = np.asarray(f, dtype=float).copy()
+        self._u = np.asarray(f, dtype=float).tolist()
         if health is not None:
             self.usable = np.asarray(health, dtype=float).copy()
 
     def update(self, t: float, eta: np.ndarray, nu: np.ndarray) -> list[int]:
         """Take the odometry of time ``t`` [s]; returns the thrusters newly found failed."""
-        eta = np.asarray(eta, dtype=float)
-        nu = np.asarray(nu, dtype=float)
-        g = np.array(restoring_terms_of(eta, self._g_coeffs))
+        phi, theta = np.asarray(eta, dtype=float)[3:5].tolist()
+        nu = np.asarray(nu, dtype=float).tolist()
+        g = restoring_terms(math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta),
+                            self._g_coeffs)
         last = self._last
         if last is not None and not t > last[0]:
             return []                                   # a repeat or an older stamp: ignore
         self._last = (t, nu, g)
+        m = self.m
         if last is None or t - last[0] > MAX_GAP_S:
             # the first odometry, or after a gap (lost messages, a pause): start a new window
             self._window_start = (t, nu)
-            self._acc_lhs = np.zeros(6)
-            self._acc_f = np.zeros(self.m)
-            self._acc_g = np.zeros(6)
+            self._acc_lhs = [0.0] * 6
+            self._acc_f = [0.0] * m
+            self._acc_g = [0.0] * 6
             return []
         dt = t - last[0]
-        # the thruster lag f_dot = (sat(u) - f) / T over the step, exactly, and its mean force
-        f_ss = np.minimum(np.maximum(self.u, self._lo), self._hi)
+        # the thruster lag f_dot = (sat(u) - f) / T over the step, exactly, and its mean force;
+        # one pass over the thrusters, one over the DOFs (each numpy call on an 8-vector costs
+        # as much as a thruster's whole arithmetic)
+        f_hat, f_mean, acc_f = [], [], []
         if self._tc > 0.0:
             a = math.exp(-dt / self._tc)
-            f_gap = self.f_hat - f_ss
-            self.f_hat = f_ss + f_gap * a
-            f_mean = f_ss + f_gap * (self._tc / dt) * (1.0 - a)
+            mean_gain, b = self._tc / dt, 1.0 - a
+            for u, lo, hi, f, acc in zip(self._u, self._lo_l, self._hi_l, self._f_hat, self._acc_f):
+                fs = min(max(u, lo), hi)
+                fg = f - fs
+                fm = fs + fg * mean_gain * b
+                f_hat.append(fs + fg * a)
+                f_mean.append(fm)
+                acc_f.append(acc + dt * fm)
         else:
-            self.f_hat = f_mean = f_ss
+            for u, lo, hi, acc in zip(self._u, self._lo_l, self._hi_l, self._acc_f):
+                fs = min(max(u, lo), hi)
+                f_hat.append(fs)
+                f_mean.append(fs)
+                acc_f.append(acc + dt * fs)
+        self._f_hat, self._acc_f = f_hat, acc_f
         # (4.9b) integrated over the step (trapezoid for D nu + g):
         # M (nu_1 - nu_0) = int (T f + b - D nu - g) dt
-        g_sum = g + last[2]
-        self._acc_lhs += dt * (self._D.dot(0.5 * (nu + last[1])) + 0.5 * g_sum
-                               - self._T.dot(f_mean))
-        self._acc_f += dt * f_mean
-        self._acc_g += (dt * 0.5) * g_sum
+        nu_mid = [0.5 * (a + b) for a, b in zip(nu, last[1])]
+        half_dt = dt * 0.5
+        acc_lhs, acc_g = [], []
+        for acc, acc_gi, row, gi, gl, tf in zip(self._acc_lhs, self._acc_g, self._D_rows, g,
+                                               last[2], self._T.dot(np.array(f_mean)).tolist()):
+            gs = gi + gl
+            dnu = 0.0
+            for k, d in row:
+                dnu += d * nu_mid[k]
+            acc_lhs.append(acc + dt * (dnu + 0.5 * gs - tf))
+            acc_g.append(acc_gi + half_dt * gs)
+        self._acc_lhs, self._acc_g = acc_lhs, acc_g
         t0, nu0 = self._window_start
         span = t - t0
         if span < self.params.window_s - 1e-9:
             return []
-        r = (self._M.dot(nu - nu0) + self._acc_lhs) / span       # mean residual wrench
-        phi = self._acc_f / span                                  # mean modelled forces
-        g_mean = self._acc_g / span
-        self._acc_lhs = np.zeros(6)
-        self._acc_f = np.zeros(self.m)
-        self._acc_g = np.zeros(6)
+        dnu = np.array([a - b for a, b in zip(nu, nu0)])
+        r = (self._M.dot(dnu) + self._acc_lhs) / span            # mean residual wrench
+        phi = np.array(self._acc_f) / span                        # mean modelled forces
+        g_mean = np.array(self._acc_g) / span
+        self._acc_lhs = [0.0] * 6
+        self._acc_f = [0.0] * m
+        self._acc_g = [0.0] * 6
         self._window_start = (t, nu)
         self._test(r, phi, g_mean, span)
         return self._decide(t)
