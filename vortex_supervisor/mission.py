@@ -149,6 +149,11 @@ EVADE_M = 1.0
 EVADE_HORIZON_S = 4.0
 EVADE_STEP_M = 1.6
 EVADE_CLEAR_S = 2.0
+#: A vehicle on its way whose course, carried on straight at its velocity, passes a seen
+#: obstacle's (carried on at the obstacle's) closer than COURSE_M (centre to centre: the hull,
+#: an obstacle and half a metre) within COURSE_HORIZON_S stops for it [m], [s].
+COURSE_M = 1.3
+COURSE_HORIZON_S = 8.0
 #: Giving way at an obstacle's lane (:mod:`.lanes`): the vehicle stops when its way enters the
 #: band of a lane it may not cross yet within STOP_AHEAD_M, turns the camera to the point
 #: LOOK_AHEAD_M along the lane on each side in turn and looks for LOOK_DWELL_S once it faces
@@ -292,6 +297,9 @@ class MissionManager:
         self._frames: dict[str, list[np.ndarray]] = {}
         self._evade: list[float] | None = None      # the evasion's DP setpoint [x, y, psi, z]
         self._evade_clear_t: float | None = None
+        #: the velocity the vehicle had when it stopped for an obstacle on its course (2,)
+        #: [m/s] (None: not stopped for one)
+        self._stopped_v: np.ndarray | None = None
         self._after_evasion = False
         self.lanes = Lanes(OBJECT_RADIUS_M[OBSTACLE])
         self._yield: dict[str, Any] | None = None    # giving way at a lane (STOP_AHEAD_M)
@@ -1503,33 +1511,72 @@ class MissionManager:
                 self._fire("surfaced")
 
     # ------------------------------------------------------------------ collision avoidance
-    def _threat(self) -> tuple[float, Any] | None:
+    def _threat(self, v_veh: np.ndarray | None = None, horizon_s: float = EVADE_HORIZON_S,
+                within_m: float = EVADE_M) -> tuple[float, Any] | None:
         """(closest distance [m], track) of the confirmed obstacle whose course passes the
-        vehicle nearest within the horizon, if nearer than EVADE_M; else None."""
+        vehicle nearest within ``horizon_s``, if nearer than ``within_m``; else None. The
+        vehicle goes on at ``v_veh`` (2,) [m/s] in odom (None: it holds still, or is stopping);
+        obstacles seen within the last 3 s, carried on at their velocity (the closest point
+        of approach of the two straight courses); an obstacle that stands still is not on a
+        course (the paths keep clear of it)."""
         best = None
-        v_veh = np.zeros(2)           # it holds still (or is stopping): that is the premise
+        v_veh = np.zeros(2) if v_veh is None else np.asarray(v_veh, dtype=float)
+        moving = bool(np.any(v_veh))
         for tr in self.map.confirmed(OBSTACLE):
             if self._t - tr.last_t > 3.0:
                 continue                          # not seen lately: the risk manager's memory
+            if moving and self.map.still(tr):
+                continue
             r = tr.at(self._t) - self._xy
             w = tr.velocity - v_veh
             ww = float(w @ w)
-            tau = 0.0 if ww < 1e-9 else min(max(-float(r @ w) / ww, 0.0), EVADE_HORIZON_S)
+            tau = 0.0 if ww < 1e-9 else min(max(-float(r @ w) / ww, 0.0), horizon_s)
             d = float(np.hypot(*(r + w * tau)))
-            if d < EVADE_M and (best is None or d < best[0]):
+            if d < within_m and (best is None or d < best[0]):
                 best = (d, tr)
         return best
 
+    def _velocity(self) -> np.ndarray:
+        """(2,) the vehicle's velocity over ground in odom [m/s] (R(psi) of the body's u, v)."""
+        c, s = math.cos(self._eta[5]), math.sin(self._eta[5])
+        u, v = float(self._nu[0]), float(self._nu[1])
+        return np.array([c * u - s * v, s * u + c * v])
+
     def _update_evasion(self, risk: bool) -> None:
         """Start, keep or end an evasion (see EVADE_M): a last resort of a vehicle that holds
-        still (risk handling, DP) while an obstacle comes at it; a vehicle on its way stops for
-        obstacles ahead as the thesis says (the risk manager)."""
+        still (risk handling, DP) while an obstacle comes at it. A vehicle on its way stops for
+        obstacles ahead as the thesis says (the risk manager), and, beyond it, for an obstacle
+        it has seen whose course meets its own within COURSE_HORIZON_S (closer than
+        COURSE_M, the two carried on straight: one crossing from the side, or in view at a
+        bearing the risk manager's +-20 deg does not cover): it stops there, in DP, and goes on
+        once neither its course nor a vehicle holding still there would meet the obstacle's
+        (the crossing obstacle has passed), EVADE_CLEAR_S later."""
         if not self.running or self.state.startswith(ABORTING):
             self._evade = None
+            self._stopped_v = None
             return
         holding = (risk or self.o.mode == DP or self._evade is not None
                    or self._yield is not None)
         threat = self._threat() if holding else None
+        if self._stopped_v is not None and threat is None:
+            threat = self._threat(self._stopped_v, COURSE_HORIZON_S, COURSE_M)
+            if threat is not None:
+                self._evade_clear_t = None
+                return                           # stopped for it: still on its course
+        elif threat is not None and self._stopped_v is not None:
+            self._stopped_v = None               # it comes at the vehicle stopped: out of its way
+            self._evade = None
+        if threat is None and not holding and self._speed > REST_SPEED:
+            v = self._velocity()
+            ahead = self._threat(v, COURSE_HORIZON_S, COURSE_M)
+            if ahead is not None:
+                z = self.o.depth if self.o.setpoint is None else self.o.setpoint[3]
+                self._stopped_v = v
+                self._evade_clear_t = None
+                self._evade = [float(self._xy[0]), float(self._xy[1]), float(self._eta[5]),
+                               float(z)]
+                self._log(f"obstacle on a collision course ahead ({ahead[0]:.2f} m): stopping")
+                return
         if threat is not None:
             self._evade_clear_t = None
             if self._evade is None:
@@ -1542,6 +1589,7 @@ class MissionManager:
                 self._evade_clear_t = self._t
             if self._t - self._evade_clear_t >= EVADE_CLEAR_S:
                 self._evade = None
+                self._stopped_v = None
                 self._after_evasion = True
                 self._log("obstacle's course clear: the mission goes on")
 
