@@ -400,7 +400,7 @@ class Lapping(Camera):
     """The course's camera, and a diver swimming laps across the first leg: on x = 2.5 between
     y = -2 and 2 at 0.3 m/s, at y = 1 going south at t = 0, seen in the same +-20 deg, 5 m."""
 
-    X, HALF, SPEED = 2.5, 2.0, 0.3
+    X, HALF, SPEED = 2.5, 4.0, 0.3
 
     def __init__(self):
         super().__init__()
@@ -928,3 +928,43 @@ def test_a_retried_scan_that_saw_nothing_looks_again_from_farther_on():
     track = np.array(v.track)
     # touched the left (west, -y) buoy: the hull's centre 0.34 m from its centre
     assert np.min(np.hypot(track[:, 0] - 9.2, track[:, 1] + 1.0)) < 0.34 + 0.1
+
+
+def test_a_vehicle_under_way_stops_for_a_seen_obstacle_whose_course_meets_its_own(mission):
+    """The vehicle at the origin going north (x) at 0.4 m/s; a diver seen at (2, -2) swimming
+    east (y) at 0.4 m/s. Carried on straight, both are at (2, 0) in 5 s: the closest point of
+    approach is 0 m within COURSE_HORIZON_S, so it stops (EVADE, held where it is). Held still
+    there, the diver passes 2 m ahead (at 4 s, EVADE_HORIZON_S: (2, -0.4)): no evasion. Once
+    the diver is past its course (at (2, 1.5)) it goes on, EVADE_CLEAR_S later."""
+    from vortex_supervisor.mission import COURSE_HORIZON_S, EVADE_CLEAR_S, MANEUVER
+    from vortex_supervisor.world_model import OBSTACLE, Track
+    mm = MissionManager(mission, start_delay_s=0.0)
+    mm.start()
+    mm.step(0.0, np.zeros(6), np.zeros(6), Perceived())
+    assert mm.running
+    diver = Track(id=9, cls=OBSTACLE, x=2.0, y=-2.0, z=1.5, c=0.0, s=0.0, p=0.0, first_t=0.0,
+                  last_t=10.0, t=10.0, vx=0.0, vy=0.4)
+    mm.map.confirmed = lambda cls: [diver] if cls == OBSTACLE else []
+    mm.map.still = lambda tr: False
+    mm._eta, mm._nu, mm._t = np.zeros(6), np.array([0.4, 0, 0, 0, 0, 0.0]), 10.0
+    mm.o.mode = MANEUVER
+    d, tr = mm._threat(mm._velocity(), COURSE_HORIZON_S, 1.3)
+    assert tr is diver and d == pytest.approx(0.0, abs=1e-9)
+    assert mm._threat() is None                      # held still, it passes 2 m ahead
+    mm._update_evasion(False)
+    assert mm._evade == pytest.approx([0.0, 0.0, 0.0, mm.o.depth])
+    assert mm.commands().mode == "EVADE"
+    # stopped: still on its course while the diver crosses
+    mm._nu = np.zeros(6)
+    for t in (11.0, 13.0, 14.0):
+        mm._t = diver.last_t = t
+        diver.x, diver.y = 2.0, -2.0 + 0.4 * (t - 10.0)
+        diver.t = t
+        mm._update_evasion(False)
+        assert mm._evade is not None and not mm._after_evasion
+    # past it (2, 1.5): clear, and EVADE_CLEAR_S later the mission goes on
+    for t in np.arange(18.75, 18.75 + EVADE_CLEAR_S + 0.15, 0.1):
+        mm._t = diver.last_t = diver.t = float(t)
+        diver.y = -2.0 + 0.4 * (float(t) - 10.0)
+        mm._update_evasion(False)
+    assert mm._evade is None and mm._after_evasion
