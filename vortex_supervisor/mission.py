@@ -170,7 +170,7 @@ YIELD_MAX_S = 90.0
 DASH_MARGIN_M = 0.3
 DASH_MAX_S = 30.0
 #: A vehicle slower than this [m/s] (or in DP) inside a lane band it may not cross now gets out
-#: of it (:meth:`MissionManager._leave_lane`), at most LEAVE_MAX times per lane.
+#: of it (:meth:`MissionManager._leave_lane`), at most LEAVE_MAX times per lane and task.
 LEAVE_BELOW_MPS = 0.1
 LEAVE_MAX = 3
 #: A lane whose ends were seen stands for a chain of circles this far apart to the paths
@@ -592,6 +592,8 @@ class MissionManager:
         o.replans = 0
         o.plan_gap = math.inf
         o.target_ids = []
+        for lane in self.lanes.lanes:
+            lane.left = 0                   # LEAVE_MAX counts per task
         if t.params.get("pinger"):
             hz = self.mission.pingers[t.params["pinger"]]
             if hz != o.pinger_hz or math.isnan(o.pinger_t0):
@@ -1740,7 +1742,7 @@ class MissionManager:
         in DP, facing along the lane where the obstacle was last seen; then the mission goes
         on as after an evasion (planned again from there, a path that enters the band stops
         short of it and looks). At most LEAVE_MAX times per lane (a task whose target is in
-        the band)."""
+        the band), counted afresh for each task."""
         if self.o.mode != DP and self._speed > LEAVE_BELOW_MPS:
             return
         for c in self.lanes.inside(self._xy, clearance):
