@@ -1769,8 +1769,8 @@ class MissionManager:
     def _lane_exit(self, c: Crossing, far: bool = False) -> np.ndarray | None:
         """(2,) the point DASH_MARGIN_M (and the tolerance) beyond the edge of the band of ``c`` straight across
         the lane's line from the vehicle, on its own side, else the other (``far``: the other
-        side only), whichever the straight move keeps clear of the objects known; None if
-        none does."""
+        side only), whichever the straight move keeps clear of the objects known and lies in
+        the operating area, the hull and the clearance from its edge; None if none does."""
         lane = c.lane
         n = np.array([-lane.direction[1], lane.direction[0]])
         off = float(lane.offset(self._xy))
@@ -1782,6 +1782,8 @@ class MissionManager:
         beyond = c.half_width + DASH_MARGIN_M + 2 * POSITION_TOLERANCE
         for side in ((-own,) if far else (own, -own)):
             goal = self._xy + n * (side * beyond - off)
+            if not self.map.in_area(goal, self.hull_radius_m + self.clearance_m):
+                continue                        # towards the basin's wall
             if not len(pts) or float(np.min(segment_distances(self._xy, goal, pts)
                                             - need)) >= 0.0:
                 return goal

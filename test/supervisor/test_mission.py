@@ -400,7 +400,7 @@ class Lapping(Camera):
     """The course's camera, and a diver swimming laps across the first leg: on x = 2.5 between
     y = -2 and 2 at 0.3 m/s, at y = 1 going south at t = 0, seen in the same +-20 deg, 5 m."""
 
-    X, HALF, SPEED = 2.5, 4.0, 0.3
+    X, HALF, SPEED = 2.5, 2.0, 0.3
 
     def __init__(self):
         super().__init__()
@@ -480,6 +480,25 @@ def test_a_vehicle_holding_in_the_band_of_a_lap_gets_out_to_the_nearer_edge(miss
     out = np.abs(track[:, 0] - 1.0) >= 1.26
     assert out[int(10.0 / DT):].all()                   # out of the band from 10 s on
     assert lane.left == 1
+
+
+def test_getting_out_of_a_band_does_not_go_towards_the_basin_wall(mission):
+    """The lane and the vehicle of the test above, with the basin's wall at x = -1: the nearer
+    edge's way out (x = -0.86) lies 0.14 m from the wall, closer than the hull and the
+    clearance (0.86 m): it goes out across the line instead, to x = 1 + 1.86 = 2.86."""
+    from vortex_supervisor.lanes import Crossing, Lane
+    from vortex_supervisor.world_model import WorldModelParams
+    area = ((-1.0, -20.0), (20.0, -20.0), (20.0, 20.0), (-1.0, 20.0))
+    mm = MissionManager(mission, start_delay_s=0.0, world=WorldModelParams(area=area))
+    mm_open = MissionManager(mission, start_delay_s=0.0)
+    for m in (mm, mm_open):
+        m.start()
+        m.step(0.0, np.zeros(6), np.zeros(6), Perceived())        # EnterGate/SetDepth
+    lane = Lane(id=1, origin=np.array([1.0, 0.0]), direction=np.array([0.0, 1.0]), lo=-3.0,
+                hi=3.0, speed=0.3, radius=0.4, last_t=-30.0, last_s=2.0, going=1, track=5)
+    c = Crossing(lane, 0.0, 1.26, 0.0, np.zeros(2))
+    assert mm._lane_exit(c) == pytest.approx([1.0 + 1.86, 0.0])
+    assert mm_open._lane_exit(c) == pytest.approx([1.0 - 1.86, 0.0])
 
 
 def test_a_leg_across_a_lap_seen_to_turn_at_both_ends_goes_round_its_end(mission):
