@@ -398,7 +398,7 @@ def test_a_vehicle_holding_for_an_obstacle_that_comes_at_it_steps_out_of_its_way
 
 class Lapping(Camera):
     """The course's camera, and a diver swimming laps across the first leg: on x = 2.5 between
-    y = -2 and 2 at 0.3 m/s, at y = 1 going south at t = 0, seen in the same +-20 deg, 5 m."""
+    y = -2 and 2 at 0.3 m/s, at y = 0 going north at t = 0, seen in the same +-20 deg, 5 m."""
 
     X, HALF, SPEED = 2.5, 2.0, 0.3
 
@@ -408,7 +408,7 @@ class Lapping(Camera):
 
     @classmethod
     def diver(cls, t):
-        s = (cls.SPEED * t + 1.0) % (4 * cls.HALF)          # arc length round the lap
+        s = (cls.SPEED * t + 6.0) % (4 * cls.HALF)          # arc length round the lap
         y = cls.HALF - s if s < 2 * cls.HALF else -cls.HALF + (s - 2 * cls.HALF)
         return np.array([cls.X, y])
 
@@ -428,13 +428,15 @@ class Lapping(Camera):
 def test_a_vehicle_that_saw_a_diver_swim_laps_waits_at_its_lane_until_it_passed(mission):
     """The diver crosses in front while the vehicle dives (seen: its lane is learned), turns at
     the end of its lap out of view and comes back as the vehicle sets out across its lane. The
-    same mission without lanes meets it there (centre distances under hull 0.36 + diver 0.4 m);
-    with them the vehicle stops short of the lane, looks along it, lets the diver pass and
-    crosses behind it, and it keeps more than a metre from the diver."""
+    same mission without lanes (and without the stop for a course seen to meet the vehicle's)
+    meets it there (centre distances under hull 0.36 + diver 0.4 m); with them the vehicle
+    stops short of the lane, looks along it, lets the diver pass and crosses behind it, and it
+    keeps more than a metre from the diver."""
     def closest(lanes_on):
         mm = MissionManager(mission, start_delay_s=0.0)
         if not lanes_on:
             mm.lanes.update = lambda *a: None
+            mm._velocity = lambda: np.zeros(2)        # no course is seen to meet its own
         modes = []
         _, veh, states, _ = run(mission, t_end=80.0, camera=Lapping(), mm=mm,
                                 stop=lambda m: modes.append(m.commands().mode)
