@@ -154,6 +154,9 @@ EVADE_CLEAR_S = 2.0
 #: an obstacle and half a metre) within COURSE_HORIZON_S stops for it [m], [s].
 COURSE_M = 1.3
 COURSE_HORIZON_S = 8.0
+#: ... at most this often for one obstacle in one task (a track whose velocity is noise, or one
+#: that keeps to the way the paths take, would stop it for ever).
+COURSE_STOPS_MAX = 3
 #: Giving way at an obstacle's lane (:mod:`.lanes`): the vehicle stops when its way enters the
 #: band of a lane it may not cross yet within STOP_AHEAD_M, turns the camera to the point
 #: LOOK_AHEAD_M along the lane on each side in turn and looks for LOOK_DWELL_S once it faces
@@ -300,6 +303,8 @@ class MissionManager:
         #: the velocity the vehicle had when it stopped for an obstacle on its course (2,)
         #: [m/s] (None: not stopped for one)
         self._stopped_v: np.ndarray | None = None
+        #: track id -> stops for its course in this task (COURSE_STOPS_MAX)
+        self._course_stops: dict[int, int] = {}
         self._after_evasion = False
         self.lanes = Lanes(OBJECT_RADIUS_M[OBSTACLE])
         self._yield: dict[str, Any] | None = None    # giving way at a lane (STOP_AHEAD_M)
@@ -594,6 +599,7 @@ class MissionManager:
         o.target_ids = []
         for lane in self.lanes.lanes:
             lane.left = 0                   # LEAVE_MAX counts per task
+        self._course_stops.clear()          # and COURSE_STOPS_MAX
         if t.params.get("pinger"):
             hz = self.mission.pingers[t.params["pinger"]]
             if hz != o.pinger_hz or math.isnan(o.pinger_t0):
@@ -1514,18 +1520,18 @@ class MissionManager:
 
     # ------------------------------------------------------------------ collision avoidance
     def _threat(self, v_veh: np.ndarray | None = None, horizon_s: float = EVADE_HORIZON_S,
-                within_m: float = EVADE_M) -> tuple[float, Any] | None:
+                within_m: float = EVADE_M, skip: Any = ()) -> tuple[float, Any] | None:
         """(closest distance [m], track) of the confirmed obstacle whose course passes the
         vehicle nearest within ``horizon_s``, if nearer than ``within_m``; else None. The
         vehicle goes on at ``v_veh`` (2,) [m/s] in odom (None: it holds still, or is stopping);
         obstacles seen within the last 3 s, carried on at their velocity (the closest point
-        of approach of the two straight courses); an obstacle that stands still is not on a
-        course (the paths keep clear of it)."""
+        of approach of the two straight courses), but the track ids ``skip``; an obstacle that
+        stands still is not on a course (the paths keep clear of it)."""
         best = None
         v_veh = np.zeros(2) if v_veh is None else np.asarray(v_veh, dtype=float)
         moving = bool(np.any(v_veh))
         for tr in self.map.confirmed(OBSTACLE):
-            if self._t - tr.last_t > 3.0:
+            if self._t - tr.last_t > 3.0 or tr.id in skip:
                 continue                          # not seen lately: the risk manager's memory
             if moving and self.map.still(tr):
                 continue
@@ -1570,8 +1576,10 @@ class MissionManager:
             self._evade = None
         if threat is None and not holding and self._speed > REST_SPEED:
             v = self._velocity()
-            ahead = self._threat(v, COURSE_HORIZON_S, COURSE_M)
+            done = {i for i, n in self._course_stops.items() if n >= COURSE_STOPS_MAX}
+            ahead = self._threat(v, COURSE_HORIZON_S, COURSE_M, skip=done)
             if ahead is not None:
+                self._course_stops[ahead[1].id] = self._course_stops.get(ahead[1].id, 0) + 1
                 z = self.o.depth if self.o.setpoint is None else self.o.setpoint[3]
                 self._stopped_v = v
                 self._evade_clear_t = None
@@ -1729,7 +1737,9 @@ class MissionManager:
                     y["i"] += 1
                     y["facing_t"] = None
                     if y["i"] >= 2:
-                        y["i"] = 0              # both seen empty: the verdict lets it go
+                        # both seen empty: the verdict lets it go, or, an obstacle that swims
+                        # laps, it watches the side the obstacle went to until it comes by
+                        y["i"] = 1 if lane.turned else 0
             else:
                 y["facing_t"] = None
 

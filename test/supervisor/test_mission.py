@@ -989,3 +989,29 @@ def test_a_vehicle_under_way_stops_for_a_seen_obstacle_whose_course_meets_its_ow
         diver.y = -2.0 + 0.4 * (float(t) - 10.0)
         mm._update_evasion(False)
     assert mm._evade is None and mm._after_evasion
+
+
+def test_a_course_stop_for_one_obstacle_comes_at_most_course_stops_max_times_a_task(mission):
+    """The crossing of the test above, met again and again (a track that keeps to the way the
+    paths take): the vehicle stops for it COURSE_STOPS_MAX times in a task, then no more; a new
+    task counts afresh."""
+    from vortex_supervisor.mission import COURSE_STOPS_MAX, MANEUVER
+    from vortex_supervisor.world_model import OBSTACLE, Track
+    mm = MissionManager(mission, start_delay_s=0.0)
+    mm.start()
+    mm.step(0.0, np.zeros(6), np.zeros(6), Perceived())
+    diver = Track(id=9, cls=OBSTACLE, x=2.0, y=-2.0, z=1.5, c=0.0, s=0.0, p=0.0, first_t=0.0,
+                  last_t=10.0, t=10.0, vx=0.0, vy=0.4)
+    mm.map.confirmed = lambda cls: [diver] if cls == OBSTACLE else []
+    mm.map.still = lambda tr: False
+    stops = 0
+    for _ in range(COURSE_STOPS_MAX + 2):
+        mm._eta, mm._nu, mm._t = np.zeros(6), np.array([0.4, 0, 0, 0, 0, 0.0]), 10.0
+        mm.o.mode, mm._evade, mm._stopped_v = MANEUVER, None, None
+        mm._update_evasion(False)
+        stops += mm._evade is not None
+    assert stops == COURSE_STOPS_MAX
+    mm._begin_task(mission.tasks[1], retry=False)
+    mm.o.mode, mm._evade, mm._stopped_v = MANEUVER, None, None
+    mm._update_evasion(False)
+    assert mm._evade is not None
