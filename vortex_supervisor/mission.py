@@ -154,9 +154,11 @@ EVADE_CLEAR_S = 2.0
 #: an obstacle and half a metre) within COURSE_HORIZON_S stops for it [m], [s].
 COURSE_M = 1.3
 COURSE_HORIZON_S = 8.0
-#: ... at most this often for one obstacle in one task (a track whose velocity is noise, or one
-#: that keeps to the way the paths take, would stop it for ever).
+#: ... at most this often for one obstacle in one task, and for COURSE_WAIT_S at most each time
+#: (a track whose velocity is noise, or one that keeps to the way the paths take, would stop it
+#: for ever) [s].
 COURSE_STOPS_MAX = 3
+COURSE_WAIT_S = 20.0
 #: Giving way at an obstacle's lane (:mod:`.lanes`): the vehicle stops when its way enters the
 #: band of a lane it may not cross yet within STOP_AHEAD_M, turns the camera to the point
 #: LOOK_AHEAD_M along the lane on each side in turn and looks for LOOK_DWELL_S once it faces
@@ -303,6 +305,7 @@ class MissionManager:
         #: the velocity the vehicle had when it stopped for an obstacle on its course (2,)
         #: [m/s] (None: not stopped for one)
         self._stopped_v: np.ndarray | None = None
+        self._stopped_t = -math.inf
         #: track id -> stops for its course in this task (COURSE_STOPS_MAX)
         self._course_stops: dict[int, int] = {}
         self._after_evasion = False
@@ -1566,7 +1569,8 @@ class MissionManager:
         holding = (risk or self.o.mode == DP or self._evade is not None
                    or self._yield is not None)
         threat = self._threat() if holding else None
-        if self._stopped_v is not None and threat is None:
+        if self._stopped_v is not None and threat is None and \
+                self._t - self._stopped_t <= COURSE_WAIT_S:
             threat = self._threat(self._stopped_v, COURSE_HORIZON_S, COURSE_M)
             if threat is not None:
                 self._evade_clear_t = None
@@ -1581,7 +1585,7 @@ class MissionManager:
             if ahead is not None:
                 self._course_stops[ahead[1].id] = self._course_stops.get(ahead[1].id, 0) + 1
                 z = self.o.depth if self.o.setpoint is None else self.o.setpoint[3]
-                self._stopped_v = v
+                self._stopped_v, self._stopped_t = v, self._t
                 self._evade_clear_t = None
                 self._evade = [float(self._xy[0]), float(self._xy[1]), float(self._eta[5]),
                                float(z)]

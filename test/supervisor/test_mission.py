@@ -994,8 +994,8 @@ def test_a_vehicle_under_way_stops_for_a_seen_obstacle_whose_course_meets_its_ow
 def test_a_course_stop_for_one_obstacle_comes_at_most_course_stops_max_times_a_task(mission):
     """The crossing of the test above, met again and again (a track that keeps to the way the
     paths take): the vehicle stops for it COURSE_STOPS_MAX times in a task, then no more; a new
-    task counts afresh."""
-    from vortex_supervisor.mission import COURSE_STOPS_MAX, MANEUVER
+    task counts afresh; a stop lasts COURSE_WAIT_S at most."""
+    from vortex_supervisor.mission import COURSE_STOPS_MAX, COURSE_WAIT_S, EVADE_CLEAR_S, MANEUVER
     from vortex_supervisor.world_model import OBSTACLE, Track
     mm = MissionManager(mission, start_delay_s=0.0)
     mm.start()
@@ -1015,3 +1015,12 @@ def test_a_course_stop_for_one_obstacle_comes_at_most_course_stops_max_times_a_t
     mm.o.mode, mm._evade, mm._stopped_v = MANEUVER, None, None
     mm._update_evasion(False)
     assert mm._evade is not None
+    # a course that stays on its way (the diver held where it is, still "moving"): released
+    # after COURSE_WAIT_S, EVADE_CLEAR_S later the mission goes on
+    mm._nu = np.zeros(6)
+    for t in np.arange(10.1, 10.0 + COURSE_WAIT_S + EVADE_CLEAR_S + 0.25, 0.1):
+        mm._t = diver.last_t = diver.t = float(t)
+        mm._update_evasion(False)
+        if t < 10.0 + COURSE_WAIT_S - 0.05:
+            assert mm._evade is not None
+    assert mm._evade is None and mm._after_evasion
