@@ -26,8 +26,12 @@ What each command state does (the statechart is in :mod:`.statecharts`):
 - Touch (backs off from the buoy), Drop (hovers over the bin), Fire (faces the board),
   Surface (rises to the surface): DP actions.
 
-Any task fails after its ``timeout_s`` (time in RiskHandling not counted). While the risk
-manager handles a risk the mission is paused: it commands nothing new and its clocks stand still.
+Any task fails after its ``timeout_s`` (time in RiskHandling, and held by the operator or for
+health, not counted). While the risk manager handles a risk the mission is paused: it commands
+nothing new and its clocks stand still. The mission's own pauses for obstacles (giving way at a
+lane, an evasion, a stop for an obstacle's course: :data:`OWN_PAUSES`) count: an obstacle that
+keeps coming back across the task's way ends the task (its retry, then its recovery), not the
+mission's time.
 
 Health (:mod:`.health`): each step may carry a :class:`~.health.HealthInputs`; the conditions it
 shows get the mission file's responses (surface at once, after the task, hold, hold then abort,
@@ -158,6 +162,8 @@ COURSE_HORIZON_S = 8.0
 #: (a track whose velocity is noise, or one that keeps to the way the paths take, would stop it
 #: for ever) [s].
 COURSE_STOPS_MAX = 3
+#: The mission's own pauses (why, as logged): they count in the task's time.
+OWN_PAUSES = ("giving way at an obstacle's lane", "evading an obstacle")
 COURSE_WAIT_S = 20.0
 #: Giving way at an obstacle's lane (:mod:`.lanes`): the vehicle stops when its way enters the
 #: band of a lane it may not cross yet within STOP_AHEAD_M, turns the camera to the point
@@ -422,7 +428,8 @@ class MissionManager:
                 self._log(f"{why}: mission paused")
                 self._pause_why = why
         elif self._paused_since is not None:
-            self.o.paused_s += t - self._paused_since
+            if self._pause_why not in OWN_PAUSES:
+                self.o.paused_s += t - self._paused_since
             self.o.settle_t0 = math.nan
             self._paused_since = None
             self._log(("risk cleared" if self._pause_why == "risk handling"

@@ -1024,3 +1024,37 @@ def test_a_course_stop_for_one_obstacle_comes_at_most_course_stops_max_times_a_t
         if t < 10.0 + COURSE_WAIT_S - 0.05:
             assert mm._evade is not None
     assert mm._evade is None and mm._after_evasion
+
+
+def test_the_missions_own_pauses_count_in_the_task_time_a_risk_does_not(mission):
+    """EnterGate's timeout is 150 s. 200 s of risk handling do not count (the vehicle held for
+    the risk manager); 200 s of an evasion (the mission's own pause for an obstacle) do: the
+    first tick after it fails the task ("timed out") and the retry begins."""
+    timeout = mission.task("EnterGate").timeout_s
+    assert timeout == 150.0
+    here = np.zeros(6)
+
+    lines = []
+
+    def manager():
+        lines.clear()
+        mm = MissionManager(mission, start_delay_s=0.0, log=lines.append)
+        mm.start()
+        mm.step(0.0, here, here, Perceived())
+        assert mm.state == "EnterGate_SetDepth"
+        return mm
+    mm = manager()
+    for t in np.arange(1.0, 201.0, 1.0):
+        mm.step(float(t), here, here, Perceived(), risk=True)
+    mm.step(201.0, here, here, Perceived())
+    assert mm.o.attempts.get("EnterGate", 0) == 0 and mm._task_time() < timeout
+    assert not any("timed out" in line for line in lines)
+    mm = manager()
+    mm._update_evasion = lambda risk: None              # an evasion that goes on for 200 s
+    mm._evade = [0.0, 0.0, 0.0, 1.5]
+    for t in np.arange(1.0, 201.0, 1.0):
+        mm.step(float(t), here, here, Perceived())
+    mm._evade = None
+    mm.step(201.0, here, here, Perceived())
+    assert mm.o.attempts.get("EnterGate", 0) == 1
+    assert any("EnterGate: timed out after 150 s" in line for line in lines), lines
