@@ -162,9 +162,9 @@ COURSE_HORIZON_S = 8.0
 #: (a track whose velocity is noise, or one that keeps to the way the paths take, would stop it
 #: for ever) [s].
 COURSE_STOPS_MAX = 3
+COURSE_WAIT_S = 20.0
 #: The mission's own pauses (why, as logged): they count in the task's time.
 OWN_PAUSES = ("giving way at an obstacle's lane", "evading an obstacle")
-COURSE_WAIT_S = 20.0
 #: Giving way at an obstacle's lane (:mod:`.lanes`): the vehicle stops when its way enters the
 #: band of a lane it may not cross yet within STOP_AHEAD_M, turns the camera to the point
 #: LOOK_AHEAD_M along the lane on each side in turn and looks for LOOK_DWELL_S once it faces
