@@ -118,7 +118,7 @@ SHARED_FIXTURES = {
     "test_packaging.py": (),
 }
 #: ... fixtures of SHARED_FIXTURES that are one run with another's parameter (its group)
-SAME_RUN = {("test_supervisor_sil.py", "injected"): "full[mission_heads]"}
+SAME_RUN: dict[tuple[str, str], str] = {}
 #: ... and these tests of several files, one group each (group: {file: {test}})
 SHARED_TESTS = {
     "shipped_study": {
@@ -219,10 +219,11 @@ def xdist_group(nodeid: str) -> str | None:
 #: The groups that take longest, in the order the workers start them (then the others, most
 #: tests first): a long group started last leaves the other worker idle at the end.
 #: (``scripts/test --durations=60`` shows the tests that take longest.)
-FIRST_GROUPS = ("ros", "lockstep:test_supervisor_sil.py:full[mission_heads]",
-                "lockstep:test_sil_repeat.py:runs",
+FIRST_GROUPS = ("ros", "lockstep:test_sil_repeat.py:runs",
                 "lockstep:test_supervisor_sil.py:full[realistic_a_tails]",
                 "lockstep:test_supervisor_sil.py:full[realistic_a_heads]",
+                "lockstep:test_supervisor_sil.py:injected",
+                "lockstep:test_supervisor_sil.py:full[mission_heads]",
                 "shared:test_closed_loop.py:runs")
 
 
