@@ -26,10 +26,7 @@
     u_max: 0.5                      # u_d,max [m/s] (sec. 6.3)
     a_max: 0.2                      # u_dot_d,max [m/s^2]
     mu: 0.02                        # unit-tangent gradient update-law gain (6.5); 0 = tracking
-    # start shift l0 of the tanh ramp [m]: u_d sets off towards u_0 = u_bar tanh(k l0) (k = a_max / u_bar^2)
-    # on the start ramp at 0.6 a_max, then on the tanh ramp; the thesis's lambda << 1 starts near rest,
-    # where the tanh ramp grows u_d only by e every u_bar / a_max seconds
-    ramp_offset_m: 0.5
+    ramp_offset_m: 0.05             # start shift of the tanh ramp [m] (the thesis's lambda << 1)
     transition_speed_fraction: 1.0  # speed at interior waypoints / u_max; 1 = no slowdown, 0 = stop
     dwell_s: 0.0                    # time held at rest at each interior waypoint with a full stop [s]
     # DP setpoint reference model (vortex_guidance/modes.py): critically damped, speed-limited

@@ -26,7 +26,7 @@ GUIDANCE_PARAMS = (
           low=0.001, high=5.0),
     Param("mu", 0.02, "gain of the unit-tangent gradient update law (6.5); 0 = tracking",
           low=0.0, high=10.0),
-    Param("ramp_offset_m", 0.5, "start shift of the tanh speed ramp [m]", low=0.0, high=10.0),
+    Param("ramp_offset_m", 0.05, "start shift of the tanh speed ramp [m]", low=0.0, high=10.0),
     Param("transition_speed_fraction", 1.0, "speed at interior waypoints / u_max (1 = no "
           "slowdown, 0 = full stop)", low=0.0, high=1.0),
     Param("dwell_s", 0.0, "time held at rest at each interior waypoint with a full stop "

@@ -191,8 +191,8 @@ class SpeedAssignment:
         """The start from rest as a speed scale: sigma = tanh(0.6 a_bar tau / u_0), its rate.
 
         ``tau`` >= 0 is the time since the vehicle set off [s]. It takes u_d from 0 to the u_0
-        the ramps start at within about 2 u_0 / a_bar instead of a step; with l0 = 0 there is
-        nothing to ramp (sigma = 1).
+        the ramps start at within about u_0 / a_bar (0.1 s at the defaults) instead of a step;
+        with l0 = 0 there is nothing to ramp (sigma = 1).
 
         Returns
         -------

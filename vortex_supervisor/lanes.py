@@ -20,10 +20,7 @@ obstacle is (:meth:`Lanes.verdict`):
 - it saw it going away from the crossing within :data:`PASSED_VALID_S`, and carried on at the
   speed seen it is beyond the band by now;
 - it looked along the lane both ways (the mission manager turns the camera) within
-  :data:`LOOKED_VALID_S` and saw nothing (the obstacle is farther than the camera sees), and
-  the obstacle was never seen to turn back: one that swims laps, just beyond the camera's
-  reach, would be back before the vehicle is over; for such a lane the vehicle watches the
-  side the obstacle went to until it comes by again.
+  :data:`LOOKED_VALID_S` and saw nothing (the obstacle is farther than the camera sees).
 
 Once it sets out across, it is not stopped again for that lane for :data:`PASS_S` unless it
 sees the obstacle coming. Otherwise the mission manager stops short of the band and looks:
@@ -115,11 +112,6 @@ class Lane:
         hi = self.hi + LANE_EXTENSION_M if self.turn_hi is None else \
             max(self.hi, self.turn_hi) + TURN_MARGIN_M
         return lo, hi
-
-    @property
-    def turned(self) -> bool:
-        """Whether the obstacle was seen to turn back at either end (it swims laps)."""
-        return self.turn_lo is not None or self.turn_hi is not None
 
     @property
     def bounded(self) -> bool:
@@ -290,8 +282,7 @@ class Lanes:
         if age <= PASSED_VALID_S and lane.going * (rel + lane.going * lane.last_speed * age) \
                 > c.half_width and lane.going * rel > -c.half_width:
             return True, "the obstacle passed and went away"
-        if not lane.turned and all(t - lane.looked.get(side, -math.inf) <= LOOKED_VALID_S
-                                   for side in (1, -1)):
+        if all(t - lane.looked.get(side, -math.inf) <= LOOKED_VALID_S for side in (1, -1)):
             return True, "looked both ways: nothing"
         return False, "the obstacle is out of view"
 

@@ -26,12 +26,8 @@ What each command state does (the statechart is in :mod:`.statecharts`):
 - Touch (backs off from the buoy), Drop (hovers over the bin), Fire (faces the board),
   Surface (rises to the surface): DP actions.
 
-Any task fails after its ``timeout_s`` (time in RiskHandling, and held by the operator or for
-health, not counted). While the risk manager handles a risk the mission is paused: it commands
-nothing new and its clocks stand still. The mission's own pauses for obstacles (giving way at a
-lane, an evasion, a stop for an obstacle's course: :data:`OWN_PAUSES`) count: an obstacle that
-keeps coming back across the task's way ends the task (its retry, then its recovery), not the
-mission's time.
+Any task fails after its ``timeout_s`` (time in RiskHandling not counted). While the risk
+manager handles a risk the mission is paused: it commands nothing new and its clocks stand still.
 
 Health (:mod:`.health`): each step may carry a :class:`~.health.HealthInputs`; the conditions it
 shows get the mission file's responses (surface at once, after the task, hold, hold then abort,
@@ -153,18 +149,6 @@ EVADE_M = 1.0
 EVADE_HORIZON_S = 4.0
 EVADE_STEP_M = 1.6
 EVADE_CLEAR_S = 2.0
-#: A vehicle on its way whose course, carried on straight at its velocity, passes a seen
-#: obstacle's (carried on at the obstacle's) closer than COURSE_M (centre to centre: the hull,
-#: an obstacle and half a metre) within COURSE_HORIZON_S stops for it [m], [s].
-COURSE_M = 1.3
-COURSE_HORIZON_S = 8.0
-#: ... at most this often for one obstacle in one task, and for COURSE_WAIT_S at most each time
-#: (a track whose velocity is noise, or one that keeps to the way the paths take, would stop it
-#: for ever) [s].
-COURSE_STOPS_MAX = 3
-COURSE_WAIT_S = 20.0
-#: The mission's own pauses (why, as logged): they count in the task's time.
-OWN_PAUSES = ("giving way at an obstacle's lane", "evading an obstacle")
 #: Giving way at an obstacle's lane (:mod:`.lanes`): the vehicle stops when its way enters the
 #: band of a lane it may not cross yet within STOP_AHEAD_M, turns the camera to the point
 #: LOOK_AHEAD_M along the lane on each side in turn and looks for LOOK_DWELL_S once it faces
@@ -181,7 +165,7 @@ YIELD_MAX_S = 90.0
 DASH_MARGIN_M = 0.3
 DASH_MAX_S = 30.0
 #: A vehicle slower than this [m/s] (or in DP) inside a lane band it may not cross now gets out
-#: of it (:meth:`MissionManager._leave_lane`), at most LEAVE_MAX times per lane and task.
+#: of it (:meth:`MissionManager._leave_lane`), at most LEAVE_MAX times per lane.
 LEAVE_BELOW_MPS = 0.1
 LEAVE_MAX = 3
 #: A lane whose ends were seen stands for a chain of circles this far apart to the paths
@@ -308,12 +292,6 @@ class MissionManager:
         self._frames: dict[str, list[np.ndarray]] = {}
         self._evade: list[float] | None = None      # the evasion's DP setpoint [x, y, psi, z]
         self._evade_clear_t: float | None = None
-        #: the velocity the vehicle had when it stopped for an obstacle on its course (2,)
-        #: [m/s] (None: not stopped for one)
-        self._stopped_v: np.ndarray | None = None
-        self._stopped_t = -math.inf
-        #: track id -> stops for its course in this task (COURSE_STOPS_MAX)
-        self._course_stops: dict[int, int] = {}
         self._after_evasion = False
         self.lanes = Lanes(OBJECT_RADIUS_M[OBSTACLE])
         self._yield: dict[str, Any] | None = None    # giving way at a lane (STOP_AHEAD_M)
@@ -428,8 +406,7 @@ class MissionManager:
                 self._log(f"{why}: mission paused")
                 self._pause_why = why
         elif self._paused_since is not None:
-            if self._pause_why not in OWN_PAUSES:
-                self.o.paused_s += t - self._paused_since
+            self.o.paused_s += t - self._paused_since
             self.o.settle_t0 = math.nan
             self._paused_since = None
             self._log(("risk cleared" if self._pause_why == "risk handling"
@@ -607,9 +584,6 @@ class MissionManager:
         o.replans = 0
         o.plan_gap = math.inf
         o.target_ids = []
-        for lane in self.lanes.lanes:
-            lane.left = 0                   # LEAVE_MAX counts per task
-        self._course_stops.clear()          # and COURSE_STOPS_MAX
         if t.params.get("pinger"):
             hz = self.mission.pingers[t.params["pinger"]]
             if hz != o.pinger_hz or math.isnan(o.pinger_t0):
@@ -1529,75 +1503,33 @@ class MissionManager:
                 self._fire("surfaced")
 
     # ------------------------------------------------------------------ collision avoidance
-    def _threat(self, v_veh: np.ndarray | None = None, horizon_s: float = EVADE_HORIZON_S,
-                within_m: float = EVADE_M, skip: Any = ()) -> tuple[float, Any] | None:
+    def _threat(self) -> tuple[float, Any] | None:
         """(closest distance [m], track) of the confirmed obstacle whose course passes the
-        vehicle nearest within ``horizon_s``, if nearer than ``within_m``; else None. The
-        vehicle goes on at ``v_veh`` (2,) [m/s] in odom (None: it holds still, or is stopping);
-        obstacles seen within the last 3 s, carried on at their velocity (the closest point
-        of approach of the two straight courses), but the track ids ``skip``; an obstacle that
-        stands still is not on a course (the paths keep clear of it)."""
+        vehicle nearest within the horizon, if nearer than EVADE_M; else None."""
         best = None
-        v_veh = np.zeros(2) if v_veh is None else np.asarray(v_veh, dtype=float)
-        moving = bool(np.any(v_veh))
+        v_veh = np.zeros(2)           # it holds still (or is stopping): that is the premise
         for tr in self.map.confirmed(OBSTACLE):
-            if self._t - tr.last_t > 3.0 or tr.id in skip:
+            if self._t - tr.last_t > 3.0:
                 continue                          # not seen lately: the risk manager's memory
-            if moving and self.map.still(tr):
-                continue
             r = tr.at(self._t) - self._xy
             w = tr.velocity - v_veh
             ww = float(w @ w)
-            tau = 0.0 if ww < 1e-9 else min(max(-float(r @ w) / ww, 0.0), horizon_s)
+            tau = 0.0 if ww < 1e-9 else min(max(-float(r @ w) / ww, 0.0), EVADE_HORIZON_S)
             d = float(np.hypot(*(r + w * tau)))
-            if d < within_m and (best is None or d < best[0]):
+            if d < EVADE_M and (best is None or d < best[0]):
                 best = (d, tr)
         return best
 
-    def _velocity(self) -> np.ndarray:
-        """(2,) the vehicle's velocity over ground in odom [m/s] (R(psi) of the body's u, v)."""
-        c, s = math.cos(self._eta[5]), math.sin(self._eta[5])
-        u, v = float(self._nu[0]), float(self._nu[1])
-        return np.array([c * u - s * v, s * u + c * v])
-
     def _update_evasion(self, risk: bool) -> None:
         """Start, keep or end an evasion (see EVADE_M): a last resort of a vehicle that holds
-        still (risk handling, DP) while an obstacle comes at it. A vehicle on its way stops for
-        obstacles ahead as the thesis says (the risk manager), and, beyond it, for an obstacle
-        it has seen whose course meets its own within COURSE_HORIZON_S (closer than
-        COURSE_M, the two carried on straight: one crossing from the side, or in view at a
-        bearing the risk manager's +-20 deg does not cover): it stops there, in DP, and goes on
-        once neither its course nor a vehicle holding still there would meet the obstacle's
-        (the crossing obstacle has passed), EVADE_CLEAR_S later."""
+        still (risk handling, DP) while an obstacle comes at it; a vehicle on its way stops for
+        obstacles ahead as the thesis says (the risk manager)."""
         if not self.running or self.state.startswith(ABORTING):
             self._evade = None
-            self._stopped_v = None
             return
         holding = (risk or self.o.mode == DP or self._evade is not None
                    or self._yield is not None)
         threat = self._threat() if holding else None
-        if self._stopped_v is not None and threat is None and \
-                self._t - self._stopped_t <= COURSE_WAIT_S:
-            threat = self._threat(self._stopped_v, COURSE_HORIZON_S, COURSE_M)
-            if threat is not None:
-                self._evade_clear_t = None
-                return                           # stopped for it: still on its course
-        elif threat is not None and self._stopped_v is not None:
-            self._stopped_v = None               # it comes at the vehicle stopped: out of its way
-            self._evade = None
-        if threat is None and not holding and self._speed > REST_SPEED:
-            v = self._velocity()
-            done = {i for i, n in self._course_stops.items() if n >= COURSE_STOPS_MAX}
-            ahead = self._threat(v, COURSE_HORIZON_S, COURSE_M, skip=done)
-            if ahead is not None:
-                self._course_stops[ahead[1].id] = self._course_stops.get(ahead[1].id, 0) + 1
-                z = self.o.depth if self.o.setpoint is None else self.o.setpoint[3]
-                self._stopped_v, self._stopped_t = v, self._t
-                self._evade_clear_t = None
-                self._evade = [float(self._xy[0]), float(self._xy[1]), float(self._eta[5]),
-                               float(z)]
-                self._log(f"obstacle on a collision course ahead ({ahead[0]:.2f} m): stopping")
-                return
         if threat is not None:
             self._evade_clear_t = None
             if self._evade is None:
@@ -1610,7 +1542,6 @@ class MissionManager:
                 self._evade_clear_t = self._t
             if self._t - self._evade_clear_t >= EVADE_CLEAR_S:
                 self._evade = None
-                self._stopped_v = None
                 self._after_evasion = True
                 self._log("obstacle's course clear: the mission goes on")
 
@@ -1748,9 +1679,7 @@ class MissionManager:
                     y["i"] += 1
                     y["facing_t"] = None
                     if y["i"] >= 2:
-                        # both seen empty: the verdict lets it go, or, an obstacle that swims
-                        # laps, it watches the side the obstacle went to until it comes by
-                        y["i"] = 1 if lane.turned else 0
+                        y["i"] = 0              # both seen empty: the verdict lets it go
             else:
                 y["facing_t"] = None
 
@@ -1763,7 +1692,7 @@ class MissionManager:
         in DP, facing along the lane where the obstacle was last seen; then the mission goes
         on as after an evasion (planned again from there, a path that enters the band stops
         short of it and looks). At most LEAVE_MAX times per lane (a task whose target is in
-        the band), counted afresh for each task."""
+        the band)."""
         if self.o.mode != DP and self._speed > LEAVE_BELOW_MPS:
             return
         for c in self.lanes.inside(self._xy, clearance):
@@ -1790,8 +1719,8 @@ class MissionManager:
     def _lane_exit(self, c: Crossing, far: bool = False) -> np.ndarray | None:
         """(2,) the point DASH_MARGIN_M (and the tolerance) beyond the edge of the band of ``c`` straight across
         the lane's line from the vehicle, on its own side, else the other (``far``: the other
-        side only), whichever the straight move keeps clear of the objects known and lies in
-        the operating area, the hull and the clearance from its edge; None if none does."""
+        side only), whichever the straight move keeps clear of the objects known; None if
+        none does."""
         lane = c.lane
         n = np.array([-lane.direction[1], lane.direction[0]])
         off = float(lane.offset(self._xy))
@@ -1803,8 +1732,6 @@ class MissionManager:
         beyond = c.half_width + DASH_MARGIN_M + 2 * POSITION_TOLERANCE
         for side in ((-own,) if far else (own, -own)):
             goal = self._xy + n * (side * beyond - off)
-            if not self.map.in_area(goal, self.hull_radius_m + self.clearance_m):
-                continue                        # towards the basin's wall
             if not len(pts) or float(np.min(segment_distances(self._xy, goal, pts)
                                             - need)) >= 0.0:
                 return goal

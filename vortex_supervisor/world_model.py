@@ -697,15 +697,6 @@ class WorldModel:
             rows.append([p[0], p[1], tr.z, math.atan2(tr.vy, tr.vx)])
         return np.array(rows, dtype=float).reshape(-1, 4)
 
-    def in_area(self, xy: np.ndarray, margin_m: float = 0.0) -> bool:
-        """Whether the point ``xy`` (2,) lies in the operating area at least ``margin_m`` [m]
-        from its edge (True when no area is given)."""
-        if not len(self._area):
-            return True
-        p = np.asarray(xy, dtype=float).reshape(1, 2)
-        return bool(_in_polygon(p, self._area_edges)[0]) and \
-            float(_distance_to_polygon(p, self._area)[0]) >= margin_m
-
     def blocking(self, exclude: Iterable[int] = ()) -> tuple[np.ndarray, np.ndarray, list[int]]:
         """(k, 2) positions, (k,) radii [m] and ids of the confirmed objects that stand in the
         water column (:data:`BLOCKING`, and the obstacles that stand still), less the track

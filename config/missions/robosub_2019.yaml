@@ -19,7 +19,7 @@ surface_depth_m: 0.0
 defaults:                       # for every task unless it says otherwise
   depth_m: 1.5
   speed_mps: 0.4                # cruise speed (<= the guidance's u_max)
-  timeout_s: 150.0              # the task fails after this long (risk handling, holds not counted)
+  timeout_s: 150.0              # the task fails after this long (risk handling not counted)
   acceptance_m: 0.8             # circle of acceptance of the intermediate waypoints
   final_acceptance_m: 0.3       # ... of the task's last waypoint
   lost_timeout_s: 0.0           # 0: no lost-target check

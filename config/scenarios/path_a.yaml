@@ -19,5 +19,4 @@ duration_s: 150.0     # longest run [s]
 settle_s: 5.0         # kept after the last waypoint (DP) [s]
 tuning:
   path_generator: {lambda: 0.35}
-  # ramp_offset_m: the thesis's start shift lambda << 1 (sec. 6.3), not the stack's default
-  guidance: {u_max: 0.5, a_max: 0.2, mu: 0.0, ramp_offset_m: 0.05}
+  guidance: {u_max: 0.5, a_max: 0.2, mu: 0.0}

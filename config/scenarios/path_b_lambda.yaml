@@ -21,5 +21,4 @@ duration_s: 200.0
 settle_s: 5.0
 tuning:
   path_generator: {lambda: 3.0}
-  # ramp_offset_m: the thesis's start shift lambda << 1 (sec. 6.3), not the stack's default
-  guidance: {u_max: 0.5, a_max: 0.1, mu: 0.03, transition_speed_fraction: 1.0, ramp_offset_m: 0.05}
+  guidance: {u_max: 0.5, a_max: 0.1, mu: 0.03, transition_speed_fraction: 1.0}

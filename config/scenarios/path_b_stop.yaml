@@ -20,5 +20,4 @@ duration_s: 300.0
 settle_s: 5.0
 tuning:
   path_generator: {lambda: 0.35}
-  # ramp_offset_m: the thesis's start shift lambda << 1 (sec. 6.3), not the stack's default
-  guidance: {u_max: 0.5, a_max: 0.1, mu: 0.03, transition_speed_fraction: 0.0, dwell_s: 3.0, ramp_offset_m: 0.05}
+  guidance: {u_max: 0.5, a_max: 0.1, mu: 0.03, transition_speed_fraction: 0.0, dwell_s: 3.0}

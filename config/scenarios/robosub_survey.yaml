@@ -17,7 +17,5 @@ depth_m: 1.5                    # the operating depth [m]
 duration_s: 200.0
 settle_s: 3.0
 tuning:
-  # ramp_offset_m: the thesis's start shift lambda << 1 (sec. 6.3): the diver's crossing is
-  # timed for this start
-  guidance: {u_max: 0.4, a_max: 0.1, mu: 0.02, ramp_offset_m: 0.05}
+  guidance: {u_max: 0.4, a_max: 0.1, mu: 0.02}
   path_generator: {lambda: 0.6}

@@ -20,5 +20,4 @@ duration_s: 300.0
 settle_s: 5.0
 tuning:
   path_generator: {lambda: 0.8}
-  # ramp_offset_m: the thesis's start shift lambda << 1 (sec. 6.3), not the stack's default
-  guidance: {u_max: 0.2, a_max: 0.05, mu: 0.02, ramp_offset_m: 0.05}
+  guidance: {u_max: 0.2, a_max: 0.05, mu: 0.02}

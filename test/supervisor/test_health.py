@@ -193,14 +193,14 @@ def test_a_leak_surfaces_at_once_and_the_mission_fails_naming_it():
 
 @pytest.mark.slow
 def test_a_low_battery_finishes_the_task_then_surfaces():
-    # 24.2 % draining 6 %/min: below 20 % at 42 s, during PathMarker (38 s to 53 s)
-    r = run_mission_loop(short(battery={"start_percent": 24.2, "drain_percent_per_min": 6.0}))
+    # 25 % draining 6 %/min: below 20 % at 50 s, during PathMarker (40 s to 62 s)
+    r = run_mission_loop(short(battery={"start_percent": 25.0, "drain_percent_per_min": 6.0}))
     states = [s for _, s in r.states]
     i = states.index("Aborting/Surface")
     assert states[i - 1] == "PathMarker/FollowPath"            # the task ran to its end
     assert not any(s.startswith("TouchBuoys/") for s in states)
     assert states[-1] == "MissionFailed: battery_low: battery at 20 % (below 20 %)"
-    t_low = 42.0
+    t_low = 50.0
     assert r.states[i][0] > t_low + 5.0                         # not at once
     assert r.eta[-1, 2] < 0.2
 

@@ -119,10 +119,6 @@ def test_crossing_is_allowed_only_when_the_obstacle_is_known_clear():
     lane.looked[-1] = later
     assert lanes.verdict(c, later)[0]
     assert not lanes.verdict(c, later + LOOKED_VALID_S)[0]
-    # ... unless it was seen to turn back: laps bring it back from beyond the camera's reach
-    lane.turn_hi = 3.0
-    assert lanes.verdict(c, later) == (False, "the obstacle is out of view")
-    lane.turn_hi = None
     # once it set out across, it is not stopped for that lane for PASS_S, unless it sees the
     # obstacle coming
     lane.cleared_t = later + 30.0

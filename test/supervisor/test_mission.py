@@ -398,7 +398,7 @@ def test_a_vehicle_holding_for_an_obstacle_that_comes_at_it_steps_out_of_its_way
 
 class Lapping(Camera):
     """The course's camera, and a diver swimming laps across the first leg: on x = 2.5 between
-    y = -2 and 2 at 0.3 m/s, at y = 0 going north at t = 0, seen in the same +-20 deg, 5 m."""
+    y = -2 and 2 at 0.3 m/s, at y = 1 going south at t = 0, seen in the same +-20 deg, 5 m."""
 
     X, HALF, SPEED = 2.5, 2.0, 0.3
 
@@ -408,7 +408,7 @@ class Lapping(Camera):
 
     @classmethod
     def diver(cls, t):
-        s = (cls.SPEED * t + 6.0) % (4 * cls.HALF)          # arc length round the lap
+        s = (cls.SPEED * t + 1.0) % (4 * cls.HALF)          # arc length round the lap
         y = cls.HALF - s if s < 2 * cls.HALF else -cls.HALF + (s - 2 * cls.HALF)
         return np.array([cls.X, y])
 
@@ -428,15 +428,13 @@ class Lapping(Camera):
 def test_a_vehicle_that_saw_a_diver_swim_laps_waits_at_its_lane_until_it_passed(mission):
     """The diver crosses in front while the vehicle dives (seen: its lane is learned), turns at
     the end of its lap out of view and comes back as the vehicle sets out across its lane. The
-    same mission without lanes (and without the stop for a course seen to meet the vehicle's)
-    meets it there (centre distances under hull 0.36 + diver 0.4 m); with them the vehicle
-    stops short of the lane, looks along it, lets the diver pass and crosses behind it, and it
-    keeps more than a metre from the diver."""
+    same mission without lanes meets it there (centre distances under hull 0.36 + diver 0.4 m);
+    with them the vehicle stops short of the lane, looks along it, lets the diver pass and
+    crosses behind it, and it keeps more than a metre from the diver."""
     def closest(lanes_on):
         mm = MissionManager(mission, start_delay_s=0.0)
         if not lanes_on:
             mm.lanes.update = lambda *a: None
-            mm._velocity = lambda: np.zeros(2)        # no course is seen to meet its own
         modes = []
         _, veh, states, _ = run(mission, t_end=80.0, camera=Lapping(), mm=mm,
                                 stop=lambda m: modes.append(m.commands().mode)
@@ -482,25 +480,6 @@ def test_a_vehicle_holding_in_the_band_of_a_lap_gets_out_to_the_nearer_edge(miss
     out = np.abs(track[:, 0] - 1.0) >= 1.26
     assert out[int(10.0 / DT):].all()                   # out of the band from 10 s on
     assert lane.left == 1
-
-
-def test_getting_out_of_a_band_does_not_go_towards_the_basin_wall(mission):
-    """The lane and the vehicle of the test above, with the basin's wall at x = -1: the nearer
-    edge's way out (x = -0.86) lies 0.14 m from the wall, closer than the hull and the
-    clearance (0.86 m): it goes out across the line instead, to x = 1 + 1.86 = 2.86."""
-    from vortex_supervisor.lanes import Crossing, Lane
-    from vortex_supervisor.world_model import WorldModelParams
-    area = ((-1.0, -20.0), (20.0, -20.0), (20.0, 20.0), (-1.0, 20.0))
-    mm = MissionManager(mission, start_delay_s=0.0, world=WorldModelParams(area=area))
-    mm_open = MissionManager(mission, start_delay_s=0.0)
-    for m in (mm, mm_open):
-        m.start()
-        m.step(0.0, np.zeros(6), np.zeros(6), Perceived())        # EnterGate/SetDepth
-    lane = Lane(id=1, origin=np.array([1.0, 0.0]), direction=np.array([0.0, 1.0]), lo=-3.0,
-                hi=3.0, speed=0.3, radius=0.4, last_t=-30.0, last_s=2.0, going=1, track=5)
-    c = Crossing(lane, 0.0, 1.26, 0.0, np.zeros(2))
-    assert mm._lane_exit(c) == pytest.approx([1.0 + 1.86, 0.0])
-    assert mm_open._lane_exit(c) == pytest.approx([1.0 - 1.86, 0.0])
 
 
 def test_a_leg_across_a_lap_seen_to_turn_at_both_ends_goes_round_its_end(mission):
@@ -949,112 +928,3 @@ def test_a_retried_scan_that_saw_nothing_looks_again_from_farther_on():
     track = np.array(v.track)
     # touched the left (west, -y) buoy: the hull's centre 0.34 m from its centre
     assert np.min(np.hypot(track[:, 0] - 9.2, track[:, 1] + 1.0)) < 0.34 + 0.1
-
-
-def test_a_vehicle_under_way_stops_for_a_seen_obstacle_whose_course_meets_its_own(mission):
-    """The vehicle at the origin going north (x) at 0.4 m/s; a diver seen at (2, -2) swimming
-    east (y) at 0.4 m/s. Carried on straight, both are at (2, 0) in 5 s: the closest point of
-    approach is 0 m within COURSE_HORIZON_S, so it stops (EVADE, held where it is). Held still
-    there, the diver passes 2 m ahead (at 4 s, EVADE_HORIZON_S: (2, -0.4)): no evasion. Once
-    the diver is past its course (at (2, 1.5)) it goes on, EVADE_CLEAR_S later."""
-    from vortex_supervisor.mission import COURSE_HORIZON_S, EVADE_CLEAR_S, MANEUVER
-    from vortex_supervisor.world_model import OBSTACLE, Track
-    mm = MissionManager(mission, start_delay_s=0.0)
-    mm.start()
-    mm.step(0.0, np.zeros(6), np.zeros(6), Perceived())
-    assert mm.running
-    diver = Track(id=9, cls=OBSTACLE, x=2.0, y=-2.0, z=1.5, c=0.0, s=0.0, p=0.0, first_t=0.0,
-                  last_t=10.0, t=10.0, vx=0.0, vy=0.4)
-    mm.map.confirmed = lambda cls: [diver] if cls == OBSTACLE else []
-    mm.map.still = lambda tr: False
-    mm._eta, mm._nu, mm._t = np.zeros(6), np.array([0.4, 0, 0, 0, 0, 0.0]), 10.0
-    mm.o.mode = MANEUVER
-    d, tr = mm._threat(mm._velocity(), COURSE_HORIZON_S, 1.3)
-    assert tr is diver and d == pytest.approx(0.0, abs=1e-9)
-    assert mm._threat() is None                      # held still, it passes 2 m ahead
-    mm._update_evasion(False)
-    assert mm._evade == pytest.approx([0.0, 0.0, 0.0, mm.o.depth])
-    assert mm.commands().mode == "EVADE"
-    # stopped: still on its course while the diver crosses
-    mm._nu = np.zeros(6)
-    for t in (11.0, 13.0, 14.0):
-        mm._t = diver.last_t = t
-        diver.x, diver.y = 2.0, -2.0 + 0.4 * (t - 10.0)
-        diver.t = t
-        mm._update_evasion(False)
-        assert mm._evade is not None and not mm._after_evasion
-    # past it (2, 1.5): clear, and EVADE_CLEAR_S later the mission goes on
-    for t in np.arange(18.75, 18.75 + EVADE_CLEAR_S + 0.15, 0.1):
-        mm._t = diver.last_t = diver.t = float(t)
-        diver.y = -2.0 + 0.4 * (float(t) - 10.0)
-        mm._update_evasion(False)
-    assert mm._evade is None and mm._after_evasion
-
-
-def test_a_course_stop_for_one_obstacle_comes_at_most_course_stops_max_times_a_task(mission):
-    """The crossing of the test above, met again and again (a track that keeps to the way the
-    paths take): the vehicle stops for it COURSE_STOPS_MAX times in a task, then no more; a new
-    task counts afresh; a stop lasts COURSE_WAIT_S at most."""
-    from vortex_supervisor.mission import COURSE_STOPS_MAX, COURSE_WAIT_S, EVADE_CLEAR_S, MANEUVER
-    from vortex_supervisor.world_model import OBSTACLE, Track
-    mm = MissionManager(mission, start_delay_s=0.0)
-    mm.start()
-    mm.step(0.0, np.zeros(6), np.zeros(6), Perceived())
-    diver = Track(id=9, cls=OBSTACLE, x=2.0, y=-2.0, z=1.5, c=0.0, s=0.0, p=0.0, first_t=0.0,
-                  last_t=10.0, t=10.0, vx=0.0, vy=0.4)
-    mm.map.confirmed = lambda cls: [diver] if cls == OBSTACLE else []
-    mm.map.still = lambda tr: False
-    stops = 0
-    for _ in range(COURSE_STOPS_MAX + 2):
-        mm._eta, mm._nu, mm._t = np.zeros(6), np.array([0.4, 0, 0, 0, 0, 0.0]), 10.0
-        mm.o.mode, mm._evade, mm._stopped_v = MANEUVER, None, None
-        mm._update_evasion(False)
-        stops += mm._evade is not None
-    assert stops == COURSE_STOPS_MAX
-    mm._begin_task(mission.tasks[1], retry=False)
-    mm.o.mode, mm._evade, mm._stopped_v = MANEUVER, None, None
-    mm._update_evasion(False)
-    assert mm._evade is not None
-    # a course that stays on its way (the diver held where it is, still "moving"): released
-    # after COURSE_WAIT_S, EVADE_CLEAR_S later the mission goes on
-    mm._nu = np.zeros(6)
-    for t in np.arange(10.1, 10.0 + COURSE_WAIT_S + EVADE_CLEAR_S + 0.25, 0.1):
-        mm._t = diver.last_t = diver.t = float(t)
-        mm._update_evasion(False)
-        if t < 10.0 + COURSE_WAIT_S - 0.05:
-            assert mm._evade is not None
-    assert mm._evade is None and mm._after_evasion
-
-
-def test_the_missions_own_pauses_count_in_the_task_time_a_risk_does_not(mission):
-    """EnterGate's timeout is 150 s. 200 s of risk handling do not count (the vehicle held for
-    the risk manager); 200 s of an evasion (the mission's own pause for an obstacle) do: the
-    first tick after it fails the task ("timed out") and the retry begins."""
-    timeout = mission.task("EnterGate").timeout_s
-    assert timeout == 150.0
-    here = np.zeros(6)
-
-    lines = []
-
-    def manager():
-        lines.clear()
-        mm = MissionManager(mission, start_delay_s=0.0, log=lines.append)
-        mm.start()
-        mm.step(0.0, here, here, Perceived())
-        assert mm.state == "EnterGate_SetDepth"
-        return mm
-    mm = manager()
-    for t in np.arange(1.0, 201.0, 1.0):
-        mm.step(float(t), here, here, Perceived(), risk=True)
-    mm.step(201.0, here, here, Perceived())
-    assert mm.o.attempts.get("EnterGate", 0) == 0 and mm._task_time() < timeout
-    assert not any("timed out" in line for line in lines)
-    mm = manager()
-    mm._update_evasion = lambda risk: None              # an evasion that goes on for 200 s
-    mm._evade = [0.0, 0.0, 0.0, 1.5]
-    for t in np.arange(1.0, 201.0, 1.0):
-        mm.step(float(t), here, here, Perceived())
-    mm._evade = None
-    mm.step(201.0, here, here, Perceived())
-    assert mm.o.attempts.get("EnterGate", 0) == 1
-    assert any("EnterGate: timed out after 150 s" in line for line in lines), lines

@@ -345,16 +345,3 @@ def test_triangulated_from_two_places():
     assert one.position(30000.0) is None
     assert not one.add(1.0, eta, np.array([0.0, 0.0, 1.0]), 30000.0)   # straight down
     assert one.refused == 1
-
-
-def test_a_point_is_in_the_operating_area_only_that_far_from_its_edge():
-    """A 10 m x 4 m basin with a notch: (5, 1) is 1 m from the nearest wall; (5, 3.5) lies in
-    the notch (outside); with no area every point is in it."""
-    area = ((0.0, 0.0), (10.0, 0.0), (10.0, 4.0), (6.0, 4.0), (6.0, 3.0), (4.0, 3.0),
-            (4.0, 4.0), (0.0, 4.0))
-    m = WorldModel(WorldModelParams(area=area))
-    assert m.in_area(np.array([5.0, 1.0]))
-    assert m.in_area(np.array([5.0, 1.0]), 0.99) and not m.in_area(np.array([5.0, 1.0]), 1.01)
-    assert not m.in_area(np.array([5.0, 3.5]))
-    assert not m.in_area(np.array([-0.1, 2.0]))
-    assert WorldModel(WorldModelParams()).in_area(np.array([1e6, 1e6]), 5.0)

@@ -97,7 +97,7 @@ def test_a_run_under_load_records_the_same_odometry_bit_for_bit(runs, loaded):
     """Processes under load, and composed under load, against composed alone."""
     t_alone, bits_alone = odometry_bits(runs["composed"].bag)
     t_loaded, bits_loaded = odometry_bits(runs[loaded].bag)
-    assert len(t_alone) > 1500                     # the gate task: about 40 s at 50 Hz
+    assert len(t_alone) > 2000
     np.testing.assert_array_equal(t_loaded, t_alone)
     differ = np.flatnonzero(np.any(bits_loaded != bits_alone, axis=1))
     assert differ.size == 0, f"{differ.size} odometries differ, the first at {t_alone[differ[0]]} ns"

@@ -245,8 +245,8 @@ def edited_mission(tmp: Path, **task_changes) -> Path:
 
 def test_a_lost_target_is_retried_as_the_mission_file_says(tmp_path):
     sc = edited_mission(tmp_path, TouchBuoys={"on_failure": {"retries": 1, "then": "abort"}})
-    # the cameras drop out during the approach to the buoy (it starts at about 58 s)
-    sc["perception"] = {"dropouts_s": [[59.0, 71.0]]}
+    # the cameras drop out during the approach to the buoy (it starts at about 68 s)
+    sc["perception"] = {"dropouts_s": [[69.0, 81.0]]}
     (tmp_path / "scenario.yaml").write_text(yaml.safe_dump(sc))
     run = Mission(tmp_path / "scenario.yaml", tmp_path, domain_for("supervisor::lost"),
                   "--composed", *CHECKED)
