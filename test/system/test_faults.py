@@ -253,8 +253,12 @@ def test_a_stopped_controller_means_zero_thrust_and_fresh_answers_when_it_resume
     recovery_ms = (first_mono - m["cont_mono"]) / 1e6
     print(f"thrust back {recovery_ms:.1f} ms after SIGCONT (control period {period * 1e3:.0f} ms), "
           f"answering odometry t = {first_stamp / NS:.2f} s")
-    zero_after = [t for t, f in forces if t > t_cont + 5 * period and not np.any(f)]
+    # zero thrust may last until the first answer after the resume (its wrench may still be on
+    # its way when a loaded machine wakes the controller late), not beyond: no backlog
+    resumed = max(t_cont + 5 * period, first_stamp / NS)
+    zero_after = [t for t, f in forces if t > resumed + 1e-9 and not np.any(f)]
     assert not zero_after or zero_after[0] > t_cont + 1.0, zero_after[:3]
+    assert recovery_ms < 500.0
 
 
 def test_a_long_waypoint_list_does_not_stop_the_references(faulted_run):
