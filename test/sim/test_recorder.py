@@ -254,8 +254,9 @@ def test_sigkilled_bag_is_recovered_by_vortex_bag(ros_env, ctx, procs, tmp_path)
         time.sleep(0.3)
     finally:
         src.close()
-    # its own segments (the port files are shared with every participant on the machine)
-    held = {n for n in shm_held_by(rec.pid) if not n.startswith("fastrtps_port")}
+    # its own segments (the port files, fastrtps_port<N> and their sem.fastrtps_port<N>_mutex,
+    # are shared with every participant on the machine)
+    held = {n for n in shm_held_by(rec.pid) if "fastrtps_port" not in n}
     assert held
     os.killpg(rec.pid, signal.SIGKILL)
     rec.wait(timeout=10)
