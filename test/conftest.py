@@ -117,8 +117,6 @@ SHARED_FIXTURES = {
     "test_sil_world.py": (),
     "test_packaging.py": (),
 }
-#: ... fixtures of SHARED_FIXTURES that are one run with another's parameter (its group)
-SAME_RUN: dict[tuple[str, str], str] = {}
 #: ... and these tests of several files, one group each (group: {file: {test}})
 SHARED_TESTS = {
     "shipped_study": {
@@ -188,7 +186,7 @@ def _fixture_group(path: Path, name: str, param: str) -> str | None:
         bare = fixture.removesuffix("[]")
         if bare in takes:
             group = f"{bare}[{param}]" if fixture.endswith("[]") else bare
-            return f"{path.name}:{SAME_RUN.get((path.name, bare), group)}"
+            return f"{path.name}:{group}"
     return None
 
 
