@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from mcap.reader import make_reader
 from rclpy.serialization import deserialize_message
 
@@ -30,6 +31,11 @@ TOPICS = ["--topics", C.ODOMETRY.name, C.MISSION_STATE.name, C.RISK_STATE.name,
           C.LEAK.name, C.BATTERY.name, C.DIAGNOSTICS.name]
 #: How long the risk manager is stopped [s wall] (issue 19).
 STOP_S = 5.0
+#: What every path of the mission keeps between the hull and an object's surface [m]
+#: (config/nodes.yaml's mission manager).
+CLEARANCE_M = yaml.safe_load(
+    (Path(__file__).resolve().parents[2] / "config" / "nodes.yaml").read_text()
+)["/**/mission_manager"]["ros__parameters"]["clearance_m"]
 
 
 def messages(bag: Path, topic) -> list[tuple[float, object]]:
@@ -151,9 +157,12 @@ def test_a_stopped_risk_manager_makes_the_vehicle_hold_and_the_obstacle_stays_cl
     speed = np.hypot(stopped.nu[:, 0], stopped.nu[:, 1])
     held = (stopped.t >= risk_dp[0] + 1.5) & (stopped.t < b)
     assert held.sum() >= 100 and speed[held].max() < 0.05, speed[held].max()
-    # the obstacle stayed clear of the hull, throughout
+    # the obstacle stayed clear of the hull, throughout, by the mission's clearance. (Where the
+    # vehicle meets the ROV depends on the machine: 5 s of wall time are 15-40 s of sim time.
+    # On a slow run it resumes early and gives way at the ROV's lane while the ROV passes; the
+    # stop 1.5 m short of the lane leaves about 0.8 m between the nose and the ROV.)
     rov = approaches(stopped.scenario.world, stopped.t, stopped.eta)["rov"]
-    assert rov.distance > 1.0, rov
+    assert rov.distance > CLEARANCE_M and not rov.collision, rov
     # the mission said why it held, and the control-mode manager reported it on /diagnostics
     cmm = [r for r in node_statuses(stopped.bag, "control_mode_manager")
            if "risk manager silent" in r[2]]
