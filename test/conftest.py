@@ -1,5 +1,6 @@
 """Shared fixtures: the vehicle description, the repository's config directory, and for the
 ROS tests a domain and a context of the test's own."""
+import functools
 import os
 import re
 import sys
@@ -95,9 +96,27 @@ LOCKSTEP_TESTS = {
 
 
 #: Pure tests that share an expensive module or session fixture (a whole in-process run, or a
-#: study's courses, checked by several tests): under ``--dist loadgroup`` each file (or set of
-#: tests) is one group, so that the fixture is made once, not once on each worker.
-SHARED_FILES = {"test_mission_loop.py", "test_closed_loop.py"}
+#: study's courses, checked by several tests): under ``--dist loadgroup`` the tests of each
+#: fixture (SHARED_FIXTURES) or set of tests (SHARED_TESTS) are one group, so that the fixture
+#: is made once, not once on each worker.
+#: ... {file: fixtures}: the tests of a file that take one of its fixtures are a group per
+#: fixture ("name[]": a group per parameter of a parametrized fixture, by the test id's
+#: parameter); the file's other tests go one by one to whichever worker is free. (A whole file
+#: as one group put minutes of independent missions on one worker.) For a lockstep file
+#: (LOCKSTEP_FILES) the same, its groups named "lockstep:...".
+SHARED_FIXTURES = {
+    "test_mission_loop.py": ("run[]", "obstacle"),
+    "test_closed_loop.py": ("runs",),
+    "test_supervisor_sil.py": ("full[]", "injected"),
+    "test_sil_repeat.py": ("runs",),
+    "test_report.py": ("bag",),
+    "test_health_sil.py": ("leak",),
+    "test_thruster_failures.py": (),
+    "test_sil.py": (),
+    "test_faults.py": (),
+    "test_sil_world.py": (),
+    "test_packaging.py": (),
+}
 #: ... and these tests of several files, one group each (group: {file: {test}})
 SHARED_TESTS = {
     "shipped_study": {
@@ -147,22 +166,63 @@ def _ros_file(path: Path) -> bool:
             or re.search(r"def test_\w+\((?:[^)]*\W)?ros\b", text) is not None)
 
 
+@functools.cache
+def _fixtures_of(path: Path) -> dict[str, set[str]]:
+    """{test function name: the names its signature takes} of a test file, read from its text
+    (the xdist controller sees node ids only)."""
+    try:
+        text = path.read_text()
+    except OSError:
+        return {}
+    return {m.group(1): set(re.findall(r"\w+", m.group(2)))
+            for m in re.finditer(r"^def (test_\w+)\(([^)]*)\)", text, re.M)}
+
+
+def _fixture_group(path: Path, name: str, param: str) -> str | None:
+    """The SHARED_FIXTURES group of test ``name`` (with parameter id ``param``) of ``path``:
+    "<file>:<fixture>" or "<file>:<fixture>[<param>]", or None if it takes none of them."""
+    takes = _fixtures_of(path).get(name, set())
+    for fixture in SHARED_FIXTURES.get(path.name, ()):
+        bare = fixture.removesuffix("[]")
+        if bare in takes:
+            group = f"{bare}[{param}]" if fixture.endswith("[]") else bare
+            return f"{path.name}:{group}"
+    return None
+
+
 def xdist_group(nodeid: str) -> str | None:
     """The worker group of a test under ``--dist loadgroup`` (see LOCKSTEP_FILES): "ros",
-    "lockstep:<file>", "shared:<file or fixture>" (SHARED_FILES, SHARED_TESTS), or None for
-    any other pure test (any worker)."""
+    "lockstep:<file>" (or "lockstep:<file>:<fixture>", SHARED_FIXTURES), "shared:<file>:<fixture>"
+    or "shared:<fixture>" (SHARED_FIXTURES, SHARED_TESTS), or None for a test that goes on its
+    own to any worker (any other pure test, or a lockstep test that shares no fixture)."""
     file, _, name = nodeid.partition("::")
     path = REPO / file
-    name = name.split("[")[0]
+    name, _, param = name.partition("[")
+    param = param.removesuffix("]")
     if not _ros_file(path):
-        if path.name in SHARED_FILES:
-            return f"shared:{path.name}"
+        if path.name in SHARED_FIXTURES:
+            group = _fixture_group(path, name, param)
+            return group and f"shared:{group}"
         return next((f"shared:{group}" for group, tests in SHARED_TESTS.items()
                      if name in tests.get(path.name, ())), None)
     if ((path.name in LOCKSTEP_FILES and name not in NOT_LOCKSTEP)
             or name in LOCKSTEP_TESTS.get(path.name, ())):
+        if path.name in SHARED_FIXTURES:
+            group = _fixture_group(path, name, param)
+            return group and f"lockstep:{group}"
         return f"lockstep:{path.name}"
     return "ros"
+
+
+#: The groups that take longest, in the order the workers start them (then the others, most
+#: tests first): a long group started last leaves the other worker idle at the end.
+#: (``scripts/test --durations=60`` shows the tests that take longest.)
+FIRST_GROUPS = ("ros", "lockstep:test_sil_repeat.py:runs",
+                "lockstep:test_supervisor_sil.py:full[realistic_a_tails]",
+                "lockstep:test_supervisor_sil.py:full[realistic_a_heads]",
+                "lockstep:test_supervisor_sil.py:injected",
+                "lockstep:test_supervisor_sil.py:full[mission_heads]",
+                "shared:test_closed_loop.py:runs")
 
 
 @pytest.hookimpl(optionalhook=True)      # (without xdist: never called)
@@ -176,6 +236,17 @@ def pytest_xdist_make_scheduler(config, log):
     class Groups(LoadScopeScheduling):
         def _split_scope(self, nodeid: str) -> str:
             return xdist_group(nodeid) or nodeid
+
+        def _assign_work_unit(self, node) -> None:
+            # the next group: the first of FIRST_GROUPS still waiting, else one of the system
+            # tests (a SIL run each), else the one of most tests (xdist's order)
+            first = next((g for g in FIRST_GROUPS if g in self.workqueue), None)
+            if first is None:
+                first = max(self.workqueue, key=lambda g: (
+                    any(Path(t.partition("::")[0]).name in SIL_FILES for t in self.workqueue[g]),
+                    len(self.workqueue[g])))
+            self.workqueue.move_to_end(first, last=False)
+            super()._assign_work_unit(node)
     return Groups(config, log)
 
 

@@ -409,8 +409,9 @@ def test_two_runs_at_once_under_load_both_succeed_and_a_taken_domain_is_refused(
             for i in range(2)]
     taken = domain_for(request.node.nodeid)
     # (in real time, so that it still holds the domain when the third run, started on a loaded
-    # machine, looks: a lockstep holder could finish first, and the third run then succeeded)
-    holder = start_sil(["--scenario", SHORT, "--real-time", "--duration", "20"],
+    # machine, looks: a lockstep holder could finish first, and the third run then succeeded;
+    # composed: it only has to hold the domain)
+    holder = start_sil(["--scenario", SHORT, "--real-time", "--duration", "20", "--composed"],
                        sil_env(taken, tmp_path))
     assert wait_until_locked(taken, holder.pid), "the holder never took its domain"
     refused = subprocess.run([str(BIN / "vortex-sil"), "--scenario", SHORT], capture_output=True,

@@ -1,4 +1,4 @@
-"""A mission SIL run repeats (vortex_sim/lockstep.py): the same scenario run in processes alone,
+"""A mission SIL run repeats (vortex_sim/lockstep.py): the same scenario run composed alone,
 then in processes and composed at the same time (each loading the machine for the other),
 records the same odometry bit for bit in all three runs; and the in-process mission loop agrees
 with SIL on the outcome, the order of the states and each state's start."""
@@ -70,11 +70,12 @@ def odometry_bits(bag: Path) -> tuple[np.ndarray, np.ndarray]:
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
-    """Processes alone; then processes and composed at once (each loads the machine for the
-    other). (A composed run alone too would cost a fourth run: the composed run under load is
-    compared with the processes run alone instead, which holds it to the same bits.)"""
+    """Composed alone; then processes and composed at once (each loads the machine for the
+    other). (The run alone is composed: a third of the CPU of the processes run. A processes
+    run alone too would cost a fourth run: the processes run under load is compared with the
+    composed run alone instead, which holds it to the same bits across the two ways.)"""
     tmp = tmp_path_factory.mktemp("sil_repeat")
-    out = {"processes": Run(tmp, "processes", "--processes").finish()}
+    out = {"composed": Run(tmp, "composed", "--composed").finish()}
     a, b = Run(tmp, "processes_loaded", "--processes"), Run(tmp, "composed_loaded", "--composed")
     out["processes_loaded"], out["composed_loaded"] = a.finish(), b.finish()
     return out
@@ -93,14 +94,14 @@ def test_every_run_completes_the_mission_in_lockstep_rounds(runs):
 
 @pytest.mark.parametrize("loaded", ["processes_loaded", "composed_loaded"])
 def test_a_run_under_load_records_the_same_odometry_bit_for_bit(runs, loaded):
-    """Processes under load, and composed under load, against processes alone."""
-    t_alone, bits_alone = odometry_bits(runs["processes"].bag)
+    """Processes under load, and composed under load, against composed alone."""
+    t_alone, bits_alone = odometry_bits(runs["composed"].bag)
     t_loaded, bits_loaded = odometry_bits(runs[loaded].bag)
     assert len(t_alone) > 2000
     np.testing.assert_array_equal(t_loaded, t_alone)
     differ = np.flatnonzero(np.any(bits_loaded != bits_alone, axis=1))
     assert differ.size == 0, f"{differ.size} odometries differ, the first at {t_alone[differ[0]]} ns"
-    assert [s for _, s in read_mission(runs["processes"].bag).states] == \
+    assert [s for _, s in read_mission(runs["composed"].bag).states] == \
         [s for _, s in read_mission(runs[loaded].bag).states]
 
 
@@ -109,7 +110,7 @@ def test_the_in_process_mission_loop_agrees_with_sil(runs):
     (the loop ticks the supervisor at the camera frames; SIL holds the chain for the round)."""
     sc = load_scenario(SCENARIO)
     loop = run_mission_loop(sc)
-    sil = read_mission(runs["processes"].bag).states
+    sil = read_mission(runs["processes_loaded"].bag).states
     period = 1.0 / (sc.perception or PerceptionSettings()).camera_rate_hz
     assert loop.outcome == "MissionComplete" and sil[-1][1] == loop.outcome
     assert [s for _, s in sil] == [s for _, s in loop.states]

@@ -1,11 +1,13 @@
 """System tests of the supervisor in SIL (vortex-sil on the mission scenarios): the full RoboSub
-mission for both coin flips and layout B, an obstacle crossing, a mission manager killed
-mid-mission, a lost target and a task timeout. Everything is judged from the recorded bag against
+mission, with perfect and with noisy perception for both coin flips, detections injected from
+outside into a mission, an obstacle crossing, a mission manager killed mid-mission, a lost
+target and a task timeout. Everything is judged from the recorded bag against
 the world's ground truth (test/missionutil.py)."""
 from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -130,33 +132,32 @@ def inject_detections(proc, tmp: Path, domain: int) -> int:
 
 @pytest.fixture(scope="module")
 def injected(tmp_path_factory):
-    """The full mission of mission_heads with detections injected from outside (see
+    """The short mission (gate, path marker, buoys) with detections injected from outside (see
     :func:`inject_detections`; the start delayed to 12 s for the far ones), every node its own
     process (composed, the mission manager hears the perception topics from the process's own
-    bus only), recorded with /diagnostics."""
+    bus only), recorded with /diagnostics. (The short mission: the injections are over before
+    the gate; the full mission's tasks after the buoys, run as processes, cost three times the
+    CPU of the composed run of :func:`full`, which the lockstep makes the same run.)"""
     tmp = tmp_path_factory.mktemp("injected")
-    sc = yaml.safe_load((REPO / "config" / "scenarios" / "mission_heads.yaml").read_text())
-    sc.update(name="injected", world="robosub_2019", mission="robosub_2019",
-              mission_start_delay_s=12.0)
+    sc = yaml.safe_load((SCENARIOS / "mission_short.yaml").read_text())
+    sc.update(name="injected", mission_start_delay_s=12.0)
     (tmp / "injected.yaml").write_text(yaml.safe_dump(sc))
+    shutil.copy(SCENARIOS / sc["mission"], tmp / sc["mission"])
     return Mission(tmp / "injected.yaml", tmp, domain_for("supervisor::injected"),
                    *CHECKED, C.DIAGNOSTICS.name, kill_when=inject_detections)
 
 
 @pytest.fixture(scope="module", params=[
-    # the RoboSub mission of mission_heads with detections injected (every node its own
-    # process, as deployed)
-    "injected",
+    # the RoboSub mission of mission_heads, perfect perception
+    (REPO / "config" / "scenarios" / "mission_heads.yaml", ["--composed", *CHECKED]),
     # noisy perception (0.15 m, 5 deg, 20 % misses, 2 % ghosts per frame and class, a dropout)
     # on both layouts and both coin flips: the world model's case
     (SCENARIOS / "realistic_a_heads.yaml", ["--composed", *CHECKED]),
     (SCENARIOS / "realistic_a_tails.yaml", ["--composed", *CHECKED])],
     # (layout B with noise: in-process only, test_mission_loop.py; in SIL its EnterOctagon
     # path, planned again three times, touched the second buoy: an open finding)
-    ids=lambda p: "mission_heads" if p == "injected" else Path(p[0]).stem)
+    ids=lambda p: Path(p[0]).stem)
 def full(request, tmp_path_factory):
-    if request.param == "injected":
-        return request.getfixturevalue("injected")
     name, how = request.param
     stem = Path(name).stem
     return Mission(name, tmp_path_factory.mktemp(stem), domain_for(f"supervisor::{stem}"), *how)
@@ -180,9 +181,13 @@ def test_the_full_mission_completes_with_each_tasks_states_in_order(full):
 
 
 def test_it_passes_the_small_gate_section_and_touches_the_left_buoy(full):
-    world = full.scenario.world
-    assert passed_through(world, full.eta, "small")
-    a = approaches(world, full.t, full.eta)
+    check_gate_and_buoy(full)
+
+
+def check_gate_and_buoy(run: Mission) -> None:
+    world = run.scenario.world
+    assert passed_through(world, run.eta, "small")
+    a = approaches(world, run.t, run.eta)
     marker = world.objects_of("path_marker")[0]
     seen_from = marker.position[:2] + 2.0 * np.array([np.cos(marker.yaw), np.sin(marker.yaw)])
     chosen = left_buoy(world, seen_from)
@@ -279,12 +284,14 @@ def test_a_mission_that_fails_exits_5_naming_the_state(tmp_path):
 
 def test_implausible_and_flooded_detections_are_refused_counted_and_the_mission_completes(
         injected):
-    """The mission_heads run of :func:`full`, with detections injected from outside. The world
-    model refuses them (counted, on /diagnostics, with the reason), the mission completes
-    without collision (and passes the checks of every full mission above)."""
+    """The short mission with detections injected from outside. The world model refuses them
+    (counted, on /diagnostics, with the reason), the mission completes without collision, every
+    task's states in order, through the small gate section to the left buoy."""
     sent = injected.killed
     assert sent > 10
     check_complete(injected)
+    assert injected.states == expected_states(injected.scenario)
+    check_gate_and_buoy(injected)
     # the mission manager's diagnostics: its last values (the counts only grow)
     from mcap.reader import make_reader
     from rclpy.serialization import deserialize_message
