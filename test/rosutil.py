@@ -3,6 +3,7 @@ until a condition holds, the processes a test leaves, and /dev/shm files it leav
 from __future__ import annotations
 
 import os
+import threading
 import time
 import zlib
 from pathlib import Path
@@ -118,21 +119,51 @@ def _mapped_shm() -> set[str]:
     return shm_in_use()
 
 
-def leaked_shm(before: set[str], wait: float = 2.0) -> set[str]:
-    """Fast DDS files created since ``before`` that no live process holds: what a run left.
+class ShmWatch:
+    """The Fast DDS files in /dev/shm that the processes of ROS domain ``domain`` hold, sampled
+    every ``period`` seconds from construction until :meth:`leaked`: what a run there can leave.
 
-    (Files of other test processes running at the same time are held by them, so they do not
-    count; files still held are given ``wait`` seconds to go.)"""
-    end = time.monotonic() + wait
-    while True:
-        new = shm_files() - before
-        # (semaphores are neither mapped nor open; fastrtps_port<N> are the SHM transport's
-        # port segments, which Fast DDS leaves by design and reclaims in the next participant
-        # on that port: a run beside this one, on the other test worker, makes them too)
-        leaked = {n for n in new if n not in _mapped_shm()
-                  and not n.startswith(("sem.", "fastrtps_port"))}
-        if not new or time.monotonic() > end:
-            return leaked
-        if not leaked and not (new - _mapped_shm()):
-            return set()
-        time.sleep(0.2)
+    Only files one of the run's own processes held count. A test beside this one (the other
+    xdist worker) that SIGKILLs its nodes orphans files that look just like a leak; they were
+    never this run's. (This process is not watched: its participants are the test's own.)"""
+
+    def __init__(self, domain: int, period: float = 0.25) -> None:
+        self.domain = domain
+        self.held: set[str] = set()
+        self._period = period
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._watch, name=f"shm-watch-{domain}",
+                                        daemon=True)
+        self._thread.start()
+
+    def _sample(self) -> None:
+        from vortex_sim.sil import shm_held_by
+        for pid, _cmd in processes_in_domain(self.domain):
+            self.held |= {n for n in shm_held_by(pid) if "fastrtps" in n}
+
+    def _watch(self) -> None:
+        while True:
+            self._sample()
+            if self._stop.wait(self._period):
+                return
+
+    def leaked(self, wait: float = 2.0) -> set[str]:
+        """Stop watching; the files the run's processes held that are still there and that no
+        live process holds. Files still held are given ``wait`` seconds to go.
+
+        (Semaphores are neither mapped nor open; ``fastrtps_port<N>`` are the SHM transport's
+        port segments, which Fast DDS leaves by design and reclaims in the next participant on
+        that port.)"""
+        self._stop.set()
+        self._thread.join()
+        self._sample()
+        end = time.monotonic() + wait
+        while True:
+            left = shm_files() & self.held
+            leaked = {n for n in left if n not in _mapped_shm()
+                      and not n.startswith(("sem.", "fastrtps_port"))}
+            if not left or time.monotonic() > end:
+                return leaked
+            if not leaked and not (left - _mapped_shm()):
+                return set()
+            time.sleep(0.2)

@@ -551,22 +551,29 @@ def clean_shm() -> None:
     remove_unused_shm()
 
 
+def shm_held_by(pid: int | str) -> set[str]:
+    """Names of the /dev/shm files process ``pid`` has mapped or open (empty once it is gone)."""
+    held = set()
+    d = Path("/proc") / str(pid)
+    try:
+        for line in (d / "maps").read_text().splitlines():
+            if "/dev/shm/" in line:
+                held.add(line.rsplit("/dev/shm/", 1)[1].split(" (deleted)")[0].strip())
+        for fd in (d / "fd").iterdir():
+            target = os.readlink(fd)
+            if target.startswith("/dev/shm/"):
+                held.add(target[len("/dev/shm/"):])
+    except OSError:
+        pass
+    return held
+
+
 def shm_in_use() -> set[str]:
     """Names of the /dev/shm files some live process has mapped or open."""
-    used = set()
+    used: set[str] = set()
     for d in Path("/proc").iterdir():
-        if not d.name.isdigit():
-            continue
-        try:
-            for line in (d / "maps").read_text().splitlines():
-                if "/dev/shm/" in line:
-                    used.add(line.rsplit("/dev/shm/", 1)[1].split(" (deleted)")[0].strip())
-            for fd in (d / "fd").iterdir():
-                target = os.readlink(fd)
-                if target.startswith("/dev/shm/"):
-                    used.add(target[len("/dev/shm/"):])
-        except OSError:
-            continue
+        if d.name.isdigit():
+            used |= shm_held_by(d.name)
     return used
 
 

@@ -23,7 +23,7 @@ from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 from rosbags.highlevel import AnyReader
 
-from rosutil import domain_for, leaked_shm, processes_in_domain, shm_files
+from rosutil import ShmWatch, domain_for, processes_in_domain
 from vortex_msgs_py import contract as C
 from vortex_msgs_py import convert as V
 from vortex_msgs_py.bag import read_raw
@@ -157,7 +157,7 @@ def faulted_run(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("faults")
     domain = domain_for("test_faults::faulted_run")
     bag = tmp / "faults.mcap"
-    shm_before = shm_files()
+    shm = ShmWatch(domain)
     p = start_sil(["--scenario", "path_a", "--real-time", "--duration", "14", "--record", bag,
                    "--keep-run-dir"], sil_env(domain, tmp))
     inj = Injector(domain)
@@ -198,7 +198,7 @@ def faulted_run(tmp_path_factory):
         if p.poll() is None:
             p.kill()
     return {"proc": p, "out": out, "err": err, "bag": bag, "domain": domain, "marks": marks,
-            "stats": stats_of(run_dir_of(err)), "shm_left": leaked_shm(shm_before)}
+            "stats": stats_of(run_dir_of(err)), "shm_left": shm.leaked()}
 
 
 def test_every_node_survives_the_faults_and_nothing_is_lost_or_left(faulted_run):
@@ -352,7 +352,7 @@ def test_the_nodes_die_with_a_killed_launcher_and_the_bag_is_finalised(request, 
     """kill -9 of vortex-sil (item 7): the nodes get SIGTERM from the kernel (parent-death
     signal) and stop; the recorder finalises the bag, left under the run's own name."""
     domain = domain_for(request.node.nodeid)
-    before = shm_files()
+    shm = ShmWatch(domain)
     bag = tmp_path / "k.mcap"
     p = start_sil(["--scenario", "path_a", "--record", bag], sil_env(domain, tmp_path))
     try:
@@ -373,7 +373,7 @@ def test_the_nodes_die_with_a_killed_launcher_and_the_bag_is_finalised(request, 
     assert len(left) == 1 and not bag.exists()
     with AnyReader(left) as reader:                      # finalised: an ordinary reader takes it
         assert sum(1 for _ in reader.messages()) > 100
-    assert not leaked_shm(before)
+    assert not shm.leaked()
 
 
 def test_sighup_stops_the_run_like_ctrl_c(request, tmp_path):
@@ -536,7 +536,7 @@ def test_an_early_stop_is_a_clean_stop(request, tmp_path, when):
     was or one line saying there is none; no process or /dev/shm file left."""
     domain = domain_for(request.node.nodeid)
     bag = tmp_path / "e.mcap"
-    before = shm_files()
+    shm = ShmWatch(domain, period=0.05)
     t0 = time.monotonic()
     p = start_sil(["--scenario", "path_a", "--record", bag, "--keep-run-dir"],
                   sil_env(domain, tmp_path))
@@ -567,5 +567,5 @@ def test_an_early_stop_is_a_clean_stop(request, tmp_path, when):
                           "no bag"], err
         assert not list(tmp_path.glob("e.*.part.mcap"))
     assert processes_in_domain(domain) == [], processes_in_domain(domain)
-    assert not leaked_shm(before)
+    assert not shm.leaked()
     shutil.rmtree(run_dir_of(err), ignore_errors=True)

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
-from rosutil import domain_for, leaked_shm, processes_in_domain, released, shm_files
+from rosutil import ShmWatch, domain_for, processes_in_domain, released
 from vortex_common.control_modes import ControlMode
 from vortex_control.vehicle import load_vehicle
 from vortex_msgs_py import contract as C
@@ -46,13 +46,13 @@ class Run:
     def __init__(self, mode: str, tmp: Path, domain: int, namespace: str = "/") -> None:
         self.bag = tmp / f"{mode}.mcap"
         self.namespace = namespace
-        self.shm_before = shm_files()
+        shm = ShmWatch(domain)
         args = ["--scenario", SHORT, "--record", self.bag] + (["--composed"] if mode == "composed" else [])
         if namespace != "/":
             args += ["--namespace", namespace]
         self.proc = sil(args, domain, tmp)
         self.domain = domain
-        self.shm_left = leaked_shm(self.shm_before)
+        self.shm_left = shm.leaked()
 
 
 @pytest.fixture(scope="module")
@@ -207,7 +207,7 @@ def run_and_disturb(domain, tmp_path, bag, disturb):
 
 def test_a_dying_node_stops_the_run_and_is_named(request, tmp_path):
     domain = domain_for(request.node.nodeid)
-    before = shm_files()
+    shm = ShmWatch(domain)
     bag = tmp_path / "die.mcap"
 
     def kill_controller(_p):
@@ -218,7 +218,7 @@ def test_a_dying_node_stops_the_run_and_is_named(request, tmp_path):
     assert code == 1, err
     assert "controller" in err and "exited with code -9" in err
     assert processes_in_domain(domain) == []
-    assert not leaked_shm(before)
+    assert not shm.leaked()
     with AnyReader([bag]) as reader:              # the bag was finalised anyway
         assert sum(1 for _ in reader.messages()) > 0
 

@@ -19,7 +19,7 @@ from mcap.reader import make_reader
 from rclpy.serialization import deserialize_message
 from rosbags.highlevel import AnyReader
 
-from rosutil import domain_for, leaked_shm, processes_in_domain, shm_files
+from rosutil import ShmWatch, domain_for, processes_in_domain
 from test_perception import oracle_front
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.convert import bearing_from_msg, pose_array_from_msg
@@ -58,7 +58,7 @@ class Survey:
     def __init__(self, tmp: Path) -> None:
         self.bag, self.json = tmp / "survey.mcap", tmp / "survey.json"
         self.domain = domain_for("test_sil_world::survey")
-        self.shm_before = shm_files()
+        shm = ShmWatch(self.domain)
         # (composed: the perception node as a process of its own is the noisy pair's)
         self.proc = sil(["--scenario", "robosub_survey", "--record", self.bag, "--json", self.json,
                          "--keep-run-dir", "--composed"], self.domain, tmp)
@@ -66,7 +66,7 @@ class Survey:
         self.stats = {f.stem: json.loads(f.read_text()) for f in (run_dir / "stats").glob("*.json")}
         log = run_dir / "logs" / "perception.log"
         self.perception_log = log.read_text()[-2000:] if log.is_file() else ""
-        self.shm_left = leaked_shm(self.shm_before)
+        self.shm_left = shm.leaked()
         self.scenario = load_scenario("robosub_survey")
 
 

@@ -217,8 +217,8 @@ def test_an_obstacle_crossing_ahead_makes_it_give_way_and_the_leg_completes(tmp_
 
 
 def test_a_killed_mission_manager_is_respawned_and_resumes(tmp_path):
-    from rosutil import leaked_shm, shm_files
-    before = shm_files()
+    from rosutil import ShmWatch
+    shm = ShmWatch(domain_for("supervisor::respawn"))
     run = Mission(SCENARIOS / "mission_short.yaml", tmp_path, domain_for("supervisor::respawn"),
                   "--processes", *CHECKED,
                   kill_when=when_store_says(state_is("TouchBuoys_FollowPath"),
@@ -228,7 +228,8 @@ def test_a_killed_mission_manager_is_respawned_and_resumes(tmp_path):
     assert "respawned: mission_manager (exit code -9)" in run.stdout
     # what the killed process left in /dev/shm is gone with the run (issue 21, item 5: its
     # 9 Fast DDS files stayed, its first process being no longer among the run's)
-    assert not leaked_shm(before), leaked_shm(before)
+    left = shm.leaked()
+    assert not left, left
     # it went on from the stored objective: no task state twice, the states in order
     assert run.states == expected_states(run.scenario), run.log()
 
