@@ -515,6 +515,39 @@ def test_a_dead_owners_shm_files_go_even_while_another_process_maps_them():
                 (shm / n).unlink(missing_ok=True)
 
 
+def test_the_leak_check_counts_only_what_its_own_runs_processes_held():
+    """The harness's leak check (rosutil.ShmWatch): two processes, one in the watched domain
+    and one in another (a test on the other xdist worker), each open a Fast DDS-like file in
+    /dev/shm and are SIGKILLed; only the watched domain's file is its leak, and a file nobody
+    held for the run (one this process made) is not either."""
+    shm = Path("/dev/shm")
+    tag = f"fastrtps_vortexwatch{os.getpid()}"
+    mine, theirs, other = shm / f"{tag}_mine_el", shm / f"{tag}_theirs_el", shm / f"{tag}_x"
+    hold = ("import sys, time\nf = open(sys.argv[1], 'wb')\nprint('open', flush=True)\n"
+            "time.sleep(60)\n")
+    domain = domain_for(f"{__name__}::watch")
+    procs = []
+    watch = ShmWatch(domain, period=0.05)
+    try:
+        for path, d in ((mine, domain), (theirs, domain + 1)):
+            procs.append(subprocess.Popen([sys.executable, "-c", hold, str(path)],
+                                          stdout=subprocess.PIPE, text=True,
+                                          env=dict(os.environ, ROS_DOMAIN_ID=str(d))))
+            assert procs[-1].stdout.readline() == "open\n"
+        other.write_bytes(b"")
+        time.sleep(0.3)                                  # sampled at least once with both open
+        for p in procs:
+            p.kill()
+            p.wait()
+        assert watch.leaked(wait=0.5) == {mine.name}
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+        for path in (mine, theirs, other):
+            path.unlink(missing_ok=True)
+
+
 def _children(pid: int) -> list[int]:
     """The processes whose parent is ``pid``."""
     out = []
