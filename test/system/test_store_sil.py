@@ -11,11 +11,14 @@ from __future__ import annotations
 import json
 import signal
 import subprocess
+import threading
 import time
 from pathlib import Path
 
 import pytest
+import rclpy
 from mcap_ros2.reader import read_ros2_messages
+from rclpy.signals import SignalHandlerOptions
 
 import test_supervisor_sil as sup
 from missionutil import node_pids, send, when_store_says
@@ -29,9 +32,14 @@ pytestmark = [pytest.mark.sil, pytest.mark.ros, pytest.mark.slow]
 #: lasts the mission's abort_hold_s, 3 s, the surfacing may be over at once near the surface).
 FIRST_AT = "EnterGate_FollowPath"
 ABORTING = ("Aborting_Hold",)
-#: How long a respawned manager runs in its hold before the next damage [s wall]: its report
-#: of the damage before goes out on /diagnostics meanwhile (once the recorder hears it).
+#: How long a respawned manager runs in its hold before the next damage [s wall], after a
+#: listener of the test's own has heard its reason on the mission state and /diagnostics: the
+#: recorder, which discovers the new participant from the same announcements, hears it too.
+#: (A fixed wait from the store's Aborting_Hold alone lost the reasons of three respawned
+#: managers on an idle machine: killed before the recorder had matched their publishers.)
 REPORT_S = 0.3
+#: How long to wait for the listener to hear a respawned manager's reason [s wall].
+HEAR_S = 10.0
 #: What the checks read (a lighter recorder than every topic of ten processes): --topics ...
 TOPICS = [*sup.CHECKED, C.DIAGNOSTICS.name]
 MM = "vortex-mission-manager"
@@ -82,30 +90,88 @@ def set_aside(folder: Path) -> list[Path]:
     return sorted(folder.glob("objective.json.unreadable-*"))
 
 
+class Listener:
+    """A node of the test's own in the run's domain that keeps every mission state text and every
+    mission manager /diagnostics message it hears (spun in a thread)."""
+
+    def __init__(self, domain: int) -> None:
+        self.heard: dict[str, list[str]] = {"state": [], "diagnostics": []}
+        self._lock = threading.Lock()
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain,
+                   signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node("store_listener", context=self.context)
+        self.node.create_subscription(C.MISSION_STATE.msg_type, C.MISSION_STATE.name,
+                                      lambda m: self._keep("state", [m.data]),
+                                      C.MISSION_STATE.qos)
+        self.node.create_subscription(
+            C.DIAGNOSTICS.msg_type, C.DIAGNOSTICS.name,
+            lambda m: self._keep("diagnostics", [s.message for s in m.status
+                                                 if s.name.endswith("mission_manager")]),
+            C.DIAGNOSTICS.qos)
+        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _keep(self, where: str, texts: list[str]) -> None:
+        with self._lock:
+            self.heard[where] += texts
+
+    def _spin(self) -> None:
+        while self.context.ok():
+            try:
+                self.executor.spin_once(timeout_sec=0.05)
+            except Exception:               # (shut down meanwhile)
+                return
+
+    def wait_for(self, text: str, timeout: float) -> bool:
+        """Until a mission state and a /diagnostics message heard contain ``text``; whether
+        they did."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            with self._lock:
+                if all(any(text in h for h in texts) for texts in self.heard.values()):
+                    return True
+            time.sleep(0.02)
+        return False
+
+    def close(self) -> None:
+        self.context.try_shutdown()
+        self._thread.join(timeout=2.0)
+        self.node.destroy_node()
+
+
 def damage_in_turn(damages):
     """A ``kill_when``: for each damage in turn, once the store says the state it waits for and
-    every damage before has been set aside, stop the mission manager (it cannot write the store
-    again), damage the store, kill it; returns the damages done."""
+    every damage before has been set aside (and, after the first, the respawned manager has said
+    why on the mission state and /diagnostics), stop the mission manager (it cannot write the
+    store again), damage the store, kill it; returns the damages done."""
     def run(proc, tmp: Path, domain: int):
         done = []
-        for k, damage in enumerate(damages):
-            def due(o, k=k):
-                aside = list(tmp.glob("vortex-sil-*/objective.json.unreadable-*"))
-                wanted = (FIRST_AT,) if k == 0 else ABORTING
-                return o.get("state") in wanted and len(aside) == min(k, len(UNREADABLE))
+        listener = Listener(domain)
+        try:
+            for k, damage in enumerate(damages):
+                def due(o, k=k):
+                    aside = list(tmp.glob("vortex-sil-*/objective.json.unreadable-*"))
+                    wanted = (FIRST_AT,) if k == 0 else ABORTING
+                    return o.get("state") in wanted and len(aside) == min(k, len(UNREADABLE))
 
-            def act(store: Path, domain: int, damage=damage, k=k):
-                if k:
-                    time.sleep(REPORT_S)
-                pids = node_pids(domain, MM)
-                send(pids, signal.SIGSTOP)
-                damage(store)
-                send(pids, signal.SIGKILL)
-                return store
-            store = when_store_says(due, act)(proc, tmp, domain)
-            if store is None:
-                break
-            done.append((damage.__name__, store))
+                def act(store: Path, domain: int, damage=damage, k=k):
+                    if k:
+                        listener.wait_for(UNREADABLE[k - 1][1], HEAR_S)
+                        time.sleep(REPORT_S)
+                    pids = node_pids(domain, MM)
+                    send(pids, signal.SIGSTOP)
+                    damage(store)
+                    send(pids, signal.SIGKILL)
+                    return store
+                store = when_store_says(due, act)(proc, tmp, domain)
+                if store is None:
+                    break
+                done.append((damage.__name__, store))
+        finally:
+            listener.close()
         return done
     return run
 
