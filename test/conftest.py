@@ -69,53 +69,26 @@ SLOW_FILES = {"test_mission_loop.py", "test_study.py", "test_closed_loop.py",
 
 
 #: Under pytest-xdist (``scripts/test`` runs the suite in two workers, ``--dist loadgroup``) the
-#: ROS tests run in groups, each group on one worker and in order. "ros": everything that
-#: kills or stops processes, checks what a run left in /dev/shm (a killed process's files
-#: would look left by a run beside it) or runs in real time, all on one worker. The ROS tests
-#: that do none of that (the lockstep SIL runs of LOCKSTEP_FILES and LOCKSTEP_TESTS) in one
-#: group per file, so that a file's module fixtures (one SIL run checked by several tests) run
-#: once; those groups and the pure tests go to whichever worker is free. The "ros" group is
-#: the longest: a worker starts on it first (xdist schedules the biggest groups first).
-LOCKSTEP_FILES = {"test_supervisor_sil.py", "test_thruster_failures.py", "test_report.py",
-                  "test_packaging.py", "test_sil_repeat.py"}
-#: ... but not these tests of them (they kill a process)
-NOT_LOCKSTEP = {"test_a_killed_mission_manager_is_respawned_and_resumes"}
-#: ... and these tests of other files (runs that are not disturbed, nor check /dev/shm)
-LOCKSTEP_TESTS = {
-    "test_sil.py": {"test_bad_arguments_are_one_line_errors",
-                    "test_bad_scenario_file_is_refused_naming_the_field"},
-    "test_faults.py": {"test_the_kill_switch_in_a_lockstep_run_zeroes_thrust_and_the_run_goes_on",
-                       "test_ten_thousand_waypoints_run_and_a_reversal_is_refused_at_start",
-                       "test_a_hostile_scenario_file_is_one_line_exit_2"},
-    "test_health_sil.py": {"test_a_leak_surfaces_the_vehicle_and_the_mission_fails_naming_it",
-                           "test_the_leak_is_in_the_bag_and_on_diagnostics"},
-    "test_sil_world.py": {"test_the_same_seed_records_the_same_noisy_perception",
-                          "test_bad_world_is_refused_before_anything_starts",
-                          "test_a_collision_is_a_failed_run"},
-}
-
-
-#: Pure tests that share an expensive module or session fixture (a whole in-process run, or a
-#: study's courses, checked by several tests): under ``--dist loadgroup`` the tests of each
-#: fixture (SHARED_FIXTURES) or set of tests (SHARED_TESTS) are one group, so that the fixture
-#: is made once, not once on each worker.
-#: ... {file: fixtures}: the tests of a file that take one of its fixtures are a group per
-#: fixture ("name[]": a group per parameter of a parametrized fixture, by the test id's
-#: parameter); the file's other tests go one by one to whichever worker is free. (A whole file
-#: as one group put minutes of independent missions on one worker.) For a lockstep file
-#: (LOCKSTEP_FILES) the same, its groups named "lockstep:...".
+#: tests that share an expensive module or session fixture (a SIL run or a whole in-process run
+#: checked by several tests, a study's courses) are one group each, so that the fixture is made
+#: once, not once on each worker: {file: fixtures}, a group per fixture ("name[]": a group per
+#: parameter of a parametrized fixture, by the test id's parameter; "a|b": the tests that take
+#: a or b, one group named a). Every other test goes on its own to whichever worker is free. (A
+#: whole file as one group put minutes of independent missions on one worker. The tests that
+#: kill processes or check /dev/shm need no group of their own: a run's leak check counts only
+#: its own processes' files, rosutil.ShmWatch.)
 SHARED_FIXTURES = {
     "test_mission_loop.py": ("run[]", "obstacle"),
     "test_closed_loop.py": ("runs",),
     "test_supervisor_sil.py": ("full[]", "injected"),
     "test_sil_repeat.py": ("runs",),
     "test_report.py": ("bag",),
-    "test_health_sil.py": ("leak",),
-    "test_thruster_failures.py": (),
-    "test_sil.py": (),
-    "test_faults.py": (),
-    "test_sil_world.py": (),
-    "test_packaging.py": (),
+    "test_health_sil.py": ("leak", "stopped"),
+    "test_store_sil.py": ("damaged",),
+    "test_faults.py": ("faulted_run",),
+    "test_sil.py": ("runs|run",),
+    "test_sil_world.py": ("survey",),
+    "test_thruster_failures.py": ("scenarios",),
 }
 #: ... and these tests of several files, one group each (group: {file: {test}})
 SHARED_TESTS = {
@@ -152,20 +125,6 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker(pytest.mark.slow)
 
 
-def _ros_file(path: Path) -> bool:
-    """Whether a test file has ROS tests, read from its text as the markers decide (rosutil
-    imported, a test taking the ``ros`` fixture, a SIL file): for the xdist controller, which
-    sees node ids only."""
-    if path.name in SIL_FILES:
-        return True
-    try:
-        text = path.read_text()
-    except OSError:
-        return False
-    return ("rosutil import" in text or "import rosutil" in text
-            or re.search(r"def test_\w+\((?:[^)]*\W)?ros\b", text) is not None)
-
-
 @functools.cache
 def _fixtures_of(path: Path) -> dict[str, set[str]]:
     """{test function name: the names its signature takes} of a test file, read from its text
@@ -183,45 +142,43 @@ def _fixture_group(path: Path, name: str, param: str) -> str | None:
     "<file>:<fixture>" or "<file>:<fixture>[<param>]", or None if it takes none of them."""
     takes = _fixtures_of(path).get(name, set())
     for fixture in SHARED_FIXTURES.get(path.name, ()):
-        bare = fixture.removesuffix("[]")
-        if bare in takes:
-            group = f"{bare}[{param}]" if fixture.endswith("[]") else bare
+        names = fixture.removesuffix("[]").split("|")
+        if takes & set(names):
+            group = f"{names[0]}[{param}]" if fixture.endswith("[]") else names[0]
             return f"{path.name}:{group}"
     return None
 
 
 def xdist_group(nodeid: str) -> str | None:
-    """The worker group of a test under ``--dist loadgroup`` (see LOCKSTEP_FILES): "ros",
-    "lockstep:<file>" (or "lockstep:<file>:<fixture>", SHARED_FIXTURES), "shared:<file>:<fixture>"
-    or "shared:<fixture>" (SHARED_FIXTURES, SHARED_TESTS), or None for a test that goes on its
-    own to any worker (any other pure test, or a lockstep test that shares no fixture)."""
+    """The worker group of a test under ``--dist loadgroup``: "shared:<file>:<fixture>"
+    (SHARED_FIXTURES) or "shared:<group>" (SHARED_TESTS), or None for a test that goes on its
+    own to any worker."""
     file, _, name = nodeid.partition("::")
     path = REPO / file
     name, _, param = name.partition("[")
     param = param.removesuffix("]")
-    if not _ros_file(path):
-        if path.name in SHARED_FIXTURES:
-            group = _fixture_group(path, name, param)
-            return group and f"shared:{group}"
-        return next((f"shared:{group}" for group, tests in SHARED_TESTS.items()
-                     if name in tests.get(path.name, ())), None)
-    if ((path.name in LOCKSTEP_FILES and name not in NOT_LOCKSTEP)
-            or name in LOCKSTEP_TESTS.get(path.name, ())):
-        if path.name in SHARED_FIXTURES:
-            group = _fixture_group(path, name, param)
-            return group and f"lockstep:{group}"
-        return f"lockstep:{path.name}"
-    return "ros"
+    group = _fixture_group(path, name, param)
+    if group:
+        return f"shared:{group}"
+    return next((f"shared:{group}" for group, tests in SHARED_TESTS.items()
+                 if name in tests.get(path.name, ())), None)
 
 
-#: The groups that take longest, in the order the workers start them (then the others, most
-#: tests first): a long group started last leaves the other worker idle at the end.
-#: (``scripts/test --durations=60`` shows the tests that take longest.)
-FIRST_GROUPS = ("ros", "lockstep:test_sil_repeat.py:runs",
-                "lockstep:test_supervisor_sil.py:full[realistic_a_tails]",
-                "lockstep:test_supervisor_sil.py:full[realistic_a_heads]",
-                "lockstep:test_supervisor_sil.py:injected",
-                "lockstep:test_supervisor_sil.py:full[mission_heads]",
+#: The groups and tests that take longest (about 40-70 s of wall time each), in the order the
+#: workers start them (then the other system tests, then the rest by number of tests): a long
+#: one started last leaves the other worker idle at the end. (``scripts/test --durations=60``
+#: shows the tests that take longest.)
+FIRST_GROUPS = ("test/system/test_supervisor_sil.py::"
+                "test_a_killed_mission_manager_is_respawned_and_resumes",
+                "shared:test_supervisor_sil.py:injected",
+                "shared:test_sil_repeat.py:runs",
+                "shared:test_supervisor_sil.py:full[realistic_a_tails]",
+                "shared:test_supervisor_sil.py:full[realistic_a_heads]",
+                "shared:test_supervisor_sil.py:full[mission_heads]",
+                "shared:test_store_sil.py:damaged",
+                "test/system/test_supervisor_sil.py::test_a_lost_target_is_retried_as_the_mission_"
+                "file_says",
+                "shared:test_health_sil.py:stopped",
                 "shared:test_closed_loop.py:runs")
 
 
