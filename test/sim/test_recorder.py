@@ -25,6 +25,7 @@ from vortex_msgs_py import contract as C
 from vortex_msgs_py.bag import BagError, recover, topic_counts
 from vortex_msgs_py.parameters import ParameterError
 from vortex_sim.recorder_node import RecorderNode
+from vortex_sim.sil import shm_held_by
 
 BIN = Path(sys.executable).parent
 NS = 1_000_000_000
@@ -71,17 +72,6 @@ def procs(ros_env):
             killed = True
     if killed:
         clean_shm()
-
-
-def shm_held_by(pid: int) -> set[str]:
-    """The Fast DDS files in /dev/shm that process ``pid`` has mapped or open."""
-    names = {line.rsplit("/dev/shm/", 1)[1].strip()
-             for line in Path(f"/proc/{pid}/maps").read_text().splitlines() if "/dev/shm/" in line}
-    for fd in Path(f"/proc/{pid}/fd").iterdir():
-        target = os.readlink(fd)
-        if target.startswith("/dev/shm/"):
-            names.add(target[len("/dev/shm/"):])
-    return {n for n in names if "fastrtps" in n and not n.endswith(" (deleted)")}
 
 
 def clean_shm() -> None:
@@ -256,7 +246,7 @@ def test_sigkilled_bag_is_recovered_by_vortex_bag(ros_env, ctx, procs, tmp_path)
         src.close()
     # its own segments (the port files, fastrtps_port<N> and their sem.fastrtps_port<N>_mutex,
     # are shared with every participant on the machine)
-    held = {n for n in shm_held_by(rec.pid) if "fastrtps_port" not in n}
+    held = {n for n in shm_held_by(rec.pid) if "fastrtps" in n and "fastrtps_port" not in n}
     assert held
     os.killpg(rec.pid, signal.SIGKILL)
     rec.wait(timeout=10)
