@@ -102,7 +102,6 @@ class VortexNode(Node):
         self._last_reject_log: dict[str, float] = {}
         self._suppressed: Counter[str] = Counter()
         self._pub_names: dict[Any, str] = {}
-        self._clock_handle = self.get_clock().handle
         self._clock_high = 0       # the latest node-clock time seen [ns]
         self.clock_jumps = 0
         self.done = False          # set by a node whose job is over (the simulator at the end)
@@ -149,14 +148,11 @@ class VortexNode(Node):
             self.bus.post(name, msg)
 
     def now_ns(self) -> int:
-        """The node clock [ns] (sim time with use_sim_time): ``get_clock().now()`` without
-        building a Time object (a third of its cost, on every message of the hot path).
+        """The node clock [ns] (sim time with use_sim_time).
 
         A clock that went back by more than :data:`CLOCK_JUMP_BACK_NS` calls
         :meth:`on_clock_jump_back` first (once per jump)."""
-        h = self._clock_handle
-        with h:
-            now = h.get_now().nanoseconds
+        now = self.get_clock().now().nanoseconds
         if now >= self._clock_high:
             self._clock_high = now
         elif self._clock_high - now > CLOCK_JUMP_BACK_NS:
