@@ -23,7 +23,7 @@ from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 from rosbags.highlevel import AnyReader
 
-from rosutil import domain_for, leaked_shm, processes_in_domain, shm_files
+from rosutil import ShmWatch, domain_for, processes_in_domain
 from vortex_msgs_py import contract as C
 from vortex_msgs_py import convert as V
 from vortex_msgs_py.bag import read_raw
@@ -157,7 +157,7 @@ def faulted_run(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("faults")
     domain = domain_for("test_faults::faulted_run")
     bag = tmp / "faults.mcap"
-    shm_before = shm_files()
+    shm = ShmWatch(domain)
     p = start_sil(["--scenario", "path_a", "--real-time", "--duration", "14", "--record", bag,
                    "--keep-run-dir"], sil_env(domain, tmp))
     inj = Injector(domain)
@@ -198,7 +198,7 @@ def faulted_run(tmp_path_factory):
         if p.poll() is None:
             p.kill()
     return {"proc": p, "out": out, "err": err, "bag": bag, "domain": domain, "marks": marks,
-            "stats": stats_of(run_dir_of(err)), "shm_left": leaked_shm(shm_before)}
+            "stats": stats_of(run_dir_of(err)), "shm_left": shm.leaked()}
 
 
 def test_every_node_survives_the_faults_and_nothing_is_lost_or_left(faulted_run):
@@ -352,7 +352,7 @@ def test_the_nodes_die_with_a_killed_launcher_and_the_bag_is_finalised(request, 
     """kill -9 of vortex-sil (item 7): the nodes get SIGTERM from the kernel (parent-death
     signal) and stop; the recorder finalises the bag, left under the run's own name."""
     domain = domain_for(request.node.nodeid)
-    before = shm_files()
+    shm = ShmWatch(domain)
     bag = tmp_path / "k.mcap"
     p = start_sil(["--scenario", "path_a", "--record", bag], sil_env(domain, tmp_path))
     try:
@@ -373,7 +373,7 @@ def test_the_nodes_die_with_a_killed_launcher_and_the_bag_is_finalised(request, 
     assert len(left) == 1 and not bag.exists()
     with AnyReader(left) as reader:                      # finalised: an ordinary reader takes it
         assert sum(1 for _ in reader.messages()) > 100
-    assert not leaked_shm(before)
+    assert not shm.leaked()
 
 
 def test_sighup_stops_the_run_like_ctrl_c(request, tmp_path):
@@ -409,8 +409,9 @@ def test_two_runs_at_once_under_load_both_succeed_and_a_taken_domain_is_refused(
             for i in range(2)]
     taken = domain_for(request.node.nodeid)
     # (in real time, so that it still holds the domain when the third run, started on a loaded
-    # machine, looks: a lockstep holder could finish first, and the third run then succeeded)
-    holder = start_sil(["--scenario", SHORT, "--real-time", "--duration", "20"],
+    # machine, looks: a lockstep holder could finish first, and the third run then succeeded;
+    # composed: it only has to hold the domain)
+    holder = start_sil(["--scenario", SHORT, "--real-time", "--duration", "20", "--composed"],
                        sil_env(taken, tmp_path))
     assert wait_until_locked(taken, holder.pid), "the holder never took its domain"
     refused = subprocess.run([str(BIN / "vortex-sil"), "--scenario", SHORT], capture_output=True,
@@ -514,6 +515,39 @@ def test_a_dead_owners_shm_files_go_even_while_another_process_maps_them():
                 (shm / n).unlink(missing_ok=True)
 
 
+def test_the_leak_check_counts_only_what_its_own_runs_processes_held():
+    """The harness's leak check (rosutil.ShmWatch): two processes, one in the watched domain
+    and one in another (a test on the other xdist worker), each open a Fast DDS-like file in
+    /dev/shm and are SIGKILLed; only the watched domain's file is its leak, and a file nobody
+    held for the run (one this process made) is not either."""
+    shm = Path("/dev/shm")
+    tag = f"fastrtps_vortexwatch{os.getpid()}"
+    mine, theirs, other = shm / f"{tag}_mine_el", shm / f"{tag}_theirs_el", shm / f"{tag}_x"
+    hold = ("import sys, time\nf = open(sys.argv[1], 'wb')\nprint('open', flush=True)\n"
+            "time.sleep(60)\n")
+    domain = domain_for(f"{__name__}::watch")
+    procs = []
+    watch = ShmWatch(domain, period=0.05)
+    try:
+        for path, d in ((mine, domain), (theirs, domain + 1)):
+            procs.append(subprocess.Popen([sys.executable, "-c", hold, str(path)],
+                                          stdout=subprocess.PIPE, text=True,
+                                          env=dict(os.environ, ROS_DOMAIN_ID=str(d))))
+            assert procs[-1].stdout.readline() == "open\n"
+        other.write_bytes(b"")
+        time.sleep(0.3)                                  # sampled at least once with both open
+        for p in procs:
+            p.kill()
+            p.wait()
+        assert watch.leaked(wait=0.5) == {mine.name}
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+        for path in (mine, theirs, other):
+            path.unlink(missing_ok=True)
+
+
 def _children(pid: int) -> list[int]:
     """The processes whose parent is ``pid``."""
     out = []
@@ -535,7 +569,7 @@ def test_an_early_stop_is_a_clean_stop(request, tmp_path, when):
     was or one line saying there is none; no process or /dev/shm file left."""
     domain = domain_for(request.node.nodeid)
     bag = tmp_path / "e.mcap"
-    before = shm_files()
+    shm = ShmWatch(domain, period=0.05)
     t0 = time.monotonic()
     p = start_sil(["--scenario", "path_a", "--record", bag, "--keep-run-dir"],
                   sil_env(domain, tmp_path))
@@ -566,5 +600,5 @@ def test_an_early_stop_is_a_clean_stop(request, tmp_path, when):
                           "no bag"], err
         assert not list(tmp_path.glob("e.*.part.mcap"))
     assert processes_in_domain(domain) == [], processes_in_domain(domain)
-    assert not leaked_shm(before)
+    assert not shm.leaked()
     shutil.rmtree(run_dir_of(err), ignore_errors=True)
