@@ -179,7 +179,8 @@ def _x_dot(t: float, state: list[float], f_ss: list[float], params: PlantParams)
 
 def rk4_step(f: Callable[[float, np.ndarray, np.ndarray, PlantParams], np.ndarray], t: float,
              x: np.ndarray, u: np.ndarray, dt: float, params: PlantParams) -> np.ndarray:
-    """One classical Runge-Kutta step of ``x_dot = f(t, x, u, params)`` with ``u`` held constant."""
+    """One classical Runge-Kutta step of ``x_dot = f(t, x, u, params)`` with ``u`` held constant
+    (the textbook form: test_model.py holds :meth:`VehicleModel.step` equal to it bit for bit)."""
     k1 = f(t, x, u, params)
     k2 = f(t + 0.5 * dt, x + 0.5 * dt * k1, u, params)
     k3 = f(t + 0.5 * dt, x + 0.5 * dt * k2, u, params)

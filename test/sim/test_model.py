@@ -6,7 +6,7 @@ import pytest
 from scipy.linalg import eig
 
 from vortex_common.model import J, angular_transform, kinematics, restoring, rotation_matrix
-from vortex_sim.model import PlantParams, VehicleModel, dynamics
+from vortex_sim.model import PlantParams, VehicleModel, dynamics, rk4_step
 
 
 def elementary(axis, a):
@@ -173,6 +173,23 @@ def test_thruster_lag_saturation_and_failure(vehicle):
     no_lag = VehicleModel(PlantParams.from_vehicle(vehicle, thruster_lag=False, saturate=False))
     no_lag.step(u, 0.02)
     np.testing.assert_array_equal(no_lag.forces, u)
+
+
+def test_a_step_is_the_classical_rk4_of_eq_4_9_bit_for_bit(vehicle):
+    """VehicleModel.step (its RK4 stages on lists of floats) against the textbook RK4 of
+    :func:`dynamics` with the command held over the step (rk4_step): the same numbers, bit for
+    bit, from random states, commands beyond the limits and a slow bias."""
+    plant = PlantParams.from_vehicle(vehicle, alpha=0.2, bias=[1, -2, 3, 0.1, -0.2, 0.3],
+                                     bias_slow=[0, 4, 0, 0, 0, 0.5], bias_period=30.0)
+    rng = np.random.default_rng(11)
+    for k in range(20):
+        x = np.concatenate((rng.normal(size=6) * 0.3, rng.normal(size=6), rng.normal(size=8) * 10))
+        u = rng.normal(size=8) * 40
+        sim = VehicleModel(plant, eta0=x[:6], nu0=x[6:12], f0=x[12:])
+        sim.t = 0.37 * k
+        got = sim.step(u, 0.02)
+        want = rk4_step(dynamics, 0.37 * k, x, u, 0.02, plant)
+        np.testing.assert_array_equal(got, want)
 
 
 def test_deterministic_and_inputs_untouched(vehicle):
