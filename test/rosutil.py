@@ -127,10 +127,14 @@ class ShmWatch:
     xdist worker) that SIGKILLs its nodes orphans files that look just like a leak; they were
     never this run's. (This process is not watched: its participants are the test's own.)"""
 
+    #: A watch whose test never asked (it failed first) stops by itself after this long [s].
+    MAX_S = 900.0
+
     def __init__(self, domain: int, period: float = 0.25) -> None:
         self.domain = domain
         self.held: set[str] = set()
         self._period = period
+        self._end = time.monotonic() + self.MAX_S
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._watch, name=f"shm-watch-{domain}",
                                         daemon=True)
@@ -142,7 +146,7 @@ class ShmWatch:
             self.held |= {n for n in shm_held_by(pid) if "fastrtps" in n}
 
     def _watch(self) -> None:
-        while True:
+        while time.monotonic() < self._end:
             self._sample()
             if self._stop.wait(self._period):
                 return
