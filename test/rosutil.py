@@ -14,6 +14,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from vortex_msgs_py.operator import SIL_OPERATOR
 from vortex_msgs_py.runtime import make_executor
+from vortex_sim.sil import shm_held_by, shm_in_use
 
 #: Parameter overrides of a node built in a test without an operator: released and AUTONOMOUS
 #: from the start, as vortex-sil sets them (the nodes' defaults are the robot's safe start).
@@ -115,7 +116,6 @@ def shm_files() -> set[str]:
 
 def _mapped_shm() -> set[str]:
     """Names of /dev/shm files some live process has mapped or open."""
-    from vortex_sim.sil import shm_in_use
     return shm_in_use()
 
 
@@ -133,6 +133,7 @@ class ShmWatch:
     def __init__(self, domain: int, period: float = 0.25) -> None:
         self.domain = domain
         self.held: set[str] = set()
+        self.samples = 0           # how many times it has looked
         self._period = period
         self._end = time.monotonic() + self.MAX_S
         self._stop = threading.Event()
@@ -141,9 +142,9 @@ class ShmWatch:
         self._thread.start()
 
     def _sample(self) -> None:
-        from vortex_sim.sil import shm_held_by
         for pid, _cmd in processes_in_domain(self.domain):
             self.held |= {n for n in shm_held_by(pid) if "fastrtps" in n}
+        self.samples += 1
 
     def _watch(self) -> None:
         while time.monotonic() < self._end:

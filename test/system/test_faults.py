@@ -535,7 +535,10 @@ def test_the_leak_check_counts_only_what_its_own_runs_processes_held():
                                           env=dict(os.environ, ROS_DOMAIN_ID=str(d))))
             assert procs[-1].stdout.readline() == "open\n"
         other.write_bytes(b"")
-        time.sleep(0.3)                                  # sampled at least once with both open
+        looked = watch.samples                           # sampled twice with both open
+        end = time.monotonic() + 30.0
+        while watch.samples < looked + 2 and time.monotonic() < end:
+            time.sleep(0.01)
         for p in procs:
             p.kill()
             p.wait()
