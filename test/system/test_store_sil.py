@@ -18,11 +18,10 @@ from pathlib import Path
 import pytest
 import rclpy
 from mcap_ros2.reader import read_ros2_messages
-from rclpy.signals import SignalHandlerOptions
 
 import test_supervisor_sil as sup
 from missionutil import node_pids, send, when_store_says
-from rosutil import domain_for
+from rosutil import Ros, domain_for
 from vortex_msgs_py import contract as C
 
 pytestmark = [pytest.mark.sil, pytest.mark.ros, pytest.mark.slow]
@@ -91,26 +90,22 @@ def set_aside(folder: Path) -> list[Path]:
 
 
 class Listener:
-    """A node of the test's own in the run's domain that keeps every mission state text and every
-    mission manager /diagnostics message it hears (spun in a thread)."""
+    """A node of the test's own in the run's domain (rosutil.Ros) that keeps every mission state
+    text and every mission manager /diagnostics message it hears (spun in a thread)."""
 
     def __init__(self, domain: int) -> None:
         self.heard: dict[str, list[str]] = {"state": [], "diagnostics": []}
         self._lock = threading.Lock()
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=domain,
-                   signal_handler_options=SignalHandlerOptions.NO)
-        self.node = rclpy.create_node("store_listener", context=self.context)
-        self.node.create_subscription(C.MISSION_STATE.msg_type, C.MISSION_STATE.name,
-                                      lambda m: self._keep("state", [m.data]),
-                                      C.MISSION_STATE.qos)
-        self.node.create_subscription(
+        self._stop = threading.Event()
+        self.ros = Ros(domain)
+        node = self.ros.add(rclpy.create_node("store_listener", context=self.ros.context))
+        node.create_subscription(C.MISSION_STATE.msg_type, C.MISSION_STATE.name,
+                                 lambda m: self._keep("state", [m.data]), C.MISSION_STATE.qos)
+        node.create_subscription(
             C.DIAGNOSTICS.msg_type, C.DIAGNOSTICS.name,
             lambda m: self._keep("diagnostics", [s.message for s in m.status
                                                  if s.name.endswith("mission_manager")]),
             C.DIAGNOSTICS.qos)
-        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
 
@@ -119,11 +114,8 @@ class Listener:
             self.heard[where] += texts
 
     def _spin(self) -> None:
-        while self.context.ok():
-            try:
-                self.executor.spin_once(timeout_sec=0.05)
-            except Exception:               # (shut down meanwhile)
-                return
+        while not self._stop.is_set():
+            self.ros.executor.spin_once(timeout_sec=0.05)
 
     def wait_for(self, text: str, timeout: float) -> bool:
         """Until a mission state and a /diagnostics message heard contain ``text``; whether
@@ -137,9 +129,9 @@ class Listener:
         return False
 
     def close(self) -> None:
-        self.context.try_shutdown()
-        self._thread.join(timeout=2.0)
-        self.node.destroy_node()
+        self._stop.set()
+        self._thread.join()
+        self.ros.close()
 
 
 def damage_in_turn(damages):
