@@ -23,6 +23,7 @@ import test_supervisor_sil as sup
 from missionutil import node_pids, send, when_store_says
 from rosutil import Ros, domain_for
 from vortex_msgs_py import contract as C
+from vortex_msgs_py.convert import mission_state_parts
 
 pytestmark = [pytest.mark.sil, pytest.mark.ros, pytest.mark.slow]
 
@@ -32,10 +33,11 @@ pytestmark = [pytest.mark.sil, pytest.mark.ros, pytest.mark.slow]
 FIRST_AT = "EnterGate_FollowPath"
 ABORTING = ("Aborting_Hold",)
 #: How long a respawned manager runs in its hold before the next damage [s wall], after a
-#: listener of the test's own has heard its reason on the mission state and /diagnostics: the
-#: recorder, which discovers the new participant from the same announcements, hears it too.
-#: (A fixed wait from the store's Aborting_Hold alone lost the reasons of three respawned
-#: managers on an idle machine: killed before the recorder had matched their publishers.)
+#: listener of the test's own has heard its reason on the mission state and /diagnostics. What
+#: the managers said is checked in what the listener heard as well as in the bag: a manager
+#: that lives 1-2 s can be killed before the recorder has discovered it (three of four
+#: managers' reasons were missing from a bag on an idle machine; with this listener, one of
+#: six runs still lost one), and what the recorder keeps is test_recorder.py's matter.
 REPORT_S = 0.3
 #: How long to wait for the listener to hear a respawned manager's reason [s wall].
 HEAR_S = 10.0
@@ -134,36 +136,32 @@ class Listener:
         self.ros.close()
 
 
-def damage_in_turn(damages):
+def damage_in_turn(damages, listener: Listener):
     """A ``kill_when``: for each damage in turn, once the store says the state it waits for and
     every damage before has been set aside (and, after the first, the respawned manager has said
     why on the mission state and /diagnostics), stop the mission manager (it cannot write the
     store again), damage the store, kill it; returns the damages done."""
     def run(proc, tmp: Path, domain: int):
         done = []
-        listener = Listener(domain)
-        try:
-            for k, damage in enumerate(damages):
-                def due(o, k=k):
-                    aside = list(tmp.glob("vortex-sil-*/objective.json.unreadable-*"))
-                    wanted = (FIRST_AT,) if k == 0 else ABORTING
-                    return o.get("state") in wanted and len(aside) == min(k, len(UNREADABLE))
+        for k, damage in enumerate(damages):
+            def due(o, k=k):
+                aside = list(tmp.glob("vortex-sil-*/objective.json.unreadable-*"))
+                wanted = (FIRST_AT,) if k == 0 else ABORTING
+                return o.get("state") in wanted and len(aside) == min(k, len(UNREADABLE))
 
-                def act(store: Path, domain: int, damage=damage, k=k):
-                    if k:
-                        listener.wait_for(UNREADABLE[k - 1][1], HEAR_S)
-                        time.sleep(REPORT_S)
-                    pids = node_pids(domain, MM)
-                    send(pids, signal.SIGSTOP)
-                    damage(store)
-                    send(pids, signal.SIGKILL)
-                    return store
-                store = when_store_says(due, act)(proc, tmp, domain)
-                if store is None:
-                    break
-                done.append((damage.__name__, store))
-        finally:
-            listener.close()
+            def act(store: Path, domain: int, damage=damage, k=k):
+                if k:
+                    listener.wait_for(UNREADABLE[k - 1][1], HEAR_S)
+                    time.sleep(REPORT_S)
+                pids = node_pids(domain, MM)
+                send(pids, signal.SIGSTOP)
+                damage(store)
+                send(pids, signal.SIGKILL)
+                return store
+            store = when_store_says(due, act)(proc, tmp, domain)
+            if store is None:
+                break
+            done.append((damage.__name__, store))
         return done
     return run
 
@@ -191,19 +189,22 @@ def immutable_flag() -> bool:
 def damaged(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("store")
     damages = [d for d, _why in UNREADABLE] + ([unwritable] if immutable_flag() else [])
+    domain = domain_for("store::damaged")
+    listener = Listener(domain)
     try:
-        r = sup.Mission(sup.SCENARIOS / "mission_short.yaml", tmp, domain_for("store::damaged"),
-                        "--processes", *TOPICS, kill_when=damage_in_turn(damages))
+        r = sup.Mission(sup.SCENARIOS / "mission_short.yaml", tmp, domain, "--processes",
+                        *TOPICS, kill_when=damage_in_turn(damages, listener))
     finally:
+        listener.close()
         for d in tmp.glob("vortex-sil-*"):
             chattr(d, "-i")
     assert [name for name, _ in r.killed] == [d.__name__ for d in damages], \
         (r.killed, r.stdout[-2000:], r.stderr[-2000:])
-    return r, r.killed[0][1], len(damages)
+    return r, r.killed[0][1], len(damages), listener.heard
 
 
 def test_each_unreadable_store_is_set_aside_and_the_mission_ends_safely(damaged):
-    r, store, n = damaged
+    r, store, n, heard = damaged
     assert r.returncode == 5, r.stdout[-2000:] + r.stderr[-2000:]
     # respawned once per kill, each after the test's SIGKILL, and never by itself: no crash loop
     assert r.stdout.count("mission_manager (exit code -9)") == n, r.stdout
@@ -214,9 +215,11 @@ def test_each_unreadable_store_is_set_aside_and_the_mission_ends_safely(damaged)
     assert len(aside) == len(UNREADABLE), aside
     assert [p.is_dir() for p in aside] == [False, False, False, True]
     # each reason, naming the file: in the mission state of the abort it started (the respawned
-    # manager ends safely: hold, then surface), on /diagnostics and in the log
-    reasons = [why for _t, why in r.mission.aborting if why]
-    diags = diagnostics(r.bag)
+    # manager ends safely: hold, then surface), on /diagnostics and in the log (the topics as
+    # recorded and as the test's listener heard them: REPORT_S)
+    reasons = [why for _t, why in r.mission.aborting if why] + [
+        mission_state_parts(x)[2] for x in heard["state"] if mission_state_parts(x)[2]]
+    diags = diagnostics(r.bag) + heard["diagnostics"]
     log = (store.parent / "logs" / "mission_manager.log").read_text().splitlines()
     said = f"objective store {store} unreadable ("
     for (_damage, why), moved in zip(UNREADABLE, aside):
@@ -235,7 +238,7 @@ def test_each_unreadable_store_is_set_aside_and_the_mission_ends_safely(damaged)
 
 
 def test_an_unwritable_store_is_resumed_from_and_the_mission_goes_on(damaged):
-    r, store, n = damaged
+    r, store, n, _heard = damaged
     if n == len(UNREADABLE):
         pytest.skip("no chattr +i here (the immutable flag makes a folder unwritable for root)")
     # the last respawned manager resumed the abort it found (the store reads) and finished it,
