@@ -13,13 +13,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 from mcap.reader import make_reader
 from rclpy.serialization import deserialize_message
 
 from missionutil import approaches, node_pids, send, when_store_says
 from rosutil import domain_for
 from test_supervisor_sil import SCENARIOS, Mission
+from vortex_common.config import config_path, load_yaml
 from vortex_common.control_modes import ControlMode
 from vortex_msgs_py import contract as C
 
@@ -33,9 +33,8 @@ TOPICS = ["--topics", C.ODOMETRY.name, C.MISSION_STATE.name, C.RISK_STATE.name,
 STOP_S = 5.0
 #: What every path of the mission keeps between the hull and an object's surface [m]
 #: (config/nodes.yaml's mission manager).
-CLEARANCE_M = yaml.safe_load(
-    (Path(__file__).resolve().parents[2] / "config" / "nodes.yaml").read_text()
-)["/**/mission_manager"]["ros__parameters"]["clearance_m"]
+CLEARANCE_M = load_yaml(config_path("nodes.yaml"))["/**/mission_manager"]["ros__parameters"][
+    "clearance_m"]
 
 
 def messages(bag: Path, topic) -> list[tuple[float, object]]:
