@@ -61,7 +61,7 @@ setup(
             "vortex-simulator = vortex_sim.simulator_node:main",
             "vortex-perception = vortex_sim.perception_node:main",
             # tools
-            "vortex-sil = vortex_sim.sil:main",
+            "vortex-sil = vortex_sim.sil_entry:main",
             "vortex-replay = vortex_sim.replay:main",
             "vortex-bag = vortex_sim.bagtool:main",
             "vortex-world = vortex_sim.world_cli:main",
