@@ -8,7 +8,8 @@ that goes on across that line once the obstacle is out of sight meets it there, 
 The tracker's constant-velocity prediction cannot know of the turn. So every confirmed obstacle
 track that moved is remembered as a *lane*: the line it travels on (a point, a unit direction),
 the stretch of it the obstacle was seen on, its speed, where and when it was last seen and
-which way it went. A lane is kept for the whole mission (laps go on).
+which way it went, and its depth (a lane the vehicle passes well above or below is none to
+it). A lane is kept for the whole mission (laps go on).
 
 Before a path enters a lane's band (the lane's line, widened by the obstacle's radius, the
 hull's and the clearance; along it the stretch seen, plus :data:`LANE_EXTENSION_M` each way:
@@ -75,10 +76,10 @@ class Lane:
     id : the lane's number; origin (2,) [m] and direction (2,) unit: the line in odom; lo, hi :
     the stretch the obstacle was seen on, as arc lengths along ``direction`` from ``origin``
     [m]; speed : the largest speed seen [m/s]; radius : the obstacle's radius assumed [m];
-    last_t [s], last_s [m], going (+1 / -1 along ``direction``), last_speed [m/s]: the last
-    sighting; track : the id of the track that saw it last; looked : side -> when the
-    vehicle looked along that side of the lane and saw nothing [s]; cleared_t : when the
-    vehicle set out across it [s].
+    last_t [s], last_s [m], going (+1 / -1 along ``direction``), last_speed [m/s], z (the
+    obstacle's depth [m]; None: not known): the last sighting; track : the id of the track
+    that saw it last; looked : side -> when the vehicle looked along that side of the lane and
+    saw nothing [s]; cleared_t : when the vehicle set out across it [s].
     """
 
     id: int
@@ -96,6 +97,7 @@ class Lane:
     cleared_t: float = -math.inf                   # the vehicle set out to cross at [s]
     last_speed: float = 0.0                        # the speed at the last sighting [m/s]
     left: int = 0                                  # times the vehicle got out of its band
+    z: float | None = None                         # the obstacle's depth last seen [m]
     #: where the obstacle was seen to turn back at each end (arc lengths; None: not seen), and
     #: a reversal not yet confirmed: (new direction, arc length where it was first seen so,
     #: the turn point estimated)
@@ -186,6 +188,8 @@ class Lanes:
             lane.lo, lane.hi = min(lane.lo, s), max(lane.hi, s)
             lane.speed, lane.last_speed = max(lane.speed, speed), speed
             lane.last_t, lane.last_s, lane.track = t, s, tr.id
+            z = getattr(tr, "z", None)
+            lane.z = None if z is None else float(z)
             lane.going = going
             lane.looked.clear()
 
@@ -222,12 +226,14 @@ class Lanes:
                 best, best_d = lane, d
         return best
 
-    def crossing(self, path: np.ndarray, clearance_m: float) -> Crossing | None:
+    def crossing(self, path: np.ndarray, clearance_m: float,
+                 depths: tuple[float, ...] = ()) -> Crossing | None:
         """The first lane band the polyline ``path`` (m, 2) (from the vehicle) enters, with a
         band's half width = the lane's obstacle radius + ``clearance_m`` (the hull's radius and
         the margin); None when it enters none. A path that starts inside a band is not
         stopped for it (the vehicle gets out rather than waits in it). The path is looked at
-        every SAMPLE_M along each leg (both ends included)."""
+        every SAMPLE_M along each leg (both ends included). Lanes the vehicle passes above or
+        below at every one of ``depths`` [m] (:meth:`apart`) do not count."""
         path = np.asarray(path, dtype=float).reshape(-1, 2)
         if not self.lanes or len(path) < 2:
             return None
@@ -235,6 +241,8 @@ class Lanes:
         best: Crossing | None = None
         for lane in self.lanes:
             w = lane.radius + clearance_m
+            if self.apart(lane, depths, clearance_m):
+                continue
             lo, hi = lane.ends()
             s = (pts - lane.origin) @ lane.direction
             off = (pts - lane.origin) @ np.array([-lane.direction[1], lane.direction[0]])
@@ -246,18 +254,33 @@ class Lanes:
                 best = Crossing(lane, float(s[k]), w, float(ahead[k]), pts[k].copy())
         return best
 
-    def inside(self, xy: np.ndarray, clearance_m: float) -> list[Crossing]:
+    def inside(self, xy: np.ndarray, clearance_m: float,
+               depths: tuple[float, ...] = ()) -> list[Crossing]:
         """The lane bands (half width as :meth:`crossing`) the point ``xy`` (2,) is in, each as
-        a crossing at that point (``ahead_m`` 0)."""
+        a crossing at that point (``ahead_m`` 0); lanes apart in depth (:meth:`apart`) do not
+        count."""
         xy = np.asarray(xy, dtype=float)
         out = []
         for lane in self.lanes:
             w = lane.radius + clearance_m
+            if self.apart(lane, depths, clearance_m):
+                continue
             s = float(lane.s(xy))
             lo, hi = lane.ends()
             if abs(float(lane.offset(xy))) < w and lo <= s <= hi:
                 out.append(Crossing(lane, s, w, 0.0, xy.copy()))
         return out
+
+    @staticmethod
+    def apart(lane: Lane, depths: tuple[float, ...], clearance_m: float) -> bool:
+        """Whether the vehicle at each of ``depths`` [m] (where it is and where it is going;
+        none given, or the obstacle's depth not known: never apart) passes above or below the
+        lane's obstacle by at least the band's half width (the obstacle's radius +
+        ``clearance_m``), as the bottom tasks do, 2 m below the obstacles."""
+        if lane.z is None or not len(depths):
+            return False
+        w = lane.radius + clearance_m
+        return all(abs(float(d) - lane.z) >= w for d in depths)
 
     @staticmethod
     def verdict(c: Crossing, t: float, holding: bool = False) -> tuple[bool, str]:

@@ -820,8 +820,10 @@ class MissionManager:
         hull's and the clearance wide, so that a path goes round the lane's end rather than
         across it (and a path that must cross it gives way there, :mod:`.lanes`)."""
         pts, need = [], []
+        depths = self._depths()
         for lane in self.lanes.lanes:
-            if not lane.bounded:
+            if not lane.bounded or self.lanes.apart(lane, depths, self.hull_radius_m +
+                                                    self.clearance_m):
                 continue
             lo, hi = lane.ends()
             n = max(2, int(math.ceil((hi - lo) / LANE_CHAIN_STEP_M)) + 1)
@@ -1579,6 +1581,11 @@ class MissionManager:
             return np.vstack([self._xy[None, :], np.array(o.setpoint[:2])[None, :]])
         return None
 
+    def _depths(self) -> tuple[float, float]:
+        """The depths the lanes are judged at [m]: the vehicle's and the one it is going to."""
+        z = self.o.depth if self.o.setpoint is None else self.o.setpoint[3]
+        return float(self._eta[2]), float(z)
+
     def _update_yield(self, risk: bool = False) -> None:
         """Start, go on with or end giving way at an obstacle's lane (STOP_AHEAD_M; the rules
         in :mod:`.lanes`); during a ``risk`` it only watches (the crossing is decided once
@@ -1592,7 +1599,7 @@ class MissionManager:
             return
         if y is None:
             way = self._way_ahead()
-            c = self.lanes.crossing(way, clearance) if way is not None else None
+            c = None if way is None else self.lanes.crossing(way, clearance, self._depths())
             if c is None or c.ahead_m > STOP_AHEAD_M:
                 self._leave_lane(clearance)
                 return
@@ -1695,7 +1702,7 @@ class MissionManager:
         the band)."""
         if self.o.mode != DP and self._speed > LEAVE_BELOW_MPS:
             return
-        for c in self.lanes.inside(self._xy, clearance):
+        for c in self.lanes.inside(self._xy, clearance, self._depths()):
             lane = c.lane
             ok, why = self.lanes.verdict(c, self._t, holding=True)
             if ok or lane.left >= LEAVE_MAX:

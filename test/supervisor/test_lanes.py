@@ -187,3 +187,34 @@ def test_inside_a_band_and_holding_there_is_not_crossing():
     t = 30.0                                                    # out of view for 30 s
     assert Lanes.verdict(c, t) == (True, "crossing")
     assert Lanes.verdict(c, t, holding=True) == (False, "the obstacle is out of view")
+
+
+@dataclass
+class DeepTrack(FakeTrack):
+    """A track with the obstacle's depth, as world_model.Track has it."""
+
+    z: float = 1.5
+
+
+def test_a_lane_the_vehicle_passes_well_below_is_no_lane_to_it():
+    """An obstacle swimming along x = 0 at 1.5 m depth: its band's half width is 0.4 + 0.86 =
+    1.26 m, in depth as across. A path across it at 3.5 m (2 m below) does not enter it, nor
+    does a point in it; at 2.5 m (1 m below), or on the way down from 1.5 m, it does. A lane
+    whose depth was never seen counts at every depth."""
+    lanes = Lanes(radius_m=0.4)
+    for t in np.arange(0.0, 10.0, 0.1):
+        lanes.update(t, [DeepTrack(1, np.array([0.0, 2.0 - 0.3 * t]), np.array([0.0, -0.3]),
+                                   t, z=1.5)])
+    lane, = lanes.lanes
+    assert lane.z == pytest.approx(1.5)
+    path, clearance = np.array([[-5.0, 0.0], [5.0, 0.0]]), 0.86
+    assert lanes.crossing(path, clearance) is not None             # no depth given
+    assert lanes.crossing(path, clearance, (3.5, 3.5)) is None
+    assert lanes.crossing(path, clearance, (1.5 + 1.27, 3.5)) is None
+    assert lanes.crossing(path, clearance, (2.5, 2.5)) is not None
+    assert lanes.crossing(path, clearance, (1.5, 3.5)) is not None  # on the way down
+    assert lanes.inside(np.array([0.5, 0.0]), clearance, (3.5, 3.5)) == []
+    assert len(lanes.inside(np.array([0.5, 0.0]), clearance, (1.5, 1.5))) == 1
+    lane.z = None
+    assert lanes.crossing(path, clearance, (3.5, 3.5)) is not None
+
