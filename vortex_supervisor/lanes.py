@@ -9,7 +9,9 @@ The tracker's constant-velocity prediction cannot know of the turn. So every con
 track that moved is remembered as a *lane*: the line it travels on (a point, a unit direction),
 the stretch of it the obstacle was seen on, its speed, where and when it was last seen and
 which way it went, and its depth (a lane the vehicle passes well above or below is none to
-it). A lane is kept for the whole mission (laps go on).
+it). A lane is kept for the whole mission (laps go on). Its line, first along one velocity
+estimate, is fitted to the sightings once they span FIT_MIN_SPAN_M (:meth:`Lanes._refit`),
+and a lane too short to fit that lies along a fitted one is dropped (:meth:`Lanes._absorb`).
 
 Before a path enters a lane's band (the lane's line, widened by the obstacle's radius, the
 hull's and the clearance; along it the stretch seen, plus :data:`LANE_EXTENSION_M` each way:
@@ -41,6 +43,15 @@ import numpy as np
 #: over this much of its line [m] (a still false detection's jitter is not a lap).
 MOVING_MPS = 0.08
 MIN_SPAN_M = 0.5
+#: A lane's line is fitted to the sightings of its obstacle (total least squares: through
+#: their centroid along their principal axis) once it was seen over FIT_MIN_SPAN_M, and while
+#: the sightings lie along a line (the spread across it at most FIT_MAX_ASPECT of the spread
+#: along it); a sighting counts when it is FIT_STEP_M from the last one that did (one that
+#: stands still is not many) [m], [-], [m]. Its first direction, that of one velocity estimate
+#: of a track seen over half a metre, can be tens of degrees off under a camera's noise.
+FIT_MIN_SPAN_M = 1.5
+FIT_MAX_ASPECT = 0.5
+FIT_STEP_M = 0.1
 #: A track joins a lane whose line it is within this far of, moving within LANE_MATCH_DEG of the
 #: lane's direction (either way) [m], [deg]; else it starts a lane of its own.
 LANE_MATCH_M = 1.0
@@ -98,6 +109,11 @@ class Lane:
     last_speed: float = 0.0                        # the speed at the last sighting [m/s]
     left: int = 0                                  # times the vehicle got out of its band
     z: float | None = None                         # the obstacle's depth last seen [m]
+    #: the sightings the line is fitted to: their count, sums of x, y, xx, xy, yy, and the
+    #: last one counted
+    fit: list = field(default_factory=lambda: [0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    fit_last: np.ndarray | None = None
+    fitted: bool = False                           # the line was fitted to the sightings
     #: where the obstacle was seen to turn back at each end (arc lengths; None: not seen), and
     #: a reversal not yet confirmed: (new direction, arc length where it was first seen so,
     #: the turn point estimated)
@@ -136,15 +152,20 @@ class Lane:
 
 @dataclass(frozen=True)
 class Crossing:
-    """Where a path first enters a lane's band: the lane, the arc length along the lane of the
-    crossing ``s`` [m], the band's half width ``half_width`` [m], how far along the path from
-    its start the band begins ``ahead_m`` [m] and the entry point ``xy`` (2,)."""
+    """Where a path first enters a lane's band: the lane, the band's half width
+    ``half_width`` [m], how far along the path from its start the band begins ``ahead_m`` [m]
+    and the entry point ``xy`` (2,); :attr:`s` its arc length along the lane [m]."""
 
     lane: Lane
-    s: float
     half_width: float
     ahead_m: float
     xy: np.ndarray
+
+    @property
+    def s(self) -> float:
+        """The crossing's arc length along the lane [m], in the lane's line as it is now (a
+        refit moves the line, :meth:`Lanes.update`)."""
+        return float(self.lane.s(self.xy))
 
 
 class Lanes:
@@ -182,6 +203,8 @@ class Lanes:
                 for p in (first, xy):
                     s = float(lane.s(p))
                     lane.lo, lane.hi = min(lane.lo, s), max(lane.hi, s)
+                _count(lane, first)
+            _count(lane, xy)
             s = float(lane.s(xy))
             going = 1 if float(u @ lane.direction) >= 0.0 else -1
             self._turns(lane, t, s, going, speed)
@@ -192,6 +215,62 @@ class Lanes:
             lane.z = None if z is None else float(z)
             lane.going = going
             lane.looked.clear()
+            self._refit(lane)
+        self._absorb()
+
+    @staticmethod
+    def _refit(lane: Lane) -> None:
+        """The lane's line fitted to its sightings (FIT_MIN_SPAN_M, FIT_MAX_ASPECT): through
+        their centroid along their principal axis, turned the lane's way; its origin the old
+        origin's foot on the new line (a line that does not move keeps its arc lengths), and
+        every arc length it holds carried over (the point it names, projected)."""
+        n, sx, sy, sxx, sxy, syy = lane.fit
+        if n < 3 or lane.hi - lane.lo < FIT_MIN_SPAN_M:
+            return
+        c = np.array([sx / n, sy / n])
+        cxx, cxy, cyy = sxx / n - c[0] ** 2, sxy / n - c[0] * c[1], syy / n - c[1] ** 2
+        half = 0.5 * (cxx + cyy)
+        root = math.hypot(0.5 * (cxx - cyy), cxy)
+        big, small = half + root, max(half - root, 0.0)
+        if big <= 0.0 or small > FIT_MAX_ASPECT ** 2 * big:
+            return
+        a = 0.5 * math.atan2(2.0 * cxy, cxx - cyy)
+        d = np.array([math.cos(a), math.sin(a)])
+        if float(d @ lane.direction) < 0.0:
+            d = -d
+        o = c + float((lane.origin - c) @ d) * d
+
+        def carried(s: float) -> float:
+            return float((lane.point(s) - o) @ d)
+        lo, hi = carried(lane.lo), carried(lane.hi)
+        lane.last_s = carried(lane.last_s)
+        if lane.turn_lo is not None:
+            lane.turn_lo = carried(lane.turn_lo)
+        if lane.turn_hi is not None:
+            lane.turn_hi = carried(lane.turn_hi)
+        if lane.reversal is not None:
+            g, s1, est = lane.reversal
+            lane.reversal = (g, carried(s1), carried(est))
+        lane.origin, lane.direction = o, d
+        lane.lo, lane.hi = min(lo, hi), max(lo, hi)
+        lane.fitted = True
+
+    def _absorb(self) -> None:
+        """Drop each lane not fitted (seen over less than FIT_MIN_SPAN_M: its line is one
+        velocity estimate's) whose stretch seen lies, both ends, within LANE_MATCH_M of a
+        fitted lane's line and within that lane's ends: the same obstacle, seen before its
+        lane was known well (a lane tens of degrees off its true line, out to LANE_EXTENSION_M
+        beyond, would stand where no obstacle swims)."""
+        fitted = [f for f in self.lanes if f.fitted]
+        if not fitted:
+            return
+        keep = []
+        for u in self.lanes:
+            if not u.fitted and any(_along(f, u.point(u.lo)) and _along(f, u.point(u.hi))
+                                    for f in fitted):
+                continue
+            keep.append(u)
+        self.lanes[:] = keep
 
     @staticmethod
     def _turns(lane: Lane, t: float, s: float, going: int, speed: float) -> None:
@@ -251,7 +330,7 @@ class Lanes:
                 continue
             k = int(np.argmax(inside))
             if best is None or ahead[k] < best.ahead_m:
-                best = Crossing(lane, float(s[k]), w, float(ahead[k]), pts[k].copy())
+                best = Crossing(lane, w, float(ahead[k]), pts[k].copy())
         return best
 
     def inside(self, xy: np.ndarray, clearance_m: float,
@@ -268,7 +347,7 @@ class Lanes:
             s = float(lane.s(xy))
             lo, hi = lane.ends()
             if abs(float(lane.offset(xy))) < w and lo <= s <= hi:
-                out.append(Crossing(lane, s, w, 0.0, xy.copy()))
+                out.append(Crossing(lane, w, 0.0, xy.copy()))
         return out
 
     @staticmethod
@@ -317,6 +396,28 @@ class Lanes:
         rel = lane.last_s - c.s
         side = (1 if rel > 0 else -1) if abs(rel) > 0.5 else lane.going
         return -side, side
+
+
+def _along(lane: Lane, xy: np.ndarray) -> bool:
+    """Whether the point ``xy`` (2,) lies within LANE_MATCH_M of the lane's line, within its
+    ends."""
+    lo, hi = lane.ends()
+    return abs(float(lane.offset(xy))) < LANE_MATCH_M and lo <= float(lane.s(xy)) <= hi
+
+
+def _count(lane: Lane, xy: np.ndarray) -> None:
+    """Count the sighting ``xy`` (2,) for the lane's fit if it is FIT_STEP_M from the last one
+    counted."""
+    if lane.fit_last is not None and math.dist(lane.fit_last, xy) < FIT_STEP_M:
+        return
+    f = lane.fit
+    f[0] += 1
+    f[1] += float(xy[0])
+    f[2] += float(xy[1])
+    f[3] += float(xy[0] * xy[0])
+    f[4] += float(xy[0] * xy[1])
+    f[5] += float(xy[1] * xy[1])
+    lane.fit_last = np.array(xy, dtype=float)
 
 
 #: The spacing at which :meth:`Lanes.crossing` looks along a path [m].

@@ -218,3 +218,46 @@ def test_a_lane_the_vehicle_passes_well_below_is_no_lane_to_it():
     lane.z = None
     assert lanes.crossing(path, clearance, (3.5, 3.5)) is not None
 
+
+def test_a_lane_begun_from_a_bad_velocity_is_fitted_to_where_the_obstacle_was_seen():
+    """A diver swims at 0.3 m/s along the line through the origin at 30 deg; the camera's
+    positions jitter by 0.1 m (seeded) and the tracker's velocity is 50 deg off for the first
+    3 s (a young track's estimate). Once the diver was seen over 1.5 m the lane is fitted to
+    the sightings: after 6 m it lies within 3 deg of the true line and within 0.1 m of its
+    points; the track that sees the diver come back along it (its velocity right) joins this
+    lane instead of starting one of its own (30 deg off the first direction: it would)."""
+    rng = np.random.default_rng(3)
+    lanes = Lanes(radius_m=0.4)
+    true_u = np.array([math.cos(math.radians(30.0)), math.sin(math.radians(30.0))])
+    bad_u = np.array([math.cos(math.radians(80.0)), math.sin(math.radians(80.0))])
+    for t in np.arange(0.0, 20.0, 0.1):
+        xy = 0.3 * t * true_u + rng.normal(0.0, 0.1, 2)
+        v = 0.3 * (bad_u if t < 3.0 else true_u)
+        lanes.update(t, [FakeTrack(1, xy, v, t)])
+    lane, = lanes.lanes
+    angle = math.degrees(math.acos(min(1.0, abs(float(lane.direction @ true_u)))))
+    assert angle < 3.0, angle
+    for s in (0.0, 3.0, 6.0):
+        assert abs(float(lane.offset(s * true_u))) < 0.1
+    assert lane.hi - lane.lo == pytest.approx(6.0, abs=0.4)
+    swim(lanes, 2, 5.0 * true_u, -0.3 * true_u, 40.0, 43.0)
+    assert len(lanes.lanes) == 1 and lane.track == 2
+
+
+def test_a_short_lane_off_its_line_goes_once_the_obstacles_line_is_known():
+    """A young track sees the diver over 1 m of the line x = 0 with its velocity 50 deg off:
+    a lane along that wrong direction, too short to fit. A second track follows the diver
+    along x = 0 over 4 m (its lane fitted): the first lane's stretch lies within a metre of
+    that line, within its ends, and it is dropped; a lane 3 m away is not."""
+    lanes = Lanes(radius_m=0.4)
+    bad = 0.3 * np.array([math.sin(math.radians(50.0)), math.cos(math.radians(50.0))])
+    for t in np.arange(0.0, 3.4, 0.1):
+        lanes.update(t, [FakeTrack(1, np.array([0.0, 0.3 * t]), bad, t)])
+    assert len(lanes.lanes) == 1 and not lanes.lanes[0].fitted
+    first = lanes.lanes[0]
+    swim(lanes, 9, (3.0, 0.0), (0.0, 0.3), 5.0, 8.5)           # another diver, 3 m east
+    swim(lanes, 2, (0.0, -1.0), (0.0, 0.3), 20.0, 34.0)         # the diver again, 4.2 m
+    assert first not in lanes.lanes
+    assert len(lanes.lanes) == 2
+    assert any(ln.fitted and abs(float(ln.offset(np.array([0.0, 5.0])))) < 1e-6
+               for ln in lanes.lanes)
