@@ -171,6 +171,19 @@ LEAVE_MAX = 3
 #: A lane whose ends were seen stands for a chain of circles this far apart to the paths
 #: planned (:meth:`MissionManager._lane_chains`) [m].
 LANE_CHAIN_STEP_M = 0.5
+#: ShootTorpedoes fires from standoff_m in front of the board, on its normal. Where that point
+#: lies in an obstacle lane's band (a lap would pass the hull while it aims, and the vehicle may
+#: not hold there: it would leave the band and come back, again and again) it fires from the
+#: point nearest to it that is out of every band by STAND_MARGIN_M and keeps clear of the
+#: objects known: nearer along the normal down to STANDOFF_MIN_M, or off the normal by up to
+#: STAND_TURN_DEG, facing the board's centre [m], [deg].
+STANDOFF_MIN_M = 1.0
+STAND_TURN_DEG = 40.0
+STAND_MARGIN_M = 0.3
+#: PathMarker's end (follow_m along the second section) moves likewise, to between
+#: MARKER_FOLLOW_MIN_M and MARKER_FOLLOW_MAX_M along it from the bend [m].
+MARKER_FOLLOW_MIN_M = 0.6
+MARKER_FOLLOW_MAX_M = 6.0
 
 
 @dataclass(frozen=True)
@@ -1439,7 +1452,7 @@ class MissionManager:
             o.marker_heading = tr.yaw
             o.target = [tr.x, tr.y, tr.z]
             self._use(cls, [tr])
-            return path_marker_plan(tr.xy, tr.yaw, start, p["follow_m"])
+            return self._marker_plan(tr.xy, tr.yaw, start, p["follow_m"], t)
         if t.kind in ("TouchBuoys", "DropMarkers", "ShootTorpedoes", "EnterOctagon"):
             which = p.get("buoy", p.get("bin", "nearest"))
             k = choose(np.array([tr.xy for tr in tracks]), which, start)
@@ -1452,14 +1465,74 @@ class MissionManager:
                 n = unit(tr.yaw)
                 if float(n @ (tr.xy - start)) < 0.0:
                     n = -n
-                stand = tr.xy - p["standoff_m"] * n
-                o.facing = math.atan2(n[1], n[0])
+                stand, o.facing = self._stand_point(tr.xy, n, p["standoff_m"], t)
                 return stand[None, :]
             else:
                 a = approach_plan(tr.xy, start, 1.5, 0.0)
             o.facing = a.facing
             return a.waypoints
         raise PlanError(f"{t.kind}: nothing to plan")
+
+    def _out_of_lanes(self, nominal: np.ndarray, candidates, t: Task) -> np.ndarray | None:
+        """None when the point ``nominal`` (2,) where the vehicle will stop is out of every
+        obstacle lane's band (by STAND_MARGIN_M, at the depths it goes at); else the first of
+        ``candidates`` (an iterable of (2,) points, the preferred first) that is, and is clear
+        of the objects known (the task's own target excepted), or ``nominal`` if none is. A
+        lap would pass the hull where it stops, and the vehicle may not stay in the band: it
+        would leave it and come back, again and again."""
+        band = self.hull_radius_m + self.clearance_m + STAND_MARGIN_M
+        depths = self._depths()
+        if not self.lanes.inside(nominal, band, depths):
+            return None
+        pts, need = self._known_objects(t)
+        for q in candidates:
+            if self.lanes.inside(q, band, depths):
+                continue
+            if len(pts) and float(np.min(np.hypot(*(pts - q).T) - need)) < 0.0:
+                continue
+            return np.asarray(q, dtype=float)
+        return np.asarray(nominal, dtype=float)
+
+    def _stand_point(self, target: np.ndarray, n: np.ndarray, standoff: float,
+                     t: Task) -> tuple[np.ndarray, float]:
+        """((2,) where to fire at ``target`` (2,) from, the heading to face there [rad]):
+        ``standoff`` [m] before it along its normal ``n`` (2,) (unit, towards the target),
+        facing along ``n``; where that point is in an obstacle lane's band, the one nearest to
+        it that is not (:meth:`_out_of_lanes`; STANDOFF_MIN_M to ``standoff`` from the target,
+        up to STAND_TURN_DEG off the normal), facing the target."""
+        nominal = target - standoff * n
+        lo = min(STANDOFF_MIN_M, standoff)
+        cands = []
+        for s in np.linspace(lo, standoff, max(2, int(round((standoff - lo) / 0.1)) + 1)):
+            for deg in np.arange(-STAND_TURN_DEG, STAND_TURN_DEG + 1e-9, 5.0):
+                a = math.radians(float(deg))
+                m = np.array([n[0] * math.cos(a) - n[1] * math.sin(a),
+                              n[0] * math.sin(a) + n[1] * math.cos(a)])
+                cands.append(target - float(s) * m)
+        cands.sort(key=lambda q: math.dist(q, nominal))
+        best = self._out_of_lanes(nominal, cands, t)
+        if best is None or best is nominal:
+            return nominal, math.atan2(n[1], n[0])
+        self._log(f"{t.name}: firing from ({best[0]:.1f}, {best[1]:.1f}), out of the obstacle "
+                  "lanes' bands")
+        return best, heading_to(best, target)
+
+    def _marker_plan(self, bend: np.ndarray, yaw2: float, start: np.ndarray,
+                     follow_m: float, t: Task) -> np.ndarray:
+        """:func:`~.planner.path_marker_plan`, its end moved where it would stop in an obstacle
+        lane's band (:meth:`_out_of_lanes`): shorter along the second section, down to
+        MARKER_FOLLOW_MIN_M, else longer, up to MARKER_FOLLOW_MAX_M."""
+        wps = path_marker_plan(bend, yaw2, start, follow_m)
+        d = unit(yaw2)
+        lo = min(MARKER_FOLLOW_MIN_M, follow_m)
+        shorter = [bend + s * d for s in np.arange(follow_m - 0.1, lo - 1e-9, -0.1)]
+        longer = [bend + s * d for s in np.arange(follow_m + 0.1, MARKER_FOLLOW_MAX_M + 1e-9, 0.1)]
+        end = self._out_of_lanes(wps[-1], shorter + longer, t)
+        if end is None or end is wps[-1]:
+            return wps
+        self._log(f"{t.name}: along the marker to ({end[0]:.1f}, {end[1]:.1f}), out of the "
+                  "obstacle lanes' bands")
+        return path_marker_plan(bend, yaw2, start, float(np.hypot(*(end - bend))))
 
     # ------------------------------------------------------------------ actions
     def _enter_Touch(self, t: Task) -> None:

@@ -505,6 +505,59 @@ def test_a_leg_across_a_lap_seen_to_turn_at_both_ends_goes_round_its_end(mission
         assert d >= 1.26 - 1e-3, (a, b, d)
 
 
+def _task(mission, kind):
+    return next(t for t in mission.tasks if t.kind == kind)
+
+
+def test_a_stand_point_in_a_lane_moves_to_the_nearest_point_out_of_it(mission):
+    """The board at (5, 0) faced along +x, stand-off 2 m: the nominal stand point (3, 0) is
+    1.4 m east of a lane on x = 2.6 (in its band: 0.4 + 0.36 + 0.5, + the 0.3 m margin =
+    1.56 m). The nearest point out of the band (x >= 4.16) that is 1-2 m from the board and
+    at most 40 deg off its normal is (4.16, +-0.543), 1.281 m from the nominal (geometry);
+    the 0.1 m / 5 deg candidates come within one step of it, and it faces the board."""
+    from vortex_supervisor.lanes import Lane
+    from vortex_supervisor.mission import STAND_MARGIN_M
+    mm = MissionManager(mission, start_delay_s=1e6)
+    mm._eta = np.zeros(6)
+    target, n, t = np.array([5.0, 0.0]), np.array([1.0, 0.0]), _task(mission, "ShootTorpedoes")
+    q, facing = mm._stand_point(target, n, 2.0, t)
+    assert np.allclose(q, [3.0, 0.0]) and facing == 0.0           # no lane: the nominal point
+    mm.lanes.lanes.append(Lane(id=1, origin=np.array([2.6, 0.0]), direction=np.array([0.0, 1.0]),
+                               lo=-3.0, hi=3.0, speed=0.3, radius=0.4, last_t=0.0, last_s=0.0,
+                               going=1, track=5))
+    q, facing = mm._stand_point(target, n, 2.0, t)
+    band = 0.4 + mm.hull_radius_m + mm.clearance_m + STAND_MARGIN_M
+    assert q[0] - 2.6 >= band - 1e-9
+    r = math.dist(q, target)
+    assert 1.0 - 1e-9 <= r <= 2.0 + 1e-9
+    assert abs(math.degrees(math.atan2(q[1], 5.0 - q[0]))) <= 40.0 + 1e-9
+    best = math.hypot(4.16 - 3.0, math.sqrt(1.0 - 0.84 ** 2))
+    assert best - 1e-9 <= math.dist(q, [3.0, 0.0]) <= best + 0.1
+    assert facing == pytest.approx(math.atan2(target[1] - q[1], target[0] - q[0]))
+
+
+def test_the_path_markers_end_moves_out_of_a_lane_shorter_first(mission):
+    """The marker's bend at the origin, its second section along +x, follow 2 m: the end
+    (2, 0) is in the band of a lane on x = 2.2 (1.56 m with the margin: x 0.64 to 3.76); it
+    ends at x = 0.6 instead (the first 0.1 m step short of it). With the lane on x = 1.0 (band
+    x -0.56 to 2.56) no shorter end is out of it: it ends beyond, at x = 2.6."""
+    from vortex_supervisor.lanes import Lane
+    mm = MissionManager(mission, start_delay_s=1e6)
+    mm._eta = np.zeros(6)
+    t = _task(mission, "PathMarker")
+    start = np.array([-3.0, 0.0])
+
+    def lane_at(x):
+        mm.lanes.lanes[:] = [Lane(id=1, origin=np.array([x, 0.0]),
+                                  direction=np.array([0.0, 1.0]), lo=-3.0, hi=3.0, speed=0.3,
+                                  radius=0.4, last_t=0.0, last_s=0.0, going=1, track=5)]
+    assert np.allclose(mm._marker_plan(np.zeros(2), 0.0, start, 2.0, t), [[0, 0], [2, 0]])
+    lane_at(2.2)
+    assert np.allclose(mm._marker_plan(np.zeros(2), 0.0, start, 2.0, t), [[0, 0], [0.6, 0]])
+    lane_at(1.0)
+    assert np.allclose(mm._marker_plan(np.zeros(2), 0.0, start, 2.0, t), [[0, 0], [2.6, 0]])
+
+
 # ----------------------------------------------------------------------------- harsh perception
 class SparseCamera(Camera):
     """The independent camera, whose detection probability falls with range: beyond ``far_m``
