@@ -149,6 +149,8 @@ EVADE_M = 1.0
 EVADE_HORIZON_S = 4.0
 EVADE_STEP_M = 1.6
 EVADE_CLEAR_S = 2.0
+#: ... turned off straight across by up to this much when that way is not clear [deg].
+EVADE_TURN_DEG = 60.0
 #: Giving way at an obstacle's lane (:mod:`.lanes`): the vehicle stops when its way enters the
 #: band of a lane it may not cross yet within STOP_AHEAD_M, turns the camera to the point
 #: LOOK_AHEAD_M along the lane on each side in turn and looks for LOOK_DWELL_S once it faces
@@ -1622,23 +1624,38 @@ class MissionManager:
 
     def _evasion_goal(self, tr) -> list[float]:
         """A DP setpoint EVADE_STEP_M across the obstacle's course, on the vehicle's side of it
-        (straight away from it when it stands still), clear of the objects known if either
-        side is."""
+        (straight away from it when it stands still), clear of the objects known: turned by
+        30 deg or EVADE_TURN_DEG, else 0.6 times as far, if the way straight across is not
+        (never to the other side: that crosses in front of it). The course is the line of the lane the track swims on when that line was
+        fitted to its sightings (:mod:`.lanes`): the velocity of a track just seen again can
+        be tens of degrees off, and a step along the obstacle's way is no step out of it."""
         r = self._xy - tr.at(self._t)
         v = tr.velocity
+        lane = next((ln for ln in self.lanes.lanes if ln.track == tr.id and ln.fitted), None)
+        if lane is not None and float(np.hypot(*v)) > 0.05:
+            v = lane.direction * float(np.hypot(*v))
         speed = float(np.hypot(*v))
         if speed > 0.05:
             n = np.array([-v[1], v[0]]) / speed
-            sides = [n, -n] if float(n @ r) >= 0.0 else [-n, n]
+            away = n if float(n @ r) >= 0.0 else -n
         else:
             dist = float(np.hypot(*r))
-            sides = [r / dist if dist > 1e-6 else np.array([1.0, 0.0])]
+            away = r / dist if dist > 1e-6 else np.array([1.0, 0.0])
+        # away from its course only (a step to the other side crosses in front of it): straight
+        # across, else turned by up to EVADE_TURN_DEG, else shorter; the full step straight
+        # across if none keeps clear of the objects known (they stand still)
         pts, need = self._known_objects(None)
-        goal = self._xy + EVADE_STEP_M * sides[0]
-        for u in sides:
-            g = self._xy + EVADE_STEP_M * u
-            if not len(pts) or np.all(np.hypot(*(pts - g).T) >= need):
-                goal = g
+        goal = self._xy + EVADE_STEP_M * away
+        done = False
+        for step in (EVADE_STEP_M, 0.6 * EVADE_STEP_M):
+            for deg in (0.0, 30.0, -30.0, EVADE_TURN_DEG, -EVADE_TURN_DEG):
+                c, sn = math.cos(math.radians(deg)), math.sin(math.radians(deg))
+                u = np.array([c * away[0] - sn * away[1], sn * away[0] + c * away[1]])
+                g = self._xy + step * u
+                if not len(pts) or np.all(np.hypot(*(pts - g).T) >= need):
+                    goal, done = g, True
+                    break
+            if done:
                 break
         z = self.o.depth if self.o.setpoint is None else self.o.setpoint[3]
         return [float(goal[0]), float(goal[1]), float(self._eta[5]), float(z)]

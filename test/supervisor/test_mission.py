@@ -558,6 +558,40 @@ def test_the_path_markers_end_moves_out_of_a_lane_shorter_first(mission):
     assert np.allclose(mm._marker_plan(np.zeros(2), 0.0, start, 2.0, t), [[0, 0], [2.6, 0]])
 
 
+def test_an_evasion_steps_across_the_lanes_line_and_never_in_front_of_the_obstacle(mission):
+    """A diver swims east along y = 0 (its lane fitted to what was seen); its track, just seen
+    again, says it swims north-east (45 deg off). The vehicle 1 m north of the line steps
+    1.6 m straight north, across the lane's line, not across the track's wrong course. With
+    an object known where that step ends, it turns 30 deg (still north of the line); with
+    objects all round its north side it steps north all the same: never south, across the
+    diver's way in front of it."""
+    from vortex_supervisor.lanes import Lane
+    from vortex_supervisor.mission import EVADE_STEP_M
+    from vortex_supervisor.world_model import Track
+    mm = MissionManager(mission, start_delay_s=1e6)
+    mm._eta = np.array([0.0, 1.0, 1.5, 0.0, 0.0, 0.0])
+    mm._t = 10.0
+    tr = Track(id=4, cls="obstacle", x=-2.0, y=0.0, z=1.5, c=1.0, s=0.0, p=0.01, first_t=0.0,
+               last_t=10.0, t=10.0, vx=0.2, vy=0.2)
+    mm.lanes.lanes.append(Lane(id=1, origin=np.array([-5.0, 0.0]), direction=np.array([1.0, 0.0]),
+                               lo=0.0, hi=4.0, speed=0.28, radius=0.4, last_t=10.0, last_s=3.0,
+                               going=1, track=4, fitted=True))
+    mm._known_objects = lambda t=None: (np.zeros((0, 2)), np.zeros(0))
+    goal = mm._evasion_goal(tr)
+    assert goal[:2] == pytest.approx([0.0, 1.0 + EVADE_STEP_M])
+    blocked = np.array([[0.0, 1.0 + EVADE_STEP_M]])
+    mm._known_objects = lambda t=None: (blocked, np.array([0.5]))
+    goal = mm._evasion_goal(tr)
+    assert math.hypot(goal[0], goal[1] - 1.0) == pytest.approx(EVADE_STEP_M)
+    assert math.degrees(math.atan2(abs(goal[0]), goal[1] - 1.0)) == pytest.approx(30.0)
+    ring = np.array([[1.0 * math.cos(a), 1.0 + 1.0 * math.sin(a)]
+                     for a in np.radians(np.arange(0.0, 181.0, 10.0))])
+    mm._known_objects = lambda t=None: (np.vstack([ring, 1.6 * (ring - [0, 1]) + [0, 1]]),
+                                        np.full(2 * len(ring), 0.8))
+    goal = mm._evasion_goal(tr)
+    assert goal[:2] == pytest.approx([0.0, 1.0 + EVADE_STEP_M])
+
+
 # ----------------------------------------------------------------------------- harsh perception
 class SparseCamera(Camera):
     """The independent camera, whose detection probability falls with range: beyond ``far_m``
