@@ -368,6 +368,18 @@ def replace_section(text: str, heading: str, section: str) -> str:
     return "".join(lines[:start]) + section + ("\n" + "".join(lines[end:]) if end < len(lines) else "")
 
 
+def keep_missions(text: str, old: str) -> str:
+    """``text`` (the chapter-7 part just written) with what ``old`` (results.md as it was) has
+    from the mission study's heading on: that section (``--part missions`` writes it) and the
+    sections after it, written by hand (why missions still fail)."""
+    if MISSION_HEADING + "\n" not in old:
+        return text
+    kept = old[old.index(MISSION_HEADING + "\n"):].rstrip("\n") + "\n"
+    if MISSION_HEADING + "\n" not in text:
+        return text.rstrip("\n") + "\n\n" + kept
+    return text[:text.index(MISSION_HEADING + "\n")] + kept
+
+
 def mission_rows(folder: Path) -> tuple[list[dict[str, Any]], int]:
     """The rows a mission study recorded (``<folder>/runs/<experiment>/<label>.json``), in the
     study file's order, and how many runs the study has."""
@@ -450,11 +462,7 @@ def main_args(argv: Sequence[str] | None) -> int:
     figs["mc"] = f"results/{mc_figure(rows['beyond'], fig_dir).name}"
     text = document(rows["chapter7"], rows["beyond"], figs)
     md = docs / "results.md"
-    old = md.read_text() if md.is_file() else ""
-    if MISSION_HEADING + "\n" in old:               # kept: --part missions writes it
-        start = old.index(MISSION_HEADING + "\n")
-        text = replace_section(text, MISSION_HEADING, old[start:].split("\n## ", 1)[0].rstrip("\n") + "\n")
-    md.write_text(text)
+    md.write_text(keep_missions(text, md.read_text() if md.is_file() else ""))
     print(f"{PROG}: wrote {docs / 'results.md'} and {len(figs)} figures in {fig_dir}")
     return 0
 

@@ -12,7 +12,7 @@ import yaml
 from missionutil import approaches
 from vortex_sim.mission_loop import run_mission_loop
 from vortex_sim.mission_study import GOALS, document_section, summary
-from vortex_sim.results import replace_section
+from vortex_sim.results import keep_missions, replace_section
 from vortex_sim.scenario import load_scenario
 from vortex_sim.study import main
 
@@ -103,6 +103,13 @@ def test_replace_section_keeps_the_rest():
     new = replace_section(text, "## The mission study", "## The mission study\n\nnew\n")
     assert new == "# R\n\n## A\n\na\n\n## The mission study\n\nnew\n\n## Z\n\nz\n"
     assert replace_section("# R\n", "## M", "## M\n\nm\n") == "# R\n\n## M\n\nm\n"
+
+
+def test_the_chapter_7_part_keeps_the_mission_study_and_the_sections_after_it():
+    old = "# R\n\n## A\n\nold a\n\n## The mission study\n\nm\n\n## Why missions still fail\n\nw\n"
+    assert keep_missions("# R\n\n## A\n\nnew a\n", old) == \
+        "# R\n\n## A\n\nnew a\n\n## The mission study\n\nm\n\n## Why missions still fail\n\nw\n"
+    assert keep_missions("# R\n\n## A\n\nnew a\n", "# R\n") == "# R\n\n## A\n\nnew a\n"
 
 
 @pytest.mark.parametrize("courses, message", [
