@@ -11,7 +11,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import expm
 
 
 class DepthControlError(ValueError):
@@ -73,7 +72,10 @@ class DepthReferenceModel:
                       [0.0, 0.0, 1.0],
                       [-w ** 3, -(2 * z + 1) * w ** 2, -(2 * z + 1) * w]])
         Bv = np.array([0.0, 0.0, w ** 3])
-        # ZOH: [Ad Bd; 0 1] = expm([A B; 0 0] dt)
+        # ZOH: [Ad Bd; 0 1] = expm([A B; 0 0] dt). Imported where it is used: the processes that
+        # import this module and never build the model (perception, the simulator) then need
+        # no scipy.linalg.
+        from scipy.linalg import expm
         big = np.zeros((4, 4))
         big[:3, :3] = A
         big[:3, 3] = Bv
