@@ -409,8 +409,11 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
-def write_table(rows: Sequence[Mapping[str, Any]], out: Path) -> tuple[Path, Path]:
-    """results.csv (every metric) and results.md (the main ones), one row per run."""
+def write_table(rows: Sequence[Mapping[str, Any]], out: Path,
+                study: str | None = None) -> tuple[Path, Path]:
+    """results.csv (every metric) and results.md (the main ones), one row per run; a mission
+    study's results.md names ``study`` (the study file's name; the folder's by default) in
+    the commands that repeat a run."""
     keys = sorted({k for r in rows for k in r["metrics"]})
     params = list(dict.fromkeys(k for r in rows for k in r["params"]))
     csv_path, md_path = out / "results.csv", out / "results.md"
@@ -424,7 +427,7 @@ def write_table(rows: Sequence[Mapping[str, Any]], out: Path) -> tuple[Path, Pat
     if any("mission" in r for r in rows):
         from .mission_study import document_section
         md_path.write_text(document_section([r for r in rows if "mission" in r],
-                                            out.name, str(out)))
+                                            study or out.name, str(out)))
     else:
         md_path.write_text(markdown_table(rows) + "\n")
     return csv_path, md_path
@@ -570,7 +573,7 @@ def main_args(argv: Sequence[str] | None) -> int:
         {"study": name, "runs": len(rows), "jobs": args.jobs, "scheduler": args.scheduler,
          "cpus": os.cpu_count(), "wall_s": round(wall, 1),
          "load_average": [round(x, 2) for x in os.getloadavg()]}) + "\n")
-    csv_path, md_path = write_table(rows, out)
+    csv_path, md_path = write_table(rows, out, name)
     figs = write_figures(rows, out)
     if any("mission" in r for r in rows):
         from .mission_study import summary

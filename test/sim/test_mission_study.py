@@ -74,7 +74,9 @@ def test_a_few_runs_recorded_and_measured(tmp_path, capsys):
     assert "100 % none, >= 95 % realistic, >= 80 % harsh, no collision" in sec
     assert "`vortex-study few --run '3 harsh tails'`" in sec
     assert "`vortex-sil --scenario out/study/few/runs/courses/3_harsh_tails.yaml`" in sec
-    assert (out / "results.md").read_text().startswith("## The mission study")
+    md = (out / "results.md").read_text()
+    assert md.startswith("## The mission study")
+    assert "`vortex-study few --run '3 harsh tails'`" in md       # the study's name, not --out's
 
 
 @pytest.mark.slow                       # a whole mission
