@@ -1529,8 +1529,9 @@ class MissionManager:
         lo = min(MARKER_FOLLOW_MIN_M, follow_m)
         shorter = [bend + s * d for s in np.arange(follow_m - 0.1, lo - 1e-9, -0.1)]
         longer = [bend + s * d for s in np.arange(follow_m + 0.1, MARKER_FOLLOW_MAX_M + 1e-9, 0.1)]
-        end = self._out_of_lanes(wps[-1], shorter + longer, t)
-        if end is None or end is wps[-1]:
+        nominal = wps[-1]
+        end = self._out_of_lanes(nominal, shorter + longer, t)
+        if end is None or end is nominal:
             return wps
         self._log(f"{t.name}: along the marker to ({end[0]:.1f}, {end[1]:.1f}), out of the "
                   "obstacle lanes' bands")

@@ -556,6 +556,15 @@ def test_the_path_markers_end_moves_out_of_a_lane_shorter_first(mission):
     assert np.allclose(mm._marker_plan(np.zeros(2), 0.0, start, 2.0, t), [[0, 0], [0.6, 0]])
     lane_at(1.0)
     assert np.allclose(mm._marker_plan(np.zeros(2), 0.0, start, 2.0, t), [[0, 0], [2.6, 0]])
+    # a lane over the whole second section and beyond: no end is out of it, the plan as it
+    # was, and no move is claimed in the log
+    mm.lanes.lanes[:] = [Lane(id=1, origin=np.zeros(2), direction=np.array([1.0, 0.0]),
+                              lo=-3.0, hi=9.0, speed=0.3, radius=0.4, last_t=0.0, last_s=0.0,
+                              going=1, track=5)]
+    lines = []
+    mm._log = lines.append
+    assert np.allclose(mm._marker_plan(np.zeros(2), 0.0, start, 2.0, t), [[0, 0], [2, 0]])
+    assert lines == []
 
 
 def test_an_evasion_steps_across_the_lanes_line_and_never_in_front_of_the_obstacle(mission):
