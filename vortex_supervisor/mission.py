@@ -1501,13 +1501,17 @@ class MissionManager:
         ``standoff`` [m] before it along its normal ``n`` (2,) (unit, towards the target),
         facing along ``n``; where that point is in an obstacle lane's band, the one nearest to
         it that is not (:meth:`_out_of_lanes`; STANDOFF_MIN_M to ``standoff`` from the target,
-        up to STAND_TURN_DEG off the normal), facing the target."""
+        up to STAND_TURN_DEG off the normal, the hull's radius and ``clearance_m`` from the
+        target's plane), facing the target."""
         nominal = target - standoff * n
         lo = min(STANDOFF_MIN_M, standoff)
+        plane = self.hull_radius_m + self.clearance_m       # from the board's plane, at least
         cands = []
         for s in np.linspace(lo, standoff, max(2, int(round((standoff - lo) / 0.1)) + 1)):
             for deg in np.arange(-STAND_TURN_DEG, STAND_TURN_DEG + 1e-9, 5.0):
                 a = math.radians(float(deg))
+                if s * math.cos(a) < plane:
+                    continue
                 m = np.array([n[0] * math.cos(a) - n[1] * math.sin(a),
                               n[0] * math.sin(a) + n[1] * math.cos(a)])
                 cands.append(target - float(s) * m)

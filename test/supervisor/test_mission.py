@@ -511,10 +511,14 @@ def _task(mission, kind):
 
 def test_a_stand_point_in_a_lane_moves_to_the_nearest_point_out_of_it(mission):
     """The board at (5, 0) faced along +x, stand-off 2 m: the nominal stand point (3, 0) is
-    1.4 m east of a lane on x = 2.6 (in its band: 0.4 + 0.36 + 0.5, + the 0.3 m margin =
-    1.56 m). The nearest point out of the band (x >= 4.16) that is 1-2 m from the board and
-    at most 40 deg off its normal is (4.16, +-0.543), 1.281 m from the nominal (geometry);
-    the 0.1 m / 5 deg candidates come within one step of it, and it faces the board."""
+    0.6 m east of a lane on x = 2.4 (in its band: 0.4 + 0.36 + 0.5, + the 0.3 m margin =
+    1.56 m). The points out of the band (x >= 3.96) that are 1-2 m from the board, at most
+    40 deg off its normal and at least the hull and the clearance (0.86 m) from its plane
+    lie east of x = 3.96; the nearest, (3.96, 0), is 0.96 m from the nominal point (geometry);
+    the 0.1 m / 5 deg candidates come within one step of it, and it faces the board. With the
+    lane on x = 2.6 the points out of its band (x >= 4.16) that are 1-2 m from the board and
+    at most 40 deg off lie within 0.84 m of its plane, nearer than the hull and the clearance
+    allow: no point will do, and it fires from the nominal one."""
     from vortex_supervisor.lanes import Lane
     from vortex_supervisor.mission import STAND_MARGIN_M
     mm = MissionManager(mission, start_delay_s=1e6)
@@ -522,18 +526,22 @@ def test_a_stand_point_in_a_lane_moves_to_the_nearest_point_out_of_it(mission):
     target, n, t = np.array([5.0, 0.0]), np.array([1.0, 0.0]), _task(mission, "ShootTorpedoes")
     q, facing = mm._stand_point(target, n, 2.0, t)
     assert np.allclose(q, [3.0, 0.0]) and facing == 0.0           # no lane: the nominal point
-    mm.lanes.lanes.append(Lane(id=1, origin=np.array([2.6, 0.0]), direction=np.array([0.0, 1.0]),
+    mm.lanes.lanes.append(Lane(id=1, origin=np.array([2.4, 0.0]), direction=np.array([0.0, 1.0]),
                                lo=-3.0, hi=3.0, speed=0.3, radius=0.4, last_t=0.0, last_s=0.0,
                                going=1, track=5))
     q, facing = mm._stand_point(target, n, 2.0, t)
     band = 0.4 + mm.hull_radius_m + mm.clearance_m + STAND_MARGIN_M
-    assert q[0] - 2.6 >= band - 1e-9
+    assert q[0] - 2.4 >= band - 1e-9
     r = math.dist(q, target)
     assert 1.0 - 1e-9 <= r <= 2.0 + 1e-9
     assert abs(math.degrees(math.atan2(q[1], 5.0 - q[0]))) <= 40.0 + 1e-9
-    best = math.hypot(4.16 - 3.0, math.sqrt(1.0 - 0.84 ** 2))
+    assert 5.0 - q[0] >= mm.hull_radius_m + mm.clearance_m - 1e-9
+    best = 3.96 - 3.0
     assert best - 1e-9 <= math.dist(q, [3.0, 0.0]) <= best + 0.1
     assert facing == pytest.approx(math.atan2(target[1] - q[1], target[0] - q[0]))
+    mm.lanes.lanes[0].origin = np.array([2.6, 0.0])
+    q, facing = mm._stand_point(target, n, 2.0, t)
+    assert np.allclose(q, [3.0, 0.0]) and facing == 0.0
 
 
 def test_the_path_markers_end_moves_out_of_a_lane_shorter_first(mission):
