@@ -46,6 +46,7 @@ from . import health as H
 from vortex_common.angles import wrap_to_pi
 from vortex_common.cameras import camera_rate_hz, load_cameras
 from vortex_common.control_modes import ModeRequest
+from vortex_common.model import rotation_z
 
 from . import objective as store
 from .geometry import in_front_sector
@@ -1510,11 +1511,8 @@ class MissionManager:
         for s in np.linspace(lo, standoff, max(2, int(round((standoff - lo) / 0.1)) + 1)):
             for deg in np.arange(-STAND_TURN_DEG, STAND_TURN_DEG + 1e-9, 5.0):
                 a = math.radians(float(deg))
-                if s * math.cos(a) < plane:
-                    continue
-                m = np.array([n[0] * math.cos(a) - n[1] * math.sin(a),
-                              n[0] * math.sin(a) + n[1] * math.cos(a)])
-                cands.append(target - float(s) * m)
+                if s * math.cos(a) >= plane:
+                    cands.append(target - float(s) * (rotation_z(a)[:2, :2] @ n))
         cands.sort(key=lambda q: math.dist(q, nominal))
         best = self._out_of_lanes(nominal, cands, t)
         if best is None or best is nominal:
@@ -1631,15 +1629,16 @@ class MissionManager:
         """A DP setpoint EVADE_STEP_M across the obstacle's course, on the vehicle's side of it
         (straight away from it when it stands still), clear of the objects known: turned by
         30 deg or EVADE_TURN_DEG, else 0.6 times as far, if the way straight across is not
-        (never to the other side: that crosses in front of it). The course is the line of the lane the track swims on when that line was
-        fitted to its sightings (:mod:`.lanes`): the velocity of a track just seen again can
-        be tens of degrees off, and a step along the obstacle's way is no step out of it."""
+        (never to the other side: that crosses in front of it). The course is the line of the
+        lane the track swims on when that line was fitted to its sightings (:mod:`.lanes`):
+        the velocity of a track just seen again can be tens of degrees off, and a step along
+        the obstacle's way is no step out of it."""
         r = self._xy - tr.at(self._t)
         v = tr.velocity
-        lane = next((ln for ln in self.lanes.lanes if ln.track == tr.id and ln.fitted), None)
-        if lane is not None and float(np.hypot(*v)) > 0.05:
-            v = lane.direction * float(np.hypot(*v))
         speed = float(np.hypot(*v))
+        lane = next((ln for ln in self.lanes.lanes if ln.track == tr.id and ln.fitted), None)
+        if lane is not None and speed > 0.05:
+            v = lane.direction * speed
         if speed > 0.05:
             n = np.array([-v[1], v[0]]) / speed
             away = n if float(n @ r) >= 0.0 else -n
@@ -1650,20 +1649,12 @@ class MissionManager:
         # across, else turned by up to EVADE_TURN_DEG, else shorter; the full step straight
         # across if none keeps clear of the objects known (they stand still)
         pts, need = self._known_objects(None)
-        goal = self._xy + EVADE_STEP_M * away
-        done = False
-        for step in (EVADE_STEP_M, 0.6 * EVADE_STEP_M):
-            for deg in (0.0, 30.0, -30.0, EVADE_TURN_DEG, -EVADE_TURN_DEG):
-                c, sn = math.cos(math.radians(deg)), math.sin(math.radians(deg))
-                u = np.array([c * away[0] - sn * away[1], sn * away[0] + c * away[1]])
-                g = self._xy + step * u
-                if not len(pts) or np.all(np.hypot(*(pts - g).T) >= need):
-                    goal, done = g, True
-                    break
-            if done:
-                break
-        z = self.o.depth if self.o.setpoint is None else self.o.setpoint[3]
-        return [float(goal[0]), float(goal[1]), float(self._eta[5]), float(z)]
+        steps = (self._xy + step * (rotation_z(math.radians(deg))[:2, :2] @ away)
+                 for step in (EVADE_STEP_M, 0.6 * EVADE_STEP_M)
+                 for deg in (0.0, 30.0, -30.0, EVADE_TURN_DEG, -EVADE_TURN_DEG))
+        goal = next((g for g in steps if not len(pts) or np.all(np.hypot(*(pts - g).T) >= need)),
+                    self._xy + EVADE_STEP_M * away)
+        return [float(goal[0]), float(goal[1]), float(self._eta[5]), self._goal_depth()]
 
     def _way_ahead(self) -> np.ndarray | None:
         """(m, 2): the way the vehicle is about to go from where it is (what is left of its
@@ -1676,10 +1667,13 @@ class MissionManager:
             return np.vstack([self._xy[None, :], np.array(o.setpoint[:2])[None, :]])
         return None
 
+    def _goal_depth(self) -> float:
+        """The depth the vehicle is going to [m]: its DP setpoint's, else the task's."""
+        return float(self.o.depth if self.o.setpoint is None else self.o.setpoint[3])
+
     def _depths(self) -> tuple[float, float]:
         """The depths the lanes are judged at [m]: the vehicle's and the one it is going to."""
-        z = self.o.depth if self.o.setpoint is None else self.o.setpoint[3]
-        return float(self._eta[2]), float(z)
+        return float(self._eta[2]), self._goal_depth()
 
     def _update_yield(self, risk: bool = False) -> None:
         """Start, go on with or end giving way at an obstacle's lane (STOP_AHEAD_M; the rules
@@ -1703,7 +1697,7 @@ class MissionManager:
                 if why != "crossing":
                     c.lane.cleared_t = self._t       # sets out: not stopped for it again
                 return
-            z = self.o.depth if self.o.setpoint is None else self.o.setpoint[3]
+            z = self._goal_depth()
             y = self._yield = {"crossing": c, "sides": self.lanes.look_sides(c), "i": 0,
                                "t0": self._t, "facing_t": None,
                                "setpoint": [float(self._xy[0]), float(self._xy[1]),
@@ -1807,7 +1801,7 @@ class MissionManager:
                 continue
             lane.left += 1
             lane.cleared_t = -math.inf          # back across it: after a look
-            z = self.o.depth if self.o.setpoint is None else self.o.setpoint[3]
+            z = self._goal_depth()
             side = 1 if lane.last_s >= c.s else -1
             psi = heading_to(goal, lane.point(c.s + side * LOOK_AHEAD_M))
             self._yield = {"crossing": c, "sides": self.lanes.look_sides(c), "i": 0,
