@@ -99,6 +99,8 @@ class VortexNode(Node):
         self.published: Counter[str] = Counter()
         self.received: Counter[str] = Counter()
         self.rejected: Counter[str] = Counter()
+        #: of those, the ones refused for their stamp alone (stale or from the future)
+        self.rejected_stamp: Counter[str] = Counter()
         self._last_reject_log: dict[str, float] = {}
         self._suppressed: Counter[str] = Counter()
         self._pub_names: dict[Any, str] = {}
@@ -250,10 +252,12 @@ class VortexNode(Node):
         now = self.now_ns()
         if now > 0:
             if t_ns < now - timeout_ns:
+                self.rejected_stamp[kind] += 1
                 self.reject(kind, f"stale: stamp {t_ns / 1e9:.3f} s is "
                                   f"{(now - t_ns) / 1e9:.3f} s old")
                 return False
             if t_ns > now + timeout_ns:
+                self.rejected_stamp[kind] += 1
                 self.reject(kind, f"from the future: stamp {t_ns / 1e9:.3f} s is "
                                   f"{(t_ns - now) / 1e9:.3f} s ahead of the node clock")
                 return False
@@ -299,10 +303,11 @@ class VortexNode(Node):
 
     # --------------------------------------------------------------- stats
     def stats(self) -> dict[str, Any]:
-        """Counters of this node: published, received and rejected per topic/kind, the steps
-        answered, the clock's jumps back. A node adds its own; vortex-sil writes them to the
+        """Counters of this node: published, received and rejected per topic/kind (and of
+        those, rejected for their stamp alone), the steps answered, the clock's jumps back. A node adds its own; vortex-sil writes them to the
         run's stats file (vortex_sim.attach)."""
         return {"node": self.get_name(), "published": dict(self.published),
                 "received": dict(self.received), "rejected": dict(self.rejected),
+                "rejected_stamp": dict(self.rejected_stamp),
                 "answered": self.answered, "last_answered_ns": self.last_answered_ns,
                 "clock_jumps": self.clock_jumps}

@@ -217,8 +217,13 @@ def test_every_node_survives_the_faults_and_nothing_is_lost_or_left(faulted_run)
     # the wrench of 1e200 N and the forces of 1e308 N: saturated (the physics), not refused;
     # the 3 forces of another node: refused by the simulator (when its newest-sample queue
     # held them), left out of the summary's reading of the bag (issue 21, item 3: vortex-sil
-    # exited with 2 and a numpy error, no summary, the bag left as .part.mcap)
-    assert set(allocator_rejected) == {"odometry"}
+    # exited with 2 and a numpy error, no summary, the bag left as .part.mcap). A wrench refused
+    # for its stamp alone is the freshness check at work, not a refused value: the controller's
+    # clock (sim time) stands still while it is stopped, so after SIGCONT it may answer an
+    # odometry the allocator, its clock already on, finds older than its 0.3 s.
+    stamp_only = st["thrust_allocator"]["rejected_stamp"]
+    by_value = {k for k, n in allocator_rejected.items() if n > stamp_only.get(k, 0)}
+    assert by_value == {"odometry"}, (allocator_rejected, stamp_only)
     assert set(st["simulator"]["rejected"]) <= {"thruster forces"}
     assert "cross-track error" in r["out"] and r["bag"].is_file(), r["out"]
     from vortex_sim.bag_metrics import read_topics
