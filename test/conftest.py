@@ -168,12 +168,9 @@ def xdist_group(nodeid: str) -> str | None:
 #: workers start them (then the other system tests, then the rest by number of tests): a long
 #: one started last leaves the other worker idle at the end. (``scripts/test --durations=60``
 #: shows the tests that take longest.)
-FIRST_GROUPS = ("test/system/test_supervisor_sil.py::"
-                "test_a_killed_mission_manager_is_respawned_and_resumes",
-                "shared:test_supervisor_sil.py:injected",
+FIRST_GROUPS = ("shared:test_supervisor_sil.py:injected",
                 "shared:test_sil_repeat.py:runs",
                 "shared:test_supervisor_sil.py:full[realistic_a_tails]",
-                "shared:test_supervisor_sil.py:full[realistic_a_heads]",
                 "shared:test_supervisor_sil.py:full[mission_heads]",
                 "shared:test_store_sil.py:damaged",
                 "test/system/test_supervisor_sil.py::test_a_lost_target_is_retried_as_the_mission_"

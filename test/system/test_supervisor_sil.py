@@ -1,7 +1,7 @@
 """System tests of the supervisor in SIL (vortex-sil on the mission scenarios): the full RoboSub
-mission, with perfect and with noisy perception for both coin flips, detections injected from
-outside into a mission, an obstacle crossing, a mission manager killed mid-mission, a lost
-target and a task timeout. Everything is judged from the recorded bag against
+mission, with perfect and with noisy perception, detections injected from outside into a
+mission whose mission manager is then killed mid-mission, an obstacle crossing, a lost target
+and a task timeout. Everything is judged from the recorded bag against
 the world's ground truth (test/missionutil.py)."""
 from __future__ import annotations
 
@@ -132,30 +132,41 @@ def inject_detections(proc, tmp: Path, domain: int) -> int:
 
 @pytest.fixture(scope="module")
 def injected(tmp_path_factory):
-    """The short mission (gate, path marker, buoys) with detections injected from outside (see
-    :func:`inject_detections`; the start delayed to 12 s for the far ones), every node its own
-    process (composed, the mission manager hears the perception topics from the process's own
-    bus only), recorded with /diagnostics. (The short mission: the injections are over before
-    the gate; the full mission's tasks after the buoys, run as processes, cost three times the
-    CPU of the composed run of :func:`full`, which the lockstep makes the same run.)"""
+    """The short mission (gate, path marker, buoys), every node its own process, recorded with
+    /diagnostics, and two faults from outside, one after the other: detections injected (see
+    :func:`inject_detections`; the start delayed to 12 s for the far ones), and later, on the
+    way to the buoy, the mission manager killed (SIGKILL), which vortex-sil respawns. (Composed,
+    the mission manager hears the perception topics from the process's own bus only, and no
+    node can be killed alone. The short mission: the injections are over before the gate; the
+    full mission's tasks after the buoys, run as processes, cost three times the CPU of the
+    composed run of :func:`full`, which the lockstep makes the same run.) ``killed``: (far
+    detections sent, the killed pids)."""
+    from rosutil import ShmWatch
     tmp = tmp_path_factory.mktemp("injected")
     sc = yaml.safe_load((SCENARIOS / "mission_short.yaml").read_text())
     sc.update(name="injected", mission_start_delay_s=12.0)
     (tmp / "injected.yaml").write_text(yaml.safe_dump(sc))
     shutil.copy(SCENARIOS / sc["mission"], tmp / sc["mission"])
-    return Mission(tmp / "injected.yaml", tmp, domain_for("supervisor::injected"),
-                   *CHECKED, C.DIAGNOSTICS.name, kill_when=inject_detections)
+    domain = domain_for("supervisor::injected")
+    kill = when_store_says(state_is("TouchBuoys_FollowPath"),
+                           signal_node("vortex-mission-manager"))
+
+    def faults(proc, tmp: Path, domain: int) -> tuple[int, list[int] | None]:
+        return inject_detections(proc, tmp, domain), kill(proc, tmp, domain)
+    shm = ShmWatch(domain)
+    run = Mission(tmp / "injected.yaml", tmp, domain, "--processes", *CHECKED,
+                  C.DIAGNOSTICS.name, kill_when=faults)
+    run.shm_left = shm.leaked()
+    return run
 
 
 @pytest.fixture(scope="module", params=[
     # the RoboSub mission of mission_heads, perfect perception
     (REPO / "config" / "scenarios" / "mission_heads.yaml", ["--composed", *CHECKED]),
-    # noisy perception (0.15 m, 5 deg, 20 % misses, 2 % ghosts per frame and class, a dropout)
-    # on both layouts and both coin flips: the world model's case
-    (SCENARIOS / "realistic_a_heads.yaml", ["--composed", *CHECKED]),
+    # noisy perception (0.15 m, 5 deg, 20 % misses, 2 % ghosts per frame and class, a dropout):
+    # the world model's case, the other coin flip of layout A (both coin flips of both
+    # layouts with noise run in-process, test_mission_loop.py)
     (SCENARIOS / "realistic_a_tails.yaml", ["--composed", *CHECKED])],
-    # (layout B with noise: in-process only, test_mission_loop.py; in SIL its EnterOctagon
-    # path, planned again three times, touched the second buoy: an open finding)
     ids=lambda p: Path(p[0]).stem)
 def full(request, tmp_path_factory):
     name, how = request.param
@@ -216,20 +227,15 @@ def test_an_obstacle_crossing_ahead_makes_it_give_way_and_the_leg_completes(tmp_
     assert run.states == expected_states(run.scenario)  # the mission went on where it stopped
 
 
-def test_a_killed_mission_manager_is_respawned_and_resumes(tmp_path):
-    from rosutil import ShmWatch
-    shm = ShmWatch(domain_for("supervisor::respawn"))
-    run = Mission(SCENARIOS / "mission_short.yaml", tmp_path, domain_for("supervisor::respawn"),
-                  "--processes", *CHECKED,
-                  kill_when=when_store_says(state_is("TouchBuoys_FollowPath"),
-                                            signal_node("vortex-mission-manager")))
-    assert run.killed, run.stdout[-2000:]
+def test_a_killed_mission_manager_is_respawned_and_resumes(injected):
+    run = injected
+    _, killed = run.killed
+    assert killed, run.stdout[-2000:]
     check_complete(run)
     assert "respawned: mission_manager (exit code -9)" in run.stdout
     # what the killed process left in /dev/shm is gone with the run (issue 21, item 5: its
     # 9 Fast DDS files stayed, its first process being no longer among the run's)
-    left = shm.leaked()
-    assert not left, left
+    assert not run.shm_left, run.shm_left
     # it went on from the stored objective: no task state twice, the states in order
     assert run.states == expected_states(run.scenario), run.log()
 
@@ -285,10 +291,11 @@ def test_a_mission_that_fails_exits_5_naming_the_state(tmp_path):
 
 def test_implausible_and_flooded_detections_are_refused_counted_and_the_mission_completes(
         injected):
-    """The short mission with detections injected from outside. The world model refuses them
+    """The short mission with detections injected from outside (and its mission manager killed
+    later, on the way to the buoy). The world model refuses them
     (counted, on /diagnostics, with the reason), the mission completes without collision, every
     task's states in order, through the small gate section to the left buoy."""
-    sent = injected.killed
+    sent, _ = injected.killed
     assert sent > 10
     check_complete(injected)
     assert injected.states == expected_states(injected.scenario)
