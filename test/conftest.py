@@ -171,10 +171,7 @@ def xdist_group(nodeid: str) -> str | None:
 FIRST_GROUPS = ("shared:test_supervisor_sil.py:injected",
                 "shared:test_sil_repeat.py:runs",
                 "shared:test_supervisor_sil.py:full[realistic_a_tails]",
-                "shared:test_supervisor_sil.py:full[mission_heads]",
                 "shared:test_store_sil.py:damaged",
-                "test/system/test_supervisor_sil.py::test_a_lost_target_is_retried_as_the_mission_"
-                "file_says",
                 "shared:test_health_sil.py:stopped",
                 "shared:test_closed_loop.py:runs")
 

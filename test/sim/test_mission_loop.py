@@ -107,6 +107,46 @@ def test_restarted_mission_manager_resumes_from_its_store(tmp_path):
     assert [s for _, s in second.states][0] == "TouchBuoys/FollowPath"
 
 
+def short_mission(tmp_path, perception=None, **task_changes):
+    """test/scenarios/mission_short.yaml (gate, path marker, buoys) with its mission's tasks
+    edited (task name -> fields) and a perception block, loaded."""
+    import yaml
+    m = yaml.safe_load((SCENARIOS / "short_mission.yaml").read_text())
+    for t in m["tasks"]:
+        t.update(task_changes.get(t.get("name", t["task"]), {}))
+    (tmp_path / "short_mission.yaml").write_text(yaml.safe_dump(m))
+    sc = yaml.safe_load((SCENARIOS / "mission_short.yaml").read_text())
+    if perception is not None:
+        sc["perception"] = perception
+    (tmp_path / "scenario.yaml").write_text(yaml.safe_dump(sc))
+    return load_scenario(tmp_path / "scenario.yaml")
+
+
+def test_a_lost_target_is_retried_as_the_mission_file_says(tmp_path):
+    # the cameras drop out during the approach to the buoy (it starts at about 68 s)
+    sc = short_mission(tmp_path, {"dropouts_s": [[69.0, 81.0]]},
+                       TouchBuoys={"on_failure": {"retries": 1, "then": "abort"}})
+    r = run_mission_loop(sc)
+    assert r.outcome == "MissionComplete", r.log[-5:]
+    states = [s for _, s in r.states]
+    i = states.index("TouchBuoys/FollowPath")
+    assert states[i + 1] == "TouchBuoys/SetDepth"              # lost -> retry
+    assert "TouchBuoys/Touch" in states[i:]
+    assert not any(x.collision for x in approaches(sc.world, r.t, r.eta).values())
+
+
+def test_a_task_timeout_is_skipped_as_the_mission_file_says(tmp_path):
+    sc = short_mission(tmp_path, PathMarker={"timeout_s": 2.0,
+                                             "on_failure": {"retries": 0, "then": "skip"}})
+    r = run_mission_loop(sc)
+    assert r.outcome == "MissionComplete", r.log[-5:]
+    states = [s for _, s in r.states]
+    assert "PathMarker/FollowPath" not in states               # it timed out before
+    after = [s for s in states[states.index("PathMarker/SetDepth"):]
+             if not s.startswith("PathMarker/")]
+    assert after[0] == "TouchBuoys/SetDepth"                   # skipped to the next task
+
+
 def test_a_route_scenario_is_not_a_mission():
     with pytest.raises(ConfigError, match="not a mission scenario"):
         run_mission_loop(load_scenario("path_a"))

@@ -1,8 +1,9 @@
 """System tests of the supervisor in SIL (vortex-sil on the mission scenarios): the full RoboSub
-mission, with perfect and with noisy perception, detections injected from outside into a
-mission whose mission manager is then killed mid-mission, an obstacle crossing, a lost target
-and a task timeout. Everything is judged from the recorded bag against
-the world's ground truth (test/missionutil.py)."""
+mission with noisy perception, detections injected from outside into a mission whose mission
+manager is then killed mid-mission, an obstacle crossing, and a mission that fails (exit code
+5). Everything is judged from the recorded bag against the world's ground truth
+(test/missionutil.py). (The mission with perfect perception, a lost target retried and a task
+timeout skipped run in-process: test_mission_loop.py.)"""
 from __future__ import annotations
 
 import json
@@ -161,11 +162,12 @@ def injected(tmp_path_factory):
 
 
 @pytest.fixture(scope="module", params=[
-    # the RoboSub mission of mission_heads, perfect perception
-    (REPO / "config" / "scenarios" / "mission_heads.yaml", ["--composed", *CHECKED]),
-    # noisy perception (0.15 m, 5 deg, 20 % misses, 2 % ghosts per frame and class, a dropout):
-    # the world model's case, the other coin flip of layout A (both coin flips of both
-    # layouts with noise run in-process, test_mission_loop.py)
+    # The RoboSub mission, composed, with noisy perception (0.15 m, 5 deg, 20 % misses, 2 %
+    # ghosts per frame and class, a dropout): the world model's case, on layout A's tails. The
+    # lockstep makes a composed run the in-process loop's run (test_sil_repeat.py); the
+    # mission with perfect perception and both coin flips of both layouts with noise run
+    # in-process (test_mission_loop.py), and the README's main job runs mission_heads as
+    # processes.
     (SCENARIOS / "realistic_a_tails.yaml", ["--composed", *CHECKED])],
     ids=lambda p: Path(p[0]).stem)
 def full(request, tmp_path_factory):
@@ -176,15 +178,12 @@ def full(request, tmp_path_factory):
 
 def test_the_full_mission_completes_with_each_tasks_states_in_order(full):
     check_complete(full)
-    if full.scenario.perception is None:
-        assert full.states == expected_states(full.scenario)
-    else:
-        # with noise a path may be planned again (FollowPath -> GeneratePath): the first
-        # entries in order, every task entered
-        order = list(dict.fromkeys(full.states))
-        assert order == [s for s in expected_states(full.scenario) if s in order]
-        assert all(any(s.startswith(f"{t.name}/") for s in full.states)
-                   for t in full.scenario.mission.tasks)
+    # with noise a path may be planned again (FollowPath -> GeneratePath): the first entries
+    # in order, every task entered
+    order = list(dict.fromkeys(full.states))
+    assert order == [s for s in expected_states(full.scenario) if s in order]
+    assert all(any(s.startswith(f"{t.name}/") for s in full.states)
+               for t in full.scenario.mission.tasks)
     # no risk handling: these runs have no moving obstacle, only ghosts
     assert full.mission.risk_windows() == [] or full.scenario.world.obstacles
     summary = json.loads((full.bag.parent / "run.json").read_text())
@@ -248,33 +247,6 @@ def edited_mission(tmp: Path, **task_changes) -> Path:
     (tmp / "short_mission.yaml").write_text(yaml.safe_dump(m))
     sc = yaml.safe_load((SCENARIOS / "mission_short.yaml").read_text())
     return sc
-
-
-def test_a_lost_target_is_retried_as_the_mission_file_says(tmp_path):
-    sc = edited_mission(tmp_path, TouchBuoys={"on_failure": {"retries": 1, "then": "abort"}})
-    # the cameras drop out during the approach to the buoy (it starts at about 68 s)
-    sc["perception"] = {"dropouts_s": [[69.0, 81.0]]}
-    (tmp_path / "scenario.yaml").write_text(yaml.safe_dump(sc))
-    run = Mission(tmp_path / "scenario.yaml", tmp_path, domain_for("supervisor::lost"),
-                  "--composed", *CHECKED)
-    check_complete(run)
-    i = run.states.index("TouchBuoys/FollowPath")
-    assert run.states[i + 1] == "TouchBuoys/SetDepth"          # lost -> retry
-    assert "TouchBuoys/Touch" in run.states[i:]
-
-
-def test_a_task_timeout_is_skipped_as_the_mission_file_says(tmp_path):
-    sc = edited_mission(tmp_path, PathMarker={"timeout_s": 2.0,
-                                              "on_failure": {"retries": 0, "then": "skip"}})
-    (tmp_path / "scenario.yaml").write_text(yaml.safe_dump(sc))
-    run = Mission(tmp_path / "scenario.yaml", tmp_path, domain_for("supervisor::timeout"),
-                  "--composed", *CHECKED)
-    check_complete(run)
-    states = run.states
-    assert "PathMarker/FollowPath" not in states               # it timed out before
-    after = [s for s in states[states.index("PathMarker/SetDepth"):]
-             if not s.startswith("PathMarker/")]
-    assert after[0] == "TouchBuoys/SetDepth"                   # skipped to the next task
 
 
 def test_a_mission_that_fails_exits_5_naming_the_state(tmp_path):
