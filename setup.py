@@ -66,7 +66,7 @@ setup(
             "vortex-bag = vortex_sim.bagtool:main",
             "vortex-world = vortex_sim.world_cli:main",
             "vortex-study = vortex_sim.study:main",
-            "vortex-preflight = vortex_supervisor.preflight:main",
+            "vortex-preflight = vortex_supervisor.preflight_cli:main",
             "vortex-foxglove = vortex_sim.foxglove_node:main",
         ],
     },

@@ -40,7 +40,7 @@ def test_one_version_and_ament_layout():
 #: The ROS side of each package: nodes (``*_node.py``) and tools. Everything else is a core and
 #: knows no ROS.
 ROS_MODULES = {"sil.py", "replay.py", "bagtool.py", "bag_metrics.py", "world_cli.py",
-               "report.py", "preflight.py", "lockstep.py", "attach.py"}
+               "report.py", "preflight.py", "preflight_cli.py", "lockstep.py", "attach.py"}
 
 
 def test_cores_do_not_import_rclpy():
