@@ -15,8 +15,13 @@ if [ ! -f "$STAMP" ] || [ "$(cat "$STAMP")" != "$want" ]; then
   echo "installing requirements.txt and the package into $VENV (once)" >&2
   # (a pip configuration may name local package folders that do not exist; pip's
   # "Location ... is ignored" warnings about them are noise and filtered out)
-  "$VENV/bin/python" -m pip install -q --disable-pip-version-check -r "$REPO/requirements.txt" \
-    2> >(grep -v "^WARNING: Location" >&2)
+  # (pip compiles every module it installs in one process; compileall does the same on all
+  # cores, about 10 s less of the two-core machine's install)
+  "$VENV/bin/python" -m pip install -q --disable-pip-version-check --no-compile \
+    -r "$REPO/requirements.txt" 2> >(grep -v "^WARNING: Location" >&2)
+  # (like pip, a module that does not compile is left for Python to report if it is imported)
+  site="$("$VENV/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')"
+  "$VENV/bin/python" -m compileall -q -j 0 "$site" > /dev/null || true
   "$VENV/bin/python" -m pip install -q --disable-pip-version-check --no-deps -e "$REPO" \
     2> >(grep -v "^WARNING: Location" >&2)
   echo "$want" > "$STAMP"
