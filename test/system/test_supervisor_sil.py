@@ -167,7 +167,8 @@ def injected(tmp_path_factory):
     # lockstep makes a composed run the in-process loop's run (test_sil_repeat.py); the
     # mission with perfect perception and both coin flips of both layouts with noise run
     # in-process (test_mission_loop.py), and the README's main job runs mission_heads as
-    # processes.
+    # processes. (Layout B with noise in SIL once touched the second buoy on its EnterOctagon
+    # path, planned again three times: an open finding; in-process it passes.)
     (SCENARIOS / "realistic_a_tails.yaml", ["--composed", *CHECKED])],
     ids=lambda p: Path(p[0]).stem)
 def full(request, tmp_path_factory):
