@@ -326,6 +326,10 @@ def test_allocator_rejects_nan_wrench_and_watchdog_zeroes_thrust(ros):
     other.header.frame_id = C.FRAME_WORLD
     feed.send(C.WRENCH, other)
     assert ros.spin_until(lambda: alloc.rejected["wrench"] == 2)
+    assert alloc.rejected_stamp["wrench"] == 0          # refused for their values
+    feed.send(C.WRENCH, V.wrench_msg(t - step - NS, tau))      # 1 s old: refused as stale
+    assert ros.spin_until(lambda: alloc.rejected["wrench"] == 3)
+    assert alloc.rejected_stamp["wrench"] == 1
     assert len(feed.got[C.FORCES.name]) == n            # nothing allocated for them
     t_last = t - step
     # The wrenches stop; the clock goes on. Zero thrust within 0.5 s of sim time.

@@ -304,8 +304,8 @@ class VortexNode(Node):
     # --------------------------------------------------------------- stats
     def stats(self) -> dict[str, Any]:
         """Counters of this node: published, received and rejected per topic/kind (and of
-        those, rejected for their stamp alone), the steps answered, the clock's jumps back. A node adds its own; vortex-sil writes them to the
-        run's stats file (vortex_sim.attach)."""
+        those, rejected for their stamp alone), the steps answered, the clock's jumps back. A
+        node adds its own; vortex-sil writes them to the run's stats file (vortex_sim.attach)."""
         return {"node": self.get_name(), "published": dict(self.published),
                 "received": dict(self.received), "rejected": dict(self.rejected),
                 "rejected_stamp": dict(self.rejected_stamp),
