@@ -9,19 +9,20 @@ mission goes on, unpersisted (reported naming the file)."""
 from __future__ import annotations
 
 import json
+import os
 import signal
 import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
 
 import pytest
-import rclpy
 from mcap_ros2.reader import read_ros2_messages
 
 import test_supervisor_sil as sup
 from missionutil import node_pids, send, when_store_says
-from rosutil import Ros, domain_for
+from rosutil import domain_for
 from vortex_msgs_py import contract as C
 from vortex_msgs_py.convert import mission_state_parts
 
@@ -91,33 +92,60 @@ def set_aside(folder: Path) -> list[Path]:
     return sorted(folder.glob("objective.json.unreadable-*"))
 
 
+#: The listener's process: subscribes in domain argv[1] and prints each mission state text and
+#: each mission manager /diagnostics message, one "<where>\t<text>" line each.
+LISTENER = r"""
+import sys, rclpy
+from rclpy.executors import ExternalShutdownException
+from vortex_msgs_py import contract as C
+rclpy.init(domain_id=int(sys.argv[1]))   # (rclpy's SIGINT handler: spin ends at once)
+node = rclpy.create_node("store_listener")
+def say(where, texts):
+    for t in texts:
+        print(where + "\t" + t.replace("\n", " "), flush=True)
+node.create_subscription(C.MISSION_STATE.msg_type, C.MISSION_STATE.name,
+                         lambda m: say("state", [m.data]), C.MISSION_STATE.qos)
+node.create_subscription(C.DIAGNOSTICS.msg_type, C.DIAGNOSTICS.name,
+                         lambda m: say("diagnostics", [s.message for s in m.status
+                                                       if s.name.endswith("mission_manager")]),
+                         C.DIAGNOSTICS.qos)
+print("ready", flush=True)
+try:
+    rclpy.spin(node)
+except (KeyboardInterrupt, ExternalShutdownException):
+    pass
+"""
+
+
 class Listener:
-    """A node of the test's own in the run's domain (rosutil.Ros) that keeps every mission state
-    text and every mission manager /diagnostics message it hears (spun in a thread)."""
+    """A process of the test's own in the run's domain that keeps every mission state text and
+    every mission manager /diagnostics message it hears. (A process, not a node of the test
+    process: a Fast DDS participant can deadlock while the participants of killed processes
+    are removed (eProsima/Fast-DDS#6502); a process can be killed, and a deadlock then costs
+    its messages, not a test that waits for ever.)"""
 
     def __init__(self, domain: int) -> None:
         self.heard: dict[str, list[str]] = {"state": [], "diagnostics": []}
         self._lock = threading.Lock()
-        self._stop = threading.Event()
-        self.ros = Ros(domain)
-        node = self.ros.add(rclpy.create_node("store_listener", context=self.ros.context))
-        node.create_subscription(C.MISSION_STATE.msg_type, C.MISSION_STATE.name,
-                                 lambda m: self._keep("state", [m.data]), C.MISSION_STATE.qos)
-        node.create_subscription(
-            C.DIAGNOSTICS.msg_type, C.DIAGNOSTICS.name,
-            lambda m: self._keep("diagnostics", [s.message for s in m.status
-                                                 if s.name.endswith("mission_manager")]),
-            C.DIAGNOSTICS.qos)
-        self._thread = threading.Thread(target=self._spin, daemon=True)
+        # (the run's domain by argument: the environment keeps the test's own, so that the
+        # listener is not counted among the run's processes)
+        env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+        self.proc = subprocess.Popen([sys.executable, "-c", LISTENER, str(domain)], env=env,
+                                     stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                                     text=True)
+        self.ready = threading.Event()
+        self._thread = threading.Thread(target=self._read, daemon=True)
         self._thread.start()
+        self.ready.wait(60.0)
 
-    def _keep(self, where: str, texts: list[str]) -> None:
-        with self._lock:
-            self.heard[where] += texts
-
-    def _spin(self) -> None:
-        while not self._stop.is_set():
-            self.ros.executor.spin_once(timeout_sec=0.05)
+    def _read(self) -> None:
+        for line in self.proc.stdout:
+            where, _, text = line.rstrip("\n").partition("\t")
+            if where == "ready":
+                self.ready.set()
+            elif where in self.heard:
+                with self._lock:
+                    self.heard[where].append(text)
 
     def wait_for(self, text: str, timeout: float) -> bool:
         """Until a mission state and a /diagnostics message heard contain ``text``; whether
@@ -131,9 +159,13 @@ class Listener:
         return False
 
     def close(self) -> None:
-        self._stop.set()
-        self._thread.join()
-        self.ros.close()
+        self.proc.send_signal(signal.SIGINT)
+        try:
+            self.proc.wait(timeout=5.0)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+        self._thread.join(timeout=5.0)
 
 
 def damage_in_turn(damages, listener: Listener):
