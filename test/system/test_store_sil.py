@@ -13,6 +13,7 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -130,13 +131,17 @@ class Listener:
         # (the run's domain by argument: the environment keeps the test's own, so that the
         # listener is not counted among the run's processes)
         env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+        self._err = tempfile.TemporaryFile(mode="w+")
         self.proc = subprocess.Popen([sys.executable, "-c", LISTENER, str(domain)], env=env,
-                                     stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
-                                     text=True)
+                                     stdout=subprocess.PIPE, stderr=self._err, text=True)
         self.ready = threading.Event()
         self._thread = threading.Thread(target=self._read, daemon=True)
         self._thread.start()
-        self.ready.wait(60.0)
+        if not self.ready.wait(60.0):
+            self._err.seek(0)
+            why = self._err.read()[-2000:]
+            self.close()
+            raise AssertionError(f"the listener did not start: {why}")
 
     def _read(self) -> None:
         for line in self.proc.stdout:
@@ -166,6 +171,7 @@ class Listener:
             self.proc.kill()
             self.proc.wait()
         self._thread.join(timeout=5.0)
+        self._err.close()
 
 
 def damage_in_turn(damages, listener: Listener):
@@ -208,7 +214,6 @@ def diagnostics(bag: Path, name: str = "mission_manager") -> list[str]:
 
 def immutable_flag() -> bool:
     """Whether chattr +i works here (it makes a folder unwritable for root)."""
-    import tempfile
     with tempfile.TemporaryDirectory() as d:
         probe = Path(d) / "probe"
         probe.mkdir()
