@@ -84,7 +84,9 @@ class Ros:
 #: of that moment, so it may carry a test's ROS_DOMAIN_ID for the rest of the session).
 #: The pytest-xdist controller and workers of this run carry the ROS_DOMAIN_ID scripts/test set,
 #: which may be a test's.
-NOT_ROS = ("multiprocessing.resource_tracker", "-m pytest", "exec(eval(sys.stdin.readline()))")
+#: A test's own helper process says "vortex-test-helper" in its command line.
+NOT_ROS = ("multiprocessing.resource_tracker", "-m pytest", "exec(eval(sys.stdin.readline()))",
+           "vortex-test-helper")
 
 
 def processes_in_domain(domain: int) -> list[tuple[int, str]]:

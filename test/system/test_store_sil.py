@@ -95,7 +95,7 @@ def set_aside(folder: Path) -> list[Path]:
 
 #: The listener's process: subscribes in domain argv[1] and prints each mission state text and
 #: each mission manager /diagnostics message, one "<where>\t<text>" line each.
-LISTENER = r"""
+LISTENER = r"""# vortex-test-helper (rosutil.NOT_ROS): not one of the run's processes
 import sys, rclpy
 from rclpy.executors import ExternalShutdownException
 from vortex_msgs_py import contract as C
@@ -128,8 +128,9 @@ class Listener:
     def __init__(self, domain: int) -> None:
         self.heard: dict[str, list[str]] = {"state": [], "diagnostics": []}
         self._lock = threading.Lock()
-        # (the run's domain by argument: the environment keeps the test's own, so that the
-        # listener is not counted among the run's processes)
+        # (the run's domain by argument, the environment the test's: scripts/test's
+        # ROS_DOMAIN_ID may be the run's, and the script's first line keeps it out of the
+        # run's processes either way)
         env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
         self._err = tempfile.TemporaryFile(mode="w+")
         self.proc = subprocess.Popen([sys.executable, "-c", LISTENER, str(domain)], env=env,
