@@ -163,3 +163,15 @@ def signal_node(executable: str, sig: int = signal.SIGKILL) -> Callable[[Path, i
         send(pids, sig)
         return pids
     return act
+
+
+def edited_mission(tmp: Path, **task_changes) -> dict:
+    """test/scenarios/mission_short.yaml's mapping, with its mission file written to ``tmp``
+    with the tasks edited (task name -> fields); write the mapping beside it to run it."""
+    import yaml
+    scenarios = Path(__file__).parent / "scenarios"
+    m = yaml.safe_load((scenarios / "short_mission.yaml").read_text())
+    for t in m["tasks"]:
+        t.update(task_changes.get(t.get("name", t["task"]), {}))
+    (tmp / "short_mission.yaml").write_text(yaml.safe_dump(m))
+    return yaml.safe_load((scenarios / "mission_short.yaml").read_text())

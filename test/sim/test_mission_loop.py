@@ -8,7 +8,7 @@ import pytest
 
 
 from conftest import REPO
-from missionutil import approaches, gave_way, in_zone, left_buoy, passed_through
+from missionutil import approaches, edited_mission, gave_way, in_zone, left_buoy, passed_through
 from vortex_common.config import ConfigError
 from vortex_sim.mission_loop import run_mission_loop
 from vortex_sim.scenario import load_scenario
@@ -108,14 +108,10 @@ def test_restarted_mission_manager_resumes_from_its_store(tmp_path):
 
 
 def short_mission(tmp_path, perception=None, **task_changes):
-    """test/scenarios/mission_short.yaml (gate, path marker, buoys) with its mission's tasks
-    edited (task name -> fields) and a perception block, loaded."""
+    """test/scenarios/mission_short.yaml with its mission's tasks edited (task name -> fields)
+    and a perception block, loaded."""
     import yaml
-    m = yaml.safe_load((SCENARIOS / "short_mission.yaml").read_text())
-    for t in m["tasks"]:
-        t.update(task_changes.get(t.get("name", t["task"]), {}))
-    (tmp_path / "short_mission.yaml").write_text(yaml.safe_dump(m))
-    sc = yaml.safe_load((SCENARIOS / "mission_short.yaml").read_text())
+    sc = edited_mission(tmp_path, **task_changes)
     if perception is not None:
         sc["perception"] = perception
     (tmp_path / "scenario.yaml").write_text(yaml.safe_dump(sc))

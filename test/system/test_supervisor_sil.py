@@ -18,8 +18,8 @@ import numpy as np
 import pytest
 import yaml
 
-from missionutil import (approaches, gave_way, left_buoy, passed_through, signal_node,
-                         state_is, when_store_says)
+from missionutil import (approaches, edited_mission, gave_way, left_buoy, passed_through,
+                         signal_node, state_is, when_store_says)
 from rosutil import domain_for, processes_in_domain
 from vortex_msgs_py import contract as C
 from vortex_sim.bag_metrics import read_mission, read_odometry
@@ -238,16 +238,6 @@ def test_a_killed_mission_manager_is_respawned_and_resumes(injected):
     assert not run.shm_left, run.shm_left
     # it went on from the stored objective: no task state twice, the states in order
     assert run.states == expected_states(run.scenario), run.log()
-
-
-def edited_mission(tmp: Path, **task_changes) -> Path:
-    """test/scenarios/mission_short.yaml with its mission's tasks edited (task name -> fields)."""
-    m = yaml.safe_load((SCENARIOS / "short_mission.yaml").read_text())
-    for t in m["tasks"]:
-        t.update(task_changes.get(t.get("name", t["task"]), {}))
-    (tmp / "short_mission.yaml").write_text(yaml.safe_dump(m))
-    sc = yaml.safe_load((SCENARIOS / "mission_short.yaml").read_text())
-    return sc
 
 
 def test_a_mission_that_fails_exits_5_naming_the_state(tmp_path):
