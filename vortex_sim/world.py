@@ -11,7 +11,9 @@ object. The file format is described in docs/world.md ("World files").
 """
 from __future__ import annotations
 
+import bisect
 import dataclasses
+import functools
 import math
 import os
 from dataclasses import dataclass, field
@@ -145,18 +147,29 @@ class Obstacle:
     start: float
     loop: bool
 
+    @functools.cached_property
     def _legs(self) -> tuple[np.ndarray, np.ndarray]:
+        """The route's corners (m, 2) (with ``loop`` the first again at the end) and the arc
+        length at each (m,) [m]; computed once (the obstacle is frozen)."""
         pts = np.vstack([self.waypoints, self.waypoints[:1]]) if self.loop else self.waypoints
         return pts, np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+
+    @functools.cached_property
+    def _legs_list(self) -> tuple[list[list[float]], list[float]]:
+        """:attr:`_legs` as Python lists, for :meth:`state` at one time."""
+        pts, cum = self._legs
+        return pts.tolist(), cum.tolist()
 
     @property
     def path_length(self) -> float:
         """Length of one pass (one lap with ``loop``) [m]."""
-        return float(self._legs()[1][-1])
+        return float(self._legs[1][-1])
 
     def state(self, t: float | np.ndarray) -> np.ndarray:
         """[x, y, z, yaw] at sim time(s) ``t`` [s]: (4,), or (n, 4) for an array of times."""
-        pts, cum = self._legs()
+        if np.ndim(t) == 0:
+            return self._state_at(float(t))
+        pts, cum = self._legs
         tt = np.atleast_1d(np.asarray(t, dtype=float))
         s = np.maximum(tt - self.start, 0.0) * self.speed
         s = np.mod(s, cum[-1]) if self.loop else np.minimum(s, cum[-1])
@@ -164,8 +177,20 @@ class Obstacle:
         d = pts[k + 1] - pts[k]
         frac = (s - cum[k]) / (cum[k + 1] - cum[k])
         xy = pts[k] + frac[:, None] * d
-        out = np.column_stack([xy, np.full(len(tt), self.depth), np.arctan2(d[:, 1], d[:, 0])])
-        return out[0] if np.ndim(t) == 0 else out
+        return np.column_stack([xy, np.full(len(tt), self.depth), np.arctan2(d[:, 1], d[:, 0])])
+
+    def _state_at(self, t: float) -> np.ndarray:
+        """:meth:`state` at one time, on floats: the same operations in the same order (the
+        same bits), without numpy's cost per call on arrays of one (the in-process loops ask
+        for every obstacle's state every step)."""
+        pts, cum = self._legs_list
+        s = max(t - self.start, 0.0) * self.speed
+        s = math.fmod(s, cum[-1]) if self.loop else min(s, cum[-1])
+        k = min(max(bisect.bisect_right(cum, s) - 1, 0), len(cum) - 2)
+        (x0, y0), (x1, y1) = pts[k], pts[k + 1]
+        dx, dy = x1 - x0, y1 - y0
+        frac = (s - cum[k]) / (cum[k + 1] - cum[k])
+        return np.array([x0 + frac * dx, y0 + frac * dy, self.depth, math.atan2(dy, dx)])
 
 
 @dataclass(frozen=True)
@@ -735,7 +760,7 @@ def check_world(w: World) -> None:
         if ob.name in names:
             raise ConfigError(f"{src}: {where}.name: '{ob.name}' is the name of another object")
         names.add(ob.name)
-        pts, _ = ob._legs()
+        pts, _ = ob._legs
         path = tuple(Capsule(np.r_[pts[j], ob.depth], np.r_[pts[j + 1], ob.depth], ob.radius)
                      for j in range(len(pts) - 1))
         _check_inside(w, path, where, ob.depth)

@@ -346,7 +346,7 @@ def _acceptable(data: dict[str, Any], seed: int) -> bool:
             return False
     near, launch = OBSTACLE_CLEARANCE_M
     for ob in w.obstacles:
-        pts, _ = ob._legs()
+        pts, _ = ob._legs
         path = tuple(Capsule(np.r_[pts[j], ob.depth], np.r_[pts[j + 1], ob.depth], ob.radius)
                      for j in range(len(pts) - 1))
         if any(shapes_distance(path, o.swept_shape(), 0.05) < near for o in w.objects):

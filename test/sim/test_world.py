@@ -100,6 +100,21 @@ def test_obstacle_trajectory_closed_form():
     np.testing.assert_allclose(loop.state(12.0), [0.0, 0.0, 1.5, 0.0], atol=1e-12)
 
 
+def test_an_obstacles_state_at_one_time_is_that_of_the_array_path_to_the_bit():
+    """The scalar path (the loops' every step) against the vectorised one, the oracle of the
+    closed-form test above, at random times before, during and long after a route, looped
+    and not, on a route of random corners."""
+    rng = np.random.default_rng(7)
+    for loop in (False, True):
+        wp = np.cumsum(rng.uniform(-3.0, 3.0, (6, 2)), axis=0)
+        ob = Obstacle("o", 0.3, 1.0, wp, speed=0.37, start=4.5, loop=loop)
+        ts = np.concatenate([[0.0, 4.5], rng.uniform(0.0, 500.0, 300)])
+        many = ob.state(ts)
+        one = np.array([ob.state(float(t)) for t in ts])
+        assert np.array_equal(one, many), np.abs(one - many).max()
+        assert np.array_equal(ob.state(np.float64(ts[5])), many[5])
+
+
 def test_world_obstacle_positions_are_the_obstacles_states(world):
     check_obstacle_positions(world)
 
