@@ -7,23 +7,28 @@ VENV="$REPO/.venv"
 PY="${PYTHON:-python3}"
 STAMP="$VENV/.vortex-installed"
 want="$(cat "$REPO/requirements.txt" "$REPO/setup.py" | sha256sum | cut -d' ' -f1)"
+# The installer: uv (a pip-compatible installer), put into the venv by the system's pip once;
+# it installs requirements.txt in about a third of pip's time.
+UV_VERSION=0.13.15
 if [ ! -x "$VENV/bin/python" ]; then
   echo "creating $VENV" >&2
-  "$PY" -m venv "$VENV"
+  # (no pip in the venv: uv installs into it; ensurepip alone took 8 s)
+  "$PY" -m venv --without-pip "$VENV"
 fi
 if [ ! -f "$STAMP" ] || [ "$(cat "$STAMP")" != "$want" ]; then
   echo "installing requirements.txt and the package into $VENV (once)" >&2
-  # (a pip configuration may name local package folders that do not exist; pip's
-  # "Location ... is ignored" warnings about them are noise and filtered out)
-  # (pip compiles every module it installs in one process; compileall does the same on all
-  # cores, about 10 s less of the two-core machine's install)
-  "$VENV/bin/python" -m pip install -q --disable-pip-version-check --no-compile \
-    -r "$REPO/requirements.txt" 2> >(grep -v "^WARNING: Location" >&2)
-  # (like pip, a module that does not compile is left for Python to report if it is imported)
-  site="$("$VENV/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')"
-  "$VENV/bin/python" -m compileall -q -j 0 "$site" > /dev/null || true
-  "$VENV/bin/python" -m pip install -q --disable-pip-version-check --no-deps -e "$REPO" \
-    2> >(grep -v "^WARNING: Location" >&2)
+  if [ ! -x "$VENV/bin/uv" ]; then
+    # (a pip configuration may name local package folders that do not exist; pip's
+    # "Location ... is ignored" warnings about them are noise and filtered out)
+    "$PY" -m pip --python "$VENV/bin/python" install -q --disable-pip-version-check \
+      "uv==$UV_VERSION" 2> >(grep -v "^WARNING: Location" >&2)
+  fi
+  # (the system's certificate store, as pip uses it; bytecode compiled on every core, so that
+  # none of the hundreds of processes the tests start compiles a module again)
+  export UV_NATIVE_TLS=1
+  "$VENV/bin/uv" pip install -q --python "$VENV/bin/python" --compile-bytecode \
+    -r "$REPO/requirements.txt"
+  "$VENV/bin/uv" pip install -q --python "$VENV/bin/python" --no-deps -e "$REPO"
   echo "$want" > "$STAMP"
 fi
 export PATH="$VENV/bin:$PATH"
