@@ -35,6 +35,7 @@ SHORT = REPO / "test" / "scenarios" / "short.yaml"
 BIN = Path(sys.executable).parent
 NS = 1_000_000_000
 STEP_NS = 20_000_000
+ODOMETRY_REPEATS = 3
 
 
 def sil_env(domain: int | None, tmp: Path, **extra: str) -> dict[str, str]:
@@ -164,14 +165,20 @@ def faulted_run(tmp_path_factory):
     marks = {}
     try:
         inj.wait_for_sim_time(2 * NS)
-        # (a tenth of a second apart: the robot's queues keep the newest message only)
-        now = inj.now_ns() + 1                  # not a stamp of the simulator's own
-        inj.send(C.ODOMETRY, V.odometry_msg(now, (1e300, 0.0, 1.0, 0.0, 0.0, 0.0), (0.0,) * 6))
-        inj.spin_until(lambda: False, 0.1)
-        now = inj.now_ns() + 1
-        inj.send(C.ODOMETRY, V.odometry_msg(now + 1000 * NS, (0.0, 0.0, 1.0, 0.0, 0.0, 0.0),
-                                            (0.0,) * 6))
-        inj.spin_until(lambda: False, 0.1)
+        # (a tenth of a second apart: the robot's queues keep the newest message only. Each
+        # bad odometry goes out ODOMETRY_REPEATS times: a reader late by one of the simulator's
+        # 20 ms periods, on a loaded machine, finds the simulator's next odometry in its queue
+        # instead of the injected one)
+        for _ in range(ODOMETRY_REPEATS):
+            now = inj.now_ns() + 1                  # not a stamp of the simulator's own
+            inj.send(C.ODOMETRY, V.odometry_msg(now, (1e300, 0.0, 1.0, 0.0, 0.0, 0.0),
+                                                (0.0,) * 6))
+            inj.spin_until(lambda: False, 0.1)
+        for _ in range(ODOMETRY_REPEATS):
+            now = inj.now_ns() + 1
+            inj.send(C.ODOMETRY, V.odometry_msg(now + 1000 * NS, (0.0, 0.0, 1.0, 0.0, 0.0, 0.0),
+                                                (0.0,) * 6))
+            inj.spin_until(lambda: False, 0.1)
         inj.send(C.WRENCH, V.wrench_msg(inj.now_ns() + 1, [1e200, 0.0, 0.0, 0.0, 0.0, 0.0]))
         inj.spin_until(lambda: False, 0.1)
         inj.send(C.FORCES, V.forces_msg([1e308] * 8))
@@ -209,7 +216,9 @@ def test_every_node_survives_the_faults_and_nothing_is_lost_or_left(faulted_run)
     assert not r["shm_left"], r["shm_left"]
     st = r["stats"]
     # the pose 1e300 m away and the odometry from the future: refused by each of its readers
-    # (guidance, the controller, the allocator's failure detector)
+    # (guidance, the controller, the allocator's failure detector), at least twice of the
+    # 2 x ODOMETRY_REPEATS sent (the others may have been replaced in a reader's queue of one
+    # by the simulator's next odometry before the reader took them)
     assert st["guidance"]["rejected"].get("odometry", 0) >= 2, st["guidance"]["rejected"]
     assert st["controller"]["rejected"].get("odometry", 0) >= 2, st["controller"]["rejected"]
     allocator_rejected = st["thrust_allocator"]["rejected"]

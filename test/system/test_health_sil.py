@@ -146,7 +146,10 @@ def test_a_stopped_risk_manager_makes_the_vehicle_hold_and_the_obstacle_stays_cl
     assert stopped.returncode != 3, stopped.stdout[-2000:]        # no stall
     assert stopped.left == []
     a, b = heartbeat_gap(stopped.bag)
-    assert b - a > 10.0, (a, b)            # 5 s of wall time: many seconds of sim time
+    # STOP_S of wall time: at least as many seconds of sim time (vortex-sil runs faster than
+    # real time; 9-40 s of sim time by the machine's speed). The properties the run must show
+    # are the ones below, each relative to this gap.
+    assert b - a > STOP_S, (a, b)
     # counted as a risk within the timeout: 1 s of sim time and 0.5 s of wall time with nothing
     # from it (at the run's mean speed, twice: the speed varies within a run), and a tick
     rtf = real_time_factor(stopped.stdout)
