@@ -322,21 +322,21 @@ def test_a_stalled_lockstep_names_the_node_that_did_not_answer(request, tmp_path
 
 def test_the_kill_switch_in_a_lockstep_run_zeroes_thrust_and_the_run_goes_on(request,
                                                                             tmp_path):
-    """The operator's kill switch during a lockstep SIL run (path A, processes): the controller
-    answers every step with a zero wrench while it is on (it used to answer nothing, and the
-    lockstep stalled), the thrusters are at zero, and after the release the vehicle finishes
-    its path."""
+    """The operator's kill switch during a lockstep SIL run (the short path, processes): the
+    controller answers every step with a zero wrench while it is on (it used to answer nothing,
+    and the lockstep stalled), the thrusters are at zero, and after the release the vehicle
+    finishes its path."""
     from std_msgs.msg import Bool
     domain = domain_for(request.node.nodeid)
     bag = tmp_path / "kill.mcap"
-    p = start_sil(["--scenario", "path_a", "--record", bag, "--keep-run-dir"],
+    p = start_sil(["--scenario", SHORT, "--duration", "60", "--record", bag, "--keep-run-dir"],
                   sil_env(domain, tmp_path))
     inj = Injector(domain)
     kill = inj.node.create_publisher(Bool, C.KILL_SWITCH.name, C.KILL_SWITCH.qos)
     try:
-        inj.wait_for_sim_time(10 * NS, timeout=90)
+        inj.wait_for_sim_time(5 * NS, timeout=90)       # under way (it settles for 2 s)
         kill.publish(Bool(data=True))
-        inj.wait_for_sim_time(20 * NS)
+        inj.wait_for_sim_time(15 * NS)
         kill.publish(Bool(data=False))
         out, err = p.communicate(timeout=120)
     finally:
@@ -353,7 +353,7 @@ def test_the_kill_switch_in_a_lockstep_run_zeroes_thrust_and_the_run_goes_on(req
     switched = [t / NS for _, _, t, _ in read_raw(bag, [C.KILL_SWITCH.name])]
     assert len(switched) >= 2, switched
     on, off = switched[-2], switched[-1]
-    assert 9.0 < on < off and 8.0 < off - on < 14.0, switched
+    assert 4.0 < on < off and 8.0 < off - on < 14.0, switched
     inside = [f for t, f in forces if on + 0.1 < t < off - 0.1]
     assert inside and not any(np.any(f) for f in inside), "thrust while killed"
     assert any(np.any(f) for t, f in forces if t > off + 0.5), "no thrust after the release"
