@@ -104,6 +104,7 @@ class VortexNode(Node):
         self._last_reject_log: dict[str, float] = {}
         self._suppressed: Counter[str] = Counter()
         self._pub_names: dict[Any, str] = {}
+        self._pub_matched_only: set[Any] = set()    # publish() over DDS only when matched
         self._clock_high = 0       # the latest node-clock time seen [ns]
         self.clock_jumps = 0
         self.done = False          # set by a node whose job is over (the simulator at the end)
@@ -136,12 +137,20 @@ class VortexNode(Node):
         pub = self.create_publisher(t.msg_type, t.ros_name, t.qos,
                                     qos_overriding_options=qos_overrides())
         self._pub_names[pub] = t.name
+        if self.bus is not None and not t.is_state:
+            self._pub_matched_only.add(pub)
         return pub
 
     def publish(self, pub, msg: Any) -> None:
         """Publish a message (or its CDR bytes) and count it (the counts: /diagnostics, the
-        node's stats, which the SIL's loss check reads, and the lockstep rounds)."""
-        pub.publish(msg)
+        node's stats, which the SIL's loss check reads, and the lockstep rounds).
+
+        In a composed process (a bus) a stream topic goes out over DDS only while a reader in
+        another process has matched it: DDS would deliver it to no one else (a stream is
+        volatile), and its conversion and write cost more than the bus's delivery. A state
+        topic always goes out (DDS keeps its last message for readers that come later)."""
+        if pub not in self._pub_matched_only or pub.get_subscription_count():
+            pub.publish(msg)
         name = self._pub_names.get(pub)
         if name is None:                       # a publisher not made by publisher()
             name = self._pub_names[pub] = pub.topic_name

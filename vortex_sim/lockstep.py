@@ -133,9 +133,10 @@ class LockstepMember:
             tick = self.subscribe(C.LOCKSTEP_TICK, self._ls_on_tick)
             if tick is not None:
                 self._ls_readers[C.LOCKSTEP_TICK.name] = tick
-        # what its readers and writers have matched, as of the last report (a node that starts
+        # what its readers and writers have matched, as of the last poll (a node that starts
         # in a running graph, a respawned one, matches over a second or two: reported when it
-        # changes, so that the rounds can wait for it)
+        # changes, so that the rounds can wait for it; every report carries the last poll's,
+        # not a fresh DDS query per report)
         self._ls_links = (self._ls_matched(), self._ls_sources())
         from rclpy.clock import Clock, ClockType
         self.create_timer(LINK_POLL_S, self._ls_poll_links,
@@ -250,7 +251,7 @@ class LockstepMember:
                   "odometry": self._ls_odometry_ns if self._ls_reads_odometry else None,
                   "done": self._ls_done,
                   "pub": {k: v for k, v in self.published.items() if k in COUNTED},
-                  "matched": self._ls_matched(), "sources": self._ls_links[1],
+                  "matched": self._ls_links[0], "sources": self._ls_links[1],
                   "recv": {k: self.received.get(k, 0) for k in sorted(self._ls_subscribed)}}
         self._ls_reports += 1
         self.publish(self._ls_pub, String(data=json.dumps(report, separators=(",", ":"))))
