@@ -971,18 +971,32 @@ class MissionManager:
                 # the scan from there saw nothing of its target: on along the way the course
                 # leads, so that the next scan sees farther ahead
                 ahead = leg(np.array([x, y]), h, RETRY_ADVANCE_M)
-                if self._dp_way_clear(ahead):
+                if self._dp_way_clear(ahead) and not self._in_lane_band(ahead):
                     self._log(f"{t.name}: nothing seen from where the task began; scanning "
                               f"again from ({ahead[0]:.1f}, {ahead[1]:.1f})")
                     self._hold(t.depth_m, heading=psi, xy=ahead)
                     return
-            if self._dp_way_clear(np.array([x, y])):
-                self._hold(t.depth_m, heading=psi, xy=np.array([x, y]))
+            start = np.array([x, y])
+            lanes = self._in_lane_band(start)
+            if self._dp_way_clear(start) and not lanes:
+                self._hold(t.depth_m, heading=psi, xy=start)
                 return
-            self._log(f"{t.name}: the way back to where the task began passes an object "
-                      f"known; retrying from here")
+            if lanes:
+                self._log(f"{t.name}: where the task began lies in obstacle lane "
+                          f"{lanes[0].lane.id}'s band; retrying from here")
+            else:
+                self._log(f"{t.name}: the way back to where the task began passes an object "
+                          f"known; retrying from here")
             o.search = {}
         self._hold(t.depth_m)
+
+    def _in_lane_band(self, xy: np.ndarray) -> list:
+        """The obstacle lanes whose band (widened by STAND_MARGIN_M, at the depths the vehicle
+        goes at) holds the point ``xy`` (2,) (:meth:`.lanes.Lanes.inside`). A retry does not
+        go back to scan there: the vehicle would hold still in the band while a lap passes
+        (it leaves a band it holds in at most LEAVE_MAX times, then stays)."""
+        band = self.hull_radius_m + self.clearance_m + STAND_MARGIN_M
+        return self.lanes.inside(np.asarray(xy, dtype=float), band, self._depths())
 
     def _dp_way_clear(self, goal: np.ndarray) -> bool:
         """Whether DP's straight way from here to ``goal`` (2,) keeps the clearance of every

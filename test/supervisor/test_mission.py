@@ -482,6 +482,31 @@ def test_a_vehicle_holding_in_the_band_of_a_lap_gets_out_to_the_nearer_edge(miss
     assert lane.left == 1
 
 
+def test_a_retry_does_not_go_back_to_scan_in_the_band_of_a_lap(mission):
+    """TouchBuoys began at (0.5, 0); the vehicle is at (4, 0) when the attempt fails. A lane on
+    x = 1 (along y) holds the start in its band (0.4 + hull 0.36 + 0.5, + the 0.3 m margin =
+    1.56 m; 0.5 m off its line): the retry scans from where the vehicle is, and says why (it
+    would hold still in the band while the lap passes). With the lane on x = 10 the start is
+    out of every band (9.5 m) and the retry goes back there, as before."""
+    from vortex_supervisor.lanes import Lane
+    task = _task(mission, "TouchBuoys")
+    for x_lane, back in ((1.0, False), (10.0, True)):
+        log = []
+        mm = MissionManager(mission, start_delay_s=1e6, log=log.append)
+        mm.lanes.lanes.append(Lane(id=7, origin=np.array([x_lane, 0.0]),
+                                   direction=np.array([0.0, 1.0]), lo=-3.0, hi=3.0, speed=0.3,
+                                   radius=0.4, last_t=0.0, last_s=0.0, going=1, track=5))
+        mm._eta = np.array([4.0, 0.0, 1.5, 0.0, 0.0, 0.0])
+        mm.o.attempts[task.name] = 1
+        mm.o.task_start = [0.5, 0.0, 0.0]
+        mm.o.search = {"retry": True, "unseen": False}
+        mm._enter_SetDepth(task)
+        want = (0.5, 0.0) if back else (4.0, 0.0)
+        assert tuple(mm.o.setpoint[:2]) == pytest.approx(want), (x_lane, mm.o.setpoint)
+        said = any("lies in obstacle lane 7's band; retrying from here" in line for line in log)
+        assert said is not back, log
+
+
 def test_a_leg_across_a_lap_seen_to_turn_at_both_ends_goes_round_its_end(mission):
     """A lane on x = 2 between turns at y = -3 and 3 (it reaches 1 m beyond them): the leg from
     the origin to (4, 0) goes round one end; every straight leg of the route keeps the band's
