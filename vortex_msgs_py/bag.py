@@ -10,6 +10,7 @@ text in each channel's ``offered_qos_profiles``.
 from __future__ import annotations
 
 import functools
+import heapq
 import importlib.util
 import io
 import mmap
@@ -21,11 +22,11 @@ import time
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, Iterator, Mapping, Sequence
+from typing import Any, Container, Iterable, Iterator, Mapping, Sequence
 
 from mcap.reader import make_reader
 from mcap.records import Channel, Chunk, Header, Message, Schema
-from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap.stream_reader import StreamReader, breakup_chunk, get_chunk_data_stream
 import mcap.writer as _mcap_writer
 from mcap.writer import CompressionType, Writer
 
@@ -465,18 +466,93 @@ def _damaged(p: Path, exc: BaseException) -> BagError:
 def read_raw(path: str | os.PathLike, topics: Iterable[str] | None = None,
              start_ns: int | None = None) -> Iterator[tuple[str, str, int, bytes]]:
     """(topic, type_name, log_time_ns, cdr_bytes) of a finalised bag in log-time order,
-    optionally only ``topics`` and from ``start_ns`` on."""
+    optionally only ``topics`` and from ``start_ns`` on.
+
+    The order is mcap's ``iter_messages(log_time_order=True)``: by log time, then by the
+    chunk's offset in the file, then by place in the chunk. A bag with chunk indexes (every bag
+    :class:`BagWriter` writes) is read by :func:`indexed_messages`, which parses the chunks'
+    message records directly (mcap's reader parses every field of every record in Python: a
+    full mission's bag took 2.7 s, against 0.5 s); one without goes through mcap's reader."""
     p = _open_complete(path)
+    wanted = None if topics is None else list(topics)
     with open(p, "rb") as f:
         reader = make_reader(f)
         try:
+            summary = reader.get_summary()
+            if summary is not None and summary.chunk_indexes:
+                yield from indexed_messages(f, summary, wanted, start_ns)
+                return
             for schema, channel, message in reader.iter_messages(
-                    topics=None if topics is None else list(topics), start_time=start_ns,
-                    log_time_order=True):
+                    topics=wanted, start_time=start_ns, log_time_order=True):
                 yield (channel.topic, schema.name if schema else "", message.log_time,
                        message.data)
         except Exception as exc:  # noqa: BLE001 - McapError, struct, EOF, zstd/lz4 errors
             raise _damaged(p, exc) from None
+
+
+#: A message record's fixed fields (mcap specification, "Message"): channel id, sequence,
+#: log time, publish time; and a chunk record's (its "Chunk"): message start and end time,
+#: uncompressed size and CRC, the compression's length.
+_MESSAGE_FIELDS = struct.Struct("<HIQQ")
+_CHUNK_FIELDS = struct.Struct("<QQQII")
+_U64 = struct.Struct("<Q")
+_OP_MESSAGE = 0x05
+
+
+def _decompressed(compression: bytes, data: bytes, size: int, start: int, end: int,
+                  crc: int) -> bytes:
+    """A chunk's records, decompressed by mcap (zstd, lz4 or none)."""
+    chunk = Chunk(compression=compression.decode(), data=data, message_start_time=start,
+                  message_end_time=end, uncompressed_crc=crc, uncompressed_size=size)
+    stream, n = get_chunk_data_stream(chunk)
+    return stream.read(n)
+
+
+def indexed_messages(f, summary, topics: Container[str] | None, start_ns: int | None
+                     ) -> Iterator[tuple[str, str, int, bytes]]:
+    """(topic, type_name, log_time_ns, cdr_bytes) of the messages on ``topics`` (anything
+    ``in`` answers for a topic name; None: all) from ``start_ns`` on, of the open MCAP file
+    ``f`` whose ``summary`` (mcap's) indexes its chunks, in :func:`read_raw`'s order: one heap
+    of chunks (keyed by their first log time and offset) and of the messages of the chunks
+    read (keyed by log time, their chunk's offset and their place in it), as mcap's reader
+    orders them."""
+    channels = summary.channels
+    wanted = None if topics is None else {i for i, c in channels.items() if c.topic in topics}
+    names = {}
+    for i, c in channels.items():
+        schema = summary.schemas.get(c.schema_id) if c.schema_id else None
+        names[i] = (c.topic, schema.name if schema is not None else "")
+    heap: list = []
+    for ci in summary.chunk_indexes:
+        if wanted is not None and ci.message_index_offsets and \
+                not wanted.intersection(ci.message_index_offsets):
+            continue
+        if start_ns is not None and ci.message_end_time < start_ns:
+            continue
+        heap.append((ci.message_start_time, ci.chunk_start_offset, -1, ci))
+    heapq.heapify(heap)
+    while heap:
+        log, offset, k, item = heapq.heappop(heap)
+        if k >= 0:
+            yield (*names[item[0]], log, item[1])
+            continue
+        f.seek(offset + 9)
+        buf = f.read(item.chunk_length - 9)
+        start, end, size, crc, n = _CHUNK_FIELDS.unpack_from(buf, 0)
+        compression = bytes(buf[32:32 + n])
+        (length,) = _U64.unpack_from(buf, 32 + n)
+        data = _decompressed(compression, buf[40 + n:40 + n + length], size, start, end, crc)
+        pos, index, size = 0, 0, len(data)
+        while pos < size:
+            op = data[pos]
+            (length,) = _U64.unpack_from(data, pos + 1)
+            body = pos + 9
+            if op == _OP_MESSAGE:
+                ch, _seq, t, _pub = _MESSAGE_FIELDS.unpack_from(data, body)
+                if (wanted is None or ch in wanted) and (start_ns is None or t >= start_ns):
+                    heapq.heappush(heap, (t, offset, index, (ch, data[body + 22:body + length])))
+            pos = body + length
+            index += 1
 
 
 def read_messages(path: str | os.PathLike, topics: Iterable[str] | None = None

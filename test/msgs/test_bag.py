@@ -215,6 +215,34 @@ def test_flush_period_zero_closes_a_chunk_per_message(tmp_path):
     assert info(path).chunk_count == 5
 
 
+@pytest.mark.parametrize("flush", [0.0, None])
+def test_read_raw_yields_what_mcaps_reader_yields_in_its_order(tmp_path, flush):
+    """read_raw parses the chunks itself; mcap's iter_messages(log_time_order=True) is the
+    oracle: log times out of order, equal across topics and chunks (a chunk per message, or
+    the default chunks), with and without a topic filter and a start time."""
+    path = tmp_path / "o.mcap"
+    rows = [(C.CLOCK.name, C.CLOCK.type_name, C.CLOCK.qos),
+            (C.ODOMETRY.name, C.ODOMETRY.type_name, C.ODOMETRY.qos),
+            (C.MISSION_STATE.name, C.MISSION_STATE.type_name, C.MISSION_STATE.qos)]
+    rng = np.random.default_rng(3)
+    kw = {} if flush is None else {"flush_period_s": flush}
+    with BagWriter(path, rows, **kw) as w:
+        for i in range(300):
+            name, type_name, _ = rows[int(rng.integers(3))]
+            t = int(rng.integers(0, 40)) * 1000          # many equal log times, not in order
+            msg = sample(C.TOPICS_BY_NAME[name].msg_type, i)
+            w.write(name, serialize_message(msg), t)
+    for topics, start in ((None, None), ([C.ODOMETRY.name], None),
+                          ([C.CLOCK.name, C.MISSION_STATE.name], 20_000), ([], None)):
+        with open(path, "rb") as f:
+            want = [(c.topic, s.name if s else "", m.log_time, bytes(m.data))
+                    for s, c, m in make_reader(f).iter_messages(
+                        topics=topics, starting_at=start, log_time_order=True)]
+        got = [(n, ty, t, bytes(d)) for n, ty, t, d in read_raw(path, topics, start)]
+        assert got == want, (topics, start)
+        assert topics == [] or len(got) > 10
+
+
 def test_leading_time_ns_reads_clock_and_header_stamps():
     clock = C.CLOCK.msg_type()
     clock.clock.sec, clock.clock.nanosec = 12, 345
