@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass, field
-from typing import Any, Iterator
+from typing import Any, Iterator, NamedTuple
 
 import numpy as np
 from mcap.reader import make_reader
@@ -17,6 +17,7 @@ from vortex_common.angles import wrap_to_pi
 from vortex_control.vehicle import VehicleParams, load_vehicle
 from vortex_guidance.path import StepwisePath
 from vortex_msgs_py import contract as C
+from vortex_msgs_py.bag import indexed_messages
 from vortex_msgs_py.cdr import odometry_from_cdr, reference_from_cdr
 from vortex_msgs_py.convert import (CONTROL_STATE_NAMES, MessageError, forces_from_msg,
                                     mission_state_parts, mode_from_msg, reference_index,
@@ -26,6 +27,13 @@ from .closed_loop import build_path, path_frame_errors, path_metrics
 
 _S, _XD, _XDS = reference_index("s"), reference_index("x_d"), reference_index("x_d_s")
 _ZD_MODEL = CONTROL_STATE_NAMES.index("z_d")
+
+
+class _Message(NamedTuple):
+    """What the readers below take of an mcap message: its log time [ns] and CDR bytes."""
+
+    log_time: int
+    data: bytes
 
 
 class BagDataError(ValueError):
@@ -38,11 +46,18 @@ def _bag_messages(path: str | os.PathLike[str],
     recorded under any namespace; None: all), in log-time order. What the file or the mcap
     reader raises becomes a one-line :class:`BagDataError` naming the file (what the caller
     does with a message is its own)."""
+    wanted = None if topics is None else C.AnyNamespace(topics)
     try:
         with open(path, "rb") as fh:
-            for _schema, channel, msg in make_reader(fh).iter_messages(
-                    topics=None if topics is None else C.AnyNamespace(topics),
-                    log_time_order=True):
+            reader = make_reader(fh)
+            summary = reader.get_summary()
+            if summary is not None and summary.chunk_indexes:
+                # (the chunks parsed directly, in mcap's order: vortex_msgs_py.bag.read_raw)
+                for topic, _type, t, data in indexed_messages(fh, summary, wanted, None):
+                    yield C.key_of(topic), _Message(t, data)
+                return
+            for _schema, channel, msg in reader.iter_messages(topics=wanted,
+                                                              log_time_order=True):
                 yield C.key_of(channel.topic), msg
     except OSError as exc:
         raise BagDataError(f"{path}: cannot read ({exc.strerror})") from None
