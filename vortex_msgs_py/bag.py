@@ -474,20 +474,27 @@ def read_raw(path: str | os.PathLike, topics: Iterable[str] | None = None,
     message records directly (mcap's reader parses every field of every record in Python: a
     full mission's bag took 2.7 s, against 0.5 s); one without goes through mcap's reader."""
     p = _open_complete(path)
-    wanted = None if topics is None else list(topics)
     with open(p, "rb") as f:
-        reader = make_reader(f)
         try:
-            summary = reader.get_summary()
-            if summary is not None and summary.chunk_indexes:
-                yield from indexed_messages(f, summary, wanted, start_ns)
-                return
-            for schema, channel, message in reader.iter_messages(
-                    topics=wanted, start_time=start_ns, log_time_order=True):
-                yield (channel.topic, schema.name if schema else "", message.log_time,
-                       message.data)
+            yield from file_messages(f, None if topics is None else list(topics), start_ns)
         except Exception as exc:  # noqa: BLE001 - McapError, struct, EOF, zstd/lz4 errors
             raise _damaged(p, exc) from None
+
+
+def file_messages(f, topics: Container[str] | None, start_ns: int | None = None
+                  ) -> Iterator[tuple[str, str, int, bytes]]:
+    """:func:`read_raw`'s messages of the open MCAP file ``f`` (``topics``: anything ``in``
+    answers for a topic name; None: all), raising what the file or mcap raises: the chunks
+    parsed directly when the summary indexes them (:func:`indexed_messages`), else mcap's
+    reader."""
+    reader = make_reader(f)
+    summary = reader.get_summary()
+    if summary is not None and summary.chunk_indexes:
+        yield from indexed_messages(f, summary, topics, start_ns)
+        return
+    for schema, channel, message in reader.iter_messages(
+            topics=topics, start_time=start_ns, log_time_order=True):
+        yield (channel.topic, schema.name if schema else "", message.log_time, message.data)
 
 
 #: A message record's fixed fields (mcap specification, "Message"): channel id, sequence,

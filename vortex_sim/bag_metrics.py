@@ -10,14 +10,13 @@ from dataclasses import dataclass, field
 from typing import Any, Iterator, NamedTuple
 
 import numpy as np
-from mcap.reader import make_reader
 from rclpy.serialization import deserialize_message
 
 from vortex_common.angles import wrap_to_pi
 from vortex_control.vehicle import VehicleParams, load_vehicle
 from vortex_guidance.path import StepwisePath
 from vortex_msgs_py import contract as C
-from vortex_msgs_py.bag import indexed_messages
+from vortex_msgs_py.bag import file_messages
 from vortex_msgs_py.cdr import odometry_from_cdr, reference_from_cdr
 from vortex_msgs_py.convert import (CONTROL_STATE_NAMES, MessageError, forces_from_msg,
                                     mission_state_parts, mode_from_msg, reference_index,
@@ -49,16 +48,8 @@ def _bag_messages(path: str | os.PathLike[str],
     wanted = None if topics is None else C.AnyNamespace(topics)
     try:
         with open(path, "rb") as fh:
-            reader = make_reader(fh)
-            summary = reader.get_summary()
-            if summary is not None and summary.chunk_indexes:
-                # (the chunks parsed directly, in mcap's order: vortex_msgs_py.bag.read_raw)
-                for topic, _type, t, data in indexed_messages(fh, summary, wanted, None):
-                    yield C.key_of(topic), _Message(t, data)
-                return
-            for _schema, channel, msg in reader.iter_messages(topics=wanted,
-                                                              log_time_order=True):
-                yield C.key_of(channel.topic), msg
+            for topic, _type, t, data in file_messages(fh, wanted):
+                yield C.key_of(topic), _Message(t, data)
     except OSError as exc:
         raise BagDataError(f"{path}: cannot read ({exc.strerror})") from None
     except Exception as exc:  # noqa: BLE001 - the mcap reader raises assorted types
