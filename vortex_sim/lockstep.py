@@ -127,8 +127,23 @@ class LockstepMember:
         self._ls_reports = 0
         self._ls_readers: dict[str, Any] = {}   # odometry and counted stream -> subscription
         self._ls_links: tuple[dict, dict] = ({}, {})
+        self._ls_pending = False                # a report is due (:meth:`_ls_report`)
+        self._ls_wake: Callable[[], None] | None = None
+        self._ls_flush = None                   # (processes) the timer that sends it
         super().__init__(*args, **kwargs)
         self._ls_pub = self.publisher(C.LOCKSTEP_REPORTS[name])
+        if self.bus is not None and self.bus.serves(C.LOCKSTEP_REPORTS[name]):
+            # composed: the report comes after what the process's bus has queued so far
+            bus = self.bus
+            self._ls_wake = lambda: bus.queue.append((self._ls_send_report, None))
+        else:
+            # processes: after the events the executor has ready (an expired timer's event is
+            # queued behind them; rclpy's EventsExecutor takes no guard conditions)
+            from rclpy.clock import Clock, ClockType
+            flush = self.create_timer(0.0, self._ls_send_report, autostart=False,
+                                      clock=Clock(clock_type=ClockType.STEADY_TIME))
+            self._ls_flush = flush
+            self._ls_wake = flush.reset
         if self._ls_phases():
             tick = self.subscribe(C.LOCKSTEP_TICK, self._ls_on_tick)
             if tick is not None:
@@ -244,8 +259,21 @@ class LockstepMember:
         self._ls_report()
 
     def _ls_report(self) -> None:
+        """A report is due: sent once the inputs already waiting have been taken (one report
+        for a camera frame's detections, not one per class), still after the callback that
+        made it due (the counts it carries cannot be older)."""
         if self._ls_pub is None:                # (still in the node's constructor)
             return
+        if not self._ls_pending:
+            self._ls_pending = True
+            self._ls_wake()
+
+    def _ls_send_report(self, _msg: Any = None) -> None:
+        if self._ls_flush is not None:
+            self._ls_flush.cancel()
+        if not self._ls_pending:
+            return
+        self._ls_pending = False
         from std_msgs.msg import String
         report = {"inc": self._ls_inc, "pid": os.getpid(), "phases": self._ls_phases(),
                   "odometry": self._ls_odometry_ns if self._ls_reads_odometry else None,
@@ -254,7 +282,7 @@ class LockstepMember:
                   "matched": self._ls_links[0], "sources": self._ls_links[1],
                   "recv": {k: self.received.get(k, 0) for k in sorted(self._ls_subscribed)}}
         self._ls_reports += 1
-        self.publish(self._ls_pub, String(data=json.dumps(report, separators=(",", ":"))))
+        send_lockstep(self, self._ls_pub, String(data=json.dumps(report, separators=(",", ":"))))
 
     def _ls_matched(self) -> dict[str, int]:
         """Readers matched by each writer of a counted stream topic that goes over DDS: a
@@ -285,6 +313,18 @@ class LockstepMember:
         out = super().stats()
         out["lockstep_reports"] = self._ls_reports
         return out
+
+
+def send_lockstep(node, pub, msg: Any) -> None:
+    """Publish a tick or a report. In a composed run the process's bus delivers it, and it
+    does not go out over DDS: the rounds and every participant are in this process (the
+    recorder does not record the lockstep topics)."""
+    name = node._pub_names[pub]
+    if node.bus is not None and node.bus.serves(C.LOCKSTEP_BY_NAME[name]):
+        node.published[name] += 1
+        node.bus.post(name, msg)
+    else:
+        node.publish(pub, msg)
 
 
 def member_class(cls: type, name: str, round_ns: int) -> type:
@@ -448,7 +488,7 @@ class Rounds:
 
     def _tick(self, t_ns: int, phase: int) -> None:
         from std_msgs.msg import String
-        self.node.publish(self.pub, String(data=tick_text(t_ns, phase)))
+        send_lockstep(self.node, self.pub, String(data=tick_text(t_ns, phase)))
 
     def _acting(self, phase: int) -> list[str]:
         return [p for p, r in self.reports.items()

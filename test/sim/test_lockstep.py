@@ -92,6 +92,27 @@ class Sub:
         return sum(1 for p in self.graph.pubs if p.topic is self.topic and p.node.alive)
 
 
+class Soon:
+    """A stopped timer of period 0 (the participants' report): once reset, it runs after what
+    the graph has queued, as an expired timer's event waits behind the ready ones in rclpy's
+    EventsExecutor; cancelled, it waits for the next reset."""
+
+    def __init__(self, node: "FakeNode", callback) -> None:
+        self.node, self.callback, self.armed = node, callback, False
+
+    def reset(self) -> None:
+        if not self.armed:
+            self.armed = True
+            self.node.graph.queue.append((self, None))
+
+    def cancel(self) -> None:
+        self.armed = False
+
+    def deliver(self, _msg) -> None:
+        if self.armed:
+            self.callback()
+
+
 class FakeClock:
     def __init__(self) -> None:
         self.t_ns = 0
@@ -128,6 +149,8 @@ class FakeNode:
 
     def create_timer(self, period, callback, callback_group=None, clock=None, autostart=True):
         assert clock is not None, "a sim-time timer reached the node: the rounds drive those"
+        if period == 0.0 and not autostart:
+            return Soon(self, callback)
         self.wall_timers.append(callback)
 
     def get_clock(self) -> FakeClock:
