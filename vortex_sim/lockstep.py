@@ -19,8 +19,8 @@ the graph is quiet (below):
 3. ``tick t 3``: the guidance takes what it was held (speed, setpoint, path, control mode, in
    the order the in-process mission loop applies them), then the odometry t, and answers it.
 
-Quiet: every participant has reported (on its own latched topic) after each input of the
-counted topics (what the supervisor, the path generator and the perception emulator publish),
+Quiet: every participant has reported (on its own latched topic) after its inputs of the
+counted topics (one report for the inputs that were waiting at once) (what the supervisor, the path generator and the perception emulator publish),
 and for each counted topic every reader's received count equals the sum of what the writers
 report having published. A report is sent after the callback that received or published, so
 a message still in flight always shows as a count that does not match. A participant seen
