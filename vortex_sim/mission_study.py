@@ -76,7 +76,9 @@ def mission_metrics(scenario, result, wall_s: float) -> dict[str, Any]:
     touched), ``closest`` (class -> closest approach [m]), ``risk_handlings`` (entries into
     RiskHandling), ``retries`` (the tasks' retries used), ``mission_time_s`` (start to the end
     state; None when the mission did not end), ``last_state`` (where a mission that did not end
-    was), ``sim_s`` and ``wall_s``."""
+    was), ``sim_s`` and ``wall_s``; ``collision_last_in_view_s``: for each moving obstacle hit,
+    how long before the collision it was last in the camera's view (:func:`last_in_view`;
+    None: never)."""
     from .shapes import load_hull
     from .world import hull_clearances
     every = APPROACH_EVERY
@@ -91,11 +93,16 @@ def mission_metrics(scenario, result, wall_s: float) -> dict[str, Any]:
     started = float(mm.o.started_t)
     end_t = result.states[-1][0] if done and result.states else math.nan
     collisions = [a.name for a in approaches if a.collision]
+    at = {a.name: a.reached_at for a in approaches if a.collision}
+    moving = {o.name for o in scenario.world.obstacles}
     return {
         "outcome": outcome if done else f"not finished in {scenario.duration:g} s",
         "success": outcome == SUCCESS_STATE and not collisions,
         "collisions": collisions,
-        "collision_at_s": {a.name: a.reached_at for a in approaches if a.collision},
+        "collision_at_s": at,
+        "collision_last_in_view_s": {
+            n: last_in_view(scenario, result.t, result.eta, n, at[n])
+            for n in collisions if n in moving and at.get(n) is not None},
         "touched": [a.name for a in approaches if a.touched],
         "closest": {c: closest[c] for c in APPROACH_CLASSES if c in closest},
         "risk_handlings": int(sum(1 for _t, on in result.risk if on)),
@@ -108,6 +115,28 @@ def mission_metrics(scenario, result, wall_s: float) -> dict[str, Any]:
     }
 
 
+def last_in_view(scenario, t: np.ndarray, eta: np.ndarray, name: str,
+                 until_s: float) -> float | None:
+    """How long before ``until_s`` [s] (a collision) the moving obstacle ``name`` was last where
+    the front camera sees (the perception emulator reports obstacles from the front zone only,
+    :func:`vortex_sim.perception.in_front_zone`, with the scenario's zones), judged at every
+    APPROACH_EVERY-th of the poses ``t`` (N,) [s], ``eta`` (N, 6) up to then [s]; None when it
+    never was: no rule of the supervisor could act on it."""
+    from vortex_common.cameras import CameraZones
+
+    from .perception import in_front_zone
+    ob = next(o for o in scenario.world.obstacles if o.name == name)
+    zones = scenario.perception.zones if scenario.perception is not None else CameraZones()
+    last = None
+    for k in range(0, len(t), APPROACH_EVERY):
+        tk = float(t[k])
+        if tk > until_s:
+            break
+        if in_front_zone(eta[k], np.asarray(ob.state(tk)[:3])[None, :], zones)[0]:
+            last = tk
+    return None if last is None else round(until_s - last, 3)
+
+
 def error_metrics(scenario, exc: BaseException, wall_s: float) -> dict[str, Any]:
     """The row of a mission run that raised (a fault of the code under study, which the study
     records as a failed run and goes on): ``outcome`` names the error."""
@@ -115,6 +144,7 @@ def error_metrics(scenario, exc: BaseException, wall_s: float) -> dict[str, Any]
     return {
         "outcome": f"error: {type(exc).__name__}: {why}", "success": False, "collisions": [],
         "collision_at_s": {}, "touched": [], "closest": {}, "risk_handlings": 0, "retries": 0,
+        "collision_last_in_view_s": {},
         "mission_time_s": None, "last_state": "error", "sim_s": math.nan,
         "duration_s": float(scenario.duration), "wall_s": float(wall_s),
     }
@@ -137,9 +167,14 @@ def cause(m: Mapping[str, Any]) -> str:
     if m["outcome"] != SUCCESS_STATE:
         parts.append(m["outcome"] if m["mission_time_s"] is not None or m["last_state"] == "error"
                      else f"{m['outcome']} (in {m['last_state']})")
+    seen = m.get("collision_last_in_view_s", {})
     for name in m["collisions"]:
         t = m["collision_at_s"].get(name)
-        parts.append(f"{name} COLLISION" + (f" at {t:.1f} s" if t is not None else ""))
+        text = f"{name} COLLISION" + (f" at {t:.1f} s" if t is not None else "")
+        if name in seen:
+            text += (", never in the camera's view" if seen[name] is None
+                     else f", last in the camera's view {seen[name]:.1f} s before")
+        parts.append(text)
     return "; ".join(parts)
 
 
@@ -229,11 +264,17 @@ def document_section(rows: Sequence[Mapping[str, Any]], study: str, out: str,
     presets = [p["preset"] for p in s]
     hit: dict[str, dict[str, int]] = {}
     stuck: dict[str, dict[str, int]] = {}
+    # runs hit by a moving obstacle that was never in the camera's view / that was before
+    unseen: dict[str, dict[str, int]] = {}
     for r in rows:
         m, pr = r["mission"], r["params"]["preset"]
         for c in {_class_of(r, n) for n in m["collisions"]}:
             hit.setdefault(c, {}).setdefault(pr, 0)
             hit[c][pr] += 1
+        seen = m.get("collision_last_in_view_s", {})
+        for k in {"never" if v is None else "before" for v in seen.values()}:
+            unseen.setdefault(k, {}).setdefault(pr, 0)
+            unseen[k][pr] += 1
         if m["outcome"] != SUCCESS_STATE:
             if m["mission_time_s"] is None:
                 task = m["last_state"].split("/")[0]
@@ -246,6 +287,11 @@ def document_section(rows: Sequence[Mapping[str, Any]], study: str, out: str,
               "| what | " + " | ".join(presets) + " |", "|---|" + "---|" * len(presets)]
         for c, d in sorted(hit.items()):
             L.append(f"| collision with the {c} | " + " | ".join(str(d.get(p, 0)) for p in presets) + " |")
+        for k, what in (("never", "never in the camera's view"),
+                        ("before", "in the camera's view before")):
+            if k in unseen:
+                L.append(f"| hit by a moving obstacle {what} | "
+                         + " | ".join(str(unseen[k].get(p, 0)) for p in presets) + " |")
         for t, d in sorted(stuck.items()):
             what = f"ended {t}" if t.startswith("Mission") else f"not finished, in {t}"
             L.append(f"| {what} | " + " | ".join(str(d.get(p, 0)) for p in presets) + " |")

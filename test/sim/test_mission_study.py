@@ -4,6 +4,7 @@ approaches, risk handlings, retries and mission time, equal to the same scenario
 and measured independently (test/missionutil.py); the table and the failed runs' commands in
 the results section; one run repeated by label; mistakes are one line."""
 import json
+import math
 
 import numpy as np
 import pytest
@@ -151,3 +152,50 @@ def test_a_run_that_raises_is_a_failed_run_and_the_study_goes_on(tmp_path, capsy
         assert not m["success"] and m["last_state"] == "error"
         assert m["outcome"].startswith("error: PathError: waypoint 1")
     assert "none: 0 of 2 runs succeeded" in capsys.readouterr().out
+
+
+class _Lap:
+    """A moving obstacle on a straight line at 1 m/s: (3, -10 + t, 1) in odom [m]."""
+
+    name = "diver"
+
+    def state(self, t: float) -> np.ndarray:
+        return np.array([3.0, -10.0 + t, 1.0, math.pi / 2])
+
+
+class _Beside:
+    """A moving obstacle that stays 35 deg to the right of a vehicle heading north (outside
+    the camera's +-20 deg), 4 m away."""
+
+    name = "rov"
+
+    def state(self, t: float) -> np.ndarray:
+        a = math.radians(35.0)
+        return np.array([4.0 * math.cos(a), 4.0 * math.sin(a), 1.0, 0.0])
+
+
+def test_an_obstacle_hit_is_classed_by_when_the_camera_last_saw_it():
+    from types import SimpleNamespace
+
+    from vortex_common.cameras import CameraZones
+    from vortex_sim.mission_study import APPROACH_EVERY, cause, last_in_view
+    zones = CameraZones(front_range_m=5.0, front_half_angle_deg=20.0)
+    sc = SimpleNamespace(world=SimpleNamespace(obstacles=(_Lap(), _Beside())),
+                         perception=SimpleNamespace(zones=zones))
+    t = np.arange(0.0, 20.0, 0.02)
+    eta = np.zeros((len(t), 6))
+    eta[:, 2] = 1.0                                   # still, heading north, at its depth
+    # oracle: the lap is within +-20 deg while |y| <= 3 tan 20 deg (range sqrt(9 + y^2) < 5),
+    # up to t = 10 + 3 tan 20 deg; judged on every APPROACH_EVERY-th pose (0.1 s apart)
+    step = 0.02 * APPROACH_EVERY
+    last = math.floor((10.0 + 3.0 * math.tan(math.radians(20.0))) / step + 1e-9) * step
+    assert last_in_view(sc, t, eta, "diver", 15.0) == pytest.approx(15.0 - last, abs=1e-9)
+    assert last_in_view(sc, t, eta, "diver", 5.0) is None          # not yet in view then
+    assert last_in_view(sc, t, eta, "rov", 15.0) is None
+    m = {"outcome": "MissionComplete", "mission_time_s": 100.0, "last_state": "MissionComplete",
+         "collisions": ["diver", "rov", "gate"],
+         "collision_at_s": {"diver": 15.0, "rov": 12.0, "gate": 3.0},
+         "collision_last_in_view_s": {"diver": 3.9, "rov": None}}
+    assert cause(m) == ("diver COLLISION at 15.0 s, last in the camera's view 3.9 s before; "
+                        "rov COLLISION at 12.0 s, never in the camera's view; "
+                        "gate COLLISION at 3.0 s")
