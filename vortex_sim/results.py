@@ -399,10 +399,13 @@ def timing_lines(files: Sequence[str]) -> list[str]:
     for f in files:
         t = json.loads(Path(f).read_text())
         load = t.get("load_average")
+        # (the study's own jobs make a load of about --jobs; more is other work)
+        shared = load is not None and load[0] > min(t["jobs"], t["cpus"]) + 0.5
         out.append(f"- {t['runs']} runs with `--jobs {t['jobs']}` on {t['cpus']} cores: "
                    f"{t['wall_s'] / 60:.1f} min of wall time"
-                   + (f" (load average {load[0]:.1f} at the end: the cores were shared with "
-                      "other work)" if load else ""))
+                   + ((f" (load average {load[0]:.1f} at the end"
+                       + (": the cores were shared with other work)" if shared else ")"))
+                      if load else ""))
     return ["Wall time (the whole study, on the machine of bench/README.md):", ""] + out
 
 

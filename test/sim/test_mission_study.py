@@ -199,3 +199,16 @@ def test_an_obstacle_hit_is_classed_by_when_the_camera_last_saw_it():
     assert cause(m) == ("diver COLLISION at 15.0 s, last in the camera's view 3.9 s before; "
                         "rov COLLISION at 12.0 s, never in the camera's view; "
                         "gate COLLISION at 3.0 s")
+
+
+def test_the_study_timing_says_shared_only_when_the_load_exceeds_the_jobs(tmp_path):
+    from vortex_sim.results import timing_lines
+    own, busy = tmp_path / "own.json", tmp_path / "busy.json"
+    for f, load in ((own, 1.92), (busy, 3.4)):
+        f.write_text(json.dumps({"study": "missions", "runs": 204, "jobs": 2, "cpus": 2,
+                                 "wall_s": 1148.3, "load_average": [load, 2.0, 2.4]}))
+    lines = timing_lines([str(own), str(busy)])
+    assert lines[2] == ("- 204 runs with `--jobs 2` on 2 cores: 19.1 min of wall time "
+                        "(load average 1.9 at the end)")
+    assert lines[3].endswith("(load average 3.4 at the end: the cores were shared with "
+                             "other work)")
