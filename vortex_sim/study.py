@@ -493,7 +493,8 @@ def write_figures(rows: Sequence[Mapping[str, Any]], out: Path) -> list[Path]:
         a.set_aspect("equal", adjustable="datalim")
         a.set_title(f"{exp}: tracks" + (f" (first 40 of {len(rs)})" if len(rs) > 40 else ""))
         a.grid(alpha=0.3)
-        a.legend(fontsize=7)
+        if a.get_legend_handles_labels()[0]:    # (more than 12 runs of a mission: no labels)
+            a.legend(fontsize=7)
         written.append(save(fig, out / f"{exp}_tracks.png"))
         keys = list(dict.fromkeys(k for r in rs for k in r["params"]))
         if len(keys) == 1 and len(rs) > 2 and all(

@@ -137,3 +137,18 @@ def test_every_shipped_study_loads(path, shipped_study):
                          for s in specs)
     runs = [(s.experiment, s.label) for s in specs]
     assert len(set(runs)) == len(runs)
+
+
+def test_a_tracks_figure_of_many_unlabelled_runs_draws_without_a_legend(tmp_path):
+    """More than 12 runs of a mission (no waypoints): no run is labelled, and the figure has no
+    legend to draw (matplotlib warned "No artists with labels" before)."""
+    import warnings
+
+    from vortex_sim.study import write_figures
+    rows = [{"experiment": "courses", "label": f"{k} none heads",
+             "params": {"course": k, "preset": "none", "coin_flip": "heads"},
+             "track": [[0.0, 0.0], [float(k), 1.0]], "waypoints": None} for k in range(13)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        paths = write_figures(rows, tmp_path)
+    assert [p.name for p in paths] == ["courses_tracks.png"] and paths[0].stat().st_size > 0
