@@ -20,12 +20,13 @@ the graph is quiet (below):
    the order the in-process mission loop applies them), then the odometry t, and answers it.
 
 Quiet: every participant has reported (on its own latched topic) after its inputs of the
-counted topics (one report for the inputs that were waiting at once) (what the supervisor, the path generator and the perception emulator publish),
-and for each counted topic every reader's received count equals the sum of what the writers
-report having published. A report is sent after the callback that received or published, so
-a message still in flight always shows as a count that does not match. A participant seen
-restarted (a respawned mission manager) makes the counts meaningless: the rest of the run
-waits for the phases only (and says so: that run does not repeat anyway).
+counted topics (what the supervisor, the path generator and the perception emulator publish;
+one report for the inputs that were waiting at once), and for each counted topic every reader's
+received count equals the sum of what the writers report having published. A report is sent
+after the callback that received or published, so a message still in flight always shows as a
+count that does not match. A participant seen restarted (a respawned mission manager) makes the
+counts meaningless: the rest of the run waits for the phases only (and says so: that run does
+not repeat anyway).
 
 A restarted participant rejoins the rounds (:class:`Rounds`): while its process is gone the
 rounds wait for the new one without counting it as a stall (vortex-sil starts it again, or
