@@ -132,12 +132,15 @@ class VortexNode(Node):
         self.updater.add("counters", counters_task(self.published, self.received, self.rejected))
 
     # --------------------------------------------------------------- topics
-    def publisher(self, t: Topic):
-        """A publisher of contract row ``t`` (its QoS); publish through :meth:`publish`."""
+    def publisher(self, t: Topic, matched_only: bool | None = None):
+        """A publisher of contract row ``t`` (its QoS); publish through :meth:`publish`.
+        ``matched_only``: in a composed process, whether a message goes out over DDS only while
+        a reader in another process has matched it (None: for a stream, not for a state topic;
+        see :meth:`publish`)."""
         pub = self.create_publisher(t.msg_type, t.ros_name, t.qos,
                                     qos_overriding_options=qos_overrides())
         self._pub_names[pub] = t.name
-        if self.bus is not None and not t.is_state:
+        if self.bus is not None and (not t.is_state if matched_only is None else matched_only):
             self._pub_matched_only.add(pub)
         return pub
 

@@ -132,7 +132,9 @@ class LockstepMember:
         self._ls_wake: Callable[[], None] | None = None
         self._ls_flush = None                   # (processes) the timer that sends it
         super().__init__(*args, **kwargs)
-        self._ls_pub = self.publisher(C.LOCKSTEP_REPORTS[name])
+        # (composed: the rounds and every participant share the process, and the recorder does
+        # not record the lockstep topics: a report goes out over DDS only to a reader elsewhere)
+        self._ls_pub = self.publisher(C.LOCKSTEP_REPORTS[name], matched_only=True)
         if self.bus is not None and self.bus.serves(C.LOCKSTEP_REPORTS[name]):
             # composed: the report comes after what the process's bus has queued so far
             bus = self.bus
@@ -283,7 +285,7 @@ class LockstepMember:
                   "matched": self._ls_links[0], "sources": self._ls_links[1],
                   "recv": {k: self.received.get(k, 0) for k in sorted(self._ls_subscribed)}}
         self._ls_reports += 1
-        send_lockstep(self, self._ls_pub, String(data=json.dumps(report, separators=(",", ":"))))
+        self.publish(self._ls_pub, String(data=json.dumps(report, separators=(",", ":"))))
 
     def _ls_matched(self) -> dict[str, int]:
         """Readers matched by each writer of a counted stream topic that goes over DDS: a
@@ -314,18 +316,6 @@ class LockstepMember:
         out = super().stats()
         out["lockstep_reports"] = self._ls_reports
         return out
-
-
-def send_lockstep(node, pub, msg: Any) -> None:
-    """Publish a tick or a report. In a composed run the process's bus delivers it, and it
-    does not go out over DDS: the rounds and every participant are in this process (the
-    recorder does not record the lockstep topics)."""
-    name = node._pub_names[pub]
-    if node.bus is not None and node.bus.serves(C.LOCKSTEP_BY_NAME[name]):
-        node.published[name] += 1
-        node.bus.post(name, msg)
-    else:
-        node.publish(pub, msg)
 
 
 def member_class(cls: type, name: str, round_ns: int) -> type:
@@ -379,7 +369,7 @@ class Rounds:
         self._t0 = 0.0
         self._counted_topics: dict[str, bool] = {}
         self._asked: dict[str, float] = {}      # topic -> when the graph was asked [s monotonic]
-        self.pub = node.publisher(C.LOCKSTEP_TICK)
+        self.pub = node.publisher(C.LOCKSTEP_TICK, matched_only=True)   # (as the reports)
         for p in self.participants:
             node.subscribe(C.LOCKSTEP_REPORTS[p], lambda m, p=p: self.on_report(p, m))
 
@@ -489,7 +479,7 @@ class Rounds:
 
     def _tick(self, t_ns: int, phase: int) -> None:
         from std_msgs.msg import String
-        send_lockstep(self.node, self.pub, String(data=tick_text(t_ns, phase)))
+        self.node.publish(self.pub, String(data=tick_text(t_ns, phase)))
 
     def _acting(self, phase: int) -> list[str]:
         return [p for p, r in self.reports.items()

@@ -135,7 +135,7 @@ class FakeNode:
         self.log: list[str] = []
         self.wanted: dict[str, int] = {}
 
-    def publisher(self, t):
+    def publisher(self, t, matched_only=None):
         pub = Pub(self.graph, t, self)
         self._pub_names[pub] = t.name
         return pub
