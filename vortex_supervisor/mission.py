@@ -576,9 +576,15 @@ class MissionManager:
             self._hold(None if cmd == HOLD else self.mission.surface_depth_m)
             return
         t = self.mission.task(task)
+        retry = cmd == t.commands[0] and self._split(before)[0] == task
         if cmd == t.commands[0]:
-            self._begin_task(t, retry=self._split(before)[0] == task)
+            self._begin_task(t, retry=retry)
         getattr(self, f"_enter_{cmd}")(t)
+        if retry:
+            # search afresh: what was seen may be what failed. Forgotten only now: the retry's
+            # way back to where the task began (_enter_SetDepth) keeps clear of the target's
+            # objects too (a gate's posts, between the vehicle and where it started)
+            self.map.clear(t.target)
 
     def _begin_task(self, t: Task, retry: bool) -> None:
         o = self.o
@@ -606,7 +612,6 @@ class MissionManager:
                 o.pinger_t0 = self._t            # bearings heard before are not this pinger's
             o.pinger_hz = hz
         if retry:
-            self.map.clear(t.target)        # search afresh: what was seen may be what failed
             o.search = {"retry": True, "unseen": unseen}
 
     def _task_time(self) -> float:

@@ -1057,3 +1057,26 @@ def test_a_retried_scan_that_saw_nothing_looks_again_from_farther_on():
     track = np.array(v.track)
     # touched the left (west, -y) buoy: the hull's centre 0.34 m from its centre
     assert np.min(np.hypot(track[:, 0] - 9.2, track[:, 1] + 1.0)) < 0.34 + 0.1
+
+
+def test_a_retried_gate_does_not_go_back_through_its_posts(mission):
+    # EnterGate fails just past the gate (forced here: a timeout or a lost target there); its
+    # retry would DP straight back to where the task began, across the gate line. The posts are
+    # the task's target, which a retry forgets to search afresh: forgotten only after the way
+    # back was judged, so the retry starts from where the vehicle is
+    log = []
+    mm = MissionManager(mission, start_delay_s=0.0, log=log.append)
+    v = Vehicle([0.0, 0.8, 0.3, 0.0, 0.0, 0.0])
+    failed = []
+
+    def when(m):
+        if m.state == "EnterGate_FollowPath" and v.eta[0] > 5.0 and not failed:
+            failed.append(len(v.track))
+            m._fail("EnterGate: failed past the gate (this test)")
+        return m.state == "EnterGate_SearchForTarget" and bool(failed)
+    mm, v, states, _ = run(None, mm=mm, vehicle=v, stop=when)
+    assert failed and states[-2:] == ["EnterGate/SetDepth", "EnterGate/SearchForTarget"]
+    assert any("the way back to where the task began passes an object known" in line
+               for line in log)
+    after = np.array(v.track[failed[0]:])
+    assert np.all(after[:, 0] > 4.5 + 0.36)           # the hull never back at the gate line
