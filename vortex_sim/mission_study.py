@@ -35,7 +35,8 @@ def course_runs(block: Any, where: str) -> list[tuple[dict, dict, dict]]:
     """(params, override, success) per run of a ``courses:`` block: ``seeds`` ([first, last],
     inclusive, or a list), ``presets`` (perception presets), ``coin_flips``. Each run's override
     names the generated course, the preset with the course's seed as the perception's, and the
-    coin flip; its label ``<seed> <preset> <flip>``."""
+    coin flip, and a description that says so (the base scenario's would name its own course);
+    its label ``<seed> <preset> <flip>``."""
     from .perception import PRESETS
     from .world import COIN_FLIPS
     from .world_gen import parse_seed
@@ -64,6 +65,8 @@ def course_runs(block: Any, where: str) -> list[tuple[dict, dict, dict]]:
             for flip in flips:
                 params = {"course": seed, "preset": preset, "coin_flip": flip}
                 over = {"label": f"{seed} {preset} {flip}", "world": f"generated:{seed}",
+                        "description": f"the random course of seed {seed}, coin flip {flip}, "
+                                       f"perception preset {preset}",
                         "perception": {"preset": preset, "seed": seed},
                         "start": {"coin_flip": flip}}
                 out.append((params, over, {}))

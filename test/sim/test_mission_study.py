@@ -41,6 +41,11 @@ def test_the_shipped_study_has_at_least_200_runs_of_every_combination(shipped_st
     s = specs[0]
     assert s.scenario["world"] == f"generated:{s.params['course']}"
     assert s.scenario["perception"] == {"preset": s.params["preset"], "seed": s.params["course"]}
+    # the written scenario says which run it is, not the base scenario's course 1
+    last = specs[-1]
+    assert last.scenario["description"] == (
+        f"the random course of seed {last.params['course']}, coin flip "
+        f"{last.params['coin_flip']}, perception preset {last.params['preset']}")
 
 
 @pytest.mark.slow                       # whole missions, in vortex-study and alone
