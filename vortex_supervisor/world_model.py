@@ -36,7 +36,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
@@ -69,11 +69,23 @@ OBJECT_RADIUS_M = {"gate": 0.05, "buoy": 0.36, "torpedo_board": 0.61, OBSTACLE: 
 #: Classes that stand in the water column at the mission's depths (paths keep clear of them);
 #: path markers and bins lie on the bottom, the octagon floats at the surface.
 BLOCKING = ("gate", "buoy", "torpedo_board")
-#: An obstacle track that moved slower than STILL_MPS for STILL_AFTER_S (each update) stands still
-#: (a diver who stopped, an ROV parked at the end of its run): paths keep clear of it as of any
-#: object, and the risk manager does not wait for it to go away [m/s], [s].
+#: An obstacle track stands still (a diver who stopped, an ROV parked at the end of its run or
+#: waiting for its start) when the speed of a straight line fitted to its detections of the last
+#: STILL_WINDOW_S (spanning at least STILL_MIN_SPAN_S, STILL_MIN_DETECTIONS of them) fell below
+#: STILL_MPS and stayed below STILL_MOVING_MPS for STILL_AFTER_S since: paths keep clear of it as
+#: of any object, and the risk manager does not wait for it to go away [s], [s], [-], [m/s],
+#: [m/s], [s]. A line fit, not the filter's speed: the magnitude of a noisy velocity estimate is
+#: biased above zero, and under a camera's noise a still diver's stays above STILL_MPS for good
+#: (the vehicle then waited for it until its time ran out); seconds of detections average the
+#: noise out. The two speeds are a hysteresis (a still track's fit wanders about zero), the
+#: moving one below the slowest obstacle's 0.15 m/s; a lap's turn looks slow through the window
+#: for less than STILL_AFTER_S.
+STILL_WINDOW_S = 8.0
+STILL_MIN_SPAN_S = 6.0
+STILL_MIN_DETECTIONS = 10
 STILL_MPS = 0.06
-STILL_AFTER_S = 3.0
+STILL_MOVING_MPS = 0.10
+STILL_AFTER_S = 5.0
 #: ... with this much added to its radius: it may set off again [m].
 STILL_MARGIN_M = 1.0
 
@@ -215,8 +227,9 @@ class Track:
     in which it was detected; hit_frames : the numbers of the last TOGETHER_FRAMES frames that
     detected it (:attr:`WorldModel.frames`); window : the last frames in which it was expected or detected
     (1 hit, 0 miss); expected_misses : frames expected since the last hit; first_t, last_t [s];
-    confirmed; slow_since : since when an obstacle's filtered speed stayed below
-    :data:`STILL_MPS` [s] (None: it moves).
+    confirmed; recent : an obstacle's detections of the last :data:`STILL_WINDOW_S`, [t, x, y]
+    each; still_since : since when the line fitted to them has been slow (:data:`STILL_MPS`) [s]
+    (None: it moves).
     """
 
     id: int
@@ -238,7 +251,8 @@ class Track:
     window: list = field(default_factory=list)
     expected_misses: int = 0
     confirmed: bool = False
-    slow_since: float | None = None       # obstacles: slower than STILL_MPS since [s]
+    recent: list = field(default_factory=list)
+    still_since: float | None = None
 
     @property
     def xy(self) -> np.ndarray:
@@ -274,6 +288,9 @@ class Track:
         d["P"] = [list(map(float, r)) for r in self.P]
         d["window"] = [int(b) for b in self.window]
         return d
+
+
+_TRACK_FIELDS = frozenset(f.name for f in fields(Track))
 
 
 def taking_turns(a: Sequence[int], b: Sequence[int]) -> bool:
@@ -585,10 +602,7 @@ class WorldModel:
             tr.y += K[0] * ey
             tr.vy += K[1] * ey
             tr.P = (P - np.outer(K, P[0, :])).tolist()
-            if math.hypot(tr.vx, tr.vy) < STILL_MPS:
-                tr.slow_since = t if tr.slow_since is None else tr.slow_since
-            else:
-                tr.slow_since = None
+            self._judge_still(tr, t, float(d[0]), float(d[1]))
         else:
             k = tr.p / (tr.p + r)
             tr.x += k * (float(d[0]) - tr.x)
@@ -682,9 +696,29 @@ class WorldModel:
         return apart[:2]
 
     @staticmethod
+    def _judge_still(tr: Track, t: float, x: float, y: float) -> None:
+        """Add the detection (x, y) at ``t`` to the obstacle track's recent ones and update
+        ``still_since`` from the speed of the least-squares line through them (:data:`STILL_MPS`)."""
+        tr.recent.append([t, x, y])
+        while tr.recent[0][0] < t - STILL_WINDOW_S:
+            tr.recent.pop(0)
+        if len(tr.recent) < STILL_MIN_DETECTIONS or t - tr.recent[0][0] < STILL_MIN_SPAN_S:
+            tr.still_since = None
+            return
+        a = np.array(tr.recent)
+        dt = a[:, 0] - a[:, 0].mean()
+        slope = dt @ (a[:, 1:] - a[:, 1:].mean(axis=0)) / float(dt @ dt)   # (2,) [m/s]
+        speed = math.hypot(float(slope[0]), float(slope[1]))
+        if tr.still_since is None:
+            if speed < STILL_MPS:
+                tr.still_since = t
+        elif speed >= STILL_MOVING_MPS:
+            tr.still_since = None
+
+    @staticmethod
     def still(tr: Track) -> bool:
         """Whether the obstacle track ``tr`` stands still (:data:`STILL_MPS`)."""
-        return tr.slow_since is not None and tr.last_t - tr.slow_since >= STILL_AFTER_S
+        return tr.still_since is not None and tr.last_t - tr.still_since >= STILL_AFTER_S
 
     def obstacles(self, t: float, moving: bool = False) -> np.ndarray:
         """(k, 4) [x, y, z, speed heading] of the confirmed obstacles carried on to ``t``
@@ -730,7 +764,9 @@ class WorldModel:
         tracks = data.get("tracks", {}) if isinstance(data, Mapping) else {}
         for k, v in tracks.items():
             if k in m.tracks:
-                m.tracks[k] = [Track(**tr) for tr in v]
+                # (fields a store of another version has and this one does not are left out)
+                m.tracks[k] = [Track(**{f: x for f, x in tr.items() if f in _TRACK_FIELDS})
+                               for tr in v]
         m.next_id = int(data.get("next_id", 1)) if isinstance(data, Mapping) else 1
         return m
 

@@ -152,10 +152,54 @@ def test_an_obstacle_that_stops_in_the_zone_ends_the_risk_and_becomes_an_object_
     assert stop_t + STILL_AFTER_S <= end + 1e-9
     pts, rad, _ = rm.world.blocking()
     assert len(pts) == 1 and pts[0] == pytest.approx([1.5, 0.0], abs=0.1)
-    # swimming to and fro in the zone: never still, the risk holds
+    # swimming laps across the zone 1.5 m ahead (0.15 m/s, the slowest generated obstacle,
+    # turning every 3 m): never still, the risk holds
     rm = RiskManager(RiskParams(clear_s=3.0))
-    for k in range(300):
-        t = 0.1 * k
-        x = 1.5 + 0.3 * math.sin(0.6 * t)
-        held = rm.step(t, eta, np.array([[x, 0.0, 0.0, 0.0]]))
-    assert held and len(rm.world.blocking()[0]) == 0
+    for k in range(600):
+        held = rm.step(0.1 * k, eta, np.array([[1.5, lap_y(0.1 * k, 0.15, 3.0), 0.0, 0.0]]))
+        assert len(rm.world.blocking()[0]) == 0
+    assert held
+
+
+def lap_y(t, speed, length):
+    """Across and back along y, centred on 0: a triangle wave [m]."""
+    a = (t * speed) % (2.0 * length)
+    return (a if a < length else 2.0 * length - a) - 0.5 * length
+
+
+def noisy_frames(rng, x, y, sigma, miss):
+    """One obstacle frame: the detection (x, y) with Gaussian noise sigma [m] per axis, or none
+    with probability miss."""
+    if rng.random() < miss:
+        return np.zeros((0, 4))
+    return np.array([[x + sigma * rng.normal(), y + sigma * rng.normal(), 0.0, 0.0]])
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_still_obstacle_under_a_cameras_noise_is_still_and_a_slow_lap_is_not(seed):
+    """Under noise like the harsh preset's at 2.5 m (0.25 m per axis, half the frames missed)
+    the filter's speed estimate of a diver who stopped stays above STILL_MPS (the magnitude of
+    a noisy velocity), so the old rule on it never called it still and the vehicle waited for
+    it until its time ran out. The line fitted to its detections over STILL_WINDOW_S is slow:
+    it stands still within STILL_MIN_SPAN_S + STILL_AFTER_S and a few seconds, and stays so;
+    the risk ends. A lap at 0.15 m/s, 3 m ahead and turning every 3 m, at 0.15 m per axis and
+    a fifth missed, is never still."""
+    from vortex_supervisor.world_model import STILL_AFTER_S, STILL_MIN_SPAN_S, STILL_MPS
+    rng = np.random.default_rng(seed)
+    eta = np.zeros(6)
+    rm = RiskManager(RiskParams(clear_s=3.0))
+    still, held, fast = [], [], 0
+    for k in range(400):                          # 40 s at 10 Hz, parked 1.8 m ahead
+        held.append(rm.step(0.1 * k, eta, noisy_frames(rng, 1.8, 0.2, 0.25, 0.5)))
+        trs = rm.world.confirmed("obstacle")
+        still.append(any(rm.world.still(tr) for tr in trs))
+        fast += any(math.hypot(tr.vx, tr.vy) >= STILL_MPS for tr in trs)
+    assert fast > 100                              # the filter's speed: no help
+    first = still.index(True) * 0.1
+    assert STILL_MIN_SPAN_S + STILL_AFTER_S <= first <= STILL_MIN_SPAN_S + STILL_AFTER_S + 6.0
+    assert all(still[still.index(True):])
+    assert held[0] is False and any(held) and not held[-1]
+    rm = RiskManager(RiskParams(clear_s=3.0))
+    for k in range(900):                          # 90 s: six turns
+        rm.step(0.1 * k, eta, noisy_frames(rng, 3.0, lap_y(0.1 * k, 0.15, 3.0), 0.15, 0.2))
+        assert not any(rm.world.still(tr) for tr in rm.world.confirmed("obstacle"))
