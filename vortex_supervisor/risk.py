@@ -12,8 +12,8 @@ when, in addition, every obstacle track of the last ``memory_s``, carried on at 
 its filter estimates, is farther than ``keep_clear_m`` from the vehicle; else the vehicle would
 go on and pass the obstacle it has just let cross at a few decimetres.
 
-An obstacle that stands still (slower than 0.06 m/s for 3 s: a diver who stopped, an
-ROV parked at the end of its run) is not a risk to wait for: the mission's paths keep clear of
+An obstacle that stands still (a line fitted to its detections of the last seconds is slow:
+a diver who stopped, an ROV parked at the end of its run) is not a risk to wait for: the mission's paths keep clear of
 it as of any object (:meth:`.world_model.WorldModel.still`). Without that, a vehicle held for an
 ROV parked in its way waited until its time ran out.
 
