@@ -1060,6 +1060,8 @@ class MissionManager:
             # seen, but not yet well located: keep looking from here a little longer
             if sr.get("precise_t0") is None:
                 sr["precise_t0"] = self._t
+                if self._sweeping(s):
+                    self._hold(None)                # a sweep stops turning: it stays in view
             if self._t - sr["precise_t0"] < PRECISION_WAIT_S.get(t.kind, 3.0):
                 return
         if found:
@@ -1150,7 +1152,15 @@ class MissionManager:
                 else:
                     self._fail(f"{t.name}: {t.target} not found after {sr['legs']} legs")
             return
-        # scan: turn in steps, dwell at each heading
+        # scan: turn in steps, dwell at each heading; a sweep (dwell_s 0) turns on to the next
+        # heading once half a step from this one, so it never stops between them
+        if self._sweeping(s) and not sr.get("near"):
+            nxt = self._scan_offset(s, sr["k"] + 1)
+            if nxt is not None and abs(wrap_to_pi(self._eta[5] - o.setpoint[2])) \
+                    <= math.radians(0.5 * s.step_deg):
+                sr["k"] += 1
+                self._hold(None, heading=sr["base"] + nxt, xy=np.array(o.setpoint[:2]))
+                return
         if self._settled(self._at_setpoint()):
             if sr.get("dwell_t0") is None:
                 sr["dwell_t0"] = self._t
@@ -1171,6 +1181,14 @@ class MissionManager:
                 return
             self._hold(None, heading=sr["base"] + offset)
             self._dirty = True
+
+    def _sweeping(self, s) -> bool:
+        """Whether the search's scan turns on without stopping at its headings (``dwell_s`` 0): the
+        camera looks as the vehicle turns. At the DP reference's omega = 0.6 rad/s the turn
+        settles at about 13 deg/s for 45 deg steps (a lag of about 2 rate / omega behind a
+        target kept 22-67 deg ahead), so an object crosses the front camera's 40 deg in about
+        three seconds: some 30 frames at 10 Hz for the world model's 3 of 6."""
+        return self.o.search.get("pattern") == "scan" and s.dwell_s == 0.0
 
     def _tentative(self, t: Task):
         """The tentative track of the task's target worth stopping for (see CONFIRM_WAIT_S):

@@ -23,7 +23,8 @@ defaults:                       # for every task unless it says otherwise
   acceptance_m: 0.8             # circle of acceptance of the intermediate waypoints
   final_acceptance_m: 0.3       # ... of the task's last waypoint
   lost_timeout_s: 0.0           # 0: no lost-target check
-  search: {pattern: scan, step_deg: 45.0, sweep_deg: 360.0, dwell_s: 1.0}
+  search: {pattern: scan, step_deg: 45.0, sweep_deg: 360.0, dwell_s: 0.0}
+                                # dwell 0: a sweep, turning on without stopping at the headings
   on_failure: {retries: 1, then: skip}
 
 tasks:
@@ -31,7 +32,7 @@ tasks:
     section: small              # small (40 %, more points) | large (60 %)
     approach_m: 2.0             # waypoint this far before the section's centre
     pass_m: 2.0                 # ... and this far past it
-    search: {pattern: scan, step_deg: 45.0, sweep_deg: 360.0, dwell_s: 1.0}
+    search: {pattern: scan, step_deg: 45.0, sweep_deg: 360.0, dwell_s: 0.0}
     on_failure: {retries: 1, then: abort}
 
   - task: PathMarker            # the marker after the gate: pass along its second section
@@ -47,14 +48,14 @@ tasks:
     back_off_m: 1.5
     final_acceptance_m: 0.08    # all the way to the touch point
     lost_timeout_s: 3.0         # not seen for this long while in view: lost
-    search: {pattern: scan, step_deg: 30.0, sweep_deg: 120.0, dwell_s: 1.0}
+    search: {pattern: scan, step_deg: 30.0, sweep_deg: 120.0, dwell_s: 0.0}
 
   - task: PathMarker            # the marker after the buoys
     name: PathMarker2
     depth_m: 3.5                # bottom targets: nearer the bottom, the front camera's 5 m
                                 # reach 4.8 m across it (marker 2 from the back-off point)
     follow_m: 2.0
-    search: {pattern: scan, step_deg: 45.0, sweep_deg: 360.0, dwell_s: 1.0}
+    search: {pattern: scan, step_deg: 45.0, sweep_deg: 360.0, dwell_s: 0.0}
 
   - task: Transition            # along the marker until the bins are under the bottom camera
     towards: bin

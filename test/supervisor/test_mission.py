@@ -1059,6 +1059,60 @@ def test_a_retried_scan_that_saw_nothing_looks_again_from_farther_on():
     assert np.min(np.hypot(track[:, 0] - 9.2, track[:, 1] + 1.0)) < 0.34 + 0.1
 
 
+SCAN = {"pattern": "scan", "step_deg": 45.0, "sweep_deg": 360.0}
+BUOY_TASK = {"task": "TouchBuoys", "buoy": "left", "approach_m": 2.0, "touch_distance_m": 0.34,
+             "back_off_m": 1.0, "depth_m": 1.5, "final_acceptance_m": 0.08,
+             "on_failure": {"retries": 0}}
+
+
+def _scan_headings(dwell_s, camera, task=None):
+    """(t, heading [deg, unwrapped]) of each step of the task's search (a 360 deg scan in
+    45 deg steps; DropMarkers unless ``task`` is given), and the states."""
+    task = {**(task or {"task": "DropMarkers", "depth_m": 1.5, "on_failure": {"retries": 0}}),
+            "search": {**SCAN, "dwell_s": dwell_s}}
+    v = Vehicle([0.0, 0.0, 1.5, 0.0, 0.0, 0.0])
+    seen, clock = [], [0.0]
+
+    def when(mm):
+        if mm.state.endswith("_SearchForTarget"):
+            seen.append((clock[0], v.eta[5]))
+        clock[0] += DT
+        return False
+    mm, v, states, _ = run(small([task]), t_end=200.0, camera=camera, stop=when, vehicle=v)
+    t = np.array([s[0] for s in seen])
+    return t, np.degrees(np.array([s[1] for s in seen])), states
+
+
+def test_a_sweep_turns_through_its_headings_without_stopping():
+    # dwell_s 0: the scan turns on to the next heading half a step before this one, so the
+    # heading never stands still between the first heading and the last (315 deg), and the
+    # whole turn takes about what the vehicle's turn rate allows (the kinematic vehicle's
+    # 0.6 rad/s: 315 deg in 9.2 s), against a step scan's settle and dwell at every heading
+    t0, psi0, states0 = _scan_headings(1.0, Camera([]))
+    t, psi, states = _scan_headings(0.0, Camera([]))
+    assert "DropMarkers/SearchForTarget" in states and states[-1] == "MissionComplete"
+    assert psi0.max() == pytest.approx(315.0, abs=1.0) and psi.max() == pytest.approx(315.0,
+                                                                                     abs=1.0)
+    turning = psi < 315.0 - 8.0
+    first = int(np.argmax(psi > 0.5))
+    moved = np.diff(psi[first:][turning[first:]])
+    assert np.all(moved > 0.0)                      # no step without turning, never back
+    end = t[np.argmax(psi >= 315.0 - 8.0)] - t[0]
+    end0 = t0[np.argmax(psi0 >= 315.0 - 8.0)] - t0[0]
+    assert math.radians(307.0) / 0.6 - 0.2 <= end <= math.radians(307.0) / 0.6 + 1.0
+    assert end0 > end + 7 * 1.9                     # seven headings with settle and dwell
+
+
+def test_a_sweep_stops_turning_for_what_it_sees():
+    # two buoys 4 m away about 150 deg: the sweep stops once it has them in view (the nearer
+    # edge of the view reaches them at about 130 deg) and the task goes on to its path
+    buoys = [("buoy", 4.0 * math.cos(math.radians(a)), 4.0 * math.sin(math.radians(a)), 1.5,
+              math.radians(a) + math.pi) for a in (143.0, 157.0)]
+    t, psi, states = _scan_headings(0.0, Camera(buoys), BUOY_TASK)
+    assert "TouchBuoys/GeneratePath" in states and "TouchBuoys/Touch" in states
+    assert 120.0 <= psi.max() < 180.0
+
+
 def test_a_retried_gate_does_not_go_back_through_its_posts(mission):
     # EnterGate fails just past the gate (forced here: a timeout or a lost target there); its
     # retry would DP straight back to where the task began, across the gate line. The posts are
