@@ -79,7 +79,8 @@ def mission_metrics(scenario, result, wall_s: float) -> dict[str, Any]:
     touched), ``closest`` (class -> closest approach [m]), ``risk_handlings`` (entries into
     RiskHandling), ``retries`` (the tasks' retries used), ``mission_time_s`` (start to the end
     state; None when the mission did not end), ``last_state`` (where a mission that did not end
-    was), ``sim_s`` and ``wall_s``; ``collision_last_in_view_s``: for each moving obstacle hit,
+    was), ``task_time_s`` (task -> seconds in it, :func:`task_times`), ``sim_s`` and ``wall_s``;
+    ``collision_last_in_view_s``: for each moving obstacle hit,
     how long before the collision it was last in the camera's view (:func:`last_in_view`;
     None: never)."""
     from .shapes import load_hull
@@ -111,11 +112,25 @@ def mission_metrics(scenario, result, wall_s: float) -> dict[str, Any]:
         "risk_handlings": int(sum(1 for _t, on in result.risk if on)),
         "retries": int(sum(mm.o.attempts.values())),
         "mission_time_s": (end_t - started) if done and math.isfinite(started) else None,
+        "task_time_s": task_times(result.states, float(result.t[-1])),
         "last_state": outcome,
         "sim_s": float(result.t[-1]),
         "duration_s": float(scenario.duration),
         "wall_s": float(wall_s),
     }
+
+
+def task_times(states: Sequence[tuple[float, str]], end_t: float) -> dict[str, float]:
+    """Seconds [s] spent in each task of a run, in the order the tasks came, from its states
+    ``[(t, "Task/Command")]`` (each change; the last lasting to ``end_t``): every stretch in one
+    of the task's states, its retries, searches and pauses included. States without a task
+    (Idle, the end states) and an abort's are left out."""
+    out: dict[str, float] = {}
+    for (t0, state), nxt in zip(states, [*states[1:], (end_t, "")]):
+        task, sep, _ = state.partition("/")
+        if sep and task != "Aborting":
+            out[task] = out.get(task, 0.0) + (nxt[0] - t0)
+    return {k: round(v, 1) for k, v in out.items()}
 
 
 def last_in_view(scenario, t: np.ndarray, eta: np.ndarray, name: str,
@@ -147,7 +162,7 @@ def error_metrics(scenario, exc: BaseException, wall_s: float) -> dict[str, Any]
     return {
         "outcome": f"error: {type(exc).__name__}: {why}", "success": False, "collisions": [],
         "collision_at_s": {}, "touched": [], "closest": {}, "risk_handlings": 0, "retries": 0,
-        "collision_last_in_view_s": {},
+        "collision_last_in_view_s": {}, "task_time_s": {},
         "mission_time_s": None, "last_state": "error", "sim_s": math.nan,
         "duration_s": float(scenario.duration), "wall_s": float(wall_s),
     }
@@ -219,6 +234,30 @@ def commands(study: str, experiment: str, label: str, out: str) -> tuple[str, st
     writes)."""
     return (f"vortex-study {study} --run '{label}'",
             f"vortex-sil --scenario {out}/runs/{experiment}/{run_stem(label)}.yaml")
+
+
+def task_time_table(rows: Sequence[Mapping[str, Any]], presets: Sequence[str]) -> list[str]:
+    """The lines of a table of where a mission's time goes: per task (in the mission's order)
+    and preset, the median time in it over the runs that ended MissionComplete [s] (rows
+    without task times, of a study run before they were recorded, are left out; no such
+    rows: no table)."""
+    done = [r for r in rows if r["mission"]["outcome"] == SUCCESS_STATE
+            and r["mission"].get("task_time_s")]
+    if not done:
+        return []
+    tasks = list(dict.fromkeys(k for r in done for k in r["mission"]["task_time_s"]))
+    L = ["Where the time goes: the median time in each task [s] over the runs that ended "
+         "`MissionComplete`, and the slowest (its retries, searches and pauses included):", "",
+         "| task | " + " | ".join(f"{p} median | {p} slowest" for p in presets) + " |",
+         "|---|" + "---|---|" * len(presets)]
+    for task in tasks:
+        cells = []
+        for p in presets:
+            ts = [r["mission"]["task_time_s"].get(task, 0.0) for r in done
+                  if r["params"]["preset"] == p]
+            cells += [f"{np.median(ts):.0f}", f"{max(ts):.0f}"] if ts else ["-", "-"]
+        L.append(f"| {task} | " + " | ".join(cells) + " |")
+    return L + [""]
 
 
 def document_section(rows: Sequence[Mapping[str, Any]], study: str, out: str,
@@ -299,6 +338,7 @@ def document_section(rows: Sequence[Mapping[str, Any]], study: str, out: str,
             what = f"ended {t}" if t.startswith("Mission") else f"not finished, in {t}"
             L.append(f"| {what} | " + " | ".join(str(d.get(p, 0)) for p in presets) + " |")
         L.append("")
+    L += task_time_table(rows, presets)
     failed = [r for r in rows if not r["mission"]["success"]]
     causes: dict[str, int] = {}
     for r in failed:

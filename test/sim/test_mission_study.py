@@ -12,7 +12,7 @@ import yaml
 
 from missionutil import approaches
 from vortex_sim.mission_loop import run_mission_loop
-from vortex_sim.mission_study import GOALS, document_section, summary
+from vortex_sim.mission_study import GOALS, document_section, summary, task_times
 from vortex_sim.results import keep_missions, replace_section
 from vortex_sim.scenario import load_scenario
 from vortex_sim.study import main
@@ -71,6 +71,10 @@ def test_a_few_runs_recorded_and_measured(tmp_path, capsys):
     for cls, d in m["closest"].items():
         assert d == pytest.approx(min(a.distance for a in ap.values() if a.cls == cls), abs=1e-9)
     assert m["collisions"] == [a.name for a in ap.values() if a.collision]
+    # the time in the tasks: from the first task's first state to the run's end, every second
+    # in one task (the run did not end: no end state)
+    assert sum(m["task_time_s"].values()) == pytest.approx(r.t[-1] - r.states[1][0], abs=0.5)
+    assert list(m["task_time_s"]) == list(dict.fromkeys(s.split("/")[0] for _, s in r.states[1:]))
     assert rows[0]["mission"]["closest"] != m["closest"]          # realism changed the run
     npz = np.load(out / "runs" / "courses" / "3_harsh_tails.npz")
     np.testing.assert_array_equal(npz["eta"], r.eta)
@@ -217,3 +221,39 @@ def test_the_study_timing_says_shared_only_when_the_load_exceeds_the_jobs(tmp_pa
                         "(load average 1.9 at the end)")
     assert lines[3].endswith("(load average 3.4 at the end: the cores were shared with "
                              "other work)")
+
+
+def test_task_times_add_up_each_tasks_stretches_and_leave_out_the_rest():
+    # by hand: EnterGate 2-10 s (8 s); PathMarker 10-20 s, its retry's SetDepth from 14 s
+    # included (10 s); the abort's states, Idle and the end state are left out
+    states = [(0.0, "Idle"), (2.0, "EnterGate/SetDepth"), (5.0, "EnterGate/SearchForTarget"),
+              (10.0, "PathMarker/SetDepth"), (12.0, "PathMarker/FollowPath"),
+              (14.0, "PathMarker/SetDepth"), (20.0, "Aborting/Hold"),
+              (23.0, "Aborting/Surface"), (30.0, "MissionFailed: PathMarker: timed out")]
+    assert task_times(states, 31.0) == {"EnterGate": 8.0, "PathMarker": 10.0}
+    assert task_times([(0.0, "Idle"), (1.0, "EnterGate/SetDepth")], 4.3) == {"EnterGate": 3.3}
+
+
+def test_the_section_tables_the_median_and_slowest_time_of_each_task():
+    def row(preset, outcome, times):
+        return {"experiment": "courses", "label": f"1 {preset} heads",
+                "params": {"course": 1, "preset": preset, "coin_flip": "heads"},
+                "mission": {"outcome": outcome, "success": outcome == "MissionComplete",
+                            "collisions": [], "collision_at_s": {}, "touched": [],
+                            "closest": {}, "risk_handlings": 0, "retries": 0,
+                            "mission_time_s": 100.0 if outcome == "MissionComplete" else None,
+                            "task_time_s": times, "last_state": outcome, "sim_s": 100.0,
+                            "duration_s": 600.0, "wall_s": 1.0}}
+    rows = [row("none", "MissionComplete", {"EnterGate": 30.0, "PathMarker": 20.0}),
+            row("none", "MissionComplete", {"EnterGate": 50.0, "PathMarker": 25.0}),
+            row("none", "MissionComplete", {"EnterGate": 70.0, "PathMarker": 90.0}),
+            row("none", "not finished in 600 s", {"EnterGate": 500.0}),   # not counted
+            row("harsh", "MissionComplete", {"EnterGate": 44.0, "PathMarker": 33.0})]
+    sec = document_section(rows, "few", "out/study/few")
+    assert "| task | none median | none slowest | harsh median | harsh slowest |" in sec
+    assert "| EnterGate | 50 | 70 | 44 | 44 |" in sec
+    assert "| PathMarker | 25 | 90 | 33 | 33 |" in sec
+    # rows of a study run before task times were recorded: no table
+    for r in rows:
+        del r["mission"]["task_time_s"]
+    assert "Where the time goes" not in document_section(rows, "few", "out/study/few")
