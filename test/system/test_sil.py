@@ -294,12 +294,13 @@ def test_replayed_odometry_drives_the_guidance_offline(request, tmp_path, run, r
         pytest.skip("the SIL run failed (reported by another test)")
     recorded = read_run(run.bag)
     # exact pairing: every replayed odometry is answered (the robot's newest keeps only the
-    # newest of a burst, and the path variable would be integrated over other steps); a wide
-    # freshness window: this process may fall behind the replayed /clock on a loaded machine
+    # newest of a burst, and the path variable would be integrated over other steps); the
+    # widest freshness window (60 s, twice the replayed 30 s): this process may fall seconds
+    # of sim time behind the replayed /clock on a loaded machine
     ros.add(GuidanceNode(context=ros.context,
                          parameter_overrides=[Parameter("use_sim_time", value=True),
                                               Parameter("pairing", value="exact"),
-                                              Parameter("odometry_timeout_s", value=10.0),
+                                              Parameter("odometry_timeout_s", value=60.0),
                                               *released()]))
     got = {}
 
