@@ -45,8 +45,9 @@ class SearchSpec:
     """How SearchForTarget looks for the target.
 
     pattern : "scan" (turn in place in steps of ``step_deg`` up to ``sweep_deg``, ``dwell_s`` at
-    each heading; ``dwell_s`` 0: a sweep, turning on through the headings without stopping) or "advance" (legs of ``leg_m`` along ``direction``, a scan of ``sweep_deg``
-    about it at the end of each leg when ``sweep_deg`` > 0, at most ``legs`` legs).
+    each heading; ``dwell_s`` 0: a sweep, turning on through the headings without stopping)
+    or "advance" (legs of ``leg_m`` along ``direction``, a scan of ``sweep_deg`` about it at
+    the end of each leg when ``sweep_deg`` > 0, at most ``legs`` legs).
     """
 
     pattern: str = "scan"
