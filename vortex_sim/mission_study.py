@@ -16,11 +16,12 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from vortex_common.config import ConfigError
+from vortex_supervisor.statecharts import ABORTING, COMPLETE
 
 #: The fields of an experiment's ``courses:`` block.
 COURSE_FIELDS = ("seeds", "presets", "coin_flips")
 #: A run succeeds when the mission ends here and the hull touched nothing but the buoy.
-SUCCESS_STATE = "MissionComplete"
+SUCCESS_STATE = COMPLETE
 #: Classes of the closest-approach columns (the obstacles as one class).
 APPROACH_CLASSES = ("gate", "path_marker", "buoy", "bin", "torpedo_board", "octagon", "obstacle")
 #: The goal each preset is measured against: the share of successful runs, and no
@@ -128,7 +129,7 @@ def task_times(states: Sequence[tuple[float, str]], end_t: float) -> dict[str, f
     out: dict[str, float] = {}
     for (t0, state), nxt in zip(states, [*states[1:], (end_t, "")]):
         task, sep, _ = state.partition("/")
-        if sep and task != "Aborting":
+        if sep and task != ABORTING:
             out[task] = out.get(task, 0.0) + (nxt[0] - t0)
     return {k: round(v, 1) for k, v in out.items()}
 
