@@ -88,6 +88,13 @@ STILL_MOVING_MPS = 0.10
 STILL_AFTER_S = 5.0
 #: ... with this much added to its radius: it may set off again [m].
 STILL_MARGIN_M = 1.0
+#: The same line's velocity counts as the track's direction of travel (``Track.line_v``) once
+#: its detections span LINE_MIN_SPAN_S [s] (and STILL_MIN_DETECTIONS): a diver seen crossing
+#: the view for a few seconds is seen no longer, and the direction it went matters for good
+#: (:mod:`.lanes`). Under a camera's noise sigma at N detections over a span T the line's
+#: speed errs by about sigma sqrt(12 / N) / T (0.28 m, 30 over 3 s: 0.06 m/s, a 0.25 m/s
+#: diver's direction within about 15 deg).
+LINE_MIN_SPAN_S = 3.0
 
 #: Two tracks of a still object's class closer than this fraction of the association radius are
 #: one object (:meth:`WorldModel._merge`).
@@ -229,7 +236,10 @@ class Track:
     (1 hit, 0 miss); expected_misses : frames expected since the last hit; first_t, last_t [s];
     confirmed; recent : an obstacle's detections of the last :data:`STILL_WINDOW_S`, [t, x, y]
     each; still_since : since when the line fitted to them has been slow (:data:`STILL_MPS`) [s]
-    (None: it moves).
+    (None: it moves); line_v : that line's velocity [vx, vy] [m/s] (None: too few detections
+    yet), the direction a lap's lane is drawn along (:mod:`.lanes`): seconds of detections
+    give it within a few degrees where one filter estimate under a camera's noise can be tens
+    of degrees off.
     """
 
     id: int
@@ -253,6 +263,7 @@ class Track:
     confirmed: bool = False
     recent: list = field(default_factory=list)
     still_since: float | None = None
+    line_v: list | None = None
 
     @property
     def xy(self) -> np.ndarray:
@@ -698,17 +709,23 @@ class WorldModel:
     @staticmethod
     def _judge_still(tr: Track, t: float, x: float, y: float) -> None:
         """Add the detection (x, y) at ``t`` to the obstacle track's recent ones and update
-        ``still_since`` from the speed of the least-squares line through them (:data:`STILL_MPS`)."""
+        ``line_v`` (:data:`LINE_MIN_SPAN_S`) and ``still_since`` (:data:`STILL_MPS`) from the
+        least-squares line through them."""
         tr.recent.append([t, x, y])
         while tr.recent[0][0] < t - STILL_WINDOW_S:
             tr.recent.pop(0)
-        if len(tr.recent) < STILL_MIN_DETECTIONS or t - tr.recent[0][0] < STILL_MIN_SPAN_S:
-            tr.still_since = None
+        span = t - tr.recent[0][0]
+        if len(tr.recent) < STILL_MIN_DETECTIONS or span < LINE_MIN_SPAN_S:
+            tr.still_since = tr.line_v = None
             return
         a = np.array(tr.recent)
         dt = a[:, 0] - a[:, 0].mean()
         slope = dt @ (a[:, 1:] - a[:, 1:].mean(axis=0)) / float(dt @ dt)   # (2,) [m/s]
-        speed = math.hypot(float(slope[0]), float(slope[1]))
+        tr.line_v = [float(slope[0]), float(slope[1])]
+        if span < STILL_MIN_SPAN_S:
+            tr.still_since = None
+            return
+        speed = math.hypot(*tr.line_v)
         if tr.still_since is None:
             if speed < STILL_MPS:
                 tr.still_since = t

@@ -345,3 +345,41 @@ def test_triangulated_from_two_places():
     assert one.position(30000.0) is None
     assert not one.add(1.0, eta, np.array([0.0, 0.0, 1.0]), 30000.0)   # straight down
     assert one.refused == 1
+
+
+def test_a_crossing_obstacles_line_gives_its_direction_where_the_filter_does_not():
+    """A diver crosses 3 m ahead at 0.25 m/s, 30 deg off the camera's axis, for 8 s, detected
+    with 0.25 m of noise per axis and a third of the frames missed (like the harsh preset at
+    that range); 20 seeds. The track has no line before its detections span
+    LINE_MIN_SPAN_S. The line's direction, over every frame that has one, is within 8 deg of
+    the diver's at the median and 20 deg at the 90th percentile (its error, about
+    sigma sqrt(12 / N) / T per axis, falls as the span T grows); the filter's velocity over
+    the same frames is more than 40 deg off in a tenth of them."""
+    from vortex_supervisor.world_model import LINE_MIN_SPAN_S
+    u = np.array([math.cos(math.radians(120.0)), math.sin(math.radians(120.0))])
+    start = np.array([3.0, -0.6])
+
+    def angle(v):
+        return math.degrees(math.acos(float(np.asarray(v) @ u) / float(np.hypot(*v))))
+    line_err, filter_err = [], []
+    for seed in range(20):
+        rng = np.random.default_rng(seed)
+        m = WorldModel(WorldModelParams())
+        for k in range(80):                        # 8 s at 10 Hz
+            t = k * DT
+            xy = start + 0.25 * t * u
+            f = frame() if rng.random() < 1 / 3 else frame(
+                [xy[0] + 0.25 * rng.normal(), xy[1] + 0.25 * rng.normal(), 1.5, 0.0])
+            m.update(t, ETA, {OBSTACLE: [f]})
+            trs = [tr for tr in m.tracks[OBSTACLE] if tr.confirmed]
+            if len(trs) != 1:
+                continue
+            tr, = trs
+            if t - tr.recent[0][0] < LINE_MIN_SPAN_S - 1e-9:
+                assert tr.line_v is None
+            elif tr.line_v is not None:
+                line_err.append(angle(tr.line_v))
+                filter_err.append(angle([tr.vx, tr.vy]))
+    assert len(line_err) > 20 * 30
+    assert np.median(line_err) < 8.0 and np.percentile(line_err, 90) < 20.0
+    assert np.percentile(filter_err, 90) > 40.0
