@@ -190,12 +190,14 @@ class Lanes:
             if speed < MOVING_MPS:
                 continue
             u = v / speed
-            lane = self._lane_of(tr.id, xy, u)
+            line = _line_direction(tr)
+            along = u if line is None else line       # the direction the lane is drawn along
+            lane = self._lane_of(tr.id, xy, along)
             if lane is None:
                 first = self._first[tr.id]
-                if abs(float((xy - first) @ u)) < MIN_SPAN_M:
+                if abs(float((xy - first) @ along)) < MIN_SPAN_M:
                     continue                          # not yet seen over a stretch
-                lane = Lane(id=self._next, origin=first.copy(), direction=u.copy(),
+                lane = Lane(id=self._next, origin=first.copy(), direction=along.copy(),
                             lo=0.0, hi=0.0, speed=speed, radius=self.radius_m, last_t=t,
                             last_s=0.0, going=1, track=tr.id)
                 self._next += 1
@@ -205,6 +207,8 @@ class Lanes:
                     lane.lo, lane.hi = min(lane.lo, s), max(lane.hi, s)
                 _count(lane, first)
             _count(lane, xy)
+            if not lane.fitted and line is not None:
+                self._redirect(lane, line, (self._first[tr.id], xy))
             s = float(lane.s(xy))
             going = 1 if float(u @ lane.direction) >= 0.0 else -1
             self._turns(lane, t, s, going, speed)
@@ -235,7 +239,29 @@ class Lanes:
         if big <= 0.0 or small > FIT_MAX_ASPECT ** 2 * big:
             return
         a = 0.5 * math.atan2(2.0 * cxy, cxx - cyy)
-        d = np.array([math.cos(a), math.sin(a)])
+        Lanes._move(lane, c, np.array([math.cos(a), math.sin(a)]))
+        lane.fitted = True
+
+    @staticmethod
+    def _redirect(lane: Lane, u: np.ndarray, seen: tuple) -> None:
+        """A lane not yet fitted turned to its track's line direction ``u`` (2,) unit
+        (:func:`_line_direction`), through the centroid of its sightings, its stretch seen
+        reaching at least over the points ``seen`` ((2,) each: where the track was first
+        seen, where it is): its first direction, one velocity estimate's, can be tens of
+        degrees off, and a lap seen over less than FIT_MIN_SPAN_M would keep it until it is
+        fitted."""
+        n, sx, sy = lane.fit[:3]
+        Lanes._move(lane, np.array([sx / n, sy / n]), u)
+        for p in seen:
+            s = float(lane.s(p))
+            lane.lo, lane.hi = min(lane.lo, s), max(lane.hi, s)
+
+    @staticmethod
+    def _move(lane: Lane, c: np.ndarray, d: np.ndarray) -> None:
+        """Put the lane's line through the point ``c`` (2,) along the unit ``d`` (2,), turned
+        the lane's way; its origin the old origin's foot on the new line (a line that does not
+        move keeps its arc lengths), and every arc length it holds carried over (the point it
+        names, projected)."""
         if float(d @ lane.direction) < 0.0:
             d = -d
         o = c + float((lane.origin - c) @ d) * d
@@ -253,14 +279,15 @@ class Lanes:
             lane.reversal = (g, carried(s1), carried(est))
         lane.origin, lane.direction = o, d
         lane.lo, lane.hi = min(lo, hi), max(lo, hi)
-        lane.fitted = True
 
     def _absorb(self) -> None:
         """Drop each lane not fitted (seen over less than FIT_MIN_SPAN_M: its line is one
         velocity estimate's) whose stretch seen lies, both ends, within LANE_MATCH_M of a
         fitted lane's line and within that lane's ends: the same obstacle, seen before its
         lane was known well (a lane tens of degrees off its true line, out to LANE_EXTENSION_M
-        beyond, would stand where no obstacle swims)."""
+        beyond, would stand where no obstacle swims); and fold a fitted lane into another
+        fitted one, seen more, that its stretch lies so along, within LANE_MATCH_DEG of its
+        direction (:meth:`_fold`)."""
         fitted = [f for f in self.lanes if f.fitted]
         if not fitted:
             return
@@ -270,7 +297,45 @@ class Lanes:
                                     for f in fitted):
                 continue
             keep.append(u)
+        # two fitted lanes on one line (one obstacle, lost and found again by a track whose
+        # first velocity was too far off to join its lane): the one seen less folds into the
+        # other
+        cos_max = math.cos(math.radians(LANE_MATCH_DEG))
+        for small in sorted((f for f in keep if f.fitted), key=lambda f: f.fit[0]):
+            big = next((f for f in keep if f is not small and f.fitted
+                        and f.fit[0] >= small.fit[0]
+                        and abs(float(f.direction @ small.direction)) >= cos_max
+                        and _along(f, small.point(small.lo))
+                        and _along(f, small.point(small.hi))), None)
+            if big is not None:
+                self._fold(big, small)
+                keep.remove(small)
         self.lanes[:] = keep
+
+    @staticmethod
+    def _fold(a: Lane, b: Lane) -> None:
+        """Fold the lane ``b`` into ``a`` (the same obstacle's, on one line): the stretch seen
+        and the turns in ``a``'s arc lengths, the newer last sighting, the largest speed, the
+        looks, the crossing set out on, and the sightings for the fit."""
+        sign = 1 if float(a.direction @ b.direction) >= 0.0 else -1
+
+        def s_of(s_b: float) -> float:
+            return float(a.s(b.point(s_b)))
+        lo_b, hi_b = sorted((s_of(b.lo), s_of(b.hi)))
+        a.lo, a.hi = min(a.lo, lo_b), max(a.hi, hi_b)
+        turn_lo, turn_hi = (b.turn_lo, b.turn_hi) if sign > 0 else (b.turn_hi, b.turn_lo)
+        if turn_lo is not None:
+            a.turn_lo = s_of(turn_lo) if a.turn_lo is None else min(a.turn_lo, s_of(turn_lo))
+        if turn_hi is not None:
+            a.turn_hi = s_of(turn_hi) if a.turn_hi is None else max(a.turn_hi, s_of(turn_hi))
+        a.speed = max(a.speed, b.speed)
+        if b.last_t > a.last_t:
+            a.last_t, a.last_s, a.going = b.last_t, s_of(b.last_s), sign * b.going
+            a.last_speed, a.track, a.z, a.reversal = b.last_speed, b.track, b.z, None
+        for side, when in b.looked.items():
+            a.looked[sign * side] = max(a.looked.get(sign * side, -math.inf), when)
+        a.cleared_t, a.left = max(a.cleared_t, b.cleared_t), max(a.left, b.left)
+        a.fit = [x + y for x, y in zip(a.fit, b.fit)]
 
     @staticmethod
     def _turns(lane: Lane, t: float, s: float, going: int, speed: float) -> None:
@@ -396,6 +461,16 @@ class Lanes:
         rel = lane.last_s - c.s
         side = (1 if rel > 0 else -1) if abs(rel) > 0.5 else lane.going
         return -side, side
+
+
+def _line_direction(tr) -> np.ndarray | None:
+    """(2,) the unit direction of the line fitted to the track's recent detections
+    (world_model.Track.line_v), if it has one and moves along it faster than MOVING_MPS."""
+    v = getattr(tr, "line_v", None)
+    if v is None:
+        return None
+    speed = math.hypot(float(v[0]), float(v[1]))
+    return None if speed < MOVING_MPS else np.array([v[0] / speed, v[1] / speed])
 
 
 def _along(lane: Lane, xy: np.ndarray) -> bool:

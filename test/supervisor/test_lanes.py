@@ -244,6 +244,69 @@ def test_a_lane_begun_from_a_bad_velocity_is_fitted_to_where_the_obstacle_was_se
     assert len(lanes.lanes) == 1 and lane.track == 2
 
 
+def test_two_fitted_lanes_of_one_obstacle_become_one():
+    """A diver swims 3 m north along x = 0 (a lane, fitted); lost, it is found again at y = 8,
+    beyond that lane's ends, by a track whose velocity is 45 deg off: a lane of its own,
+    fitted once it has followed the diver 3 m north. The diver turns and swims back south to
+    y = 2. Both lanes lie on one line: one is left (the one seen more, the second), seen over
+    y 0..11, last seen where the second track saw it, with the turn at y = 11."""
+    lanes = Lanes(radius_m=0.4)
+    swim(lanes, 1, (0.0, 0.0), (0.0, 0.3), 0.0, 10.0)
+    first, = lanes.lanes
+    bad = 0.3 * np.array([math.sin(math.radians(45.0)), math.cos(math.radians(45.0))])
+    for t in np.arange(20.0, 30.05, 0.1):                  # y 8 -> 11, velocity 45 deg off
+        lanes.update(t, [FakeTrack(2, np.array([0.0, 8.0 + 0.3 * (t - 20.0)]), bad, t)])
+    assert len(lanes.lanes) == 2 and all(ln.fitted for ln in lanes.lanes)
+    second = next(ln for ln in lanes.lanes if ln is not first)
+    swim(lanes, 2, (0.0, 11.0), (0.0, -0.3), 30.1, 60.1)      # back south to y = 2
+    lane, = lanes.lanes
+    assert lane is second
+    along = sorted(float(lane.s(np.array([0.0, y]))) for y in (0.0, 11.0))
+    assert (lane.lo, lane.hi) == pytest.approx(along, abs=0.2)
+    assert lane.last_t == pytest.approx(60.1) and lane.track == 2
+    assert float(lane.point(lane.last_s)[1]) == pytest.approx(2.0, abs=0.1)
+    turn = lane.turn_hi if lane.direction[1] > 0 else lane.turn_lo
+    assert float(lane.point(turn)[1]) == pytest.approx(11.0, abs=0.3)
+    assert abs(float(lane.offset(np.array([0.0, 3.0])))) < 0.05
+
+
+@dataclass
+class LineTrack(FakeTrack):
+    """... with the velocity of the line the world model fits to its recent detections."""
+
+    line_v: list | None = None
+
+
+def test_a_short_lane_lies_along_its_tracks_line_not_along_a_bad_velocity():
+    """A diver crosses the view for 4 s at 0.25 m/s along the line through the origin at
+    -70 deg (1 m: too short to fit the lane to its sightings), its positions jittering by
+    0.1 m (seeded); the tracker's velocity is 60 deg off all along, the line fitted to the
+    detections (``line_v``) is right from 3 s on. The lane lies along the diver's line: within
+    5 deg of it and 0.15 m of its points, out to 3 m beyond where it was seen; along the bad
+    velocity (no line given) it is 60 deg off, a point 3 m along the true line over 2 m off it."""
+    rng = np.random.default_rng(5)
+    true_u = np.array([math.cos(math.radians(-70.0)), math.sin(math.radians(-70.0))])
+    bad_u = np.array([math.cos(math.radians(-10.0)), math.sin(math.radians(-10.0))])
+    lanes = Lanes(radius_m=0.4)
+    for t in np.arange(0.0, 4.0, 0.1):
+        xy = 0.25 * t * true_u + rng.normal(0.0, 0.1, 2)
+        line = list(0.25 * true_u) if t >= 3.0 else None
+        lanes.update(t, [LineTrack(1, xy, 0.25 * bad_u, t, line)])
+    lane, = lanes.lanes
+    assert not lane.fitted
+    angle = math.degrees(math.acos(min(1.0, abs(float(lane.direction @ true_u)))))
+    assert angle < 5.0, angle
+    for s in (0.0, 1.0, 4.0):
+        assert abs(float(lane.offset(s * true_u))) < 0.15
+    # where it was seen: from about the first sighting to the last along the new line
+    assert lane.hi - lane.lo == pytest.approx(1.0, abs=0.3)
+    # the old behaviour, for the contrast the docstring states
+    old = Lanes(radius_m=0.4)
+    for t in np.arange(0.0, 5.0, 0.1):
+        old.update(t, [FakeTrack(1, 0.25 * t * true_u, 0.25 * bad_u, t)])
+    assert abs(float(old.lanes[0].offset(3.0 * true_u))) > 2.0
+
+
 def test_a_short_lane_off_its_line_goes_once_the_obstacles_line_is_known():
     """A young track sees the diver over 1 m of the line x = 0 with its velocity 50 deg off:
     a lane along that wrong direction, too short to fit. A second track follows the diver
