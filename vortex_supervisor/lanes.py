@@ -371,13 +371,13 @@ class Lanes:
         return best
 
     def crossing(self, path: np.ndarray, clearance_m: float,
-                 depths: tuple[float, ...] = ()) -> Crossing | None:
+                 depths: tuple[float, ...] = (), skip: Lane | None = None) -> Crossing | None:
         """The first lane band the polyline ``path`` (m, 2) (from the vehicle) enters, with a
         band's half width = the lane's obstacle radius + ``clearance_m`` (the hull's radius and
         the margin); None when it enters none. A path that starts inside a band is not
         stopped for it (the vehicle gets out rather than waits in it). The path is looked at
         every SAMPLE_M along each leg (both ends included). Lanes the vehicle passes above or
-        below at every one of ``depths`` [m] (:meth:`apart`) do not count."""
+        below at every one of ``depths`` [m] (:meth:`apart`) do not count, nor ``skip``."""
         path = np.asarray(path, dtype=float).reshape(-1, 2)
         if not self.lanes or len(path) < 2:
             return None
@@ -385,7 +385,7 @@ class Lanes:
         best: Crossing | None = None
         for lane in self.lanes:
             w = lane.radius + clearance_m
-            if self.apart(lane, depths, clearance_m):
+            if lane is skip or self.apart(lane, depths, clearance_m):
                 continue
             lo, hi = lane.ends()
             s = (pts - lane.origin) @ lane.direction

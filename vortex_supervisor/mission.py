@@ -1790,6 +1790,16 @@ class MissionManager:
                 self._log(f"obstacle lane {lane.id}: {why}: crossing")
                 self._after_evasion = True           # the path planned again from here
                 return
+            other = self._lane_in_the_way(c, end)
+            if other is not None:
+                # the way across enters another lane's band it may not cross now: give way
+                # at that one first (where two laps cross)
+                y = self._yield = {"crossing": other, "sides": self.lanes.look_sides(other),
+                                   "i": 0, "t0": y["t0"], "facing_t": None,
+                                   "setpoint": y["setpoint"]}
+                self._log(f"obstacle lane {lane.id}: {why}, but the way across enters lane "
+                          f"{other.lane.id}: giving way, looking along it")
+                return
             # across in DP, straight, still facing the side it looked at last
             y["dash"], y["rest"] = self._t, rest
             y["setpoint"][:2] = [float(end[0]), float(end[1])]
@@ -1815,6 +1825,14 @@ class MissionManager:
                         y["i"] = 0              # both seen empty: the verdict lets it go
             else:
                 y["facing_t"] = None
+
+    def _lane_in_the_way(self, c: Crossing, goal: np.ndarray) -> Crossing | None:
+        """The band of a lane other than that of ``c`` which the straight move from here to
+        ``goal`` (2,) enters first, if the vehicle may not cross it now
+        (:meth:`.lanes.Lanes.verdict`); else None."""
+        o = self.lanes.crossing(np.array([self._xy, goal]), self.hull_radius_m +
+                                self.clearance_m, self._depths(), skip=c.lane)
+        return None if o is None or self.lanes.verdict(o, self._t)[0] else o
 
     def _leave_lane(self, clearance: float) -> None:
         """Holding still (DP, or slower than LEAVE_BELOW_MPS) inside the band of a lane it may
@@ -1852,8 +1870,9 @@ class MissionManager:
     def _lane_exit(self, c: Crossing, far: bool = False) -> np.ndarray | None:
         """(2,) the point DASH_MARGIN_M (and the tolerance) beyond the edge of the band of ``c`` straight across
         the lane's line from the vehicle, on its own side, else the other (``far``: the other
-        side only), whichever the straight move keeps clear of the objects known; None if
-        none does."""
+        side only), whichever the straight move keeps clear of the objects known, the one that
+        enters no other lane's band it may not cross now (:meth:`_lane_in_the_way`) first;
+        None if none keeps clear of the objects."""
         lane = c.lane
         n = np.array([-lane.direction[1], lane.direction[0]])
         off = float(lane.offset(self._xy))
@@ -1863,12 +1882,14 @@ class MissionManager:
         # beyond the edge by more than the tolerance it is reached within (else it stops in
         # the band still)
         beyond = c.half_width + DASH_MARGIN_M + 2 * POSITION_TOLERANCE
+        clear = []
         for side in ((-own,) if far else (own, -own)):
             goal = self._xy + n * (side * beyond - off)
             if not len(pts) or float(np.min(segment_distances(self._xy, goal, pts)
                                             - need)) >= 0.0:
-                return goal
-        return None
+                clear.append(goal)
+        return next((g for g in clear if self._lane_in_the_way(c, g) is None),
+                    clear[0] if clear else None)
 
     def _go_on(self, rest: list) -> None:
         """After a crossing in DP: on along what is left of the path beyond it (``rest``) from

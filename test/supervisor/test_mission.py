@@ -482,6 +482,43 @@ def test_a_vehicle_holding_in_the_band_of_a_lap_gets_out_to_the_nearer_edge(miss
     assert lane.left == 1
 
 
+def test_the_way_across_one_lap_does_not_end_in_the_band_of_another(mission):
+    """Two laps side by side along y: on x = 1 (the vehicle at (-0.5, 0) gives way at it and
+    has looked both ways) and on x = 2.5 (its diver last seen 30 s ago, not looked along). The
+    way ahead goes east to (6, 0); the dash across the first lane would end at x = 2.56, 0.06 m
+    from the second's line, where the diver may come back from out of view. The vehicle gives
+    way at the second lane instead, and says why; looked both ways along the second too, it
+    dashes across the first."""
+    from vortex_supervisor.lanes import Lane
+    log = []
+    mm = MissionManager(mission, start_delay_s=0.0, log=log.append)
+    mm.start()
+    mm.model.state = "EnterGate_FollowPath"
+    first, second = (Lane(id=k, origin=np.array([x, 0.0]), direction=np.array([0.0, 1.0]),
+                          lo=-3.0, hi=3.0, speed=0.3, radius=0.4, last_t=-30.0, last_s=2.0,
+                          going=1, track=k) for k, x in ((1, 1.0), (2, 2.5)))
+    mm.lanes.lanes.extend([first, second])
+    mm._eta = np.array([-0.5, 0.0, 1.5, 0.0, 0.0, 0.0])
+    mm._t = 10.0
+    mm.o.mode, mm.o.setpoint = "DP", [6.0, 0.0, 0.0, 1.5]
+    first.looked = {1: 9.0, -1: 9.5}
+    c = mm.lanes.crossing(np.array([[-0.5, 0.0], [6.0, 0.0]]), 0.36 + 0.5)
+    assert c.lane is first
+    setpoint = [-0.5, 0.0, 0.0, 1.5]
+    mm._yield = {"crossing": c, "sides": (1, -1), "i": 0, "t0": 0.0, "facing_t": None,
+                 "setpoint": list(setpoint)}
+    mm._update_yield()
+    assert mm._yield["crossing"].lane is second and not mm._yield.get("dash")
+    assert mm._yield["setpoint"][:2] == pytest.approx([-0.5, 0.0])
+    assert any("the way across enters lane 2: giving way" in line for line in log), log
+    second.looked = {1: 9.8, -1: 9.9}
+    mm._yield = {"crossing": c, "sides": (1, -1), "i": 0, "t0": 0.0, "facing_t": None,
+                 "setpoint": list(setpoint)}
+    mm._update_yield()
+    assert mm._yield["dash"] == 10.0 and mm._yield["crossing"].lane is first
+    assert mm._yield["setpoint"][:2] == pytest.approx([2.56, 0.0], abs=0.06)
+
+
 def test_a_retry_does_not_go_back_to_scan_in_the_band_of_a_lap(mission):
     """TouchBuoys began at (0.5, 0); the vehicle is at (4, 0) when the attempt fails. A lane on
     x = 1 (along y) holds the start in its band (0.4 + hull 0.36 + 0.5, + the 0.3 m margin =
