@@ -1683,14 +1683,19 @@ class MissionManager:
             dist = float(np.hypot(*r))
             away = r / dist if dist > 1e-6 else np.array([1.0, 0.0])
         # away from its course only (a step to the other side crosses in front of it): straight
-        # across, else turned by up to EVADE_TURN_DEG, else shorter; the full step straight
-        # across if none keeps clear of the objects known (they stand still)
+        # across, else turned by up to EVADE_TURN_DEG, else shorter, the first whose straight
+        # move keeps clear of the objects known (they stand still); if none does, the one that
+        # comes least close to them (a vehicle holding next to the torpedo board is within
+        # the clearance of it already: the full step straight across could be into it)
         pts, need = self._known_objects(None)
-        steps = (self._xy + step * (rotation_z(math.radians(deg))[:2, :2] @ away)
+        steps = [self._xy + step * (rotation_z(math.radians(deg))[:2, :2] @ away)
                  for step in (EVADE_STEP_M, 0.6 * EVADE_STEP_M)
-                 for deg in (0.0, 30.0, -30.0, EVADE_TURN_DEG, -EVADE_TURN_DEG))
-        goal = next((g for g in steps if not len(pts) or np.all(np.hypot(*(pts - g).T) >= need)),
-                    self._xy + EVADE_STEP_M * away)
+                 for deg in (0.0, 30.0, -30.0, EVADE_TURN_DEG, -EVADE_TURN_DEG)]
+        goal = steps[0]
+        if len(pts):
+            margins = [float(np.min(segment_distances(self._xy, g, pts) - need)) for g in steps]
+            goal = next((g for g, m in zip(steps, margins) if m >= 0.0),
+                        steps[int(np.argmax(margins))])
         return [float(goal[0]), float(goal[1]), float(self._eta[5]), self._goal_depth()]
 
     def _way_ahead(self) -> np.ndarray | None:

@@ -668,7 +668,27 @@ def test_an_evasion_steps_across_the_lanes_line_and_never_in_front_of_the_obstac
     mm._known_objects = lambda t=None: (np.vstack([ring, 1.6 * (ring - [0, 1]) + [0, 1]]),
                                         np.full(2 * len(ring), 0.8))
     goal = mm._evasion_goal(tr)
-    assert goal[:2] == pytest.approx([0.0, 1.0 + EVADE_STEP_M])
+    assert goal[1] > 1.0 and math.hypot(goal[0], goal[1] - 1.0) <= EVADE_STEP_M + 1e-9
+
+
+def test_an_evasion_held_within_the_clearance_of_the_board_does_not_step_into_it(mission):
+    """The vehicle holds 1.2 m south of the torpedo board's centre (radius 0.61 m: inside the
+    0.5 m clearance already, 1.47 m between centres) as a diver comes along y = 0 below it. No
+    step away from the diver's course keeps the clearance; the step straight across, the
+    first choice, would end 0.4 m from the board's centre, through its face. The one taken
+    keeps the hull (radius 0.36 m) off the board all the way, north of the diver's line."""
+    from vortex_supervisor.planner import segment_distances
+    from vortex_supervisor.world_model import Track
+    mm = MissionManager(mission, start_delay_s=1e6)
+    mm._eta = np.array([0.0, 1.0, 1.5, 0.0, 0.0, 0.0])
+    mm._t = 10.0
+    tr = Track(id=4, cls="obstacle", x=-2.0, y=0.0, z=1.5, c=1.0, s=0.0, p=0.01, first_t=0.0,
+               last_t=10.0, t=10.0, vx=0.3, vy=0.0)
+    board = np.array([[0.0, 2.2]])
+    mm._known_objects = lambda t=None: (board, np.array([0.36 + 0.61 + 0.5]))
+    goal = np.array(mm._evasion_goal(tr)[:2])
+    assert goal[1] > 1.0
+    assert float(segment_distances(np.array([0.0, 1.0]), goal, board)[0]) > 0.36 + 0.61
 
 
 # ----------------------------------------------------------------------------- harsh perception
