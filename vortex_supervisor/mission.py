@@ -762,10 +762,11 @@ class MissionManager:
     # ------------------------------------------------------------------ targets
     def _known_objects(self, t: Task | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(k, 2) positions and (k,) centre distances to keep [m] of the objects the world model
-        knows that stand in the water column, less the task ``t``'s own target (its buoy, its
-        board) while the task runs: the hull's radius, the object's and ``clearance_m``
-        between the two surfaces; the posts of the gate the task passes through: the hull's
-        radius and the post's (the section it passes leaves less than ``clearance_m``)."""
+        knows that stand in the water column, less the task ``t``'s own target (the buoy it
+        touches) while the task runs: the hull's radius, the object's and ``clearance_m``
+        between the two surfaces; the posts of the gate the task passes through and the board
+        it fires at: the hull's radius and the object's (the section it passes leaves less
+        than ``clearance_m``; it fires from as near as 1 m)."""
         pts, need, _ = self._known(t)
         return pts, need
 
@@ -795,7 +796,12 @@ class MissionManager:
         exclude: set[int] = set()
         passing: set[int] = set()
         if t is not None and self.o.target_ids:
-            # the target, and any second track of it (a detection that split off)
+            # the target, and any second track of it (a detection that split off): the buoy
+            # it touches is no object to keep clear of; the board it fires at is, hull to
+            # board (it stands off 1 m from the face at the least, and a path from beside
+            # the board, where a search that had not yet confirmed it can leave the vehicle,
+            # must not go through it)
+            board = t.kind == "ShootTorpedoes"
             mine = [tr for tr in (self.map.track(i) for i in self.o.target_ids) if tr]
             for tr in self.map.confirmed(t.target):
                 if t.kind == "EnterGate":
@@ -804,8 +810,10 @@ class MissionManager:
                     # path through the section does (the small section leaves 0.24 m a side)
                     passing.add(tr.id)
                 elif any(math.hypot(tr.x - q.x, tr.y - q.y) < 1.0 for q in mine):
-                    exclude.add(tr.id)
-            if t.kind != "EnterGate":
+                    (passing if board else exclude).add(tr.id)
+            if board:
+                passing.update(self.o.target_ids)
+            elif t.kind != "EnterGate":
                 exclude.update(self.o.target_ids)
             else:
                 exclude |= self._gate_duplicates(mine)

@@ -519,6 +519,39 @@ def test_the_way_across_one_lap_does_not_end_in_the_band_of_another(mission):
     assert mm._yield["setpoint"][:2] == pytest.approx([2.56, 0.0], abs=0.06)
 
 
+def test_the_board_it_fires_at_is_kept_clear_of_hull_to_board_and_the_buoy_it_touches_not(
+        mission):
+    """A board track at the origin and a buoy track at (5, 0), both confirmed. In
+    ShootTorpedoes, with the board its target, the board still counts, hull to board (0.36 +
+    0.61 m, no margin: it fires from as near as 1 m), the buoy with the margin; the way from
+    (0.2, 1.0) beside the board's edge to (0.2, -1.5) beyond it goes round it, every leg
+    (sampled) 0.97 m from its centre at the least, where straight it passes 0.2 m from it. In
+    TouchBuoys, with the buoy its target, the buoy it touches is no object to keep clear of."""
+    from vortex_supervisor.world_model import Track
+    mm = MissionManager(mission, start_delay_s=1e6)
+    mm._eta = np.array([0.2, 1.0, 1.5, 0.0, 0.0, 0.0])
+    board = Track(id=1, cls="torpedo_board", x=0.0, y=0.0, z=1.5, c=1.0, s=0.0, p=0.01,
+                  first_t=0.0, last_t=0.0, t=0.0, confirmed=True)
+    buoy = Track(id=2, cls="buoy", x=5.0, y=0.0, z=1.5, c=1.0, s=0.0, p=0.01, first_t=0.0,
+                 last_t=0.0, t=0.0, confirmed=True)
+    mm.map.tracks["torpedo_board"].append(board)
+    mm.map.tracks["buoy"].append(buoy)
+    shoot, touch = _task(mission, "ShootTorpedoes"), _task(mission, "TouchBuoys")
+    mm.o.target_ids = [1]
+    pts, need = mm._known_objects(shoot)
+    kept = dict(zip(map(tuple, pts.tolist()), need))
+    assert kept == pytest.approx({(0.0, 0.0): 0.36 + 0.61, (5.0, 0.0): 0.36 + 0.36 + 0.5})
+    wps = np.vstack([[0.2, 1.0], mm._routed(np.array([0.2, 1.0]), np.array([[0.2, -1.5]]),
+                                            shoot)])
+    assert len(wps) > 2
+    for a, b in zip(wps[:-1], wps[1:]):
+        q = a + np.linspace(0.0, 1.0, 200)[:, None] * (b - a)
+        assert np.hypot(*q.T).min() >= 0.97 - 1e-6, (a, b)
+    mm.o.target_ids = [2]
+    pts, need = mm._known_objects(touch)
+    assert pts.tolist() == [[0.0, 0.0]] and need == pytest.approx([0.36 + 0.61 + 0.5])
+
+
 def test_a_retry_does_not_go_back_to_scan_in_the_band_of_a_lap(mission):
     """TouchBuoys began at (0.5, 0); the vehicle is at (4, 0) when the attempt fails. A lane on
     x = 1 (along y) holds the start in its band (0.4 + hull 0.36 + 0.5, + the 0.3 m margin =
