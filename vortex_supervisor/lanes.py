@@ -25,7 +25,17 @@ obstacle is (:meth:`Lanes.verdict`):
 - it looked along the lane both ways (the mission manager turns the camera) within
   :data:`LOOKED_VALID_S` and saw nothing (the obstacle is farther than the camera sees).
 
-Once it sets out across, it is not stopped again for that lane for :data:`PASS_S` unless it
+An obstacle that passed may turn back: where it was seen to turn at the end it swims to, it
+counts as gone only while it cannot be back at the band before the crossing is over
+(:data:`CROSSING_S`, :meth:`Lanes.return_s`): out to that turn and back, at the largest speed
+seen. An end not seen to turn is taken to go on (an obstacle that could turn anywhere would
+never let the vehicle cross behind it). A lap too short for that from either side, both its
+ends known, is crossed round an end (the mission's planner keeps its paths out of the band of
+a lane seen to turn at both ends); where the way must cross it all the same, right behind the
+obstacle as it passes.
+
+Once it sets out across, it is not stopped again for that lane for :data:`PASS_S` (after an
+obstacle that passed, for as long as it cannot be back: :meth:`Lanes.clear_for`) unless it
 sees the obstacle coming. Otherwise the mission manager stops short of the band and looks:
 first the side the obstacle is not believed on, then the side it went to (the last look is
 the freshest). A vehicle that comes to hold still inside a band (a task's stop, a path that
@@ -75,6 +85,10 @@ LOOKED_VALID_S = 12.0
 PASS_S = 25.0
 #: An obstacle seen this recently is "in view" [s].
 IN_VIEW_S = 0.5
+#: Why a crossing behind an obstacle that passed is not allowed (:meth:`Lanes.verdict`).
+TURNS_BACK = "the obstacle passed but could be back before the crossing is over"
+#: ... and why it is, right behind it, on a lap too short for better (:meth:`Lanes.never_behind`).
+SHORT_LAP = "the obstacle passed, on a lap too short to wait for more"
 #: The vehicle needs about this long to cross a band from where it stopped short of it [s]: an
 #: obstacle seen coming that needs longer than twice this to reach the crossing lets it go.
 CROSSING_S = 12.0
@@ -90,7 +104,9 @@ class Lane:
     last_t [s], last_s [m], going (+1 / -1 along ``direction``), last_speed [m/s], z (the
     obstacle's depth [m]; None: not known): the last sighting; track : the id of the track
     that saw it last; looked : side -> when the vehicle looked along that side of the lane and
-    saw nothing [s]; cleared_t : when the vehicle set out across it [s].
+    saw nothing [s]; cleared_t : when the vehicle set out across it [s], cleared_for : for how
+    long that lets it go on across [s]; rerouted : the mission planned its path again round the
+    lane's ends (:meth:`Lanes.never_behind`).
     """
 
     id: int
@@ -106,6 +122,8 @@ class Lane:
     track: int
     looked: dict = field(default_factory=dict)     # side (+1/-1) -> time it was seen empty [s]
     cleared_t: float = -math.inf                   # the vehicle set out to cross at [s]
+    cleared_for: float = PASS_S                    # ... and may go on across for [s]
+    rerouted: bool = False                         # a path was planned round its end
     last_speed: float = 0.0                        # the speed at the last sighting [m/s]
     left: int = 0                                  # times the vehicle got out of its band
     z: float | None = None                         # the obstacle's depth last seen [m]
@@ -334,7 +352,9 @@ class Lanes:
             a.last_speed, a.track, a.z, a.reversal = b.last_speed, b.track, b.z, None
         for side, when in b.looked.items():
             a.looked[sign * side] = max(a.looked.get(sign * side, -math.inf), when)
-        a.cleared_t, a.left = max(a.cleared_t, b.cleared_t), max(a.left, b.left)
+        if b.cleared_t > a.cleared_t:
+            a.cleared_t, a.cleared_for = b.cleared_t, b.cleared_for
+        a.left, a.rerouted = max(a.left, b.left), a.rerouted or b.rerouted
         a.fit = [x + y for x, y in zip(a.fit, b.fit)]
 
     @staticmethod
@@ -439,19 +459,69 @@ class Lanes:
         rel = lane.last_s - c.s                 # where it was last seen, from the crossing
         if age <= IN_VIEW_S:                    # what it sees now goes first
             if lane.going * rel > c.half_width:
-                return True, "the obstacle passed and goes away"
+                if Lanes.return_s(c, t) >= CROSSING_S:
+                    return True, "the obstacle passed and goes away"
+                return Lanes._short_lap(c)
             if lane.going * rel < 0.0 and (
                     abs(rel) - c.half_width) > 2.0 * CROSSING_S * lane.speed:
                 return True, "the obstacle comes but is far"
             return False, "the obstacle is coming"
-        if t - lane.cleared_t <= PASS_S and not holding:
+        if t - lane.cleared_t <= lane.cleared_for and not holding:
             return True, "crossing"
         if age <= PASSED_VALID_S and lane.going * (rel + lane.going * lane.last_speed * age) \
                 > c.half_width and lane.going * rel > -c.half_width:
-            return True, "the obstacle passed and went away"
+            if Lanes.return_s(c, t) >= CROSSING_S:
+                return True, "the obstacle passed and went away"
+            return Lanes._short_lap(c)
         if all(t - lane.looked.get(side, -math.inf) <= LOOKED_VALID_S for side in (1, -1)):
             return True, "looked both ways: nothing"
         return False, "the obstacle is out of view"
+
+    @staticmethod
+    def return_s(c: Crossing, t: float) -> float:
+        """The soonest [s] after ``t`` that the obstacle of the crossing ``c``'s lane, last seen
+        going away from it, can be back at the band: from its last sighting out to where its
+        lap was seen to turn at that end (no nearer than the sighting) and back to the band's
+        edge, at the largest speed seen, less the time since the sighting. Negative: it may be
+        there now; infinite: that end was not seen to turn."""
+        lane = c.lane
+        g = lane.going
+        end = lane.turn_hi if g > 0 else lane.turn_lo
+        if end is None:
+            return math.inf
+        far = max(g * end, g * lane.last_s)          # along the way it went [m]
+        way = (far - g * lane.last_s) + (far - (g * c.s + c.half_width))
+        return way / max(lane.speed, 1e-3) - (t - lane.last_t)
+
+    @staticmethod
+    def _short_lap(c: Crossing) -> tuple[bool, str]:
+        """The verdict behind an obstacle that passed and may be back before the crossing is
+        over: wait (a later pass, or the turn seen at that end, may leave more time), unless
+        its lap is too short for any pass to (:meth:`never_behind`) and the way round its end
+        was tried: then now, right behind it, is the best there is."""
+        if c.lane.rerouted and Lanes.never_behind(c):
+            return True, SHORT_LAP
+        return False, TURNS_BACK
+
+    @staticmethod
+    def clear_for(c: Crossing, t: float, why: str) -> float:
+        """How long [s] a crossing allowed at ``t`` for the reason ``why``
+        (:meth:`verdict`) stays allowed once the vehicle sets out: PASS_S, or, behind an
+        obstacle that passed, until it can be back (:meth:`return_s`), if sooner."""
+        if why.startswith("the obstacle passed") and why != SHORT_LAP:
+            return min(PASS_S, Lanes.return_s(c, t))
+        return PASS_S
+
+    @staticmethod
+    def never_behind(c: Crossing) -> bool:
+        """Whether the lap of ``c``'s lane, seen to turn at both ends, is too short to cross
+        behind its obstacle from either side: going away from just beyond the band, it is back
+        within CROSSING_S both ways."""
+        lane = c.lane
+        if not lane.bounded:
+            return False
+        room = max(lane.turn_hi - (c.s + c.half_width), (c.s - c.half_width) - lane.turn_lo)
+        return 2.0 * room / max(lane.speed, 1e-3) < CROSSING_S
 
     @staticmethod
     def look_sides(c: Crossing) -> tuple[int, int]:

@@ -1746,6 +1746,7 @@ class MissionManager:
             if ok:
                 if why != "crossing":
                     c.lane.cleared_t = self._t       # sets out: not stopped for it again
+                    c.lane.cleared_for = self.lanes.clear_for(c, self._t, why)
                 return
             z = self._goal_depth()
             y = self._yield = {"crossing": c, "sides": self.lanes.look_sides(c), "i": 0,
@@ -1777,10 +1778,20 @@ class MissionManager:
                 self._go_on(y["rest"])
             return
         ok, why = self.lanes.verdict(c, self._t)
+        if not ok and not risk and not lane.rerouted and self.lanes.never_behind(c):
+            # a lap too short to cross behind its obstacle, both its ends known: the path
+            # planned again goes round an end (:meth:`_lane_chains`)
+            lane.rerouted = True
+            self._yield = None
+            self._after_evasion = True
+            self._log(f"obstacle lane {lane.id}: its lap is too short to cross behind the "
+                      "obstacle: round its end")
+            return
         if not risk and (ok or self._t - y["t0"] > YIELD_MAX_S):
             if not ok:
                 why = f"waited {YIELD_MAX_S:g} s"
             lane.cleared_t = self._t
+            lane.cleared_for = self.lanes.clear_for(c, self._t, why)
             end, rest = self._beyond(c)
             cmd = self._split(self.state)[1]
             if end is None and cmd == "SearchForTarget":

@@ -69,6 +69,11 @@ def lane_along_y(last_s=0.0, going=1, t=0.0, speed=0.3):
     return lanes, lane
 
 
+def at(lane, y):
+    """The arc length along a lane of :func:`lane_along_y` of its point at ``y``."""
+    return float(lane.s(np.array([0.0, y])))
+
+
 def test_a_path_across_the_lane_enters_its_band_where_the_geometry_says():
     lanes, lane = lane_along_y()
     clearance = 0.86                                   # hull 0.36 + margin 0.5
@@ -91,8 +96,9 @@ def test_crossing_is_allowed_only_when_the_obstacle_is_known_clear():
     clearance = 0.86
     path = np.array([[-5.0, 0.0], [5.0, 0.0]])         # crossing at y = 0
     t = 100.0
-    # in view, past the band and going away: go
+    # in view, past the band and going away to a turn 8 m out: go
     lanes, lane = lane_along_y(last_s=2.0, going=1, t=t)
+    lane.turn_hi = at(lane, 8.0)
     c = lanes.crossing(path, clearance)
     assert lanes.verdict(c, t)[0]
     # in view, 2 m before the crossing and coming: wait
@@ -106,6 +112,7 @@ def test_crossing_is_allowed_only_when_the_obstacle_is_known_clear():
     # out of view 3 s after it was seen at 0.5 m past the crossing going away at 0.3 m/s:
     # carried on it is 1.4 m past, beyond the band (1.26 m): go; 1 s after, 0.8 m: wait
     lanes, lane = lane_along_y(last_s=0.5, going=1, t=t - 3.0)
+    lane.turn_hi = at(lane, 8.0)
     c = lanes.crossing(path, clearance)
     assert lanes.verdict(c, t)[0]
     assert not lanes.verdict(c, t - 2.0)[0]
@@ -126,6 +133,54 @@ def test_crossing_is_allowed_only_when_the_obstacle_is_known_clear():
     assert not lanes.verdict(c, later + 30.0 + PASS_S + 1.0)[0]
     lane.last_t, lane.last_s = later + 31.0, float(c.s) - lane.going * 1.0     # 1 m, coming
     assert not lanes.verdict(c, later + 31.0)[0]
+
+
+def test_an_obstacle_that_passed_counts_as_gone_only_while_it_cannot_be_back():
+    """The lane on x = 0 seen from y = -2 to 2 at 0.3 m/s, the path across it at y = 0 (band
+    half width 1.26 m). The diver is seen at y = 2 going north, past the band:
+
+    - its lap's north end not known: gone (a lap not seen to turn is taken to go on);
+    - seen to turn at y = 2.5: out 0.5 m and back 1.24 m, 5.8 s, less than CROSSING_S: wait,
+      and say why;
+    - seen to turn at y = 4: out 2 m and back 2.74 m, 15.8 s: go, and the crossing stays
+      allowed for those 15.8 s after setting out (not PASS_S);
+    - last seen 5 s ago at y = 1.3 going north (carried on 2.8 m, past the band), the turn at
+      y = 4: out 2.7 m and back 2.74 m is 18.1 s from the sighting, 13.1 s from now: go; at
+      y = 3 instead, 11.5 - 5 = 6.5 s: wait.
+
+    A lap turning at y = -2.5 and y = 3 is too short to cross behind from either side (from
+    the band's edge to the turn and back: 2 x 1.74 m north, 2 x 1.24 m south, 11.6 and 8.3 s);
+    one turning at y = 4 is not (18.3 s)."""
+    from vortex_supervisor.lanes import TURNS_BACK
+    clearance = 0.86
+    path = np.array([[-5.0, 0.0], [5.0, 0.0]])
+    t = 100.0
+    lanes, lane = lane_along_y(last_s=2.0, going=1, t=t)
+    c = lanes.crossing(path, clearance)
+    assert Lanes.return_s(c, t) == math.inf
+    assert Lanes.verdict(c, t) == (True, "the obstacle passed and goes away")
+    lane.turn_hi = at(lane, 2.5)
+    assert Lanes.return_s(c, t) == pytest.approx(1.74 / 0.3)
+    assert Lanes.verdict(c, t) == (False, TURNS_BACK)
+    lane.turn_hi = at(lane, 4.0)
+    assert Lanes.return_s(c, t) == pytest.approx(4.74 / 0.3)
+    ok, why = Lanes.verdict(c, t)
+    assert ok and Lanes.clear_for(c, t, why) == pytest.approx(4.74 / 0.3)
+    lane.cleared_t, lane.cleared_for = t, Lanes.clear_for(c, t, why)
+    lane.last_t = t - 20.0                                 # out of view since
+    assert Lanes.verdict(c, t + 15.0) == (True, "crossing")
+    assert Lanes.verdict(c, t + 16.5)[0] is False
+    lanes, lane = lane_along_y(last_s=1.3, going=1, t=t - 5.0)
+    lane.turn_hi = at(lane, 4.0)
+    c = lanes.crossing(path, clearance)
+    assert Lanes.return_s(c, t) == pytest.approx((2.7 + 2.74) / 0.3 - 5.0)
+    assert Lanes.verdict(c, t) == (True, "the obstacle passed and went away")
+    lane.turn_hi = at(lane, 3.0)
+    assert Lanes.verdict(c, t) == (False, TURNS_BACK)
+    lane.turn_lo = at(lane, -2.5)
+    assert Lanes.never_behind(c)
+    lane.turn_hi = at(lane, 4.0)
+    assert not Lanes.never_behind(c)
 
 
 def test_the_last_look_is_at_the_side_the_obstacle_was_seen_on():
