@@ -87,6 +87,10 @@ PASS_S = 25.0
 IN_VIEW_S = 0.5
 #: Why a crossing behind an obstacle that passed is not allowed (:meth:`Lanes.verdict`).
 TURNS_BACK = "the obstacle passed but could be back before the crossing is over"
+#: Why a crossing behind an obstacle that passed is allowed: seen now going away, or seen
+#: going away lately and carried on beyond the band (:meth:`Lanes.verdict`).
+PASSED = "the obstacle passed and goes away"
+PASSED_LATELY = "the obstacle passed and went away"
 #: ... and why it is, right behind it, on a lap too short for better (:meth:`Lanes.never_behind`).
 SHORT_LAP = "the obstacle passed, on a lap too short to wait for more"
 #: The vehicle needs about this long to cross a band from where it stopped short of it [s]: an
@@ -460,7 +464,7 @@ class Lanes:
         if age <= IN_VIEW_S:                    # what it sees now goes first
             if lane.going * rel > c.half_width:
                 if Lanes.return_s(c, t) >= CROSSING_S:
-                    return True, "the obstacle passed and goes away"
+                    return True, PASSED
                 return Lanes._short_lap(c)
             if lane.going * rel < 0.0 and (
                     abs(rel) - c.half_width) > 2.0 * CROSSING_S * lane.speed:
@@ -471,7 +475,7 @@ class Lanes:
         if age <= PASSED_VALID_S and lane.going * (rel + lane.going * lane.last_speed * age) \
                 > c.half_width and lane.going * rel > -c.half_width:
             if Lanes.return_s(c, t) >= CROSSING_S:
-                return True, "the obstacle passed and went away"
+                return True, PASSED_LATELY
             return Lanes._short_lap(c)
         if all(t - lane.looked.get(side, -math.inf) <= LOOKED_VALID_S for side in (1, -1)):
             return True, "looked both ways: nothing"
@@ -508,7 +512,7 @@ class Lanes:
         """How long [s] a crossing allowed at ``t`` for the reason ``why``
         (:meth:`verdict`) stays allowed once the vehicle sets out: PASS_S, or, behind an
         obstacle that passed, until it can be back (:meth:`return_s`), if sooner."""
-        if why.startswith("the obstacle passed") and why != SHORT_LAP:
+        if why in (PASSED, PASSED_LATELY):
             return min(PASS_S, Lanes.return_s(c, t))
         return PASS_S
 
